@@ -1,0 +1,18 @@
+"""corticonf: cortical surface analysis by global conformal parametrization.
+
+Implements Lui, Wang & Chan (2005), "Solving PDEs on Manifolds with Global Conformal
+Parametrization": surfaces are mapped conformally onto 2D charts, surface PDEs are rewritten
+with the conformal factor lambda and solved with regular-grid schemes.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("corticonf")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.1.0"
+
+from corticonf.errors import SurfaceInputError  # noqa: E402
+from corticonf.surface import Surface, topology  # noqa: E402
+
+__all__ = ["Surface", "SurfaceInputError", "__version__", "topology"]

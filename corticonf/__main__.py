@@ -1,0 +1,5 @@
+import sys
+
+from corticonf.cli import main
+
+sys.exit(main())

@@ -1,0 +1,78 @@
+"""FreeSurfer geometry, morphometry and label files, through nibabel.freesurfer."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import nibabel.freesurfer as nfs
+import numpy as np
+
+from corticonf.errors import SurfaceInputError
+from corticonf.io.atomic import atomic_path
+
+TRIANGLE_MAGIC = b"\xff\xff\xfe"
+MORPH_MAGIC = b"\xff\xff\xff"
+
+
+def magic(path: str | os.PathLike) -> bytes:
+    with open(path, "rb") as fh:
+        return fh.read(3)
+
+
+def read_geometry(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Read a FreeSurfer triangle surface (``?h.white``, ``?h.pial``, ...)."""
+    if magic(path) != TRIANGLE_MAGIC:
+        raise SurfaceInputError(
+            path, "not a FreeSurfer triangle surface (bad magic number; is it a morph file?)"
+        )
+    try:
+        with warnings.catch_warnings():
+            # files without volume info (e.g. fsaverage from nilearn) are normal
+            warnings.simplefilter("ignore", UserWarning)
+            V, F, volume_info = nfs.read_geometry(path, read_metadata=True)
+    except Exception as exc:  # nibabel raises several types for truncated files
+        raise SurfaceInputError(path, f"unreadable FreeSurfer surface: {exc}") from exc
+    meta = {"format": "freesurfer"}
+    if volume_info:
+        meta["volume_info"] = dict(volume_info)
+    return V, F, meta
+
+
+def write_geometry(path: str | os.PathLike, V: np.ndarray, F: np.ndarray, meta: dict | None = None):
+    volume_info = (meta or {}).get("volume_info")
+    with atomic_path(path) as tmp:
+        nfs.write_geometry(tmp, V.astype(np.float32), F.astype(np.int32), volume_info=volume_info)
+
+
+def read_morph(path: str | os.PathLike) -> np.ndarray:
+    """Read a FreeSurfer morphometry file (``?h.curv``, ``?h.sulc``, ``?h.thickness``)."""
+    if magic(path) != MORPH_MAGIC:
+        raise SurfaceInputError(path, "not a FreeSurfer morphometry file (bad magic number)")
+    try:
+        values = nfs.read_morph_data(path)
+    except Exception as exc:
+        raise SurfaceInputError(path, f"unreadable FreeSurfer morphometry file: {exc}") from exc
+    return np.asarray(values, dtype=np.float64)
+
+
+def write_morph(path: str | os.PathLike, values: np.ndarray) -> None:
+    with atomic_path(path) as tmp:
+        nfs.write_morph_data(tmp, np.asarray(values, dtype=np.float32))
+
+
+def read_label(path: str | os.PathLike) -> np.ndarray:
+    """Vertex indices listed in a FreeSurfer ``.label`` file."""
+    try:
+        return np.asarray(nfs.read_label(path), dtype=np.int64)
+    except Exception as exc:
+        raise SurfaceInputError(path, f"unreadable FreeSurfer label file: {exc}") from exc
+
+
+def write_label(path: str | os.PathLike, indices: np.ndarray, V: np.ndarray) -> None:
+    """Write vertex ``indices`` as a FreeSurfer ASCII label (coordinates from ``V``)."""
+    indices = np.asarray(indices, dtype=np.int64)
+    lines = ["#!ascii label, from corticonf", str(len(indices))]
+    lines += [f"{i} {V[i, 0]:.3f} {V[i, 1]:.3f} {V[i, 2]:.3f} 0.0000000000" for i in indices]
+    with atomic_path(path) as tmp, open(tmp, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
