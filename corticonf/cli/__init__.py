@@ -18,6 +18,11 @@ from corticonf.errors import SurfaceInputError
 #: stage modules, in pipeline order; each adds one subcommand
 STAGES = [
     "sample",
+    "validate",
+    "convert",
+    "untrusted",
+    "describe",
+    "curvature",
 ]
 
 EXIT_BAD_INPUT = 2

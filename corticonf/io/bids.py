@@ -9,7 +9,7 @@ from corticonf import __version__
 from corticonf.io.atomic import write_json
 
 _LABEL = re.compile(r"^[A-Za-z0-9]+$")
-CODE_URL = "https://github.com/corticonf/corticonf"
+CODE_URL = "https://pypi.org/project/corticonf/"
 
 
 def bids_label(text: str) -> str:

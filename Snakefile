@@ -1,0 +1,24 @@
+# corticonf: cortical surface analysis by global conformal parametrization.
+# Run the bundled sample:  snakemake --cores 2
+# Your data:               snakemake --cores 2 --config freesurfer_dir=/data/subjects output_dir=/data/out
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "workflow/config/config.yaml"
+
+
+validate(config, "workflow/schemas/config.schema.yaml")
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/inputs.smk"
+include: "workflow/rules/surface.smk"
+include: "workflow/rules/qc.smk"
+
+
+rule all:
+    input:
+        all_targets,
+    default_target: True

@@ -1,0 +1,107 @@
+"""``corticonf curvature``: per-vertex mean curvature (FreeSurfer sign) of a cleaned surface."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "curvature",
+        help="mean curvature intensity (1/mm, > 0 in sulci) of a cleaned surface",
+        description="Cotangent mean curvature with mixed Voronoi areas, then N rounds of "
+        "FreeSurfer-style one-ring averaging. Written in the INPUT surface's vertex order when "
+        "--vertex-map is given; the JSON report holds Sources, parameters and metrics (and the "
+        "Pearson correlation with --reference-curv, a map in input vertex order).",
+    )
+    p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
+    p.add_argument("-o", "--output", required=True, help="curvature map (*.shape.gii)")
+    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
+    p.add_argument("--reference-curv", help="reference curvature (e.g. FreeSurfer ?h.curv)")
+    p.add_argument(
+        "--smoothing-steps",
+        type=int,
+        default=2,
+        help="rounds of one-ring neighbour averaging (default 2)",
+    )
+    p.set_defaults(func=run)
+    return p
+
+
+def _stats(values) -> dict:
+    import numpy as np
+
+    return {
+        "min": float(np.min(values)),
+        "max": float(np.max(values)),
+        "mean": float(np.mean(values)),
+        "std": float(np.std(values)),
+        "fraction_positive": float(np.mean(values > 0)),
+    }
+
+
+def run(args) -> None:
+    import time
+
+    import numpy as np
+
+    from corticonf import __version__
+    from corticonf.curvature import mean_curvature
+    from corticonf.errors import SurfaceInputError
+    from corticonf.io import guess_hemi, load_map, load_surface, save_map, write_json
+    from corticonf.vertexmap import VertexMap
+
+    if args.smoothing_steps < 0:
+        raise ValueError(f"--smoothing-steps must be >= 0, got {args.smoothing_steps}")
+    surface = load_surface(args.surface)
+    vmap = VertexMap.identity(surface.n_vertices)
+    if args.vertex_map:
+        vmap = VertexMap.load(args.vertex_map)
+        if vmap.n_clean != surface.n_vertices:
+            raise SurfaceInputError(
+                args.vertex_map,
+                f"vertex map is for a cleaned surface of {vmap.n_clean} vertices but "
+                f"{surface.name} has {surface.n_vertices}",
+            )
+    reference = None
+    if args.reference_curv:
+        reference = load_map(args.reference_curv, n_vertices=vmap.n_input)
+
+    start = time.perf_counter()
+    try:
+        curv_clean = mean_curvature(
+            surface.vertices, surface.faces, smoothing_steps=args.smoothing_steps
+        )
+    except ValueError as exc:
+        raise SurfaceInputError(args.surface, str(exc)) from exc
+    seconds = time.perf_counter() - start
+    curv = vmap.to_input(curv_clean)
+
+    hemi = surface.meta.get("hemi") or guess_hemi(args.output)
+    save_map(args.output, curv, hemi=hemi)
+
+    metrics = {
+        "n_vertices_clean": surface.n_vertices,
+        "n_vertices_output": int(curv.shape[0]),
+        "seconds": seconds,
+        **_stats(curv),
+    }
+    if reference is not None:
+        ok = np.std(reference) > 0 and np.std(curv) > 0
+        metrics["pearson_r"] = float(np.corrcoef(curv, reference)[0, 1]) if ok else None
+        metrics["sign_agreement"] = float(np.mean(np.sign(curv) == np.sign(reference)))
+        metrics["reference"] = _stats(reference)
+    sources = [args.surface] + [p for p in (args.vertex_map, args.reference_curv) if p]
+    write_json(
+        args.report,
+        {
+            "Sources": sources,
+            "GeneratedBy": {"Name": "corticonf curvature", "Version": __version__},
+            "parameters": {
+                "method": "cotangent mean-curvature normal, mixed Voronoi area "
+                "(Meyer et al. 2003), FreeSurfer sign (> 0 in sulci)",
+                "smoothing_steps": args.smoothing_steps,
+                "units": "1/mm",
+            },
+            "metrics": metrics,
+        },
+    )

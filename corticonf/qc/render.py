@@ -1,0 +1,459 @@
+"""Headless surface rendering: a vectorised numpy z-buffer rasteriser.
+
+No display, no OpenGL, no GPU. Each view is an orthographic projection of the mesh; back faces
+are culled on closed meshes (exact there: a back face is always hidden behind a front face), and
+the remaining triangles are rasterised at once: every triangle's bounding-box pixels are
+enumerated with ``np.repeat``, tested with barycentric coordinates, and the nearest fragment per
+pixel wins (one sort of ``pixel + depth`` keys). Because every pixel keeps its face and
+barycentric coordinates, per-vertex attributes are interpolated *per pixel*: smooth (Gouraud)
+scalar maps, crisp mask boundaries (the interpolated indicator thresholded at 1/2) and a
+checkerboard of the conformal coordinates (u, v) evaluated per pixel, so its edges stay sharp
+even where the triangles are large. Lighting is Lambertian with a head light plus ambient, from
+interpolated vertex normals. Supersampling (``ssaa``) anti-aliases silhouettes and edges.
+
+Views are in FreeSurfer RAS coordinates (x right, y anterior, z superior) and correct per
+hemisphere: ``lateral`` looks at the left hemisphere from the left (anterior to the left of the
+image) and at the right hemisphere from the right (anterior to the right); ``medial`` is the
+opposite side; ``dorsal`` looks down with anterior up; ``ventral`` looks up with anterior up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+VIEWS = ("lateral", "medial", "dorsal", "ventral")
+
+#: soft limit on rasteriser fragments held in memory at once
+_CHUNK_FRAGMENTS = 4_000_000
+
+
+@dataclass
+class Raster:
+    """Per-pixel result of rasterising a mesh from one view.
+
+    Attributes
+    ----------
+    face : (H, W) int64
+        Visible face per pixel, -1 for background.
+    bary : (H, W, 3) float64
+        Barycentric coordinates of the pixel centre in that face (0 on background).
+    """
+
+    face: np.ndarray
+    bary: np.ndarray
+
+    @property
+    def covered(self) -> np.ndarray:
+        return self.face >= 0
+
+
+def camera(view: str, hemi: str) -> tuple[np.ndarray, np.ndarray]:
+    """Viewing direction ``d`` (camera -> scene) and up vector for a named view.
+
+    Parameters
+    ----------
+    view : {'lateral', 'medial', 'dorsal', 'ventral'}
+    hemi : {'L', 'R'}
+
+    Returns
+    -------
+    d, up : (3,) float arrays (RAS).
+    """
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {VIEWS}, got {view!r}")
+    if hemi not in ("L", "R"):
+        raise ValueError(f"hemi must be 'L' or 'R', got {hemi!r}")
+    z = np.array([0.0, 0.0, 1.0])
+    y = np.array([0.0, 1.0, 0.0])
+    # left lateral: camera at -x looking towards +x
+    side = 1.0 if hemi == "L" else -1.0
+    if view == "lateral":
+        return np.array([side, 0.0, 0.0]), z
+    if view == "medial":
+        return np.array([-side, 0.0, 0.0]), z
+    if view == "dorsal":
+        return np.array([0.0, 0.0, -1.0]), y
+    return np.array([0.0, 0.0, 1.0]), y
+
+
+def _frame(d: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    d = d / np.linalg.norm(d)
+    right = np.cross(d, up)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, d)
+    return right, true_up
+
+
+def _is_closed(F: np.ndarray) -> bool:
+    E = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key = E[:, 0].astype(np.int64) * (int(F.max()) + 1) + E[:, 1]
+    _, counts = np.unique(key, return_counts=True)
+    return bool(np.all(counts == 2))
+
+
+def _vertex_normals(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    vn = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(vn, F[:, k], fn)
+    vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-30)
+    return fn, vn
+
+
+def rasterize(
+    V: np.ndarray,
+    F: np.ndarray,
+    d: np.ndarray,
+    up: np.ndarray,
+    width: int,
+    height: int,
+    *,
+    bounds: tuple[float, float, float, float] | None = None,
+    cull: bool = True,
+    face_normals: np.ndarray | None = None,
+) -> Raster:
+    """Z-buffer rasterisation of a triangle mesh under orthographic projection.
+
+    Parameters
+    ----------
+    V : (n, 3) float
+        Vertices.
+    F : (m, 3) int
+        Faces, counter-clockwise seen from outside.
+    d, up : (3,) float
+        Viewing direction (camera -> scene) and up vector.
+    width, height : int
+        Image size in pixels.
+    bounds : (xmin, xmax, ymin, ymax), optional
+        Image-plane window in mesh units; default: the projected mesh, padded 3%, aspect kept.
+    cull : bool
+        Drop faces whose outward normal points away from the camera.
+    face_normals : (m, 3) float, optional
+        Precomputed (unnormalised) face normals, used for culling.
+
+    Returns
+    -------
+    Raster
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
+    if width < 1 or height < 1:
+        raise ValueError(f"image size must be positive, got {width}x{height}")
+    right, true_up = _frame(np.asarray(d, float), np.asarray(up, float))
+    d = np.asarray(d, float) / np.linalg.norm(d)
+    X = V @ right
+    Y = V @ true_up
+    Z = V @ d
+    if bounds is None:
+        bounds = fit_bounds(X, Y, width, height)
+    xmin, xmax, ymin, ymax = bounds
+    sx = width / (xmax - xmin)
+    sy = height / (ymax - ymin)
+    # pixel coordinates: column from the left, row from the top
+    px = (X - xmin) * sx
+    py = (ymax - Y) * sy
+
+    faces = np.arange(len(F))
+    if cull:
+        fn = face_normals if face_normals is not None else _vertex_normals(V, F)[0]
+        faces = faces[fn @ d < 0]
+    Fv = F[faces]
+    x0, x1, x2 = px[Fv[:, 0]], px[Fv[:, 1]], px[Fv[:, 2]]
+    y0, y1, y2 = py[Fv[:, 0]], py[Fv[:, 1]], py[Fv[:, 2]]
+    # pixel centres at i + 0.5; the inclusive range of centres inside the bounding box
+    ix0 = np.maximum(np.ceil(np.minimum(np.minimum(x0, x1), x2) - 0.5), 0).astype(np.int64)
+    ix1 = np.minimum(np.floor(np.maximum(np.maximum(x0, x1), x2) - 0.5), width - 1).astype(np.int64)
+    iy0 = np.maximum(np.ceil(np.minimum(np.minimum(y0, y1), y2) - 0.5), 0).astype(np.int64)
+    iy1 = np.minimum(np.floor(np.maximum(np.maximum(y0, y1), y2) - 0.5), height - 1).astype(
+        np.int64
+    )
+    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    bw = ix1 - ix0 + 1
+    bh = iy1 - iy0 + 1
+    keep = (bw > 0) & (bh > 0) & (np.abs(det) > 1e-12)
+    sel = np.flatnonzero(keep)
+
+    n_pix = width * height
+    zbuf = np.full(n_pix, np.inf)
+    fbuf = np.full(n_pix, -1, dtype=np.int64)
+    bbuf = np.zeros((n_pix, 3))
+    counts = (bw * bh)[sel]
+    ends = np.cumsum(counts)
+    start = 0
+    while start < len(sel):
+        # chunks of whole triangles bound the fragment arrays' memory
+        base = ends[start - 1] if start else 0
+        stop = int(np.searchsorted(ends, base + _CHUNK_FRAGMENTS, side="right"))
+        stop = max(stop, start + 1)
+        idx = sel[start:stop]
+        cnt = counts[start:stop]
+        start = stop
+        rep = np.repeat(np.arange(len(idx)), cnt)
+        offs = np.cumsum(cnt) - cnt
+        local = np.arange(int(cnt.sum())) - offs[rep]
+        t = idx[rep]
+        w = bw[t]
+        ixs = ix0[t] + local % w
+        iys = iy0[t] + local // w
+        cx = ixs + 0.5
+        cy = iys + 0.5
+        inv = 1.0 / det[t]
+        l1 = ((cx - x0[t]) * (y2[t] - y0[t]) - (x2[t] - x0[t]) * (cy - y0[t])) * inv
+        l2 = ((x1[t] - x0[t]) * (cy - y0[t]) - (cx - x0[t]) * (y1[t] - y0[t])) * inv
+        l0 = 1.0 - l1 - l2
+        eps = -1e-9
+        inside = (l0 >= eps) & (l1 >= eps) & (l2 >= eps)
+        t, l0, l1, l2 = t[inside], l0[inside], l1[inside], l2[inside]
+        pix = iys[inside] * width + ixs[inside]
+        fv = Fv[t]
+        z = l0 * Z[fv[:, 0]] + l1 * Z[fv[:, 1]] + l2 * Z[fv[:, 2]]
+        # nearest fragment per pixel: sort by (pixel, depth) in one key
+        zr = (z - Z.min()) / (np.ptp(Z) + 1e-30) * 0.999
+        order = np.argsort(pix + zr, kind="stable")
+        pix_s = pix[order]
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = pix_s[1:] != pix_s[:-1]
+        win = order[first]
+        p = pix[win]
+        better = z[win] < zbuf[p]
+        win, p = win[better], p[better]
+        zbuf[p] = z[win]
+        fbuf[p] = faces[t[win]]
+        bbuf[p] = np.column_stack([l0[win], l1[win], l2[win]])
+    return Raster(fbuf.reshape(height, width), bbuf.reshape(height, width, 3))
+
+
+def fit_bounds(
+    X: np.ndarray, Y: np.ndarray, width: int, height: int, pad: float = 0.03
+) -> tuple[float, float, float, float]:
+    """Image-plane window around projected points, padded, with the pixel aspect kept square."""
+    xmin, xmax, ymin, ymax = float(X.min()), float(X.max()), float(Y.min()), float(Y.max())
+    cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
+    half_w = max((xmax - xmin) / 2, 1e-9) * (1 + pad)
+    half_h = max((ymax - ymin) / 2, 1e-9) * (1 + pad)
+    if half_w / half_h > width / height:
+        half_h = half_w * height / width
+    else:
+        half_w = half_h * width / height
+    return cx - half_w, cx + half_w, cy - half_h, cy + half_h
+
+
+def interpolate(raster: Raster, F: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Per-pixel barycentric interpolation of per-vertex ``values`` ((n,) or (n, k)); NaN outside."""
+    values = np.asarray(values, dtype=np.float64)
+    face = raster.face.ravel()
+    hit = face >= 0
+    tail = values.shape[1:]
+    out = np.full((face.size, *tail), np.nan)
+    fv = F[face[hit]]
+    b = raster.bary.reshape(-1, 3)[hit]
+    acc = 0.0
+    for k in range(3):
+        w = b[:, k].reshape(-1, *([1] * len(tail)))
+        acc = acc + w * values[fv[:, k]]
+    out[hit] = acc
+    return out.reshape(*raster.face.shape, *tail)
+
+
+def _downsample(img: np.ndarray, f: int) -> np.ndarray:
+    if f == 1:
+        return img
+    h, w = img.shape[0] // f, img.shape[1] // f
+    return img[: h * f, : w * f].reshape(h, f, w, f, -1).mean(axis=(1, 3))
+
+
+def render_views(
+    V: np.ndarray,
+    F: np.ndarray,
+    hemi: str,
+    color,
+    *,
+    views: Sequence[str] = VIEWS,
+    size: int = 360,
+    ssaa: int = 2,
+    ambient: float = 0.35,
+    background: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    cull: bool | None = None,
+) -> dict[str, np.ndarray]:
+    """Render several views of a surface with a per-pixel colour function.
+
+    Parameters
+    ----------
+    V, F : arrays
+        The surface (RAS, mm).
+    hemi : {'L', 'R'}
+        Hemisphere; picks the side of the lateral/medial views.
+    color : callable
+        ``color(raster) -> (H, W, 3)`` RGB in [0, 1] for the covered pixels (see
+        :func:`scalar_color`, :func:`mask_color`, :func:`checker_color`).
+    views : sequence of str
+        Names from :data:`VIEWS`.
+    size : int
+        Output width of one view in pixels; the height follows the mesh's aspect.
+    ssaa : int
+        Supersampling factor per axis (anti-aliasing); 1 disables it.
+    ambient : float
+        Ambient light fraction in [0, 1]; the rest is Lambertian head light.
+    background : RGB tuple
+    cull : bool, optional
+        Back-face culling; default on for closed meshes, off for open ones.
+
+    Returns
+    -------
+    dict
+        ``{view: (h, w, 4) float RGBA}`` with alpha = coverage.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if not 0 <= ambient <= 1:
+        raise ValueError(f"ambient must be in [0, 1], got {ambient}")
+    if ssaa < 1 or size < 8:
+        raise ValueError(f"need ssaa >= 1 and size >= 8, got {ssaa} and {size}")
+    if cull is None:
+        cull = _is_closed(F)
+    fn, vn = _vertex_normals(V, F)
+    out = {}
+    for view in views:
+        d, up = camera(view, hemi)
+        right, true_up = _frame(d, up)
+        X, Y = V @ right, V @ true_up
+        aspect = (np.ptp(Y) + 1e-9) / (np.ptp(X) + 1e-9)
+        w = size * ssaa
+        h = int(np.clip(round(size * aspect), 8, 2 * size)) * ssaa
+        raster = rasterize(V, F, d, up, w, h, cull=cull, face_normals=fn)
+        n = interpolate(raster, F, vn)
+        lam = np.abs(np.einsum("ijk,k->ij", np.nan_to_num(n), -d))
+        shade = ambient + (1 - ambient) * np.clip(lam, 0, 1)
+        rgb = np.asarray(color(raster), dtype=np.float64)[..., :3] * shade[..., None]
+        cov = raster.covered
+        img = np.empty((h, w, 4))
+        img[..., :3] = np.where(cov[..., None], rgb, background)
+        img[..., 3] = cov
+        out[view] = np.clip(_downsample(img, ssaa), 0, 1)
+    return out
+
+
+def scalar_color(F, values, cmap="RdBu_r", vmin=None, vmax=None, nan_color=(0.7, 0.7, 0.7)):
+    """Colour function for a per-vertex scalar map through a matplotlib colormap.
+
+    ``vmin``/``vmax`` default to the 2nd/98th percentiles (symmetric around 0 for a diverging
+    colormap when the data straddle 0).
+    """
+    import matplotlib
+
+    values = np.asarray(values, dtype=np.float64)
+    vmin, vmax = color_limits(values, cmap, vmin, vmax)
+    cm = matplotlib.colormaps[cmap] if isinstance(cmap, str) else cmap
+
+    def fn(raster: Raster) -> np.ndarray:
+        v = interpolate(raster, F, values)
+        t = np.clip((v - vmin) / (vmax - vmin + 1e-30), 0, 1)
+        rgb = cm(np.nan_to_num(t))[..., :3]
+        rgb[~np.isfinite(v)] = nan_color
+        return rgb
+
+    fn.limits = (vmin, vmax)
+    fn.cmap = cm
+    return fn
+
+
+_DIVERGING = {"RdBu_r", "RdBu", "coolwarm", "bwr", "seismic", "PuOr", "PuOr_r", "BrBG"}
+
+
+def color_limits(values, cmap="RdBu_r", vmin=None, vmax=None) -> tuple[float, float]:
+    """Robust colour limits: 2nd/98th percentiles, symmetric for diverging maps straddling 0."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return 0.0, 1.0
+    lo, hi = np.percentile(finite, [2, 98])
+    if isinstance(cmap, str) and cmap in _DIVERGING and lo < 0 < hi:
+        m = max(-lo, hi)
+        lo, hi = -m, m
+    vmin = float(lo) if vmin is None else float(vmin)
+    vmax = float(hi) if vmax is None else float(vmax)
+    if vmax <= vmin:
+        vmax = vmin + 1.0
+    return vmin, vmax
+
+
+def mask_color(F, mask, underlay=None, color=(0.86, 0.2, 0.12), alpha=0.75):
+    """Colour function for a vertex mask over a grey underlay (e.g. sulc: dark in sulci).
+
+    The mask boundary is where the interpolated indicator crosses 1/2, so it is drawn per pixel.
+    """
+    mask = np.asarray(mask, dtype=np.float64)
+    if underlay is not None:
+        u = np.asarray(underlay, dtype=np.float64)
+        lo, hi = np.percentile(u, [2, 98])
+        # FreeSurfer sign: sulci positive, so they come out darker
+        grey = 0.8 - 0.35 * np.clip((u - lo) / (hi - lo + 1e-30), 0, 1)
+    else:
+        grey = np.full(mask.shape, 0.75)
+
+    def fn(raster: Raster) -> np.ndarray:
+        g = interpolate(raster, F, grey)
+        m = interpolate(raster, F, mask) >= 0.5
+        rgb = np.repeat(np.nan_to_num(g)[..., None], 3, axis=-1)
+        rgb[m] = (1 - alpha) * rgb[m] + alpha * np.asarray(color)
+        return rgb
+
+    return fn
+
+
+def checker_color(F, uv, chart, square, palettes=None):
+    """Colour function drawing a checkerboard of the conformal coordinates on the surface.
+
+    Parameters
+    ----------
+    F : (m, 3) int
+    uv : (n, 2) float
+        Per-vertex chart coordinates.
+    chart : (n,) int
+        Chart of each vertex. Faces whose corners lie in different charts have no common
+        coordinates and are drawn grey.
+    square : float or sequence of float
+        Checker square side in chart units (one per chart, or one for all).
+    palettes : list of ((r, g, b), (r, g, b)), optional
+        Two colours per chart.
+
+    Notes
+    -----
+    A conformal map preserves angles, so the image of a square grid stays a grid of (locally)
+    squares on the surface, scaled by 1/sqrt(lambda) (the metric is lambda (du^2 + dv^2)).
+    """
+    uv = np.asarray(uv, dtype=np.float64)
+    chart = np.asarray(chart, dtype=np.int64)
+    F = np.asarray(F, dtype=np.int64)
+    if uv.shape != (len(chart), 2):
+        raise ValueError(f"uv must be (n, 2) matching chart {chart.shape}, got {uv.shape}")
+    n_charts = int(chart.max()) + 1
+    square = np.broadcast_to(np.asarray(square, dtype=np.float64), (n_charts,))
+    if np.any(square <= 0):
+        raise ValueError("checker square size must be positive")
+    if palettes is None:
+        palettes = [
+            ((0.13, 0.33, 0.62), (0.93, 0.93, 0.93)),
+            ((0.85, 0.45, 0.1), (0.96, 0.93, 0.85)),
+            ((0.2, 0.55, 0.3), (0.9, 0.95, 0.9)),
+        ]
+    same = (chart[F[:, 0]] == chart[F[:, 1]]) & (chart[F[:, 0]] == chart[F[:, 2]])
+    face_chart = np.where(same, chart[F[:, 0]], -1)
+
+    def fn(raster: Raster) -> np.ndarray:
+        q = interpolate(raster, F, uv)
+        fc = np.where(raster.covered, face_chart[np.maximum(raster.face, 0)], -1)
+        rgb = np.full((*raster.face.shape, 3), 0.6)
+        for c in range(n_charts):
+            sel = fc == c
+            s = square[c]
+            parity = (np.floor(q[sel, 0] / s) + np.floor(q[sel, 1] / s)).astype(np.int64) % 2
+            a, b = palettes[c % len(palettes)]
+            rgb[sel] = np.where(parity[:, None] == 0, a, b)
+        return rgb
+
+    return fn

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# corticonf quick start. Sets up .venv on first use (or when pyproject.toml changed), then
+#   ./run.sh sample [snakemake options]   run the workflow on the bundled fsaverage5 sample
+#   ./run.sh test   [pytest options]      run the test suite
+set -euo pipefail
+cd "$(dirname "$0")"
+PYTHON=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ] || [ ! -f .venv/.corticonf-installed ] \
+   || [ pyproject.toml -nt .venv/.corticonf-installed ]; then
+  echo "run.sh: setting up .venv (first run only)" >&2
+  "$PYTHON" -m venv .venv
+  .venv/bin/python -m pip install --quiet --upgrade pip
+  .venv/bin/python -m pip install --quiet -e '.[test]'
+  touch .venv/.corticonf-installed
+fi
+cmd=${1:-}
+[ $# -gt 0 ] && shift
+case "$cmd" in
+  sample) exec .venv/bin/snakemake --cores 2 "$@" ;;
+  test) exec .venv/bin/python -m pytest "$@" ;;
+  *) echo "usage: ./run.sh sample|test [options]" >&2; exit 2 ;;
+esac

@@ -1,0 +1,7 @@
+# Loaded automatically by Snakemake >= 8 for this workflow. Keep a batch going past one bad
+# subject and resume cleanly after a kill.
+keep-going: true
+rerun-incomplete: true
+printshellcmds: false
+show-failed-logs: true
+latency-wait: 30

@@ -1,0 +1,77 @@
+# Surface stages: pymeshlab cleaning, mean curvature, conformal parametrization.
+
+
+rule clean:
+    input:
+        lambda wc: entry(wc)["white"],
+    output:
+        surface=deriv("desc-clean_white.surf.gii"),
+        report=deriv("desc-clean_white.json"),
+        vertex_map=deriv("desc-clean_vertexmap.npz"),
+    params:
+        holes=config["clean"]["max_hole_edges"],
+        pieces=config["clean"]["min_component_fraction"],
+    log:
+        log_path("clean"),
+    benchmark:
+        bench_path("clean")
+    group:
+        "subject"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    shell:
+        "{CORTICONF} clean {input} -o {output.surface} --report {output.report} "
+        "--vertex-map {output.vertex_map} --max-hole-edges {params.holes} "
+        "--min-component-fraction {params.pieces} > {log} 2>&1"
+
+
+rule curvature:
+    input:
+        surface=rules.clean.output.surface,
+        vertex_map=rules.clean.output.vertex_map,
+        reference=reference("curv"),
+    output:
+        curv=deriv("desc-mean_curv.shape.gii"),
+        report=deriv("desc-mean_curv.json"),
+    params:
+        steps=config["curvature"]["smoothing_steps"],
+        reference=reference_flag("--reference-curv", "curv"),
+    log:
+        log_path("curvature"),
+    benchmark:
+        bench_path("curvature")
+    group:
+        "subject"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    shell:
+        "{CORTICONF} curvature {input.surface} -o {output.curv} --report {output.report} "
+        "--vertex-map {input.vertex_map} --smoothing-steps {params.steps} "
+        "{params.reference} > {log} 2>&1"
+
+
+rule parametrize:
+    input:
+        surface=rules.clean.output.surface,
+    output:
+        param=deriv("desc-conformal_param.npz"),
+        report=deriv("desc-conformal_param.json"),
+    params:
+        method=config["parametrize"]["method"],
+    log:
+        log_path("parametrize"),
+    benchmark:
+        bench_path("parametrize")
+    group:
+        "subject"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    shell:
+        "{CORTICONF} parametrize {input.surface} -o {output.param} --report {output.report} "
+        "--method {params.method} > {log} 2>&1"

@@ -1,0 +1,54 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: corticonf workflow configuration
+type: object
+additionalProperties: false
+properties:
+  freesurfer_dir:
+    type: string
+    default: ""
+    description: FreeSurfer SUBJECTS_DIR; every subject folder with surf/?h.white is processed (fsaverage* skipped)
+  bids_dir:
+    type: string
+    default: ""
+    description: fMRIPrep-style derivatives with sub-*/anat/*_hemi-{L,R}_white.surf.gii
+  subjects:
+    type: array
+    items: {type: string}
+    default: []
+    description: only these subjects (empty = all found)
+  hemispheres:
+    type: array
+    items: {type: string, enum: [L, R]}
+    default: [L, R]
+    minItems: 1
+  output_dir:
+    type: string
+    default: results
+  report_dir:
+    type: string
+    default: reports
+  clean:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      max_hole_edges: {type: integer, minimum: 0, default: 30}
+      min_component_fraction: {type: number, minimum: 0, maximum: 1, default: 0.01}
+  curvature:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      smoothing_steps: {type: integer, minimum: 0, default: 2}
+  parametrize:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      method: {type: string, enum: [auto, sphere, disk, torus], default: auto}
+  untrusted:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      z_threshold: {type: number, exclusiveMinimum: 0, default: 6.0}
