@@ -1,15 +1,18 @@
 # corticonf: cortical surface analysis by global conformal parametrization.
 # Run the bundled sample:  snakemake --cores 2
 # Your data:               snakemake --cores 2 --config freesurfer_dir=/data/subjects output_dir=/data/out
+import os
+
 from snakemake.utils import min_version, validate
 
 min_version("9.0")
 
 
-configfile: "workflow/config/config.yaml"
+# resolved beside this Snakefile so that --directory elsewhere still finds the defaults
+configfile: os.path.join(workflow.basedir, "workflow", "config", "config.yaml")
 
 
-validate(config, "workflow/schemas/config.schema.yaml")
+validate(config, os.path.join(workflow.basedir, "workflow", "schemas", "config.schema.yaml"))
 
 
 include: "workflow/rules/common.smk"

@@ -104,24 +104,34 @@ class ChartAtlas:
         if self.kind == "sphere" and [c.name for c in self.charts] != ["north", "south"]:
             raise ValueError("a sphere atlas needs charts ['north', 'south']")
 
-    def exchange(self, fields: list[np.ndarray]) -> list[np.ndarray]:
-        """Refresh each chart's overlap cells from the other chart (sphere); else a no-op.
+    def refreshed_cells(self, index: int) -> np.ndarray:
+        """Cells of chart ``index`` that :meth:`exchange` overwrites (sphere only).
 
-        The overlap ``inside & ~owned`` of the north chart (``1 < |z| <= overlap``) maps to
-        ``1/overlap <= |w| < 1`` in the south chart, which the south chart owns, and vice
-        versa, so one pass makes the two charts consistent.
+        These are the overlap cells with ``|z| > 1 + 2h``. Their images ``|w| < 1/(1 + 2h)``
+        in the other chart lie, with the whole bilinear stencil, in cells that chart owns, so a
+        single exchange pass makes both charts consistent. The thin band
+        ``1 < |z| <= 1 + 2h`` is evolved by both charts and integrated by neither.
+        """
+        c = self.charts[index]
+        U, V = c.centres()
+        margin = 1.0 + 2.0 * max(c.hx, c.hy)
+        return c.inside & ~c.owned & (U**2 + V**2 > margin**2)
+
+    def exchange(self, fields: list[np.ndarray]) -> list[np.ndarray]:
+        """Refresh each chart's overlap ring from the other chart (sphere); else a no-op.
+
+        The ring of the north chart (``1 + 2h < |z| <= overlap``) maps by ``w = 1/z`` into the
+        south chart's owned disk, and vice versa; values come by bilinear interpolation.
         """
         if self.kind != "sphere":
             return fields
         if self._exchange_plan is None:
             plan = []
             for me, other in ((0, 1), (1, 0)):
-                c, o = self.charts[me], self.charts[other]
-                ring = c.inside & ~c.owned
-                U, V = c.centres()
-                z = U[ring] + 1j * V[ring]
-                w = 1.0 / z
-                plan.append((ring, o.fractional_index(w.real, w.imag), other))
+                ring = self.refreshed_cells(me)
+                U, V = self.charts[me].centres()
+                w = 1.0 / (U[ring] + 1j * V[ring])
+                plan.append((ring, self.charts[other].fractional_index(w.real, w.imag), other))
             self._exchange_plan = plan
         out = [f.copy() for f in fields]
         for me, (ring, index, other) in enumerate(self._exchange_plan):

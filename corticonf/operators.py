@@ -16,8 +16,10 @@ Every operator acts on ONE :class:`~corticonf.grid.ChartGrid`. Boundary handling
 place, :func:`neighbours` (built on :func:`pad`): a periodic chart wraps; otherwise a
 neighbour outside ``chart.inside`` or past the array edge takes the centre cell's value, which
 is a zero-flux (homogeneous Neumann) condition. On a two-chart sphere the caller refreshes the
-overlap ring with :meth:`~corticonf.grid.ChartAtlas.exchange` before applying an operator
-(:func:`on_atlas` does both). Outputs are zero at cells outside ``chart.inside``.
+overlap ring before applying an operator, with :func:`exchange` (cubic splines: keeps
+second-order operators second order at the seam) or :meth:`~corticonf.grid.ChartAtlas.exchange`
+(bilinear: fine for first-order use); :func:`on_atlas` exchanges and applies. Outputs are zero at
+cells outside ``chart.inside``.
 
 Arrays are indexed ``[iy, ix]``: axis 1 is ``x`` (``u``, spacing ``hx``), axis 0 is ``y``
 (``v``, spacing ``hy``).
@@ -29,6 +31,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
+from scipy import ndimage
 
 from corticonf.grid import ChartAtlas, ChartGrid
 
@@ -52,6 +55,7 @@ __all__ = [
     "surface_integral",
     "christoffel",
     "covariant_derivative",
+    "exchange",
     "on_atlas",
 ]
 
@@ -644,13 +648,65 @@ def covariant_derivative(
 # ---------------------------------------------------------------------------- atlases
 
 
+def exchange(atlas: ChartAtlas, fields: Sequence[np.ndarray], order: int = 3) -> list[np.ndarray]:
+    """Refresh the overlap ring of a two-chart sphere atlas by spline interpolation.
+
+    Same plan as :meth:`ChartAtlas.exchange` (north ring ``1 < |z| <= overlap`` read from the
+    south chart's owned cells at ``w = 1/z`` and vice versa) but with cubic-spline rather than
+    bilinear interpolation. Why: a second-order operator divides the ghost values by ``h^2``;
+    bilinear interpolation errs by ``O(h^2)``, which leaves an ``O(1)`` error in ``Delta_M`` on
+    the cells next to the seam ``|z| = 1`` (measured: 12-16 % for ``Y_2..Y_4`` at every
+    resolution). Cubic splines err by ``O(h^4)`` and keep the scheme second order. Other atlas
+    kinds are returned unchanged (copied).
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+    fields : list of (ny, nx) ndarray
+        One field per chart.
+    order : int, optional
+        Spline order for :func:`scipy.ndimage.map_coordinates` (1 reproduces
+        :meth:`ChartAtlas.exchange`).
+
+    Returns
+    -------
+    list of (ny, nx) ndarray
+        New arrays; the inputs are not modified.
+    """
+    if len(fields) != len(atlas.charts):
+        raise ValueError(f"atlas has {len(atlas.charts)} charts but got {len(fields)} fields")
+    fields = [
+        _check_field(f, c, f"fields[{k}]")
+        for k, (f, c) in enumerate(zip(fields, atlas.charts, strict=True))
+    ]
+    out = [f.copy() for f in fields]
+    if atlas.kind != "sphere":
+        return out
+    for me, other in ((0, 1), (1, 0)):
+        c, o = atlas.charts[me], atlas.charts[other]
+        ring = c.inside & ~c.owned
+        U, V = c.centres()
+        w = 1.0 / (U[ring] + 1j * V[ring])
+        # cells of the other chart outside its `inside` hold arbitrary values; zero them so the
+        # global spline prefilter is not polluted by junk (their influence decays ~0.27^k)
+        src = np.where(o.inside, fields[other], 0.0)
+        out[me][ring] = ndimage.map_coordinates(
+            src,
+            o.fractional_index(w.real, w.imag),
+            order=order,
+            mode="nearest",
+            prefilter=order > 1,
+        )
+    return out
+
+
 def on_atlas(
     op: Callable[..., np.ndarray],
     atlas: ChartAtlas,
     fields: Sequence[np.ndarray],
     **kwargs,
 ) -> list[np.ndarray]:
-    """Exchange the overlap of a multi-chart atlas, then apply a scalar operator per chart.
+    """Exchange the overlap of a multi-chart atlas (:func:`exchange`), then apply ``op`` per chart.
 
     Parameters
     ----------
@@ -668,5 +724,5 @@ def on_atlas(
     """
     if len(fields) != len(atlas.charts):
         raise ValueError(f"atlas has {len(atlas.charts)} charts but got {len(fields)} fields")
-    fields = atlas.exchange([np.asarray(f, dtype=np.float64) for f in fields])
+    fields = exchange(atlas, fields)
     return [op(f, c, **kwargs) for f, c in zip(fields, atlas.charts, strict=True)]

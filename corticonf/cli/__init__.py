@@ -22,6 +22,7 @@ STAGES = [
     "convert",
     "untrusted",
     "describe",
+    "clean",
     "curvature",
 ]
 

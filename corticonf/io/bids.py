@@ -9,7 +9,6 @@ from corticonf import __version__
 from corticonf.io.atomic import write_json
 
 _LABEL = re.compile(r"^[A-Za-z0-9]+$")
-CODE_URL = "https://pypi.org/project/corticonf/"
 
 
 def bids_label(text: str) -> str:
@@ -51,7 +50,7 @@ def write_dataset_description(root: str | os.PathLike, sources: list[str] | None
         "Name": "corticonf derivatives",
         "BIDSVersion": "1.9.0",
         "DatasetType": "derivative",
-        "GeneratedBy": [{"Name": "corticonf", "Version": __version__, "CodeURL": CODE_URL}],
+        "GeneratedBy": [{"Name": "corticonf", "Version": __version__}],
     }
     if sources:
         payload["SourceDatasets"] = [{"URL": s} for s in sources]

@@ -294,7 +294,8 @@ def render_views(
     views : sequence of str
         Names from :data:`VIEWS`.
     size : int
-        Output width of one view in pixels; the height follows the mesh's aspect.
+        Pixels spanned by the mesh's largest extent; every view uses the same scale, so each
+        view's width and height follow its projected extent.
     ssaa : int
         Supersampling factor per axis (anti-aliasing); 1 disables it.
     ambient : float
@@ -317,15 +318,20 @@ def render_views(
     if cull is None:
         cull = _is_closed(F)
     fn, vn = _vertex_normals(V, F)
+    # one mm-per-pixel for all views, so the views of a figure are to the same scale
+    pad = 1.03
+    mm = float(np.ptp(V, axis=0).max()) * pad / size
     out = {}
     for view in views:
         d, up = camera(view, hemi)
         right, true_up = _frame(d, up)
         X, Y = V @ right, V @ true_up
-        aspect = (np.ptp(Y) + 1e-9) / (np.ptp(X) + 1e-9)
-        w = size * ssaa
-        h = int(np.clip(round(size * aspect), 8, 2 * size)) * ssaa
-        raster = rasterize(V, F, d, up, w, h, cull=cull, face_normals=fn)
+        w = max(int(np.ceil(np.ptp(X) * pad / mm)), 8) * ssaa
+        h = max(int(np.ceil(np.ptp(Y) * pad / mm)), 8) * ssaa
+        cx, cy = (X.max() + X.min()) / 2, (Y.max() + Y.min()) / 2
+        hw, hh = w / ssaa * mm / 2, h / ssaa * mm / 2
+        bounds = (cx - hw, cx + hw, cy - hh, cy + hh)
+        raster = rasterize(V, F, d, up, w, h, bounds=bounds, cull=cull, face_normals=fn)
         n = interpolate(raster, F, vn)
         lam = np.abs(np.einsum("ijk,k->ij", np.nan_to_num(n), -d))
         shade = ambient + (1 - ambient) * np.clip(lam, 0, 1)
