@@ -18,6 +18,7 @@ validate(config, os.path.join(workflow.basedir, "workflow", "schemas", "config.s
 include: "workflow/rules/common.smk"
 include: "workflow/rules/inputs.smk"
 include: "workflow/rules/surface.smk"
+include: "workflow/rules/models.smk"
 include: "workflow/rules/qc.smk"
 
 

@@ -349,6 +349,15 @@ def clean_surface(
             + ")",
         )
 
+    # put the cleaned vertices in input order (copies made by a split, then vertices with no
+    # origin, last): vcg may leave the original index on either side of a split
+    key = np.where((vq >= 0) & (vq < n_in), vq, n_in + np.arange(len(vq)))
+    order = np.argsort(key, kind="stable")
+    if not np.array_equal(order, np.arange(len(order))):
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        V, vq, F = V[order], vq[order], rank[F]
+
     # exact input coordinates wherever a vertex has an origin (pymeshlab's copy is the same
     # double, but this makes "unchanged" independent of the round trip)
     has_origin = (vq >= 0) & (vq < n_in)

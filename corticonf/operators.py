@@ -53,6 +53,8 @@ __all__ = [
     "dirac",
     "level_set_length",
     "surface_integral",
+    "partition_of_unity",
+    "integrate",
     "christoffel",
     "covariant_derivative",
     "exchange",
@@ -533,7 +535,9 @@ def dirac(psi: np.ndarray, eps: float) -> np.ndarray:
     return np.where(np.abs(x) < 1.0, (1.0 + np.cos(np.pi * x)) / (2.0 * eps), 0.0)
 
 
-def level_set_length(psi: np.ndarray, chart: ChartGrid, eps: float) -> float:
+def level_set_length(
+    psi: np.ndarray, chart: ChartGrid, eps: float, weight: np.ndarray | None = None
+) -> float:
     """Length of ``{psi = 0}`` on this chart's owned cells by the co-area formula (eq. 3).
 
     ``L = int_M delta(psi) |grad_M psi|_M dS = int sqrt(lam) delta_eps(psi) |grad psi| dx dy``
@@ -548,6 +552,8 @@ def level_set_length(psi: np.ndarray, chart: ChartGrid, eps: float) -> float:
     eps : float
         Half-width of the smoothed delta in units of ``psi``; choose it so that it spans
         about 2-3 cells, i.e. ``eps ~ 2.5 h |grad psi|``.
+    weight : (ny, nx) ndarray, optional
+        Quadrature weights (see :func:`surface_integral`); default: owned cells.
 
     Returns
     -------
@@ -556,26 +562,101 @@ def level_set_length(psi: np.ndarray, chart: ChartGrid, eps: float) -> float:
     """
     psi = _check_field(psi, chart, "psi")
     fx, fy = gradient(psi, chart)
-    density = np.sqrt(chart.lam) * dirac(psi, eps) * np.hypot(fx, fy)
-    return float(np.sum(density[chart.owned]) * chart.hx * chart.hy)
+    # int delta |grad_M psi|_M dS with |grad_M psi|_M dS = sqrt(lam) |grad psi| dx dy
+    return surface_integral(dirac(psi, eps) * np.hypot(fx, fy) / np.sqrt(chart.lam), chart, weight)
 
 
-def surface_integral(f: np.ndarray, chart: ChartGrid) -> float:
-    """Surface integral ``int f dS = sum f lam hx hy`` over this chart's owned cells.
+def surface_integral(f: np.ndarray, chart: ChartGrid, weight: np.ndarray | None = None) -> float:
+    """Surface integral ``int f dS = sum f lam hx hy`` over this chart (``dS = lam dx dy``).
 
-    ``dS = lam dx dy`` (section 3.2). :meth:`ChartAtlas.integrate` sums it over charts.
+    Without ``weight`` the sum runs over the chart's owned cells, as
+    :meth:`ChartAtlas.integrate` does per chart. With ``weight`` (a partition of unity from
+    :func:`partition_of_unity`) it is ``sum w f lam hx hy`` over ``inside``: smooth weights
+    avoid the ``O(h)`` staircase error of the sharp ``|z| <= 1`` cut.
 
     Parameters
     ----------
     f : (ny, nx) ndarray
     chart : ChartGrid
+    weight : (ny, nx) ndarray, optional
+        Quadrature weights in [0, 1].
 
     Returns
     -------
     float
     """
     f = _check_field(f, chart)
-    return float(np.sum(f[chart.owned] * chart.lam[chart.owned]) * chart.hx * chart.hy)
+    if weight is None:
+        sel = chart.owned
+        return float(np.sum(f[sel] * chart.lam[sel]) * chart.hx * chart.hy)
+    weight = _check_field(weight, chart, "weight")
+    sel = chart.inside
+    return float(np.sum((weight * f * chart.lam)[sel]) * chart.hx * chart.hy)
+
+
+def partition_of_unity(atlas: ChartAtlas, blend: float = 1.15) -> list[np.ndarray]:
+    """Smooth quadrature weights, one field per chart, that sum to 1 at every surface point.
+
+    Sphere atlas: the north weight is ``cos^2(pi s / 2)`` with
+    ``s = (log|z| + log b) / (2 log b)`` clipped to [0, 1] (``b = blend``), so it is 1 for
+    ``|z| <= 1/b``, 0 for ``|z| >= b``, and the south weight at the same point (``|w| = 1/|z|``)
+    is its complement. ``blend`` must stay below the atlas overlap so that the cells next to the
+    edge of ``inside`` (where Neumann ghosts spoil derivatives) carry no weight. Other atlas
+    kinds: the ``owned`` masks as floats.
+
+    Integrals with these weights (:func:`integrate`) are spectrally accurate for smooth
+    integrands; the discrete integration by parts (eq. 9) and Green formula (eq. 10) then
+    converge at second order instead of being limited by the ``O(h)`` cut at ``|z| = 1``.
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+    blend : float, optional
+        Outer radius of the blend ring, ``1 < blend < overlap``.
+
+    Returns
+    -------
+    list of (ny, nx) ndarray
+    """
+    if atlas.kind != "sphere":
+        return [c.owned.astype(np.float64) for c in atlas.charts]
+    if not blend > 1.0:
+        raise ValueError(f"blend must be > 1, got {blend}")
+    out = []
+    a = np.log(blend)
+    for c in atlas.charts:
+        U, V = c.centres()
+        r = np.hypot(U, V)
+        if np.any(r[~c.inside] < blend) or not np.all(c.inside[r <= blend]):
+            raise ValueError(f"blend {blend} reaches past chart {c.name!r}'s inside region")
+        t = np.log(np.maximum(r, np.finfo(float).tiny))
+        s = np.clip((t + a) / (2.0 * a), 0.0, 1.0)
+        out.append(np.where(c.inside, np.cos(0.5 * np.pi * s) ** 2, 0.0))
+    return out
+
+
+def integrate(atlas: ChartAtlas, fields: Sequence[np.ndarray], blend: float = 1.15) -> float:
+    """Surface integral ``int_M f dS`` over a whole atlas with :func:`partition_of_unity`.
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+    fields : list of (ny, nx) ndarray
+        One field per chart (values in each chart's overlap must agree, e.g. after
+        :func:`exchange`).
+    blend : float, optional
+        See :func:`partition_of_unity`.
+
+    Returns
+    -------
+    float
+    """
+    if len(fields) != len(atlas.charts):
+        raise ValueError(f"atlas has {len(atlas.charts)} charts but got {len(fields)} fields")
+    weights = partition_of_unity(atlas, blend)
+    return sum(
+        surface_integral(f, c, w) for f, c, w in zip(fields, atlas.charts, weights, strict=True)
+    )
 
 
 # ------------------------------------------------------------------- vector calculus

@@ -94,6 +94,12 @@ def load_map(path: str | os.PathLike, n_vertices: int | None = None) -> np.ndarr
             values = np.load(path, allow_pickle=False)
         except Exception as exc:
             raise SurfaceInputError(path, f"unreadable .npy file: {exc}") from exc
+        if values.ndim != 1 and not (values.ndim == 2 and 1 in values.shape):
+            raise SurfaceInputError(
+                path, f"expected one value per vertex, got an array of shape {values.shape}"
+            )
+        if not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
+            raise SurfaceInputError(path, f"expected numbers, got dtype {values.dtype}")
     else:
         values = freesurfer.read_morph(path)
     values = np.asarray(values, dtype=np.float64).ravel()

@@ -50,9 +50,19 @@ def read_morph(path: str | os.PathLike) -> np.ndarray:
     if magic(path) != MORPH_MAGIC:
         raise SurfaceInputError(path, "not a FreeSurfer morphometry file (bad magic number)")
     try:
+        with open(path, "rb") as fh:
+            fh.seek(3)
+            header = np.fromfile(fh, ">i4", 3)
         values = nfs.read_morph_data(path)
     except Exception as exc:
         raise SurfaceInputError(path, f"unreadable FreeSurfer morphometry file: {exc}") from exc
+    # nibabel silently returns fewer values for a truncated file
+    if len(header) < 3 or values.shape[0] != header[0]:
+        raise SurfaceInputError(
+            path,
+            f"truncated FreeSurfer morphometry file: header says "
+            f"{int(header[0]) if len(header) else '?'} values, found {values.shape[0]}",
+        )
     return np.asarray(values, dtype=np.float64)
 
 
@@ -63,6 +73,30 @@ def write_morph(path: str | os.PathLike, values: np.ndarray) -> None:
 
 def read_label(path: str | os.PathLike) -> np.ndarray:
     """Vertex indices listed in a FreeSurfer ``.label`` file."""
+    # nibabel skips the two header lines unchecked, so any text file would read as an empty
+    # label: check the count line and the rows first
+    try:
+        with open(path, encoding="ascii") as fh:
+            lines = [ln for ln in fh.read().splitlines() if ln.strip()]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SurfaceInputError(path, f"unreadable FreeSurfer label file: {exc}") from exc
+    try:
+        count = int(lines[1].split()[0]) if len(lines) >= 2 else -1
+    except ValueError:
+        count = -1
+    if count < 0:
+        raise SurfaceInputError(
+            path, "not a FreeSurfer label file (second line must be the vertex count)"
+        )
+    rows = lines[2:]
+    if len(rows) != count or any(len(r.split()) != 5 for r in rows):
+        raise SurfaceInputError(
+            path,
+            f"malformed FreeSurfer label file: header says {count} vertices, found "
+            f"{len(rows)} rows (each must be 'vertex x y z value')",
+        )
+    if count == 0:
+        return np.zeros(0, dtype=np.int64)
     try:
         return np.asarray(nfs.read_label(path), dtype=np.int64)
     except Exception as exc:

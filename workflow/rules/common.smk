@@ -1,23 +1,26 @@
 # Paths, wildcards and input lookups shared by every rule. Wiring only: all numerics live in
 # the corticonf package and run through its command line.
 import json
+import os
 import sys
 
-OUT = config["output_dir"].rstrip("/") or "."
-REPORTS = config["report_dir"].rstrip("/") or "."
+OUT = os.path.normpath(config["output_dir"])
+REPORTS = os.path.normpath(config["report_dir"])
 # the same interpreter that runs Snakemake, so rules never pick up another corticonf on PATH
 CORTICONF = f'"{sys.executable}" -m corticonf'
 SAMPLE_MODE = not config["freesurfer_dir"] and not config["bids_dir"]
 SAMPLE_DIR = f"{OUT}/sourcedata/freesurfer"
+FAILURES = f"{OUT}/failures"
+ENV = "../envs/corticonf.yaml"
 SAMPLE_SUBJECT = "sample"
 
 wildcard_constraints:
     subject="[A-Za-z0-9]+",
     hemi="[LR]",
 
-ANAT = OUT + "/sub-{subject}/anat/sub-{subject}_hemi-{hemi}"
-LOG = OUT + "/logs/{rule}/sub-{subject}_hemi-{hemi}.log"
-BENCH = OUT + "/benchmarks/{rule}/sub-{subject}_hemi-{hemi}.tsv"
+ANAT = f"{OUT}/sub-{{subject}}/anat/sub-{{subject}}_hemi-{{hemi}}"
+LOG = f"{OUT}/logs/{{rule}}/sub-{{subject}}_hemi-{{hemi}}.log"
+BENCH = f"{OUT}/benchmarks/{{rule}}/sub-{{subject}}_hemi-{{hemi}}.tsv"
 
 
 def deriv(desc_suffix):
@@ -80,6 +83,9 @@ def hemi_outputs(subject, hemi):
             "desc-clean_white.surf.gii",
             "desc-mean_curv.shape.gii",
             "desc-conformal_param.npz",
+            "desc-inpainted_curv.shape.gii",
+            "desc-rof_curv.shape.gii",
+            "desc-sulci_mask.label.gii",
         )
     ]
     for kind in ("curv", "sulc"):
@@ -95,3 +101,24 @@ def subject_pages():
 
 def all_targets(wildcards):
     return subject_pages() + [f"{REPORTS}/summary.html", f"{OUT}/dataset_description.json"]
+
+
+def validate_source(wildcards):
+    if SAMPLE_MODE:
+        return f"--freesurfer-dir '{SAMPLE_DIR}'"
+    if config["freesurfer_dir"]:
+        return f"--freesurfer-dir '{config['freesurfer_dir']}'"
+    return f"--bids-dir '{config['bids_dir']}'"
+
+
+def validate_filters(wildcards):
+    parts = []
+    if config["subjects"]:
+        parts.append("--subjects " + " ".join(config["subjects"]))
+    parts.append("--hemispheres " + " ".join(config["hemispheres"]))
+    return " ".join(parts)
+
+
+def subject_inputs(wildcards):
+    hemis = sorted(e["hemi"] for e in good_inputs() if e["subject"] == wildcards.subject)
+    return [p for h in hemis for p in hemi_outputs(wildcards.subject, h)]

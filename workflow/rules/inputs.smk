@@ -9,74 +9,72 @@ localrules:
 
 rule sample:
     output:
-        white=expand(
-            SAMPLE_DIR + "/sub-" + SAMPLE_SUBJECT + "/surf/{h}.{f}",
+        expand(
+            f"{SAMPLE_DIR}/sub-{SAMPLE_SUBJECT}/surf/{{h}}.{{f}}",
             h=["lh", "rh"],
             f=["white", "curv", "sulc"],
         ),
+    params:
+        cli=CORTICONF,
+        # <subjects_dir>/sub-sample/surf/lh.white -> <subjects_dir>
+        subjects_dir=lambda wc, output: os.path.dirname(os.path.dirname(os.path.dirname(output[0]))),
     log:
-        OUT + "/logs/sample.log",
+        f"{OUT}/logs/sample.log",
     benchmark:
-        OUT + "/benchmarks/sample.tsv"
+        f"{OUT}/benchmarks/sample.tsv"
+    conda:
+        ENV
     threads: 1
     resources:
         mem_mb=1000,
         runtime=5,
     shell:
-        "{CORTICONF} sample -o {SAMPLE_DIR} > {log} 2>&1"
-
-
-def validate_source(wildcards):
-    if SAMPLE_MODE:
-        return f"--freesurfer-dir '{SAMPLE_DIR}'"
-    if config["freesurfer_dir"]:
-        return f"--freesurfer-dir '{config['freesurfer_dir']}'"
-    return f"--bids-dir '{config['bids_dir']}'"
-
-
-def validate_filters(wildcards):
-    parts = []
-    if config["subjects"]:
-        parts.append("--subjects " + " ".join(config["subjects"]))
-    parts.append("--hemispheres " + " ".join(config["hemispheres"]))
-    return " ".join(parts)
+        "{params.cli} sample -o {params.subjects_dir} > {log} 2>&1"
 
 
 checkpoint validate:
     input:
         rules.sample.output if SAMPLE_MODE else [],
     output:
-        table=OUT + "/inputs.json",
+        table=f"{OUT}/inputs.json",
     params:
+        cli=CORTICONF,
         source=validate_source,
         filters=validate_filters,
-        failures=OUT + "/failures",
+        failures=FAILURES,
     log:
-        OUT + "/logs/validate.log",
+        f"{OUT}/logs/validate.log",
     benchmark:
-        OUT + "/benchmarks/validate.tsv"
+        f"{OUT}/benchmarks/validate.tsv"
+    conda:
+        ENV
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
     shell:
-        "{CORTICONF} validate {params.source} {params.filters} "
+        "{params.cli} validate {params.source} {params.filters} "
         "-o {output.table} --failures {params.failures} > {log} 2>&1"
 
 
 rule dataset_description:
     output:
-        OUT + "/dataset_description.json",
+        f"{OUT}/dataset_description.json",
+    params:
+        cli=CORTICONF,
+        root=lambda wc, output: os.path.dirname(output[0]),
     log:
-        OUT + "/logs/dataset_description.log",
+        f"{OUT}/logs/dataset_description.log",
     benchmark:
-        OUT + "/benchmarks/dataset_description.tsv"
+        f"{OUT}/benchmarks/dataset_description.tsv"
+    conda:
+        ENV
     threads: 1
     resources:
         mem_mb=200,
         runtime=1,
     shell:
-        "{CORTICONF} describe -o {OUT} > {log} 2>&1"
+        "{params.cli} describe -o {params.root} > {log} 2>&1"
 
 
 rule reference_map:
@@ -86,13 +84,17 @@ rule reference_map:
         deriv("desc-freesurfer_{kind}.shape.gii"),
     wildcard_constraints:
         kind="curv|sulc",
+    params:
+        cli=CORTICONF,
     log:
-        OUT + "/logs/reference_map/sub-{subject}_hemi-{hemi}_{kind}.log",
+        f"{OUT}/logs/reference_map/sub-{{subject}}_hemi-{{hemi}}_{{kind}}.log",
     benchmark:
-        OUT + "/benchmarks/reference_map/sub-{subject}_hemi-{hemi}_{kind}.tsv"
+        f"{OUT}/benchmarks/reference_map/sub-{{subject}}_hemi-{{hemi}}_{{kind}}.tsv"
+    conda:
+        ENV
     threads: 1
     resources:
         mem_mb=500,
         runtime=2,
     shell:
-        "{CORTICONF} convert {input} -o {output} --kind map --hemi {wildcards.hemi} > {log} 2>&1"
+        "{params.cli} convert {input} -o {output} --kind map --hemi {wildcards.hemi} > {log} 2>&1"

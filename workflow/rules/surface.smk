@@ -9,8 +9,11 @@ rule clean:
         report=deriv("desc-clean_white.json"),
         vertex_map=deriv("desc-clean_vertexmap.npz"),
     params:
+        cli=CORTICONF,
         holes=config["clean"]["max_hole_edges"],
         pieces=config["clean"]["min_component_fraction"],
+    conda:
+        ENV
     log:
         log_path("clean"),
     benchmark:
@@ -22,7 +25,7 @@ rule clean:
         mem_mb=2000,
         runtime=10,
     shell:
-        "{CORTICONF} clean {input} -o {output.surface} --report {output.report} "
+        "{params.cli} clean {input} -o {output.surface} --report {output.report} "
         "--vertex-map {output.vertex_map} --max-hole-edges {params.holes} "
         "--min-component-fraction {params.pieces} > {log} 2>&1"
 
@@ -36,8 +39,11 @@ rule curvature:
         curv=deriv("desc-mean_curv.shape.gii"),
         report=deriv("desc-mean_curv.json"),
     params:
+        cli=CORTICONF,
         steps=config["curvature"]["smoothing_steps"],
         reference=reference_flag("--reference-curv", "curv"),
+    conda:
+        ENV
     log:
         log_path("curvature"),
     benchmark:
@@ -49,7 +55,7 @@ rule curvature:
         mem_mb=2000,
         runtime=10,
     shell:
-        "{CORTICONF} curvature {input.surface} -o {output.curv} --report {output.report} "
+        "{params.cli} curvature {input.surface} -o {output.curv} --report {output.report} "
         "--vertex-map {input.vertex_map} --smoothing-steps {params.steps} "
         "{params.reference} > {log} 2>&1"
 
@@ -61,7 +67,10 @@ rule parametrize:
         param=deriv("desc-conformal_param.npz"),
         report=deriv("desc-conformal_param.json"),
     params:
+        cli=CORTICONF,
         method=config["parametrize"]["method"],
+    conda:
+        ENV
     log:
         log_path("parametrize"),
     benchmark:
@@ -73,5 +82,5 @@ rule parametrize:
         mem_mb=4000,
         runtime=30,
     shell:
-        "{CORTICONF} parametrize {input.surface} -o {output.param} --report {output.report} "
+        "{params.cli} parametrize {input.surface} -o {output.param} --report {output.report} "
         "--method {params.method} > {log} 2>&1"

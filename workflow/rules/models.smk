@@ -1,0 +1,119 @@
+# PDE models on the conformal charts: CDD inpainting of untrusted curvature, ROF denoising,
+# Chan-Vese sulci.
+
+
+rule untrusted:
+    input:
+        curv=rules.curvature.output.curv,
+        vertex_map=rules.clean.output.vertex_map,
+    output:
+        mask=deriv("desc-untrusted_mask.label.gii"),
+        report=deriv("desc-untrusted_mask.json"),
+    params:
+        cli=CORTICONF,
+        z=config["untrusted"]["z_threshold"],
+    conda:
+        ENV
+    log:
+        log_path("untrusted"),
+    benchmark:
+        bench_path("untrusted")
+    group:
+        "subject"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "{params.cli} untrusted {input.curv} -o {output.mask} --report {output.report} "
+        "--vertex-map {input.vertex_map} --z-threshold {params.z} > {log} 2>&1"
+
+
+rule inpaint:
+    input:
+        surface=rules.clean.output.surface,
+        curv=rules.curvature.output.curv,
+        param=rules.parametrize.output.param,
+        region=rules.untrusted.output.mask,
+        vertex_map=rules.clean.output.vertex_map,
+    output:
+        curv=deriv("desc-inpainted_curv.shape.gii"),
+        report=deriv("desc-inpainted_curv.json"),
+    params:
+        cli=CORTICONF,
+    conda:
+        ENV
+    log:
+        log_path("inpaint"),
+    benchmark:
+        bench_path("inpaint")
+    group:
+        "subject"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=15,
+    shell:
+        "{params.cli} inpaint {input.surface} {input.curv} --param {input.param} "
+        "--region {input.region} -o {output.curv} --report {output.report} "
+        "--vertex-map {input.vertex_map} > {log} 2>&1"
+
+
+rule denoise:
+    input:
+        surface=rules.clean.output.surface,
+        curv=rules.inpaint.output.curv,
+        param=rules.parametrize.output.param,
+        vertex_map=rules.clean.output.vertex_map,
+    output:
+        curv=deriv("desc-rof_curv.shape.gii"),
+        report=deriv("desc-rof_curv.json"),
+    params:
+        cli=CORTICONF,
+    conda:
+        ENV
+    log:
+        log_path("denoise"),
+    benchmark:
+        bench_path("denoise")
+    group:
+        "subject"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=15,
+    shell:
+        "{params.cli} denoise {input.surface} {input.curv} --param {input.param} "
+        "-o {output.curv} --report {output.report} --vertex-map {input.vertex_map} > {log} 2>&1"
+
+
+rule sulci:
+    input:
+        surface=rules.clean.output.surface,
+        curv=rules.denoise.output.curv,
+        param=rules.parametrize.output.param,
+        vertex_map=rules.clean.output.vertex_map,
+        reference=reference("sulc"),
+    output:
+        mask=deriv("desc-sulci_mask.label.gii"),
+        levelset=deriv("desc-sulci_levelset.shape.gii"),
+        report=deriv("desc-sulci_mask.json"),
+    params:
+        cli=CORTICONF,
+        reference=reference_flag("--reference-sulc", "sulc"),
+    conda:
+        ENV
+    log:
+        log_path("sulci"),
+    benchmark:
+        bench_path("sulci")
+    group:
+        "subject"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=15,
+    shell:
+        "{params.cli} sulci {input.surface} {input.curv} --param {input.param} "
+        "-o {output.mask} --levelset {output.levelset} --report {output.report} "
+        "--vertex-map {input.vertex_map} {params.reference} > {log} 2>&1"
