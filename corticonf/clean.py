@@ -362,6 +362,9 @@ def clean_surface(
     # double, but this makes "unchanged" independent of the round trip)
     has_origin = (vq >= 0) & (vq < n_in)
     vq = np.where(has_origin, vq, -1)
+    if not np.array_equal(V[has_origin], V_in[vq[has_origin]]):  # pragma: no cover
+        # no filter used here moves a vertex, so a mismatch means the identity was lost
+        raise RuntimeError("pymeshlab lost track of vertex identity during cleaning")
     V = V.copy()
     V[has_origin] = V_in[vq[has_origin]]
 

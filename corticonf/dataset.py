@@ -83,7 +83,9 @@ def discover_freesurfer(
     return found
 
 
-_BIDS_WHITE = re.compile(r"^(sub-[A-Za-z0-9]+)(_ses-[A-Za-z0-9]+)?_.*hemi-([LR])_.*?(white|wm)\.surf\.gii$")
+_BIDS_WHITE = re.compile(
+    r"^(sub-[A-Za-z0-9]+)(_ses-[A-Za-z0-9]+)?_.*hemi-([LR])_.*?(white|wm)\.surf\.gii$"
+)
 
 
 def discover_bids(

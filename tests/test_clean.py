@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from corticonf.clean import clean_surface
+from corticonf.clean import _Pipeline, clean_surface
 from corticonf.cli import main
 from corticonf.errors import SurfaceInputError
 from corticonf.io import load_surface, save_surface
@@ -63,6 +63,7 @@ def test_clean_input_comes_out_unchanged(which, request):
     surface = Surface(V, F, path=f"{which}.surf.gii", meta={"hemi": "L"})
     result = clean_surface(surface)
     assert result.report["unchanged"] is True
+    assert result.surface is surface
     assert nonzero(result.report) == {}
     assert np.array_equal(result.surface.vertices, V)
     assert np.array_equal(result.surface.faces, F)
@@ -365,6 +366,42 @@ def test_vertex_map_round_trip_with_many_defects(fs5):
     assert np.array_equal(vm.to_clean(V2), Vc)
     assert vm.dropped.sum() == 1 + 1 + len(Vb)
     assert signed_volume(Vc, result.surface.faces) > 0
+
+
+def test_identity_survives_every_filter(fs5):
+    # replay the filters the cleaning used on a mesh with every defect, checking after each
+    # one that vertex and face qualities still name the right input elements
+    V, F = fs5
+    F2 = F.copy()
+    users = np.flatnonzero((F == 500).any(axis=1))[:2]
+    F2[users] = np.where(F2[users] == 500, len(V), F2[users])  # duplicate vertex
+    F2[50] = F2[50, ::-1]  # flipped face
+    fin = [[int(F[7, 0]), int(F[7, 1]), len(V) + 1]]  # non-manifold edge
+    V2 = np.vstack([V, V[500], V[F[7, 0]] + 5.0, [[0.0, 0.0, 0.0]]])
+    F2 = np.vstack([np.delete(F2, [2000], axis=0), F2[[10]], fin])  # hole, duplicate face
+    result = clean_surface(Surface(V2, F2))
+    used = {step["filter"] for step in result.report["steps"]}
+    assert {
+        "meshing_remove_duplicate_vertices",
+        "meshing_remove_duplicate_faces",
+        "meshing_repair_non_manifold_edges",
+        "meshing_remove_connected_component_by_face_number",
+        "meshing_re_orient_faces_coherently",
+        "meshing_close_holes",
+    } <= used
+    w = np.array([0.3, 0.5, 0.7])
+    pipe = _Pipeline(V2, F2)
+    for step in result.report["steps"]:
+        pipe.apply(step["filter"], None, **step["parameters"])
+        Vp, Fp, vq, fq = pipe.arrays()
+        assert (vq >= 0).all(), step["filter"]
+        assert np.array_equal(Vp, V2[vq]), step["filter"]
+        old = fq >= 0
+        # same corner positions as the input face (a merge swaps a vertex for its exact twin)
+        assert np.array_equal(
+            np.sort(Vp[Fp[old]] @ w, axis=1), np.sort(V2[F2[fq[old]]] @ w, axis=1)
+        )
+    assert (fq < 0).sum() == 1  # the one face that closed the hole is new
 
 
 def test_everything_removed_names_the_file():

@@ -80,9 +80,20 @@ def test_validate_cli_writes_table_and_failures(tmp_path, sphere):
     (bad / "lh.white").write_text("not a surface")
     out = tmp_path / "inputs.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "corticonf", "validate", "--freesurfer-dir",
-         str(tmp_path / "subjects"), "-o", str(out), "--failures", str(tmp_path / "failures")],
-        capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "corticonf",
+            "validate",
+            "--freesurfer-dir",
+            str(tmp_path / "subjects"),
+            "-o",
+            str(out),
+            "--failures",
+            str(tmp_path / "failures"),
+        ],
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 0, proc.stderr
     table = json.loads(out.read_text())["inputs"]

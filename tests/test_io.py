@@ -395,12 +395,16 @@ def _only(path: Path) -> list[str]:
 def test_failed_write_keeps_previous_file(tmp_path, monkeypatch, surf, values, name, module, attr):
     path = tmp_path / name
     write = save_surface if name in ("x.surf.gii", "lh.white") else save_map
-    data = surf if write is save_surface else values
-    write(path, data)
+    first, second = (
+        (surf, Surface(surf.vertices * 2, surf.faces))
+        if write is save_surface
+        else (values, values * 2)
+    )
+    write(path, first)
     before = path.read_bytes()
     _fail_inside(monkeypatch, module, attr)
     with pytest.raises(OSError, match="simulated"):
-        write(path, data if write is save_map else Surface(surf.vertices * 2, surf.faces))
+        write(path, second)
     assert path.read_bytes() == before
     assert _only(path) == [name]
 

@@ -33,8 +33,9 @@ def run(args) -> None:
             from corticonf.errors import SurfaceInputError
 
             raise SurfaceInputError(
-                args.map, f"map has {values.shape[0]} values but the vertex map expects "
-                f"{vmap.n_input} input vertices"
+                args.map,
+                f"map has {values.shape[0]} values but the vertex map expects "
+                f"{vmap.n_input} input vertices",
             )
         dropped = vmap.dropped
     mask = untrusted_vertices(values, dropped, args.z_threshold)
