@@ -1,12 +1,13 @@
 """Mesh cleaning with pymeshlab, keeping the exact input <-> cleaned vertex correspondence.
 
-The global conformal parametrization of Lui, Wang & Chan (2005) needs a closed, oriented,
-manifold triangle mesh: the harmonic one-forms of Sec. 3 (eqs. 3.1-3.4) are built from the
-cotangent Laplacian, which is only defined on edges shared by exactly two consistently oriented
-faces, and the genus that fixes the number of holomorphic one-forms follows from the Euler
-characteristic. :func:`clean_surface` repairs the defects that break those assumptions and
-records, for every vertex, where it came from, so that per-vertex results computed on the
-cleaned mesh can be written back in the input's vertex order (:class:`VertexMap`).
+The global conformal parametrization of Lui, Wang & Chan (2005, Sec. 3.1, Steps 1-5) needs a
+closed, oriented, manifold triangle mesh: the homology basis xi_1..xi_2g of Step 1 is counted
+by the genus, read off the Euler characteristic, and the harmonic 1-forms of Step 3
+(dw = 0, Delta w = 0, int_xi_i w_j = delta_ij) are built from the cotangent Laplacian, which is
+only defined on edges shared by exactly two consistently oriented faces.
+:func:`clean_surface` repairs the defects that break those assumptions and records, for every
+vertex, where it came from, so that per-vertex results computed on the cleaned mesh can be
+written back in the input's vertex order (:class:`VertexMap`).
 
 Vertex and face identity is carried through pymeshlab in the built-in per-vertex and per-face
 quality (a double in pymeshlab), set to ``index + 1`` so that 0 marks an element a filter
@@ -26,7 +27,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from corticonf.errors import SurfaceInputError
-from corticonf.surface import Surface, edges_of, face_areas, topology
+from corticonf.surface import Surface, face_areas, topology
 from corticonf.vertexmap import VertexMap
 
 __all__ = ["CleanResult", "clean_surface"]
@@ -68,6 +69,18 @@ def _components(n: int, F: np.ndarray) -> tuple[int, np.ndarray]:
     cols = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
     A = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     return connected_components(A, directed=False)
+
+
+def _edge_use(F: np.ndarray) -> np.ndarray:
+    """How many faces use each corner's edge, (3, m): row k is edge (k, k+1) of every face.
+
+    Edges are keyed as one int64 (lo * n + hi), which sorts far faster than unique rows.
+    """
+    n = int(F.max()) + 1 if F.size else 0
+    half = np.stack([F, np.roll(F, -1, axis=1)], axis=-1).transpose(1, 0, 2).reshape(-1, 2)
+    key = half.min(axis=1) * n + half.max(axis=1)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return counts[inverse].reshape(3, -1)
 
 
 def _canonical(F: np.ndarray) -> np.ndarray:
@@ -147,52 +160,69 @@ def _merge_targets(F_in: np.ndarray, F: np.ndarray, vq: np.ndarray, fq: np.ndarr
     return target
 
 
+def _roll_to_match(F: np.ndarray, ids: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Rotate rows of ``F`` whose corner ids ``ids`` are a rotation of ``target``'s to match."""
+    F = F.copy()
+    for k in (1, 2):
+        hit = (np.roll(ids, -k, axis=1) == target).all(axis=1)
+        F[hit] = np.roll(F[hit], -k, axis=1)
+    return F
+
+
 def _orient_outward(
-    V: np.ndarray, F: np.ndarray, fq: np.ndarray, F_ref: np.ndarray
-) -> tuple[np.ndarray, int]:
+    V: np.ndarray, F: np.ndarray, fq: np.ndarray, to_input: np.ndarray, F_ref: np.ndarray
+) -> tuple[np.ndarray, int, int]:
     """Flip whole components so that closed ones enclose a positive signed volume.
 
     An open component has no inside, so it keeps the orientation the (area-weighted) majority
     of its faces had in the input, which undoes an unlucky seed face in the coherent
-    re-orientation. ``F_ref`` is the input faces written in current vertex indices.
+    re-orientation. Orientation is compared in input vertex ids: ``to_input`` maps cleaned
+    vertices to input ones and ``F_ref`` holds the input faces with merged duplicates replaced
+    by their twins, so split copies and merges do not read as flips.
+
+    Returns
+    -------
+    F : the re-oriented faces, untouched faces in their input corner order
+    n_flipped_closed : closed components flipped to face outward
+    n_reoriented : faces whose orientation differs from their input face's
     """
     n_comp, labels = _components(len(V), F)
     face_comp = labels[F[:, 0]]
-    edges_half = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    _, inverse, counts = np.unique(edges_half, axis=0, return_inverse=True, return_counts=True)
-    boundary_face = (counts[inverse.ravel()] == 1).reshape(3, -1).any(axis=0)
+    boundary_face = (_edge_use(F) == 1).any(axis=0)
     open_comp = np.zeros(n_comp, dtype=bool)
     open_comp[face_comp[boundary_face]] = True
 
     centroid = np.zeros((n_comp, 3))
     np.add.at(centroid, labels, V)
-    centroid /= np.bincount(labels, minlength=n_comp)[:, None]
+    centroid /= np.maximum(np.bincount(labels, minlength=n_comp), 1)[:, None]
     P = V[F] - centroid[face_comp][:, None, :]
     vol = np.einsum("ij,ij->i", P[:, 0], np.cross(P[:, 1], P[:, 2])) / 6.0
     comp_vol = np.bincount(face_comp, weights=vol, minlength=n_comp)
 
+    rows = np.flatnonzero(fq >= 0)
+    ref = F_ref[fq[rows]]
+
+    def agreement(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cur = _canonical(to_input[F[rows]])
+        return (cur == _canonical(ref)).all(axis=1), (cur == _canonical(ref[:, ::-1])).all(axis=1)
+
+    agree, disagree = agreement(F)
     same = np.zeros(len(F))
-    has_ref = fq >= 0
-    ref = F_ref[fq[has_ref]]
-    cur = _canonical(F[has_ref])
-    agree = (cur == _canonical(ref)).all(axis=1)
-    disagree = (cur == _canonical(ref[:, ::-1])).all(axis=1)
-    same[has_ref] = face_areas(V, F[has_ref]) * (agree.astype(float) - disagree.astype(float))
+    same[rows] = face_areas(V, F[rows]) * (agree.astype(float) - disagree.astype(float))
     comp_same = np.bincount(face_comp, weights=same, minlength=n_comp)
 
     flip_comp = np.where(open_comp, comp_same < 0, comp_vol < 0)
     flip = flip_comp[face_comp]
     F = F.copy()
     F[flip] = F[flip][:, ::-1]
+    agree, disagree = agreement(F)
     # vcg flips a face by swapping two corners, which also rotates it; restore the input's
-    # corner order (or its reverse) so an untouched face comes out byte-identical
-    cur = _canonical(F[has_ref])
-    rows = np.flatnonzero(has_ref)
-    agree = (cur == _canonical(ref)).all(axis=1)
-    disagree = (cur == _canonical(ref[:, ::-1])).all(axis=1)
-    F[rows[agree]] = ref[agree]
-    F[rows[disagree]] = ref[disagree][:, ::-1]
-    return F, int(flip_comp.sum())
+    # corner order (or its reverse) so an untouched face comes out identical
+    ids = to_input[F[rows]]
+    target = np.where(disagree[:, None], ref[:, ::-1], ref)
+    F[rows] = _roll_to_match(F[rows], ids, target)
+    # undoing an unlucky seed on an open piece is not an outward flip, so count closed ones
+    return F, int((flip_comp & ~open_comp).sum()), int(disagree.sum())
 
 
 def clean_surface(
@@ -204,14 +234,16 @@ def clean_surface(
 ) -> CleanResult:
     """Repair a triangle mesh for the conformal pipeline and map its vertices.
 
-    The global conformal parametrization (Lui, Wang & Chan 2005, Sec. 3, eqs. 3.1-3.4) and the
+    The global conformal parametrization (Lui, Wang & Chan 2005, Sec. 3.1, Steps 1-5: homology
+    basis, harmonic 1-forms with dw = 0 and Delta w = 0, holomorphic 1-forms) and the
     Euler-characteristic genus it relies on assume a closed, oriented 2-manifold. In order,
     with pymeshlab filters: merge duplicate vertices (exactly equal coordinates), drop
     unreferenced vertices, duplicate faces (same vertex set in any order) and null (zero-area)
-    faces, remove faces on non-manifold edges, split non-manifold vertices, remove connected
-    components smaller than ``min_component_fraction`` of the largest (by face count),
-    re-orient faces coherently, close holes of at most ``max_hole_edges`` boundary edges, then
-    flip components so closed ones enclose a positive signed volume (outward normals).
+    faces, split non-manifold edges and vertices (a fin or a flap becomes its own piece),
+    remove connected components smaller than ``min_component_fraction`` of the largest (by
+    face count), re-orient faces coherently, close holes of at most ``max_hole_edges``
+    boundary edges, then flip components so closed ones enclose a positive signed volume
+    (outward normals; an open piece keeps its input majority orientation).
 
     Parameters
     ----------
@@ -286,7 +318,9 @@ def clean_surface(
     # component-size rule below, not an arbitrary face choice, decides what survives.
     # Splitting edges can pinch vertices, so edges go before vertices.
     _, F_e, _, _ = pipe.arrays()
-    n_nm_edges = int((edges_of(F_e)[1] > 2).sum()) if len(F_e) else 0
+    # an edge with c > 2 faces appears c times among the corners: count each edge once
+    use = _edge_use(F_e) if len(F_e) else np.zeros((3, 0))
+    n_nm_edges = int(np.rint(np.sum(1.0 / use[use > 2]))) if len(F_e) else 0
     changes["nonmanifold_edges_split"] = n_nm_edges
     if n_nm_edges:
         pipe.apply("meshing_repair_non_manifold_edges", path, method="Split Vertices")
@@ -323,7 +357,8 @@ def clean_surface(
     holes_closed = hole_faces = 0
     if max_hole_edges >= 3 and pipe.counts()[1] > 0:
         V_h, F_h, _, _ = pipe.arrays()
-        loops_before = topology(V_h, F_h)["n_boundary_loops"]
+        has_boundary = bool((_edge_use(F_h) == 1).any())
+        loops_before = topology(V_h, F_h)["n_boundary_loops"] if has_boundary else 0
         if loops_before:
             # vcg closes holes with strictly fewer edges than maxholesize
             step = pipe.apply(
@@ -358,15 +393,11 @@ def clean_surface(
         rank[order] = np.arange(len(order))
         V, vq, F = V[order], vq[order], rank[F]
 
-    # exact input coordinates wherever a vertex has an origin (pymeshlab's copy is the same
-    # double, but this makes "unchanged" independent of the round trip)
     has_origin = (vq >= 0) & (vq < n_in)
     vq = np.where(has_origin, vq, -1)
     if not np.array_equal(V[has_origin], V_in[vq[has_origin]]):  # pragma: no cover
         # no filter used here moves a vertex, so a mismatch means the identity was lost
         raise RuntimeError("pymeshlab lost track of vertex identity during cleaning")
-    V = V.copy()
-    V[has_origin] = V_in[vq[has_origin]]
 
     clean_to_input = vq.copy()
     if not has_origin.all():
@@ -387,11 +418,8 @@ def clean_surface(
 
     n_reoriented = n_comp_flipped = 0
     if repair_orientation:
-        F_ref = input_to_clean[F_in]
-        F, n_comp_flipped = _orient_outward(V, F, fq, F_ref)
-        has_ref = fq >= 0
-        cur = _canonical(F[has_ref])
-        n_reoriented = int((cur != _canonical(F_ref[fq[has_ref]])).any(axis=1).sum())
+        twin = np.where(merge_target >= 0, merge_target, np.arange(n_in))
+        F, n_comp_flipped, n_reoriented = _orient_outward(V, F, fq, clean_to_input, twin[F_in])
     changes["faces_reoriented"] = n_reoriented
     changes["components_flipped_outward"] = int(n_comp_flipped)
 

@@ -18,7 +18,8 @@ Mean curvature uses the cotangent mean-curvature normal of Meyer, Desbrun, Schro
   vertices of the same icosphere, because the cotangent weights integrate over Voronoi cells,
   not barycentric ones);
 - on the bundled fsaverage5 white surfaces it correlates with FreeSurfer's own ``curv``
-  (quadric fit plus neighbour averaging) at Pearson r = 0.95 after two averaging steps
+  (quadric fit plus neighbour averaging) at Pearson r = 0.950 (lh) and 0.945 (rh) after two
+  averaging steps
   (see ``reports/curvature_vs_freesurfer.md``).
 
 The mean-curvature normal is projected on the area-weighted vertex normal, which fixes the sign
@@ -71,13 +72,14 @@ def _vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 
 def _boundary_vertices(F: np.ndarray, n: int) -> np.ndarray:
-    edges, counts = np.unique(
-        np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1),
-        axis=0,
-        return_counts=True,
-    )
+    half = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    lo, hi = half.min(axis=1), half.max(axis=1)
+    # one int64 key per undirected edge: a 1-D unique is ~10x faster than unique(axis=0)
+    keys, counts = np.unique(lo * np.int64(n) + hi, return_counts=True)
+    edges = keys[counts == 1]
     boundary = np.zeros(n, dtype=bool)
-    boundary[edges[counts == 1].ravel()] = True
+    boundary[edges // n] = True
+    boundary[edges % n] = True
     return boundary
 
 

@@ -118,20 +118,24 @@ def pad(f: np.ndarray, chart: ChartGrid, width: int = 1) -> np.ndarray:
 
 
 def neighbours(
-    f: np.ndarray, chart: ChartGrid
+    f: np.ndarray, chart: ChartGrid, odd: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The four neighbour values of every cell, with the chart's boundary condition applied.
 
-    A neighbour outside ``chart.inside`` takes the centre cell's value (zero normal derivative,
-    i.e. homogeneous Neumann at the mask's edge); past the array edge the same holds unless the
-    chart is periodic, in which case indices wrap. This is the single place where the operators
-    of this module handle boundaries.
+    This is the single place where the operators of this module handle boundaries. A periodic
+    chart wraps. Otherwise a neighbour outside ``chart.inside`` or past the array edge is a
+    ghost cell: for a scalar (``odd=False``) it takes the centre cell's value, i.e. zero normal
+    derivative (homogeneous Neumann); for the normal component of a flux (``odd=True``) it takes
+    minus the centre value, i.e. zero flux through the face. The pair makes central differences
+    sum by parts exactly (discrete eq. 9 with ``<X, N> = 0`` on the boundary).
 
     Parameters
     ----------
     f : (ny, nx) ndarray
         Field on ``chart``.
     chart : ChartGrid
+    odd : bool, optional
+        Odd (flux) rather than even (scalar) ghost cells.
 
     Returns
     -------
@@ -142,14 +146,19 @@ def neighbours(
     p = pad(f, chart)
     east, west = p[1:-1, 2:], p[1:-1, :-2]
     north, south = p[2:, 1:-1], p[:-2, 1:-1]
-    if chart.inside.all():
+    all_inside = chart.inside.all()
+    if all_inside and (chart.periodic or not odd):
         return east, west, north, south
-    q = pad(chart.inside, chart)
+    if chart.periodic:
+        q = pad(chart.inside, chart)
+    else:
+        q = np.pad(chart.inside, 1, mode="constant", constant_values=False)
+    ghost = -f if odd else f
     return (
-        np.where(q[1:-1, 2:], east, f),
-        np.where(q[1:-1, :-2], west, f),
-        np.where(q[2:, 1:-1], north, f),
-        np.where(q[:-2, 1:-1], south, f),
+        np.where(q[1:-1, 2:], east, ghost),
+        np.where(q[1:-1, :-2], west, ghost),
+        np.where(q[2:, 1:-1], north, ghost),
+        np.where(q[:-2, 1:-1], south, ghost),
     )
 
 
@@ -280,8 +289,10 @@ def _check_vector(
 def divergence(X1: np.ndarray, X2: np.ndarray, chart: ChartGrid) -> np.ndarray:
     """Surface divergence ``div_M(X^1 d_x + X^2 d_y) = (1/lam) sum_i d_i(lam X^i)`` (eq. 7).
 
-    Central differences of the densities ``lam X^i`` with the boundary handling of
-    :func:`neighbours` (the density across a Neumann edge equals the centre's).
+    Central differences of the densities ``lam X^i``. At a non-periodic boundary the normal
+    component gets odd ghost cells (:func:`neighbours` with ``odd=True``): zero flux through
+    the boundary, so that ``sum lam div_M X`` over ``inside`` vanishes and the discrete
+    integration by parts against :func:`gradient` (eq. 9) is exact.
 
     Parameters
     ----------
@@ -296,8 +307,8 @@ def divergence(X1: np.ndarray, X2: np.ndarray, chart: ChartGrid) -> np.ndarray:
     """
     X1 = _check_field(X1, chart, "X1")
     X2 = _check_field(X2, chart, "X2")
-    e, w, _, _ = neighbours(chart.lam * X1, chart)
-    _, _, n, s = neighbours(chart.lam * X2, chart)
+    e, w, _, _ = neighbours(chart.lam * X1, chart, odd=True)
+    _, _, n, s = neighbours(chart.lam * X2, chart, odd=True)
     out = ((e - w) / (2.0 * chart.hx) + (n - s) / (2.0 * chart.hy)) / chart.lam
     return _mask_outside(out, chart)
 
@@ -309,7 +320,8 @@ def laplace_beltrami(f: np.ndarray, chart: ChartGrid) -> np.ndarray:
     """Laplace-Beltrami operator ``Delta_M f = (1/lam)(f_xx + f_yy)`` (paper eq. 8).
 
     Five-point stencil; at a Neumann edge the missing neighbour takes the centre value
-    (:func:`neighbours`). Equal to ``laplace_beltrami_matrix(chart) @ f.ravel()``.
+    (the even ghosts of :func:`neighbours`: zero flux through the face). Equal to
+    ``laplace_beltrami_matrix(chart) @ f.ravel()``.
 
     Parameters
     ----------
@@ -321,9 +333,30 @@ def laplace_beltrami(f: np.ndarray, chart: ChartGrid) -> np.ndarray:
     (ny, nx) ndarray
         Zero outside ``chart.inside``. Units of ``f`` per surface area.
     """
-    e, w, n, s = neighbours(f, chart)
-    f = np.asarray(f, dtype=np.float64)
-    out = ((e + w - 2.0 * f) / chart.hx**2 + (n + s - 2.0 * f) / chart.hy**2) / chart.lam
+    f = _check_field(f, chart)
+    # Flux form of the same stencil: face differences, zeroed on Neumann faces, then their
+    # differences. Equivalent to neighbours()-based ghosts, with fewer temporaries.
+    out = np.zeros_like(f)
+    for axis, h in ((1, chart.hx), (0, chart.hy)):
+        if chart.periodic:
+            d = np.roll(f, -1, axis=axis) - f  # face between a cell and its + neighbour
+            d *= 1.0 / h**2
+            out += d
+            out -= np.roll(d, 1, axis=axis)
+            continue
+        d = np.diff(f, axis=axis)
+        if not chart.inside.all():
+            lo = chart.inside[:, :-1] if axis == 1 else chart.inside[:-1, :]
+            hi = chart.inside[:, 1:] if axis == 1 else chart.inside[1:, :]
+            d *= lo & hi
+        d *= 1.0 / h**2
+        if axis == 1:
+            out[:, :-1] += d
+            out[:, 1:] -= d
+        else:
+            out[:-1, :] += d
+            out[1:, :] -= d
+    out /= chart.lam
     return _mask_outside(out, chart)
 
 
@@ -509,7 +542,7 @@ def heaviside(psi: np.ndarray, eps: float) -> np.ndarray:
     if not eps > 0:
         raise ValueError(f"eps must be > 0, got {eps}")
     x = np.clip(np.asarray(psi, dtype=np.float64) / eps, -1.0, 1.0)
-    return 0.5 * (1.0 + x + np.sin(np.pi * x) / np.pi)
+    return np.clip(0.5 * (1.0 + x + np.sin(np.pi * x) / np.pi), 0.0, 1.0)
 
 
 def dirac(psi: np.ndarray, eps: float) -> np.ndarray:

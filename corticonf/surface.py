@@ -110,7 +110,10 @@ def edges_of(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     half = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
     half.sort(axis=1)
-    edges, counts = np.unique(half, axis=0, return_counts=True)
+    # one int64 key per edge: much faster than np.unique(axis=0) on rows
+    n = int(F.max()) + 1 if F.size else 1
+    keys, counts = np.unique(half[:, 0] * n + half[:, 1], return_counts=True)
+    edges = np.stack([keys // n, keys % n], axis=1)
     return edges, counts
 
 

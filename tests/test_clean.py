@@ -150,16 +150,21 @@ def test_inside_out_mesh_is_turned_outward(ico):
     assert signed_volume(V, F[:, ::-1]) < 0 < signed_volume(V, result.surface.faces)
 
 
-def test_open_mesh_keeps_majority_orientation(ico):
+@pytest.mark.parametrize("inward", [False, True])
+def test_open_mesh_keeps_majority_orientation(ico, inward):
     # a big hole is left open; an open piece has no inside, so the input's majority wins
+    # (even when that majority faces inward), and only the odd face out is turned
     V, F = ico
     cap = np.flatnonzero(V[F].mean(axis=1)[:, 2] > 0.8)
     F2 = np.delete(F, cap, axis=0)
+    if inward:
+        F2 = F2[:, ::-1]
     F3 = F2.copy()
-    F3[0] = F3[0, ::-1]
+    F3[[0, 9]] = F3[[0, 9], ::-1]
     result = clean_surface(Surface(V, F3), max_hole_edges=0)
     assert result.report["topology_after"]["n_boundary_loops"] == 1
-    assert result.report["changes"]["faces_reoriented"] == 1
+    assert result.report["changes"]["faces_reoriented"] == 2
+    assert result.report["changes"]["components_flipped_outward"] == 0
     # the cap's inner vertices are gone, so compare in cleaned indices
     assert np.array_equal(result.surface.faces, result.vertex_map.input_to_clean[F2])
 
@@ -449,7 +454,9 @@ def test_cli_writes_the_three_outputs(tmp_path, ico, capsys):
     assert sorted(p.name for p in out.parent.iterdir()) == sorted([out.name, rep.name, vmp.name])
 
 
-@pytest.mark.parametrize("kind", ["missing", "not-a-mesh", "text-as-ply", "bad-parameter"])
+@pytest.mark.parametrize(
+    "kind", ["missing", "not-a-mesh", "text-as-ply", "nothing-left", "bad-parameter"]
+)
 def test_cli_bad_input_exits_2_without_outputs(tmp_path, ico, capsys, kind):
     src = tmp_path / "lh.white"
     if kind == "not-a-mesh":
@@ -457,6 +464,10 @@ def test_cli_bad_input_exits_2_without_outputs(tmp_path, ico, capsys, kind):
     elif kind == "text-as-ply":
         src = tmp_path / "broken.ply"
         src.write_text("hello\nworld\n")
+    elif kind == "nothing-left":
+        src = tmp_path / "flat.ply"
+        V = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+        save_surface(src, Surface(V, [[0, 1, 2]]))
     elif kind == "bad-parameter":
         src = tmp_path / "ok.ply"
         save_surface(src, Surface(*ico))

@@ -54,7 +54,8 @@ def test_sphere_barycentric_area_would_fail():
     V, F = icosphere(4, 1.0)
     mass = meshops.mass_matrix(V, F).diagonal()
     H_bary = 0.5 * np.einsum(
-        "ij,ij->i", -(meshops.cotangent_laplacian(V, F) @ V) / mass[:, None],
+        "ij,ij->i",
+        -(meshops.cotangent_laplacian(V, F) @ V) / mass[:, None],
         meshops.vertex_normals(V, F),
     )
     assert np.abs(H_bary + 1).max() > 0.1

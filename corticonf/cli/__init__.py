@@ -24,6 +24,7 @@ STAGES = [
     "describe",
     "clean",
     "curvature",
+    "qc",
 ]
 
 EXIT_BAD_INPUT = 2

@@ -82,6 +82,8 @@ def run(args) -> None:
     metrics = {
         "n_vertices_clean": surface.n_vertices,
         "n_vertices_output": int(curv.shape[0]),
+        # input vertices the cleaning merged or removed carry their nearest kept vertex's value
+        "n_vertices_dropped": int(vmap.dropped.sum()),
         "seconds": seconds,
         **_stats(curv),
     }

@@ -72,7 +72,7 @@ def load_surface(path: str | os.PathLike) -> Surface:
 
 
 def save_surface(path: str | os.PathLike, surface: Surface, hemi: str | None = None) -> None:
-    """Write ``surface``; format from the extension (``.surf.gii``, ``.ply``, ..., else FreeSurfer)."""
+    """Write ``surface``; format from the extension (.surf.gii, .ply, ..., else FreeSurfer)."""
     name = os.fspath(path).lower()
     hemi = hemi or surface.meta.get("hemi")
     if name.endswith(".gii"):
@@ -115,7 +115,7 @@ def load_map(path: str | os.PathLike, n_vertices: int | None = None) -> np.ndarr
 
 
 def save_map(path: str | os.PathLike, values: np.ndarray, hemi: str | None = None) -> None:
-    """Write a per-vertex map: ``.shape.gii`` / ``.func.gii`` (GIFTI), ``.npy``, else FreeSurfer morph."""
+    """Write a per-vertex map: .shape.gii / .func.gii (GIFTI), .npy, else FreeSurfer morph."""
     name = os.fspath(path).lower()
     if name.endswith(".func.gii"):
         gifti.write_map(path, values, hemi=hemi, intent="func")
@@ -158,7 +158,7 @@ def save_mask(
     hemi: str | None = None,
     vertices: np.ndarray | None = None,
 ) -> None:
-    """Write a boolean mask as ``.label.gii`` (0 = ``???``, 1 = ``name``) or FreeSurfer ``.label``."""
+    """Write a boolean mask as .label.gii (0 = ``???``, 1 = ``name``) or FreeSurfer .label."""
     mask = np.asarray(mask, dtype=bool)
     if os.fspath(path).lower().endswith(".gii"):
         gifti.write_label_map(path, mask.astype(np.int32), {0: "???", 1: name}, hemi=hemi)

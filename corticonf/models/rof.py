@@ -3,7 +3,8 @@
 The paper's energy (eq. 20, 21 on a chart, ``dS = lam dx dy``,
 ``|grad_M u|_M dS = sqrt(lam) |grad zeta| dx dy``)::
 
-    F(u) = int_M |grad_M u|_M + nu (f - u)^2 dS = int sqrt(lam) |grad zeta| + lam nu (f - zeta)^2 dx dy
+    F(u) = int_M |grad_M u|_M + nu (f - u)^2 dS
+         = int sqrt(lam) |grad zeta| + lam nu (f - zeta)^2 dx dy
 
 Dividing by ``2 nu`` gives ``weight * TV_M(u) + 1/2 ||u - f||^2_{L^2(M)}`` with
 ``weight = 1 / (2 nu)``: scikit-image's :func:`~skimage.restoration.denoise_tv_chambolle` minimises
@@ -19,11 +20,15 @@ non-periodic edge, is zero, which is the Neumann condition eq. 24)::
 
 Its dual variable ``P`` (``|P| <= weight sqrt(lam)`` per cell) gives
 ``zeta = f + div(P) / lam`` (``div`` the negative adjoint of the forward gradient) and the
-semi-implicit projection ``P <- (P + tau lam grad zeta) / (1 + tau sqrt(lam) |grad zeta| / weight)``.
-With ``lam == 1`` and unit spacing this is scikit-image's iteration (its ``p`` is ``-P``, its step
-``tau = 1/4``); in general ``tau = min(h)^2 / (4 r)`` with ``r`` the largest ratio of ``lam`` across a
-face, which keeps the step inside the operator-norm bound. A sphere atlas exchanges ``zeta`` on the
-overlap every iteration, so the projection on each chart sees the other chart's solution there.
+semi-implicit projection::
+
+    P <- (P + tau lam grad zeta) / (1 + tau sqrt(lam) |grad zeta| / weight)
+
+With ``lam == 1`` and unit spacing this is scikit-image's iteration (its ``p`` is ``-P``, its
+step ``tau = 1/4``); in general ``tau = min(h)^2 / (4 r)`` with ``r`` the largest ratio of
+``lam`` across a face, which keeps the step inside the operator-norm bound. A sphere atlas
+exchanges ``zeta`` on the overlap every iteration, so the projection on each chart sees the
+other chart's solution there.
 """
 
 from __future__ import annotations
@@ -34,7 +39,6 @@ from corticonf.grid import ChartAtlas
 from corticonf.models._common import (
     ModelResult,
     backward_shift,
-    cell_area,
     check_atlas,
     check_fields,
     check_iter,
@@ -146,7 +150,6 @@ def rof(
     energy = [_energy(atlas, zeta, f, weight, masks)]
     converged = False
     n_iter = 0
-    _ = cell_area  # noqa: F841 (areas are implicit in lam hx hy)
     while n_iter < max_num_iter:
         newP = []
         for c, z, s, (px, py), (mx, my) in zip(charts, zeta, sq, P, masks, strict=True):

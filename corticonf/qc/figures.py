@@ -52,7 +52,7 @@ def multiview_figure(
     plt = _pyplot()
     widths = [im.shape[1] for im in views.values()]
     height = max(im.shape[0] for im in views.values())
-    extra = 0.9 if (colorbar or legend) else 0.0
+    extra = 1.6 if legend else (0.9 if colorbar else 0.0)
     dpi = 100
     fig_w = sum(widths) / dpi + 0.2 * len(widths) + extra
     fig_h = height / dpi + 0.55
@@ -63,7 +63,7 @@ def multiview_figure(
             [left, 0.05 / fig_h, w / dpi / fig_w, height / dpi / fig_h],
         )
         rgba = im.copy()
-        ax.imshow(rgba, interpolation="lanczos")
+        ax.imshow(rgba, interpolation="none")
         ax.set_title(name, fontsize=9)
         ax.set_xlim(-0.5, im.shape[1] - 0.5)
         ax.set_ylim(height - 0.5, -0.5)
@@ -82,7 +82,13 @@ def multiview_figure(
         from matplotlib.patches import Patch
 
         handles = [Patch(color=c, label=lab) for lab, c in legend]
-        fig.legend(handles=handles, loc="center right", fontsize=8, frameon=False)
+        fig.legend(
+            handles=handles,
+            loc="center left",
+            bbox_to_anchor=(left, 0.5),
+            fontsize=8,
+            frameon=False,
+        )
     if title:
         fig.suptitle(title, fontsize=10, y=1.0 - 0.05 / fig_h, va="top")
     return to_png(fig, dpi=dpi)

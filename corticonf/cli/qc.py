@@ -1,0 +1,69 @@
+"""``corticonf qc`` (per-subject QC page) and ``corticonf summary`` (study summary page).
+
+This one module adds both subcommands, so one ``STAGES`` entry (``"qc"``) registers them.
+"""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "qc",
+        help="write one subject's self-contained QC page (HTML)",
+        description="Render the QC page of one subject from the workflow's derivatives: "
+        "multi-view surface figures, conformal checkerboard, parameter-domain images, "
+        "distortion histogram, energy curves, cleaning report, parameters, versions and "
+        "warnings (a missing derivative is reported as 'missing: <file>').",
+    )
+    p.add_argument("--derivatives", required=True, help="the workflow's output directory")
+    p.add_argument("--subject", required=True, help="subject label, e.g. 01 or sub-01")
+    p.add_argument("-o", "--output", required=True, help="HTML file, e.g. reports/sub-01.html")
+    p.add_argument(
+        "--figures-dir", help="also save every figure as sub-S_hemi-H_<figure>.png here"
+    )
+    p.add_argument(
+        "--hemi", action="append", choices=["L", "R"], help="hemisphere (repeatable; default: all found)"
+    )
+    p.add_argument(
+        "--size", type=int, default=300, help="pixels across a rendered view (default 300)"
+    )
+    p.set_defaults(func=run_qc)
+
+    s = sub.add_parser(
+        "summary",
+        help="write the study summary page (HTML)",
+        description="One row per subject and hemisphere with the key QC metrics, sortable, "
+        "outliers flagged by robust z-score (|z| > 3.5), links to the subject pages, and the "
+        "failed subjects from --failures (files sub-S_hemi-H.error.txt or .error.json).",
+    )
+    s.add_argument("--derivatives", required=True, help="the workflow's output directory")
+    s.add_argument("-o", "--output", required=True, help="HTML file, e.g. reports/summary.html")
+    s.add_argument("--failures", help="directory of sub-S_hemi-H.error.{txt,json} records")
+    s.add_argument(
+        "--pages-dir", help="where the subject pages sub-S.html are (default: beside --output)"
+    )
+    s.set_defaults(func=run_summary)
+    return p
+
+
+def run_qc(args) -> None:
+    from corticonf.qc.subject import subject_report
+
+    if args.size < 32:
+        raise ValueError(f"--size must be >= 32, got {args.size}")
+    print(
+        subject_report(
+            args.derivatives,
+            args.subject,
+            args.output,
+            figures_dir=args.figures_dir,
+            size=args.size,
+            hemis=args.hemi,
+        )
+    )
+
+
+def run_summary(args) -> None:
+    from corticonf.qc.summary import study_summary
+
+    print(study_summary(args.derivatives, args.output, args.failures, args.pages_dir))

@@ -1,0 +1,159 @@
+"""Distortion of a parametrization: how far a map is from conformal, and how much it squeezes.
+
+These are the measures used in the conformal-parametrization literature (Choi, Lam & Lui 2015;
+Lui, Wang & Chan 2005 section 3.1): corner-angle differences, the Beltrami coefficient, the log
+area ratio and the conformal factor ``lam`` of ``ds^2 = lam |du|^2``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _corner_angles(P: np.ndarray) -> np.ndarray:
+    """Interior angles (m, 3) of triangles given by corner coordinates ``P`` (m, 3, d)."""
+    out = np.empty(P.shape[:2])
+    for k in range(3):
+        a = P[:, (k + 1) % 3] - P[:, k]
+        b = P[:, (k + 2) % 3] - P[:, k]
+        cos = np.einsum("ij,ij->i", a, b)
+        if P.shape[2] == 2:
+            sin = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        else:
+            sin = np.linalg.norm(np.cross(a, b), axis=1)
+        out[:, k] = np.arctan2(sin, cos)
+    return out
+
+
+def _flatten(P: np.ndarray, sign: np.ndarray | None = None) -> np.ndarray:
+    """Isometric complex coordinates (m, 3) of 3D triangles: corner 0 at 0, corner 1 on the real
+    axis; ``sign`` < 0 mirrors a triangle (a flipped face keeps its negative orientation)."""
+    e1 = P[:, 1] - P[:, 0]
+    e2 = P[:, 2] - P[:, 0]
+    l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
+    x2 = np.einsum("ij,ij->i", e1, e2) / l1
+    y2 = np.linalg.norm(np.cross(e1, e2), axis=1) / l1
+    if sign is not None:
+        y2 = np.where(sign < 0, -y2, y2)
+    return np.column_stack([np.zeros(len(P)), l1, x2 + 1j * y2])
+
+
+def beltrami_coefficient(Q: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Beltrami coefficient ``mu = f_zbar / f_z`` (m,) of the affine maps ``Q -> W``.
+
+    ``Q`` and ``W`` are (m, 3) complex corner coordinates of source and image triangles. With
+    the hat-function gradients ``g_k = i (q_{k+2} - q_{k+1}) / (2A)`` (as ``d_x + i d_y``),
+    ``f_zbar = 1/2 sum w_k g_k`` and ``f_z = 1/2 sum w_k conj(g_k)``. ``|mu| = 0`` exactly
+    when the map is a similarity (conformal); ``|mu| < 1`` when it keeps orientation.
+    """
+    g = np.empty_like(Q)
+    for k in range(3):
+        g[:, k] = 1j * (Q[:, (k + 2) % 3] - Q[:, (k + 1) % 3])
+    fzb = np.sum(W * g, axis=1)
+    fz = np.sum(W * np.conj(g), axis=1)
+    return fzb / np.where(np.abs(fz) > 0, fz, 1e-300)
+
+
+def _corners(mapped: np.ndarray, F: np.ndarray, face_uv: np.ndarray | None) -> np.ndarray:
+    if face_uv is not None:
+        return np.asarray(face_uv, dtype=np.float64)
+    return np.asarray(mapped, dtype=np.float64)[F]
+
+
+def distortion(
+    V: np.ndarray,
+    F: np.ndarray,
+    mapped: np.ndarray | None,
+    *,
+    face_uv: np.ndarray | None = None,
+    face_lambda: np.ndarray | None = None,
+    vertex_lambda: np.ndarray | None = None,
+) -> dict:
+    """Distortion metrics of a parametrization of the mesh ``(V, F)``.
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Mesh vertices.
+    F : (m, 3) ndarray of int
+        Faces (counter-clockwise seen from outside).
+    mapped : (n, 2) or (n, 3) ndarray or None
+        Per-vertex image: plane coordinates ``(u, v)`` or points on the unit sphere (then
+        triangles are the chords, as in Choi, Lam & Lui 2015). ``None`` when ``face_uv`` is given.
+    face_uv : (m, 3, 2) ndarray, optional
+        Per-corner plane coordinates (a torus chart, continuous across its seam).
+    face_lambda, vertex_lambda : ndarray, optional
+        Conformal factors ``lam = mesh area / parameter area`` (``ds^2 = lam |du|^2``, paper
+        section 3) whose range is reported; by default the per-face ratio is used.
+
+    Returns
+    -------
+    dict
+        ``angle_distortion_deg_mean`` / ``_sd`` (|map corner angle - mesh corner angle| over
+        all ``3 m`` corners), ``beltrami_abs_mean`` / ``_max``, ``log_area_ratio_abs_mean`` /
+        ``_sd`` (``log(map area / mesh area)`` after scaling both to unit total),
+        ``n_flipped_faces``, ``lambda_min`` / ``_p01`` / ``_p99`` / ``_max``.
+
+    Raises
+    ------
+    ValueError
+        On inconsistent shapes.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
+    if face_uv is None:
+        if mapped is None:
+            raise ValueError("give either mapped (per-vertex) or face_uv (per-corner)")
+        mapped = np.asarray(mapped)
+        if mapped.ndim != 2 or mapped.shape[0] != V.shape[0] or mapped.shape[1] not in (2, 3):
+            raise ValueError(f"mapped must be (n, 2) or (n, 3) with n={len(V)}; got {mapped.shape}")
+    elif np.shape(face_uv) != (len(F), 3, 2):
+        raise ValueError(f"face_uv must be (m, 3, 2) with m={len(F)}; got {np.shape(face_uv)}")
+    P = V[F]
+    T = _corners(mapped, F, face_uv)
+    ang = np.degrees(np.abs(_corner_angles(T) - _corner_angles(P)))
+    e1 = P[:, 1] - P[:, 0]
+    e2 = P[:, 2] - P[:, 0]
+    area_mesh = 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    a = T[:, 1] - T[:, 0]
+    b = T[:, 2] - T[:, 0]
+    if T.shape[2] == 2:
+        signed = 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        W = T[..., 0] + 1j * T[..., 1]
+    else:
+        cr = np.cross(a, b)
+        # a chord triangle is flipped when its normal points into the sphere
+        signed = 0.5 * np.linalg.norm(cr, axis=1) * np.sign(np.einsum("ij,ij->i", cr, T.sum(1)))
+        W = _flatten(T, signed)
+    mu = np.abs(beltrami_coefficient(_flatten(P), W))
+    area_map = np.abs(signed)
+    ok = (area_map > 0) & (area_mesh > 0)
+    lar = np.log(
+        (area_map[ok] / area_map[ok].sum()) / (area_mesh[ok] / area_mesh[ok].sum())
+    )
+    lam = face_lambda if face_lambda is not None else area_mesh[ok] / area_map[ok]
+    lam = np.asarray(lam, dtype=np.float64)
+    lam = lam[np.isfinite(lam)]
+    out = {
+        "n_vertices": int(V.shape[0]),
+        "n_faces": int(F.shape[0]),
+        "angle_distortion_deg_mean": float(ang.mean()),
+        "angle_distortion_deg_sd": float(ang.std()),
+        "beltrami_abs_mean": float(mu.mean()),
+        "beltrami_abs_max": float(mu.max()),
+        "log_area_ratio_abs_mean": float(np.abs(lar).mean()),
+        "log_area_ratio_sd": float(lar.std()),
+        "n_flipped_faces": int((signed <= 0).sum()),
+        "lambda_min": float(lam.min()),
+        "lambda_p01": float(np.percentile(lam, 1)),
+        "lambda_p99": float(np.percentile(lam, 99)),
+        "lambda_max": float(lam.max()),
+    }
+    if vertex_lambda is not None:
+        vl = np.asarray(vertex_lambda, dtype=np.float64)
+        vl = vl[np.isfinite(vl)]
+        out["vertex_lambda_min"] = float(vl.min())
+        out["vertex_lambda_max"] = float(vl.max())
+    return out

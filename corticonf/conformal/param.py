@@ -1,0 +1,283 @@
+"""The :class:`Parametrization` record and the topology-driven :func:`parametrize`."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from corticonf.conformal.disk import disk_map
+from corticonf.conformal.metrics import distortion
+from corticonf.conformal.sphere import sphere_charts, sphere_map, stereographic
+from corticonf.conformal.torus import torus_map
+from corticonf.errors import SurfaceInputError
+from corticonf.surface import Surface, topology
+
+METHODS = ("auto", "sphere", "disk", "torus")
+
+
+@dataclass
+class Parametrization:
+    """A global conformal parametrization of a mesh (Lui, Wang & Chan 2005, section 3.1).
+
+    Per-vertex arrays have one row per vertex of the parametrized mesh; vertices outside the
+    mask hold ``chart == -1`` and NaN coordinates.
+
+    Attributes
+    ----------
+    method : str
+        ``"sphere"`` (two stereographic charts), ``"disk"`` (one chart) or ``"torus"``
+        (one periodic chart).
+    F : (m, 3) int ndarray
+        The faces that were parametrized (the masked, cleaned surface).
+    uv : (n, 2) ndarray
+        Each vertex's coordinates in its own chart. Sphere: chart 0 (``north``, ``Z >= 0``)
+        ``z = (X + iY) / (1 + Z)``, chart 1 (``south``) ``w = (X - iY) / (1 - Z) = 1 / z``,
+        exactly as :mod:`corticonf.grid`. Torus: reduced into the fundamental cell.
+    chart : (n,) int8 ndarray
+    face_lambda : (m,) ndarray
+        Conformal factor ``lam = mesh area / parameter area`` per face (``ds^2 = lam |du|^2``);
+        sphere: in the chart of the face (north when its mean ``Z >= 0``).
+    vertex_lambda : (n,) ndarray
+        Per-vertex factor: one-ring mesh area / one-ring parameter area; sphere: mesh area over
+        unit-sphere area around the vertex times ``4 / (1 + |z|^2)^2`` in the vertex's chart.
+    sphere : (n, 3) ndarray or None
+        Points on the unit sphere (sphere method).
+    sphere_lambda : (m,) ndarray or None
+        Mesh area / unit-sphere (chord) area per face, the chart-free part of the factor.
+    face_uv : (m, 3, 2) ndarray or None
+        Per-corner coordinates (torus: continuous across the seam).
+    periods : (2, 2) ndarray or None
+        Torus lattice vectors (rows).
+    metrics : dict
+        :func:`corticonf.conformal.metrics.distortion` plus topology and timings.
+    """
+
+    method: str
+    F: np.ndarray
+    uv: np.ndarray
+    chart: np.ndarray
+    face_lambda: np.ndarray
+    vertex_lambda: np.ndarray
+    sphere: np.ndarray | None = None
+    sphere_lambda: np.ndarray | None = None
+    face_uv: np.ndarray | None = None
+    periods: np.ndarray | None = None
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.uv.shape[0])
+
+    @property
+    def vertex_mask(self) -> np.ndarray:
+        """Vertices that carry coordinates (inside the mask)."""
+        return self.chart >= 0
+
+    _ARRAYS = ("F", "uv", "chart", "face_lambda", "vertex_lambda", "sphere", "sphere_lambda",
+               "face_uv", "periods")
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write an ``.npz`` atomically (metrics as a JSON string)."""
+        from corticonf.io.atomic import _jsonable, atomic_path
+
+        arrays = {k: getattr(self, k) for k in self._ARRAYS if getattr(self, k) is not None}
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(
+                fh,
+                method=np.array(self.method),
+                metrics=np.array(json.dumps(self.metrics, default=_jsonable)),
+                **arrays,
+            )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Parametrization:
+        """Read a file written by :meth:`save`; raises :class:`SurfaceInputError` if invalid."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                kw = {k: z[k] for k in cls._ARRAYS if k in z.files}
+                method = str(z["method"])
+                metrics = json.loads(str(z["metrics"]))
+        except (OSError, KeyError, ValueError) as exc:
+            raise SurfaceInputError(path, f"not a corticonf parametrization: {exc}") from exc
+        return cls(method=method, metrics=metrics, **kw)
+
+
+def _ring_ratio(F: np.ndarray, n: int, num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    a = np.bincount(F.ravel(), weights=np.repeat(num, 3), minlength=n)
+    b = np.bincount(F.ravel(), weights=np.repeat(den, 3), minlength=n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return a / b
+
+
+def _submesh(V: np.ndarray, F: np.ndarray, mask: np.ndarray | None):
+    """Faces with all corners in ``mask`` and the old->new vertex index of what they use."""
+    if mask is not None:
+        F = F[np.all(mask[F], axis=1)]
+        if len(F) == 0:
+            raise ValueError("the mask leaves no faces")
+    used = np.unique(F)
+    new = np.full(V.shape[0], -1, dtype=np.int64)
+    new[used] = np.arange(len(used))
+    return used, new[F]
+
+
+def choose_method(topo: dict) -> str:
+    """Method for a surface's topology: the fewest charts it allows (paper section 3.1).
+
+    Raises
+    ------
+    ValueError
+        For several components, non-manifold edges, several boundary loops, or genus >= 2.
+    """
+    if topo["n_components"] != 1:
+        raise ValueError(f"the surface has {topo['n_components']} connected components; "
+                         "parametrize one component (clean the surface first)")
+    if topo["n_nonmanifold_edges"]:
+        raise ValueError(f"the surface has {topo['n_nonmanifold_edges']} non-manifold edges")
+    g, b = topo["genus"], topo["n_boundary_loops"]
+    if b == 0 and g == 0:
+        return "sphere"
+    if b == 0 and g == 1:
+        return "torus"
+    if b == 1 and g == 0:
+        return "disk"
+    if g >= 2 or not float(g).is_integer():
+        raise ValueError(f"genus {g} surfaces are not supported yet (needs holomorphic 1-forms "
+                         "with zeros and several rectangles); only genus 0 and 1 are")
+    raise ValueError(f"surfaces with genus {g} and {b} boundary loops are not supported: "
+                     "use one boundary loop (a disk) or a closed surface")
+
+
+def parametrize(
+    surface: Surface | tuple[np.ndarray, np.ndarray],
+    mask: np.ndarray | None = None,
+    method: str = "auto",
+    **options,
+) -> Parametrization:
+    """Global conformal parametrization with the fewest charts the topology allows.
+
+    Lui, Wang & Chan (2005) section 3.1 (metric ``ds^2 = lam (du^2 + dv^2)``, eq. 1): a
+    disk-type surface (open, one boundary loop, genus 0) gets one free-boundary conformal chart
+    (:func:`~corticonf.conformal.disk.disk_map`); a closed genus-0 surface gets a spherical
+    conformal map (:func:`~corticonf.conformal.sphere.sphere_map`) and the two stereographic
+    charts of :mod:`corticonf.grid`; a genus-1 surface one periodic chart from a holomorphic
+    1-form (:func:`~corticonf.conformal.torus.torus_map`). **Default for whole cortical
+    hemispheres** (closed genus 0, like FreeSurfer's ``?h.white``): the sphere with two charts;
+    with a cortex mask (medial wall removed) the same surface becomes disk-type: one chart.
+
+    Parameters
+    ----------
+    surface : Surface or (V, F)
+        The cleaned surface.
+    mask : (n,) bool ndarray, optional
+        Vertices to keep; faces with all three corners in the mask are parametrized.
+    method : {"auto", "sphere", "disk", "torus"}
+        ``"auto"`` chooses by topology; an explicit method must match the topology.
+    **options
+        Passed to the map (e.g. ``fix_fraction`` for the sphere).
+
+    Returns
+    -------
+    Parametrization
+
+    Raises
+    ------
+    ValueError
+        Unknown method, a method that does not fit the topology, genus >= 2.
+    """
+    import time
+
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if isinstance(surface, Surface):
+        V, F = surface.vertices, surface.faces
+    else:
+        V, F = surface
+        surface = Surface(V, F)
+        V, F = surface.vertices, surface.faces
+    n = V.shape[0]
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (n,):
+            raise ValueError(f"mask must have shape ({n},), got {mask.shape}")
+    used, Fs = _submesh(V, F, mask)
+    Vs = V[used]
+    topo = topology(Vs, Fs)
+    auto = choose_method(topo)
+    if method == "auto":
+        method = auto
+    elif method != auto:
+        raise ValueError(f"method {method!r} does not fit this surface: it has genus "
+                         f"{topo['genus']} and {topo['n_boundary_loops']} boundary loops "
+                         f"(it needs {auto!r})")
+    t0 = time.perf_counter()
+    ms = len(Fs)
+    area = 0.5 * np.linalg.norm(np.cross(Vs[Fs[:, 1]] - Vs[Fs[:, 0]], Vs[Fs[:, 2]] - Vs[Fs[:, 0]]),
+                                axis=1)
+    sphere = sphere_lambda = face_uv = periods = None
+    if method == "sphere":
+        S = sphere_map(Vs, Fs, **options)
+        elapsed = time.perf_counter() - t0
+        chart_s, uv_s = sphere_charts(S)
+        sph_area = 0.5 * np.linalg.norm(
+            np.cross(S[Fs[:, 1]] - S[Fs[:, 0]], S[Fs[:, 2]] - S[Fs[:, 0]]), axis=1)
+        sphere_lambda = area / sph_area
+        fchart = (S[Fs, 2].mean(axis=1) < 0).astype(np.int8)
+        zf = stereographic(S[Fs.ravel()], np.repeat(fchart, 3)).reshape(ms, 3)
+        par = 0.5 * np.abs((np.conj(zf[:, 1] - zf[:, 0]) * (zf[:, 2] - zf[:, 0])).imag)
+        face_lambda = area / par
+        r2 = np.sum(uv_s**2, axis=1)
+        vl = _ring_ratio(Fs, len(Vs), area, sph_area) * 4.0 / (1.0 + r2) ** 2
+        metrics = distortion(Vs, Fs, S, face_lambda=face_lambda, vertex_lambda=vl)
+        sphere = np.full((n, 3), np.nan)
+        sphere[used] = S
+    elif method == "disk":
+        uv_s = disk_map(Vs, Fs, **options)
+        elapsed = time.perf_counter() - t0
+        chart_s = np.zeros(len(Vs), dtype=np.int8)
+        a = uv_s[Fs[:, 1]] - uv_s[Fs[:, 0]]
+        b = uv_s[Fs[:, 2]] - uv_s[Fs[:, 0]]
+        par = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        face_lambda = area / par
+        vl = _ring_ratio(Fs, len(Vs), area, par)
+        metrics = distortion(Vs, Fs, uv_s, face_lambda=face_lambda, vertex_lambda=vl)
+    else:
+        out = torus_map(Vs, Fs, **options)
+        elapsed = time.perf_counter() - t0
+        uv_s, face_uv, periods = out["uv"], out["face_uv"], out["periods"]
+        chart_s = np.zeros(len(Vs), dtype=np.int8)
+        a = face_uv[:, 1] - face_uv[:, 0]
+        b = face_uv[:, 2] - face_uv[:, 0]
+        par = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        face_lambda = area / par
+        vl = _ring_ratio(Fs, len(Vs), area, par)
+        metrics = distortion(Vs, Fs, None, face_uv=face_uv, face_lambda=face_lambda,
+                             vertex_lambda=vl)
+        lp = np.linalg.norm(periods, axis=1)
+        metrics["periods"] = periods.tolist()
+        metrics["period_ratio"] = float(lp.min() / lp.max())
+        metrics["lattice_skew"] = out["skew"]
+    metrics.update(method=method, seconds=elapsed, topology=topo,
+                   n_masked_out_vertices=int(n - len(used)))
+    uv = np.full((n, 2), np.nan)
+    uv[used] = uv_s
+    chart = np.full(n, -1, dtype=np.int8)
+    chart[used] = chart_s
+    vertex_lambda = np.full(n, np.nan)
+    vertex_lambda[used] = vl
+    return Parametrization(
+        method=method,
+        F=used[Fs],
+        uv=uv,
+        chart=chart,
+        face_lambda=face_lambda,
+        vertex_lambda=vertex_lambda,
+        sphere=sphere,
+        sphere_lambda=sphere_lambda,
+        face_uv=face_uv,
+        periods=periods,
+        metrics=metrics,
+    )

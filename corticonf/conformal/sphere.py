@@ -1,0 +1,168 @@
+"""Spherical conformal map of a closed genus-0 mesh (Choi, Lam & Lui 2015) and its two charts.
+
+The map (paper section 3.1: a closed genus-0 surface needs two charts) is computed in three
+linear steps and one cheap normalisation:
+
+1. *North-pole step.* Pin the most regular triangle to its own shape in the plane and solve the
+   cotangent Laplace equation ``L z = 0`` for the other vertices (one complex solve). The punctured
+   surface goes conformally onto the plane; the pinned triangle plays the point at infinity.
+2. Rescale ``z`` so the pinned (northernmost) and the southernmost triangle have equal size
+   after inverse stereographic projection (Choi's balancing of the two poles).
+3. *South-pole step.* The first map is poor near the pinned triangle. In the chart ``w = 1/z``
+   (centred on it) keep the southernmost ``fix_fraction`` of the vertices where the first map
+   is accurate, and re-solve the cotangent Laplace equation for all others (the harmonic,
+   i.e. discrete conformal, extension of those values; Choi et al. do the same with a linear
+   Beltrami solver).
+4. *Moebius normalisation.* Conformal maps of the sphere are unique up to Moebius
+   transformations; apply the ball automorphisms ``x -> T_c(x)`` until the mesh-area-weighted
+   centroid of the image is the origin (the area is balanced over the sphere), then the rotation
+   that best aligns the image with the centred mesh (so the ``north`` chart looks at +Z).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from corticonf.conformal._linalg import dirichlet_solve
+from corticonf.meshops import corner_angles, cotangent_laplacian, face_areas
+
+
+def inverse_stereographic(z: np.ndarray) -> np.ndarray:
+    """Unit-sphere points (n, 3) of north-chart coordinates ``z = (X + iY) / (1 + Z)``."""
+    r2 = np.abs(z) ** 2
+    return np.column_stack([2.0 * z.real, 2.0 * z.imag, 1.0 - r2]) / (1.0 + r2)[:, None]
+
+
+def stereographic(S: np.ndarray, chart: int | np.ndarray = 0) -> np.ndarray:
+    """Chart coordinate of unit-sphere points: chart 0 (north) ``z = (X + iY) / (1 + Z)``,
+    chart 1 (south) ``w = (X - iY) / (1 - Z) = 1 / z`` (the convention of :mod:`corticonf.grid`)."""
+    chart = np.broadcast_to(np.asarray(chart), S.shape[:1])
+    north = (S[:, 0] + 1j * S[:, 1]) / np.maximum(1.0 + S[:, 2], 1e-300)
+    south = (S[:, 0] - 1j * S[:, 1]) / np.maximum(1.0 - S[:, 2], 1e-300)
+    return np.where(chart == 0, north, south)
+
+
+def _ball_mobius(S: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Moebius automorphism of the unit ball sending ``c`` to 0, applied to sphere points."""
+    d = S - c
+    num = (1.0 - c @ c) * d - np.einsum("ij,ij->i", d, d)[:, None] * c
+    den = 1.0 - 2.0 * (S @ c) + (c @ c) * np.einsum("ij,ij->i", S, S)
+    out = num / den[:, None]
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def balance_area(
+    S: np.ndarray, weights: np.ndarray, tol: float = 1e-9, max_iter: int = 100
+) -> np.ndarray:
+    """Moebius-normalise sphere points so the ``weights``-weighted centroid is the origin."""
+    w = weights / weights.sum()
+    for _ in range(max_iter):
+        c = w @ S
+        if np.linalg.norm(c) < tol:
+            break
+        S = _ball_mobius(S, c)
+    return S
+
+
+def _align_rotation(S: np.ndarray, V: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Rotation ``R`` minimising ``sum w |R s_i - v_i/|v_i||^2`` (weighted Procrustes)."""
+    X = V - weights @ V / weights.sum()
+    X = X / np.maximum(np.linalg.norm(X, axis=1, keepdims=True), 1e-300)
+    H = (S * weights[:, None]).T @ X
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    return Vt.T @ D @ U.T
+
+
+def sphere_map(
+    V: np.ndarray,
+    F: np.ndarray,
+    *,
+    fix_fraction: float = 0.1,
+    balance: bool = True,
+    align: bool = True,
+) -> np.ndarray:
+    """Conformal map of a closed genus-0 triangle mesh onto the unit sphere.
+
+    Implements Choi, Lam & Lui (2015), "FLASH: fast landmark aligned spherical harmonic
+    parameterization" style two-step linear method (see the module docstring), as required by
+    Lui, Wang & Chan (2005) section 3.1 for closed genus-0 surfaces, followed by a Moebius
+    normalisation.
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertices of a closed, connected, genus-0 mesh.
+    F : (m, 3) ndarray of int
+        Faces, counter-clockwise seen from outside.
+    fix_fraction : float
+        Fraction of vertices (furthest from the pinned triangle) kept fixed in the south-pole
+        step; Choi et al. use 0.1.
+    balance : bool
+        Moebius-normalise so the mesh area is centred on the sphere.
+    align : bool
+        Rotate the result to best match the mesh's own orientation.
+
+    Returns
+    -------
+    S : (n, 3) ndarray
+        Points on the unit sphere; the map keeps orientation (outward normals map outward).
+
+    Raises
+    ------
+    ValueError
+        On bad shapes, fewer than 4 vertices or ``fix_fraction`` outside (0, 1).
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
+    n = V.shape[0]
+    if n < 4:
+        raise ValueError(f"a closed mesh needs at least 4 vertices, got {n}")
+    if not 0.0 < fix_fraction < 1.0:
+        raise ValueError(f"fix_fraction must be in (0, 1), got {fix_fraction}")
+    L = cotangent_laplacian(V, F)
+
+    # the pinned triangle: the most equilateral one, so the puncture distorts least
+    big = int(np.argmin(np.abs(corner_angles(V, F) - np.pi / 3.0).sum(axis=1)))
+    p = F[big]
+    a = V[p[1]] - V[p[0]]
+    b = V[p[2]] - V[p[0]]
+    la = np.linalg.norm(a)
+    z3 = (a @ b + 1j * np.linalg.norm(np.cross(a, b))) / la**2
+    # the pinned triangle is the "outside" of the punctured surface: give it clockwise
+    # orientation in the plane so the rest of the surface maps counter-clockwise
+    z = dirichlet_solve(L, p, np.conj(np.array([0.0, 1.0, z3])))
+    z = z - z.mean()
+
+    # balance the two poles: equal mean edge of the pinned and the southernmost triangle
+    zf = z[F]
+    inner = np.argsort(np.abs(zf).sum(axis=1))[:2]
+    inner = int(inner[0] if inner[0] != big else inner[1])
+    north_side = np.mean(np.abs(z[p] - z[np.roll(p, 1)]))
+    w = 1.0 / z[F[inner]]
+    south_side = np.mean(np.abs(w - np.roll(w, 1)))
+    z = z * np.sqrt(north_side * south_side) / north_side
+    # chart of z: the pinned triangle sits at |z| -> infinity, i.e. at the south pole Z = -1
+    S = inverse_stereographic(z)
+
+    # south-pole step, in the chart w = 1/z centred on the pinned triangle
+    k = max(3, int(round(fix_fraction * n)))
+    fixed = np.argsort(-S[:, 2])[:k]
+    w = dirichlet_solve(L, fixed, 1.0 / z[fixed])
+    S = inverse_stereographic(1.0 / w)
+
+    area = np.bincount(F.ravel(), weights=np.repeat(face_areas(V, F) / 3.0, 3), minlength=n)
+    if balance:
+        S = balance_area(S, area)
+    if align:
+        S = S @ _align_rotation(S, V, area).T
+    return S
+
+
+def sphere_charts(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-vertex chart (0 = north where ``Z >= 0``, 1 = south) and chart coordinates (n, 2)."""
+    chart = (S[:, 2] < 0).astype(np.int8)
+    zeta = stereographic(S, chart)
+    return chart, np.column_stack([zeta.real, zeta.imag])

@@ -1,0 +1,296 @@
+"""Curvature-driven diffusion (CDD) inpainting of a surface map on its charts (eq. 25-31).
+
+Chan & Shen's CDD (2001) on a surface (paper eq. 29-31): inside the inpainting region ``D``::
+
+    d zeta / dt = div_M( g(|kappa|) grad_M zeta / |grad_M zeta|_M )
+                = (1/lam) div( sqrt(lam) g(|kappa|) grad zeta / |grad zeta| ),
+    kappa = div_M( grad_M zeta / |grad_M zeta|_M )   (eq. 31: geodesic curvature of isophotes)
+
+with ``zeta = zeta0`` outside ``D`` (eq. 30) and ``g(s) = s^p``. The diffusivity vanishes where
+isophotes are straight (geodesic), so CDD connects level lines across the hole along geodesics
+instead of averaging them away as harmonic (Laplace) filling does.
+
+Scheme
+------
+Lagged diffusivity, semi-implicit per cell: with ``kappa`` from
+:func:`corticonf.operators.geodesic_curvature`, face weights
+``W_d = sqrt(lam)_d g_d / (lam h_d^2 G_d)`` (face averages of ``sqrt(lam)`` and ``g``;
+``G_d = sqrt(|grad zeta|_d^2 + lam_d eps^2)`` the regularised face gradient norm, ``eps`` in map
+units per surface length) the update is::
+
+    zeta_new = (zeta + dt sum_d W_d zeta_d) / (1 + dt sum_d W_d)     in D
+
+a convex combination of the cell and its neighbours, so it obeys the maximum principle for any
+``dt`` (no CFL limit) and converges to the steady state of eq. 29. Neighbours outside ``inside``
+take the centre value (Neumann at a chart's mask edge); a sphere atlas exchanges its overlap
+every iteration. Cells outside ``D`` are reset to ``zeta0`` after every step, so they are returned
+exactly. The flow starts from the harmonic fill of ``D`` (``init='harmonic'``: ``Delta_M zeta = 0``,
+which is conformally invariant, solved per chart with a sparse LU and, on a sphere, Schwarz
+alternation through the overlap) so that ``kappa`` is defined everywhere from the start.
+
+CDD has no energy; as the progress history this returns the total variation
+``int_D |grad_M zeta|_M dS`` of the fill, which CDD's diffusion (a weighted TV flow) decreases.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from corticonf import operators
+from corticonf.grid import ChartAtlas, ChartGrid
+from corticonf.models._common import (
+    ModelResult,
+    check_atlas,
+    check_fields,
+    check_iter,
+    check_nonnegative,
+    check_positive,
+)
+
+__all__ = ["cdd", "harmonic_fill"]
+
+
+def _check_region(atlas, region_fields):
+    region = check_fields(atlas, region_fields, "region_fields")
+    out = [(r > 0.5) & c.inside for r, c in zip(region, atlas.charts, strict=True)]
+    if not any(r.any() for r in out):
+        raise ValueError("the inpainting region is empty (no inside cell has region > 0.5)")
+    for r, c in zip(out, atlas.charts, strict=True):
+        if (c.inside & ~r).sum() == 0:
+            raise ValueError(
+                f"the inpainting region covers all of chart {c.name!r}: nothing to inpaint from"
+            )
+    return out
+
+
+def harmonic_fill(
+    atlas: ChartAtlas,
+    f_fields: list[np.ndarray],
+    region_fields: list[np.ndarray],
+    schwarz_iter: int = 10,
+) -> list[np.ndarray]:
+    """Harmonic (Laplace) fill of a region: ``Delta_M zeta = 0`` in ``D``, ``zeta = f`` outside.
+
+    ``Delta_M = (1/lam) Delta`` (eq. 8), so the fill is the Euclidean harmonic fill of each chart,
+    with Neumann at the chart's mask edge. On a sphere each chart solves for the region cells it
+    evolves with the refreshed overlap ring (:meth:`ChartAtlas.refreshed_cells`) as Dirichlet
+    data from the other chart (alternating Schwarz, ``schwarz_iter`` sweeps).
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+    f_fields : list of (ny, nx) ndarray
+        The map per chart (values inside the region are ignored).
+    region_fields : list of (ny, nx) ndarray
+        Region per chart (``> 0.5`` = to fill).
+    schwarz_iter : int, optional
+        Alternation sweeps on a two-chart atlas (ignored for one chart).
+
+    Returns
+    -------
+    list of (ny, nx) ndarray
+    """
+    atlas = check_atlas(atlas)
+    f = check_fields(atlas, f_fields, "f_fields")
+    region = _check_region(atlas, region_fields)
+    return _harmonic(atlas, f, region, schwarz_iter)
+
+
+def _refreshed(atlas: ChartAtlas, k: int) -> np.ndarray:
+    """Cells of chart ``k`` that :meth:`ChartAtlas.exchange` overwrites (none off a sphere)."""
+    if atlas.kind == "sphere":
+        return atlas.refreshed_cells(k)
+    return np.zeros(atlas.charts[k].shape, dtype=bool)
+
+
+def _harmonic(atlas, f, region, schwarz_iter):
+    solvers = []
+    for k, (c, r) in enumerate(zip(atlas.charts, region, strict=True)):
+        # every region cell this chart evolves itself; the refreshed ring is Dirichlet data
+        unknown = (r & ~_refreshed(atlas, k)).ravel()
+        if not unknown.any():
+            solvers.append(None)
+            continue
+        A = operators.laplace_beltrami_matrix(c).multiply(c.lam.ravel()[:, None]).tocsr()
+        A_uu = A[unknown][:, unknown].tocsc()
+        A_uk = A[unknown][:, ~unknown]
+        solvers.append((unknown, spla.splu(A_uu), A_uk))
+    z = [g.copy() for g in f]
+    sweeps = schwarz_iter if len(atlas.charts) > 1 else 1
+    for _ in range(sweeps):
+        for k, s in enumerate(solvers):
+            if s is None:
+                continue
+            unknown, lu, A_uk = s
+            flat = z[k].ravel().copy()
+            flat[unknown] = lu.solve(-(A_uk @ flat[~unknown]))
+            z[k] = flat.reshape(z[k].shape)
+            z = [np.where(r, e, g) for r, e, g in zip(region, atlas.exchange(z), f, strict=True)]
+    return z
+
+
+def _crop(c: ChartGrid, r: np.ndarray, margin: int = 4):
+    """Sub-chart around the region (plus ``margin`` fixed cells), or the whole chart.
+
+    The CDD stencil reaches two cells, so with a margin of four the crop edges only ever see
+    fixed (non-region) values and the result is that of the full chart at a fraction of the
+    cost. A periodic chart is cropped only where the region does not wrap.
+    """
+    iy, ix = np.nonzero(r)
+    ny, nx = c.shape
+    y0, y1 = max(iy.min() - margin, 0), min(iy.max() + margin + 1, ny)
+    x0, x1 = max(ix.min() - margin, 0), min(ix.max() + margin + 1, nx)
+    if c.periodic and (y0 == 0 or x0 == 0 or y1 == ny or x1 == nx):
+        return (slice(None), slice(None)), c
+    sl = (slice(y0, y1), slice(x0, x1))
+    sub = ChartGrid(
+        c.name,
+        c.lam[sl],
+        c.inside[sl],
+        c.owned[sl],
+        c.hx,
+        c.hy,
+        c.u0 + x0 * c.hx,
+        c.v0 + y0 * c.hy,
+        periodic=False,
+    )
+    return sl, sub
+
+
+def _tv(atlas, z, region) -> float:
+    total = 0.0
+    for c, q, r in zip(atlas.charts, z, region, strict=True):
+        fx, fy = operators.gradient(q, c)
+        m = r & c.owned
+        total += float(np.sum((np.sqrt(c.lam) * np.hypot(fx, fy))[m])) * c.hx * c.hy
+    return total
+
+
+def cdd(
+    atlas: ChartAtlas,
+    f_fields: list[np.ndarray],
+    region_fields: list[np.ndarray],
+    p: float = 1.0,
+    dt: float = 1.0,
+    eps: float | None = None,
+    tol: float = 1e-4,
+    max_num_iter: int = 300,
+    init: str = "harmonic",
+) -> ModelResult:
+    """CDD inpainting of a surface map inside a region (eq. 25-31).
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+        Charts of the surface (flat, disk, sphere or torus).
+    f_fields : list of (ny, nx) ndarray
+        The map ``zeta0`` per chart; values inside the region are not used (except with
+        ``init='keep'``).
+    region_fields : list of (ny, nx) ndarray
+        Inpainting region ``D`` per chart (``> 0.5`` inside ``D``; bool accepted).
+    p : float, optional
+        Exponent of ``g(s) = s^p`` (Chan & Shen use ``p >= 1``).
+    dt : float, optional
+        Pseudo-time step (the scheme is stable for any ``dt > 0``; larger converges faster).
+    eps : float, optional
+        Regularisation of ``|grad_M zeta|_M`` in map units per surface length; default 1e-3 of
+        the map's range over the median cell size.
+    tol : float, optional
+        Stop when the largest change in ``D`` in one iteration is ``<= tol`` times the map's range.
+    max_num_iter : int, optional
+        Iteration limit.
+    init : {'harmonic', 'keep'}, optional
+        Start from the harmonic fill of ``D`` (:func:`harmonic_fill`) or from ``f`` as given.
+
+    Returns
+    -------
+    ModelResult
+        ``fields``: the inpainted map per chart (exactly ``f`` outside ``D``); ``energy``: the
+        total variation of the fill over ``D`` per iteration (a progress measure, see module
+        notes); ``info``: ``eps``, ``max_change`` history.
+    """
+    atlas = check_atlas(atlas)
+    f = check_fields(atlas, f_fields, "f_fields")
+    region = _check_region(atlas, region_fields)
+    check_positive(dt=dt)
+    check_nonnegative(p=p, tol=tol)
+    max_num_iter = check_iter(max_num_iter)
+    if init not in ("harmonic", "keep"):
+        raise ValueError(f"init must be 'harmonic' or 'keep', got {init!r}")
+    charts = atlas.charts
+    known = np.concatenate([g[c.inside & ~r] for g, c, r in zip(f, charts, region, strict=True)])
+    span = float(known.max() - known.min()) or 1.0
+    if eps is None:
+        cell = np.median(np.concatenate([np.sqrt(c.lam[c.inside]) * c.hx for c in charts]))
+        eps = 1e-3 * span / cell
+    check_positive(eps=eps)
+    z = _harmonic(atlas, f, region, 10) if init == "harmonic" else [g.copy() for g in f]
+
+    # work on crops around the region; charts without region cells stay fixed
+    crops = [_crop(c, r) if r.any() else None for c, r in zip(charts, region, strict=True)]
+    geo = []
+    for cr in crops:
+        if cr is None:
+            geo.append(None)
+            continue
+        _, sc = cr
+        geo.append((operators.neighbours(sc.lam, sc), operators.neighbours(np.sqrt(sc.lam), sc)))
+    energy = [_tv(atlas, z, region)]
+    changes = []
+    converged = False
+    n_iter = 0
+    while n_iter < max_num_iter:
+        new = []
+        for k, (zk, g0, r) in enumerate(zip(z, f, region, strict=True)):
+            if crops[k] is None:
+                new.append(zk)
+                continue
+            sl, c = crops[k]
+            lf, sf = geo[k]
+            q = zk[sl]
+            s = np.sqrt(c.lam)
+            kappa = operators.geodesic_curvature(q, c, eps=eps)
+            gk = np.abs(kappa) ** p
+            E, W, N, S = operators.neighbours(q, c)
+            gE, gW, gN, gS = operators.neighbours(gk, c)
+            # transverse derivative on a face: mean of the two cells' central differences
+            cx = (E - W) / (2 * c.hx)
+            cy = (N - S) / (2 * c.hy)
+            cyE, cyW, _, _ = operators.neighbours(cy, c)
+            _, _, cxN, cxS = operators.neighbours(cx, c)
+            num = q.copy()
+            den = np.ones_like(q)
+            for nb, gn, ln, sn, dn, tr, h in (
+                (E, gE, lf[0], sf[0], (E - q) / c.hx, 0.5 * (cy + cyE), c.hx),
+                (W, gW, lf[1], sf[1], (q - W) / c.hx, 0.5 * (cy + cyW), c.hx),
+                (N, gN, lf[2], sf[2], (N - q) / c.hy, 0.5 * (cx + cxN), c.hy),
+                (S, gS, lf[3], sf[3], (q - S) / c.hy, 0.5 * (cx + cxS), c.hy),
+            ):
+                lam_f = 0.5 * (c.lam + ln)
+                G = np.sqrt(dn**2 + tr**2 + lam_f * eps**2)
+                wd = dt * 0.5 * (s + sn) * 0.5 * (gk + gn) / (c.lam * h**2 * G)
+                num += wd * nb
+                den += wd
+            out = zk.copy()
+            out[sl] = np.where(r[sl], num / den, g0[sl])
+            new.append(out)
+        new = [np.where(r, e, g) for r, e, g in zip(region, atlas.exchange(new), f, strict=True)]
+        change = max(
+            float(np.abs(a - b)[r].max()) if r.any() else 0.0
+            for a, b, r in zip(new, z, region, strict=True)
+        )
+        z = new
+        n_iter += 1
+        changes.append(change)
+        energy.append(_tv(atlas, z, region))
+        if change <= tol * span:
+            converged = True
+            break
+    return ModelResult(
+        fields=z,
+        energy=energy,
+        n_iter=n_iter,
+        converged=converged,
+        info={"eps": eps, "p": p, "max_change": changes},
+    )

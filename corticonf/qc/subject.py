@@ -1,0 +1,392 @@
+"""Per-subject QC page: one self-contained HTML file (PNG figures embedded as base64).
+
+Sections per hemisphere, fMRIPrep-style: warnings; the cleaning report (repairs, topology
+before/after); mean curvature in four views beside FreeSurfer ``sulc``/``curv`` when present;
+the sulci mask over the surface; ROF-cleaned and CDD-inpainted curvature; the conformal grid as a
+checkerboard on the surface (conformal: squares stay square); parameter-domain images of λ (log
+scale), intensity and segmentation per chart; the angle-distortion histogram; the energy curves
+of Chan-Vese, ROF and CDD; every sidecar's parameters, sources and command line; versions.
+A derivative that does not exist is reported as ``missing: <file>``; nothing is drawn for it.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from corticonf.qc import _page, figures, render
+from corticonf.qc.derivatives import (
+    ANGLE_TARGET_DEG,
+    HemiData,
+    energy_curves,
+    find_hemis,
+    load_hemi,
+    subject_label,
+)
+
+HEMI_NAMES = {"L": "left hemisphere", "R": "right hemisphere"}
+
+
+@dataclass
+class Figure:
+    """One QC figure: ``key`` names its PNG file (``sub-S_hemi-H_<key>.png``)."""
+
+    key: str
+    title: str
+    png: bytes
+    caption: str
+
+
+def checker_squares(V: np.ndarray, F: np.ndarray, uv: np.ndarray, chart: np.ndarray, n: int = 30):
+    """Checker square side per chart, in chart units, so a square is ~1/n of the surface size.
+
+    The scale between chart and surface lengths is the median over the chart's edges of
+    |Δuv| / |ΔV| (that is, the median of 1/sqrt(λ)).
+    """
+    target = float(np.ptp(V, axis=0).max()) / n
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    same = chart[E[:, 0]] == chart[E[:, 1]]
+    E = E[same]
+    ratio = np.linalg.norm(uv[E[:, 0]] - uv[E[:, 1]], axis=1) / np.maximum(
+        np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1), 1e-12
+    )
+    out = []
+    for c in range(int(chart.max()) + 1):
+        r = ratio[chart[E[:, 0]] == c]
+        out.append(target * float(np.median(r)) if r.size else 1.0)
+    return out
+
+
+def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
+    """Render every QC figure the loaded derivatives allow (none for what is missing)."""
+    figs: list[Figure] = []
+    if data.V is None:
+        return figs
+    V, F, h = data.V, data.F, data.hemi
+    maps = data.maps
+    tag = f"sub-{data.subject} hemi-{h}"
+
+    def scalar(key, title, values, cmap, label, caption):
+        col = render.scalar_color(F, values, cmap)
+        views = render.render_views(V, F, h, col, size=size)
+        vmin, vmax = col.limits
+        png = figures.multiview_figure(
+            views, f"{tag}: {title}", colorbar=(col.cmap, vmin, vmax, label)
+        )
+        figs.append(Figure(key, title, png, caption))
+
+    if "curv" in maps:
+        scalar(
+            "curvature",
+            "mean curvature",
+            maps["curv"],
+            "RdBu_r",
+            "H (1/mm)",
+            "Mean curvature of the cleaned white surface (FreeSurfer sign: > 0 in sulci, red).",
+        )
+    if "fs_sulc" in maps:
+        scalar(
+            "fs_sulc",
+            "FreeSurfer sulc (reference)",
+            maps["fs_sulc"],
+            "RdBu_r",
+            "sulc (mm)",
+            "FreeSurfer sulc copied from the input (> 0 in sulci, red): the reference.",
+        )
+    if "fs_curv" in maps:
+        scalar(
+            "fs_curv",
+            "FreeSurfer curv (reference)",
+            maps["fs_curv"],
+            "RdBu_r",
+            "curv (1/mm)",
+            "FreeSurfer curv copied from the input, to compare with the mean curvature above.",
+        )
+    if "mask" in maps:
+        under = maps.get("fs_sulc", maps.get("curv"))
+        col = render.mask_color(F, maps["mask"], under)
+        views = render.render_views(V, F, h, col, size=size)
+        png = figures.multiview_figure(
+            views,
+            f"{tag}: sulci mask",
+            legend=[("sulci (mask = 1)", (0.86, 0.2, 0.12)), ("gyri", (0.7, 0.7, 0.7))],
+        )
+        figs.append(
+            Figure(
+                "sulci",
+                "sulci mask",
+                png,
+                "Chan-Vese sulci mask (red) over the surface, shaded by "
+                + ("FreeSurfer sulc" if "fs_sulc" in maps else "mean curvature")
+                + " (darker = deeper).",
+            )
+        )
+    if "rof" in maps:
+        scalar(
+            "rof",
+            "ROF-cleaned curvature",
+            maps["rof"],
+            "RdBu_r",
+            "H (1/mm)",
+            "Mean curvature after ROF total-variation denoising on the charts (eq. 21-24).",
+        )
+    if "inpainted" in maps:
+        scalar(
+            "inpainted",
+            "CDD-inpainted curvature",
+            maps["inpainted"],
+            "RdBu_r",
+            "H (1/mm)",
+            "Curvature with the inpainting region filled by CDD (eq. 29-31).",
+        )
+    p = data.param
+    if p is not None:
+        squares = checker_squares(V, F, p["uv"], p["chart"])
+        col = render.checker_color(F, p["uv"], p["chart"], squares)
+        views = render.render_views(V, F, h, col, size=size)
+        n_charts = int(p["chart"].max()) + 1
+        legend = [(f"chart {c}", c_rgb[0]) for c, c_rgb in zip(
+            range(n_charts),
+            [((0.13, 0.33, 0.62),), ((0.85, 0.45, 0.1),), ((0.2, 0.55, 0.3),)],
+            strict=False,
+        )]
+        png = figures.multiview_figure(views, f"{tag}: conformal checkerboard", legend=legend)
+        figs.append(
+            Figure(
+                "checkerboard",
+                "conformal grid (checkerboard)",
+                png,
+                "A checkerboard in the chart coordinates (u, v) mapped onto the surface, one colour "
+                "pair per chart; grey faces straddle two charts. A conformal map keeps angles, so "
+                "the squares stay square (their size varies as 1/sqrt(lambda)).",
+            )
+        )
+        fields = []
+        if p["vertex_lambda"] is not None:
+            fields.append(("lambda", p["vertex_lambda"], {"log": True, "label": "lambda"}))
+        intensity = maps.get("curv")
+        if intensity is not None:
+            fields.append(("intensity (mean curvature)", intensity, {"cmap": "RdBu_r",
+                                                                     "label": "1/mm"}))
+        if "mask" in maps:
+            fields.append(
+                ("segmentation (sulci)", maps["mask"].astype(float),
+                 {"cmap": "Greys", "vmin": 0, "vmax": 1, "label": "mask"})
+            )
+        if fields:
+            png = figures.param_domain_figure(p["uv"], p["chart"], F, fields)
+            figs.append(
+                Figure(
+                    "param_domain",
+                    "parameter domain",
+                    png,
+                    "Per chart, in the (u, v) domain: the conformal factor lambda (log10; the "
+                    "metric is lambda (du^2 + dv^2)), the intensity the models see and the "
+                    "segmentation.",
+                )
+            )
+    if data.angle_errors is not None and data.angle_errors.size:
+        png = figures.histogram_figure(
+            data.angle_errors,
+            "|map angle - surface angle| (degrees)",
+            f"{tag}: angle distortion per face corner",
+            mark=ANGLE_TARGET_DEG,
+        )
+        figs.append(
+            Figure(
+                "angle_distortion",
+                "angle distortion",
+                png,
+                "Histogram (log count) of the angle distortion at every face corner; the red "
+                f"line is the {ANGLE_TARGET_DEG} deg target for the mean.",
+            )
+        )
+    curves = {}
+    for key, model in (
+        ("mask_json", "Chan-Vese"),
+        ("rof_json", "ROF"),
+        ("inpainted_json", "CDD"),
+    ):
+        curves.update(energy_curves(data.sidecars.get(key), model))
+    if curves:
+        png = figures.energy_figure(curves, f"{tag}: energy histories")
+        figs.append(
+            Figure(
+                "energy",
+                "energy curves",
+                png,
+                "Discrete energy per iteration of each model, from its sidecar's 'energy' "
+                "(it should decrease).",
+            )
+        )
+    return figs
+
+
+def _cleaning_html(data: HemiData) -> str:
+    clean = data.sidecars.get("clean_json")
+    if not clean:
+        return '<p class="missing">missing: cleaning report</p>'
+    out = []
+    repairs = clean.get("changes", clean.get("repairs"))
+    if isinstance(repairs, dict):
+        out.append("<h3>Repairs</h3>")
+        out.append(table_rows(sorted(repairs.items()), ["repair", "count"]))
+    if clean.get("unchanged") is True:
+        out.append('<p class="ok">input was already clean: output identical to input</p>')
+    before, after = clean.get("topology_before"), clean.get("topology_after")
+    if isinstance(before, dict) and isinstance(after, dict):
+        keys = list(dict.fromkeys([*before, *after]))
+        rows = [(k, before.get(k), after.get(k)) for k in keys]
+        out.append("<h3>Topology before / after</h3>")
+        out.append(_page.table(rows, ["quantity", "before", "after"], num_cols=(1, 2)))
+    steps = clean.get("steps")
+    if isinstance(steps, list) and steps:
+        out.append("<h3>Steps</h3><pre>" + _page.esc("\n".join(map(str, steps))) + "</pre>")
+    return "".join(out)
+
+
+def table_rows(rows, header) -> str:
+    return _page.table(rows, header, num_cols=(1,))
+
+
+def _provenance_html(data: HemiData) -> str:
+    out = []
+    for key, sc in data.sidecars.items():
+        name = data.paths[key].name
+        out.append(f"<h3>{_page.esc(name)}</h3>")
+        params = sc.get("parameters")
+        if isinstance(params, dict) and params:
+            out.append(_page.table(_page.flatten(params), ["parameter", "value"]))
+        for label in ("command", "CommandLine", "command_line"):
+            if label in sc:
+                cmd = sc[label]
+                cmd = shlex.join(map(str, cmd)) if isinstance(cmd, list) else str(cmd)
+                out.append("<p>command:</p><pre>" + _page.esc(cmd) + "</pre>")
+        src = sc.get("Sources")
+        if src:
+            out.append("<p>sources:</p><pre>" + _page.esc("\n".join(map(str, src))) + "</pre>")
+        gen = sc.get("GeneratedBy")
+        if gen:
+            out.append(_page.table(_page.flatten({"GeneratedBy": gen}), ["generated by", ""]))
+    return "".join(out) or '<p class="missing">no sidecar JSON found</p>'
+
+
+def _metrics_html(data: HemiData) -> str:
+    rows = [(k, v) for k, v in data.metrics.items()]
+    return _page.table(rows, ["metric", "value"], num_cols=(1,)) if rows else ""
+
+
+def hemi_section(data: HemiData, figs: list[Figure]) -> str:
+    h = data.hemi
+    out = [f'<section id="hemi-{h}"><h2>{_page.esc(HEMI_NAMES[h])} (hemi-{h})</h2>']
+    out.append(f'<h3 id="warnings-{h}">Warnings</h3>')
+    if data.warnings or data.missing:
+        out += [f'<div class="warn">{_page.esc(w)}</div>' for w in data.warnings]
+        out += [f'<div class="warn">missing: {_page.esc(m)}</div>' for m in data.missing]
+    else:
+        out.append('<div class="ok">no warnings; every derivative present</div>')
+    out.append("<h3>Key metrics</h3>" + _metrics_html(data))
+    out.append(f'<h3 id="cleaning-{h}">Cleaning report</h3>' + _cleaning_html(data))
+    for f in figs:
+        out.append(f'<h3 id="{_page.esc(f.key)}-{h}">{_page.esc(f.title)}</h3>')
+        out.append(_page.img(f.png, f"{f.title}, hemi-{h}"))
+        out.append(f'<p class="caption">{_page.esc(f.caption)}</p>')
+    drawn = {f.key for f in figs}
+    for key, what in (
+        ("curvature", "mean curvature"),
+        ("sulci", "sulci mask"),
+        ("checkerboard", "conformal parametrization"),
+        ("energy", "model energy histories"),
+    ):
+        if key not in drawn:
+            out.append(f'<p class="missing">not drawn: {_page.esc(what)} (input missing)</p>')
+    out.append(f'<h3 id="provenance-{h}">Parameters, sources and commands</h3>')
+    out.append(_provenance_html(data))
+    out.append("</section>")
+    return "".join(out)
+
+
+def subject_report(
+    derivatives: str | os.PathLike,
+    subject: str,
+    output: str | os.PathLike,
+    figures_dir: str | os.PathLike | None = None,
+    size: int = 300,
+    hemis: list[str] | None = None,
+) -> Path:
+    """Write the QC page of one subject.
+
+    Parameters
+    ----------
+    derivatives : path
+        The workflow's output directory (``<derivatives>/sub-<S>/anat/...``).
+    subject : str
+        ``'01'`` or ``'sub-01'``.
+    output : path
+        The HTML file to write (atomically).
+    figures_dir : path, optional
+        Also save each figure as ``sub-S_hemi-H_<key>.png`` there (for Snakemake ``report()``).
+    size : int
+        Pixels across the largest extent of the surface in each rendered view.
+    hemis : list of {'L', 'R'}, optional
+        Default: every hemisphere with at least one derivative file.
+
+    Returns
+    -------
+    Path of the written page.
+
+    Raises
+    ------
+    SurfaceInputError
+        When the subject has no derivative at all.
+    """
+    from corticonf.errors import SurfaceInputError
+    from corticonf.io import atomic_path
+
+    label = subject_label(subject)
+    hemis = hemis or find_hemis(derivatives, label)
+    anat = Path(derivatives) / f"sub-{label}" / "anat"
+    if not hemis:
+        raise SurfaceInputError(anat, f"no derivatives for subject sub-{label}")
+    start = time.perf_counter()
+    sections, nav = [], []
+    for h in hemis:
+        data = load_hemi(derivatives, label, h)
+        figs = hemi_figures(data, size=size)
+        if figures_dir is not None:
+            Path(figures_dir).mkdir(parents=True, exist_ok=True)
+            for f in figs:
+                with atomic_path(Path(figures_dir) / f"sub-{label}_hemi-{h}_{f.key}.png") as tmp:
+                    Path(tmp).write_bytes(f.png)
+        sections.append(hemi_section(data, figs))
+        nav += [(f"hemi-{h}", f"hemi-{h}"), (f"warnings-{h}", "warnings"),
+                (f"cleaning-{h}", "cleaning")]
+        nav += [(f"{f.key}-{h}", f.title) for f in figs]
+        nav.append((f"provenance-{h}", "parameters"))
+    elapsed = time.perf_counter() - start
+    about = (
+        "<section id=\"about\"><h2>About this report</h2>"
+        + "<h3>Versions</h3>"
+        + _page.table(_page.versions(), ["package", "version"])
+        + "<h3>QC command</h3><pre>"
+        + _page.esc(shlex.join(["corticonf", *sys.argv[1:]]) if sys.argv else "")
+        + "</pre>"
+        + f"<p>derivatives: {_page.esc(os.path.abspath(derivatives))}; "
+        + f"rendered in {elapsed:.1f} s on {time.strftime('%Y-%m-%d %H:%M:%S')}</p></section>"
+    )
+    nav.append(("about", "about"))
+    html = _page.page(
+        f"corticonf QC: sub-{label}",
+        "Per-subject quality control of the cortical surface pipeline (Lui, Wang & Chan 2005)",
+        nav,
+        "".join(sections) + about,
+    )
+    with atomic_path(output) as tmp:
+        Path(tmp).write_text(html, encoding="utf-8")
+    return Path(output)

@@ -1,0 +1,334 @@
+"""Study summary page: one row per subject and hemisphere, sortable, outliers flagged.
+
+Columns: vertices, repairs, genus, mean angle distortion, flipped faces, λ range, sulcal
+fraction, Dice vs FreeSurfer ``sulc > 0``, curvature correlation with FreeSurfer ``curv``, run time.
+Each number comes from :func:`corticonf.qc.derivatives.load_hemi` (recomputed from the data files
+where possible). Clicking a column header sorts by it (a few lines of inline JavaScript, no
+CDN). Each row links to the subject page ``sub-<S>.html#hemi-<H>``.
+
+Outliers
+    A value is flagged when its robust z-score |z| = 0.6745 |x - median| / MAD exceeds 3.5
+    (Iglewicz & Hoaglin 1993), per column over all rows with a value; when the MAD is 0 the
+    mean absolute deviation times 1.2533 stands in (and z = 0 when that is 0 too). λ range is
+    scored on log10(λ_max / λ_min). Columns with fewer than 3 values are not scored.
+
+Run time
+    The sum over the Snakemake ``benchmark:`` TSV files under ``<derivatives>/benchmarks/``
+    (any depth) whose relative path contains both ``sub-<S>`` and ``hemi-<H>`` of the mean of
+    their ``s`` column (wall seconds, one line per repeat).
+
+Failures (``--failures DIR``)
+    One file per failed subject/hemisphere written by the workflow:
+    ``sub-<S>_hemi-<H>.error.txt`` whose whole text is the error message (first line shown,
+    the rest folded), or ``sub-<S>_hemi-<H>.error.json`` holding ``{"stage": ..., "error": ...,
+    "log": <path, optional>}``. ``sub-<S>.error.txt`` / ``.json`` marks a whole subject.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from corticonf.qc import _page
+from corticonf.qc.derivatives import find_hemis, find_subjects, load_hemi
+
+Z_THRESHOLD = 3.5
+
+#: (key, header, digits, scored for outliers)
+COLUMNS = [
+    ("vertices", "vertices", 6, True),
+    ("repairs", "repairs", 4, True),
+    ("genus", "genus", 3, False),
+    ("angle_distortion_mean_deg", "angle distortion (deg, mean)", 3, True),
+    ("flipped_faces", "flipped faces", 4, False),
+    ("lambda_range", "λ range (min – max)", 3, True),
+    ("sulcal_fraction", "sulcal fraction", 3, True),
+    ("dice_vs_sulc", "Dice vs sulc", 3, True),
+    ("curv_pearson_r", "r(curv, FS curv)", 3, True),
+    ("run_time_s", "run time (s)", 4, True),
+]
+
+
+def robust_z(x: np.ndarray) -> np.ndarray:
+    """Robust z-score 0.6745 (x - median) / MAD (Iglewicz & Hoaglin); NaN stays NaN.
+
+    Parameters
+    ----------
+    x : (n,) float
+
+    Returns
+    -------
+    (n,) float
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 1:
+        raise ValueError(f"x must be 1-D, got shape {x.shape}")
+    z = np.full(x.shape, np.nan)
+    ok = np.isfinite(x)
+    if not ok.any():
+        return z
+    v = x[ok]
+    med = np.median(v)
+    mad = np.median(np.abs(v - med))
+    if mad > 0:
+        z[ok] = 0.6745 * (v - med) / mad
+    else:
+        mean_ad = np.mean(np.abs(v - med))
+        z[ok] = (v - med) / (1.2533 * mean_ad) if mean_ad > 0 else 0.0
+    return z
+
+
+def _bench_seconds(derivatives: Path) -> dict[tuple[str, str], float]:
+    out: dict[tuple[str, str], float] = {}
+    root = derivatives / "benchmarks"
+    if not root.is_dir():
+        return out
+    for p in sorted(root.rglob("*")):
+        if not p.is_file() or p.suffix not in (".tsv", ".txt"):
+            continue
+        rel = str(p.relative_to(root))
+        s = re.search(r"sub-([A-Za-z0-9]+)", rel)
+        h = re.search(r"hemi-(L|R)", rel)
+        if not (s and h):
+            continue
+        try:
+            with open(p, newline="") as fh:
+                secs = [float(r["s"]) for r in csv.DictReader(fh, delimiter="\t") if r.get("s")]
+        except (OSError, ValueError, KeyError):
+            continue
+        if secs:
+            key = (s.group(1), h.group(1))
+            out[key] = out.get(key, 0.0) + float(np.mean(secs))
+    return out
+
+
+def collect_rows(derivatives: str | os.PathLike) -> list[dict]:
+    """One dict per subject and hemisphere found under ``derivatives`` (see module docstring)."""
+    derivatives = Path(derivatives)
+    bench = _bench_seconds(derivatives)
+    rows = []
+    for s in find_subjects(derivatives):
+        for h in find_hemis(derivatives, s):
+            data = load_hemi(derivatives, s, h)
+            row = {"subject": s, "hemi": h, **data.metrics}
+            row["n_warnings"] = len(data.warnings) + len(data.missing)
+            if (s, h) in bench:
+                row["run_time_s"] = bench[(s, h)]
+            rows.append(row)
+    return rows
+
+
+def read_failures(failures: str | os.PathLike | None) -> list[dict]:
+    """Failure records ``{subject, hemi, stage, error, log}`` from a failures directory."""
+    if failures is None:
+        return []
+    root = Path(failures)
+    if not root.is_dir():
+        from corticonf.errors import SurfaceInputError
+
+        raise SurfaceInputError(root, "failures directory not found")
+    out = []
+    pat = re.compile(r"^sub-([A-Za-z0-9]+)(?:_hemi-(L|R))?\.error\.(txt|json)$")
+    for p in sorted(root.iterdir()):
+        m = pat.match(p.name)
+        if not m:
+            continue
+        rec = {"subject": m.group(1), "hemi": m.group(2) or "", "stage": "", "error": "",
+               "log": ""}
+        try:
+            text = p.read_text(errors="replace")
+        except OSError as exc:
+            text = f"unreadable failure record: {exc}"
+        if m.group(3) == "json":
+            try:
+                payload = json.loads(text)
+                if not isinstance(payload, dict):
+                    raise ValueError("not a JSON object")
+                rec.update({k: str(payload.get(k, "")) for k in ("stage", "error", "log")})
+            except ValueError as exc:
+                rec["error"] = f"unreadable failure record {p.name}: {exc}"
+        else:
+            rec["error"] = text.strip()
+        out.append(rec)
+    return out
+
+
+_SORT_JS = """
+document.querySelectorAll('th.sortable').forEach(function(th){
+  th.addEventListener('click', function(){
+    var table = th.closest('table'), body = table.tBodies[0];
+    var idx = Array.prototype.indexOf.call(th.parentNode.children, th);
+    var asc = th.dataset.order !== 'asc';
+    th.parentNode.querySelectorAll('th').forEach(function(o){ delete o.dataset.order; });
+    th.dataset.order = asc ? 'asc' : 'desc';
+    var rows = Array.prototype.slice.call(body.rows);
+    rows.sort(function(a, b){
+      var x = a.cells[idx].dataset.value, y = b.cells[idx].dataset.value;
+      var fx = parseFloat(x), fy = parseFloat(y), r;
+      if (isNaN(fx) && isNaN(fy)) { r = x.localeCompare(y); }
+      else if (isNaN(fx)) { return 1; } else if (isNaN(fy)) { return -1; }
+      else { r = fx - fy; }
+      return asc ? r : -r;
+    });
+    rows.forEach(function(r){ body.appendChild(r); });
+  });
+});
+"""
+
+
+def _score_value(row: dict, key: str) -> float:
+    if key == "lambda_range":
+        lo, hi = row.get("lambda_min"), row.get("lambda_max")
+        if lo and hi and lo > 0 and hi > 0:
+            return float(np.log10(hi / lo))
+        return np.nan
+    v = row.get(key)
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else np.nan
+
+
+def summary_report(
+    rows: list[dict],
+    output: str | os.PathLike,
+    failures: list[dict] | None = None,
+    pages_dir: str | os.PathLike | None = None,
+    derivatives: str | os.PathLike | None = None,
+) -> Path:
+    """Write the study summary page from ``rows`` (as :func:`collect_rows` returns).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Each with ``subject``, ``hemi`` and any of the :data:`COLUMNS` keys.
+    output : path
+        HTML file to write.
+    failures : list of dict, optional
+        From :func:`read_failures`.
+    pages_dir : path, optional
+        Where the subject pages ``sub-<S>.html`` are (default: beside ``output``); links are
+        relative to ``output``.
+    derivatives : path, optional
+        Shown in the header.
+    """
+    from corticonf.io import atomic_path
+
+    output = Path(output)
+    pages_dir = Path(pages_dir) if pages_dir is not None else output.parent
+    failures = failures or []
+    rows = sorted(rows, key=lambda r: (str(r["subject"]), str(r["hemi"])))
+    z = {}
+    for key, _, _, scored in COLUMNS:
+        vals = np.array([_score_value(r, key) for r in rows])
+        if scored and np.isfinite(vals).sum() >= 3:
+            z[key] = robust_z(vals)
+    head = "".join(
+        f'<th class="sortable">{_page.esc(h)}</th>'
+        for h in ["subject", "hemi", *[c[1] for c in COLUMNS], "warnings"]
+    )
+    body = []
+    n_out = 0
+    for i, r in enumerate(rows):
+        s, h = str(r["subject"]), str(r["hemi"])
+        href = os.path.relpath(pages_dir / f"sub-{s}.html", output.parent).replace(os.sep, "/")
+        cells = [
+            f'<td data-value="{_page.esc(s)}"><a href="{_page.esc(href)}#hemi-{_page.esc(h)}">'
+            f"sub-{_page.esc(s)}</a></td>",
+            f'<td data-value="{_page.esc(h)}">{_page.esc(h)}</td>',
+        ]
+        flagged = False
+        for key, _, digits, _ in COLUMNS:
+            sv = _score_value(r, key)
+            if key == "lambda_range":
+                lo, hi = r.get("lambda_min"), r.get("lambda_max")
+                text = "" if lo is None else f"{lo:.3g} – {hi:.3g}"
+            else:
+                text = _page.fmt(r.get(key), digits)
+            dv = "" if not np.isfinite(sv) else repr(sv)
+            zi = z.get(key, [np.nan] * len(rows))[i]
+            if np.isfinite(zi) and abs(zi) > Z_THRESHOLD:
+                flagged = True
+                cells.append(
+                    f'<td class="num outlier" title="robust z = {zi:.2f}" '
+                    f'data-value="{_page.esc(dv)}">{_page.esc(text)}</td>'
+                )
+            else:
+                cells.append(f'<td class="num" data-value="{_page.esc(dv)}">{_page.esc(text)}</td>')
+        nw = r.get("n_warnings", "")
+        cells.append(f'<td class="num" data-value="{_page.esc(nw)}">{_page.esc(nw)}</td>')
+        n_out += flagged
+        cls = "subject outlier-row" if flagged else "subject"
+        body.append(
+            f'<tr class="{cls}" data-subject="sub-{_page.esc(s)} hemi-{_page.esc(h)}">'
+            + "".join(cells)
+            + "</tr>"
+        )
+    n_subj = len({r["subject"] for r in rows})
+    parts = [
+        '<section id="table"><h2>Subjects</h2>',
+        f"<p>{len(rows)} hemispheres of {n_subj} subjects; {n_out} rows with an outlier; "
+        f"{len(failures)} failures. Click a column header to sort.</p>",
+        '<p class="caption">Outliers (red cells): robust z-score |z| = 0.6745 |x − median| / MAD '
+        f"&gt; {Z_THRESHOLD} per column (Iglewicz &amp; Hoaglin); λ range scored on "
+        "log10(λmax/λmin); columns with fewer than 3 values are not scored. "
+        "Dice: sulci mask vs FreeSurfer sulc &gt; 0. Run time: sum of the Snakemake benchmark "
+        "TSVs for the subject and hemisphere.</p>",
+        f'<table id="summary"><thead><tr>{head}</tr></thead><tbody>',
+        "".join(body),
+        "</tbody></table></section>",
+        '<section id="failures"><h2>Failed subjects</h2>',
+    ]
+    if failures:
+        frows = []
+        for f in failures:
+            err = f["error"]
+            first, _, rest = err.partition("\n")
+            detail = f"<details><pre>{_page.esc(rest)}</pre></details>" if rest.strip() else ""
+            frows.append(
+                f'<tr class="failure"><td>sub-{_page.esc(f["subject"])}</td>'
+                f"<td>{_page.esc(f['hemi'])}</td><td>{_page.esc(f['stage'])}</td>"
+                f"<td>{_page.esc(first)}{detail}</td><td>{_page.esc(f['log'])}</td></tr>"
+            )
+        parts.append(
+            '<table id="failed"><tr><th>subject</th><th>hemi</th><th>stage</th><th>error</th>'
+            "<th>log</th></tr>" + "".join(frows) + "</table>"
+        )
+    else:
+        parts.append('<p class="ok">no failures recorded</p>')
+    parts.append("</section>")
+    parts.append(
+        '<section id="about"><h2>About</h2>'
+        + _page.table(_page.versions(), ["package", "version"])
+        + "</section>"
+    )
+    sub = "Study summary" + (f" of {os.path.abspath(derivatives)}" if derivatives else "")
+    html = _page.page(
+        "corticonf QC: study summary",
+        sub,
+        [("table", "subjects"), ("failures", "failures"), ("about", "about")],
+        "".join(parts),
+        script=_SORT_JS,
+    )
+    with atomic_path(output) as tmp:
+        Path(tmp).write_text(html, encoding="utf-8")
+    return output
+
+
+def study_summary(
+    derivatives: str | os.PathLike,
+    output: str | os.PathLike,
+    failures: str | os.PathLike | None = None,
+    pages_dir: str | os.PathLike | None = None,
+) -> Path:
+    """Collect every subject/hemisphere under ``derivatives`` and write the summary page."""
+    root = Path(derivatives)
+    if not root.is_dir():
+        from corticonf.errors import SurfaceInputError
+
+        raise SurfaceInputError(root, "derivatives directory not found")
+    return summary_report(
+        collect_rows(root), output, read_failures(failures), pages_dir, derivatives=root
+    )

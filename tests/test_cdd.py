@@ -1,0 +1,149 @@
+import numpy as np
+import pytest
+
+from corticonf.grid import (
+    ChartAtlas,
+    ChartGrid,
+    analytic_sphere_atlas,
+    analytic_torus_atlas,
+    flat_atlas,
+)
+from corticonf.models import cdd, harmonic_fill
+
+# ---- fixtures made in code (same helpers as test_chan_vese.py)
+
+
+def sphere_xyz(atlas):
+    """Unit-sphere coordinates of every cell centre of an analytic two-chart sphere atlas."""
+    out = []
+    for c in atlas.charts:
+        U, V = c.centres()
+        r2 = U**2 + V**2
+        d = 1.0 + r2
+        X, Y, Z = 2 * U / d, 2 * V / d, (1 - r2) / d
+        if c.name == "south":  # w = (X - iY) / (1 - Z)
+            Y, Z = -Y, -Z
+        out.append((X, Y, Z))
+    return out
+
+
+def atlas_dice(atlas, a, b):
+    """Area-weighted Dice of two per-chart boolean fields over owned cells."""
+    inter = sum(
+        float(c.lam[c.owned & x & y].sum()) for c, x, y in zip(atlas.charts, a, b, strict=True)
+    )
+    sa = sum(float(c.lam[c.owned & x].sum()) for c, x in zip(atlas.charts, a, strict=True))
+    sb = sum(float(c.lam[c.owned & y].sum()) for c, y in zip(atlas.charts, b, strict=True))
+    return 2 * inter / (sa + sb)
+
+
+def atlas_rel_l2(atlas, a, b):
+    """Area-weighted ||a - b|| / ||b|| over owned cells."""
+    num = sum(
+        float(((x - y) ** 2 * c.lam)[c.owned].sum())
+        for c, x, y in zip(atlas.charts, a, b, strict=True)
+    )
+    den = sum(float((y**2 * c.lam)[c.owned].sum()) for c, y in zip(atlas.charts, b, strict=True))
+    return np.sqrt(num / den)
+
+
+def disk_atlas(n: int = 96, radius: float = 0.45):
+    """A flat chart masked to a disk (lam == 1): Neumann at the mask's edge."""
+    h = 1.0 / n
+    u = (np.arange(n) + 0.5) * h - 0.5
+    U, V = np.meshgrid(u, u)
+    inside = U**2 + V**2 <= radius**2
+    chart = ChartGrid("disk", np.ones((n, n)), inside, inside.copy(), h, h, u[0], u[0])
+    return ChartAtlas("disk", [chart])
+
+
+def _edge(n=64):
+    Y, X = np.mgrid[:n, :n] + 0.5
+    truth = np.tanh((X - 0.7 * Y - 15) / 1.5)
+    hole = (np.abs(X - 32) < 9) & (np.abs(Y - 32) < 9)
+    return truth, hole
+
+
+def test_outside_untouched_exactly_on_every_atlas():
+    rng = np.random.default_rng(0)
+    sph = analytic_sphere_atlas(32)
+    tor = analytic_torus_atlas(nu=48)
+    dsk = disk_atlas(48)
+    for atlas in (flat_atlas(40, 40), dsk, sph, tor):
+        f = [rng.standard_normal(c.shape) for c in atlas.charts]
+        region = []
+        for c in atlas.charts:
+            U, V = c.centres()
+            u0 = 0.5 * (U.min() + U.max())
+            region.append((np.abs(U - u0) < 4 * c.hx) & (np.abs(V - 0.3 * V.max()) < 4 * c.hy))
+        r = cdd(atlas, f, region, max_num_iter=20)
+        for c, z, g, reg in zip(atlas.charts, r.fields, f, region, strict=True):
+            keep = ~(reg & c.inside)
+            assert np.array_equal(z[keep], g[keep])
+            assert np.isfinite(z).all()
+
+
+def test_straight_edge_beats_harmonic_fill():
+    truth, hole = _edge()
+    a = flat_atlas(*truth.shape)
+    h = harmonic_fill(a, [truth], [hole])[0]
+    r = cdd(a, [truth], [hole], dt=5.0, max_num_iter=400)
+    err_h = np.abs(h - truth)[hole].mean()
+    err_c = np.abs(r.fields[0] - truth)[hole].mean()
+    assert err_c < 0.8 * err_h
+    # maximum principle: the fill stays within the boundary data's range
+    assert r.fields[0].max() <= truth.max() + 1e-12
+    assert r.fields[0].min() >= truth.min() - 1e-12
+
+
+def test_linear_map_is_kept():
+    # a linear ramp is harmonic and has straight isophotes (kappa = 0): both fills are exact
+    Y, X = np.mgrid[:40, :40].astype(float)
+    f = 0.3 * X - 0.2 * Y
+    hole = (np.abs(X - 20) < 6) & (np.abs(Y - 18) < 5)
+    a = flat_atlas(40, 40)
+    r = cdd(a, [np.where(hole, 0.0, f)], [hole], max_num_iter=50)
+    np.testing.assert_allclose(r.fields[0], f, atol=1e-8)
+
+
+def test_harmonic_fill_on_the_sphere_across_the_equator():
+    # Re(z) = X / (1 + Z) is harmonic on the sphere away from the south pole (Delta_M is
+    # conformally invariant): the fill of a cap centred on the equator, split between the two
+    # charts, must reproduce it up to discretisation error
+    atlas = analytic_sphere_atlas(48)
+    P = sphere_xyz(atlas)
+    f = [X / (1 + Z) for X, _, Z in P]
+    hole = [(X > 0.85) for X, _, _ in P]
+    f_holed = [np.where(h, 0.0, g) for h, g in zip(hole, f, strict=True)]
+    z = harmonic_fill(atlas, f_holed, hole)
+    err = max(
+        float(np.abs(a - b)[h & c.owned].max())
+        for a, b, h, c in zip(z, f, hole, atlas.charts, strict=True)
+    )
+    assert err < 0.01
+    # CDD moves away from the harmonic fill (these isophotes are not geodesics) but stays
+    # within the boundary data (maximum principle) and seamless between the charts
+    r = cdd(atlas, f_holed, hole, max_num_iter=100)
+    ring_vals = np.concatenate(
+        [g[c.inside & ~h] for g, h, c in zip(f, hole, atlas.charts, strict=True)]
+    )
+    for zc, h, c in zip(r.fields, hole, atlas.charts, strict=True):
+        vals = zc[h & c.inside]
+        assert vals.size == 0 or (vals.min() >= -1e-12 and vals.max() <= ring_vals.max() + 1e-12)
+    ex = atlas.exchange(r.fields)
+    for c, a, b, h in zip(atlas.charts, ex, r.fields, hole, strict=True):
+        ring = c.inside & ~c.owned & h
+        np.testing.assert_allclose(a[ring], b[ring], atol=1e-12)
+
+
+def test_validation():
+    a = flat_atlas(10, 10)
+    f = np.zeros((10, 10))
+    with pytest.raises(ValueError, match="empty"):
+        cdd(a, [f], [np.zeros((10, 10), bool)])
+    with pytest.raises(ValueError, match="covers all"):
+        cdd(a, [f], [np.ones((10, 10), bool)])
+    with pytest.raises(ValueError, match="init"):
+        cdd(a, [f], [np.eye(10, dtype=bool)], init="zero")
+    with pytest.raises(ValueError, match="dt"):
+        cdd(a, [f], [np.eye(10, dtype=bool)], dt=0)

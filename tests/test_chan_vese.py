@@ -1,0 +1,205 @@
+import numpy as np
+import pytest
+from skimage.segmentation import chan_vese as sk_chan_vese
+
+from corticonf.grid import (
+    ChartAtlas,
+    ChartGrid,
+    analytic_sphere_atlas,
+    analytic_torus_atlas,
+    flat_atlas,
+)
+from corticonf.models import chan_vese, chan_vese_energy
+from corticonf.models.chan_vese import _boundary_length
+
+# ---- fixtures made in code (shared shape with test_rof.py / test_cdd.py)
+
+
+def sphere_xyz(atlas):
+    """Unit-sphere coordinates of every cell centre of an analytic two-chart sphere atlas."""
+    out = []
+    for c in atlas.charts:
+        U, V = c.centres()
+        r2 = U**2 + V**2
+        d = 1.0 + r2
+        X, Y, Z = 2 * U / d, 2 * V / d, (1 - r2) / d
+        if c.name == "south":  # w = (X - iY) / (1 - Z)
+            Y, Z = -Y, -Z
+        out.append((X, Y, Z))
+    return out
+
+
+def atlas_dice(atlas, a, b):
+    """Area-weighted Dice of two per-chart boolean fields over owned cells."""
+    inter = sum(
+        float(c.lam[c.owned & x & y].sum()) for c, x, y in zip(atlas.charts, a, b, strict=True)
+    )
+    sa = sum(float(c.lam[c.owned & x].sum()) for c, x in zip(atlas.charts, a, strict=True))
+    sb = sum(float(c.lam[c.owned & y].sum()) for c, y in zip(atlas.charts, b, strict=True))
+    return 2 * inter / (sa + sb)
+
+
+def atlas_rel_l2(atlas, a, b):
+    """Area-weighted ||a - b|| / ||b|| over owned cells."""
+    num = sum(
+        float(((x - y) ** 2 * c.lam)[c.owned].sum())
+        for c, x, y in zip(atlas.charts, a, b, strict=True)
+    )
+    den = sum(float((y**2 * c.lam)[c.owned].sum()) for c, y in zip(atlas.charts, b, strict=True))
+    return np.sqrt(num / den)
+
+
+def disk_atlas(n: int = 96, radius: float = 0.45):
+    """A flat chart masked to a disk (lam == 1): Neumann at the mask's edge."""
+    h = 1.0 / n
+    u = (np.arange(n) + 0.5) * h - 0.5
+    U, V = np.meshgrid(u, u)
+    inside = U**2 + V**2 <= radius**2
+    chart = ChartGrid("disk", np.ones((n, n)), inside, inside.copy(), h, h, u[0], u[0])
+    return ChartAtlas("disk", [chart])
+
+
+def _noisy_disk(ny=60, nx=72, sigma=0.3, seed=0):
+    rng = np.random.default_rng(seed)
+    Y, X = np.mgrid[:ny, :nx]
+    truth = (X - 38) ** 2 + (Y - 28) ** 2 < 16**2
+    return truth, truth + sigma * rng.standard_normal((ny, nx))
+
+
+def test_flat_matches_skimage_iterates():
+    truth, img = _noisy_disk()
+    seg, phi, energies = sk_chan_vese(img, mu=0.25, extended_output=True)
+    r = chan_vese(flat_atlas(*img.shape), [img], mu=0.25)
+    assert r.n_iter == len(energies)
+    np.testing.assert_allclose(r.fields[0], phi, atol=1e-10)
+    ours = r.fields[0] > 0
+    dice = 2 * (ours & seg).sum() / (ours.sum() + seg.sum())
+    assert dice >= 0.99
+
+
+@pytest.mark.parametrize("init", ["checkerboard", "image"])
+def test_energy_decreases(init):
+    _, img = _noisy_disk(seed=3)
+    r = chan_vese(flat_atlas(*img.shape), [img], mu=0.25, init_level_set=init)
+    e = np.asarray(r.energy)
+    assert r.converged
+    assert e[-1] < 0.5 * e[0]
+    # Getreuer's scheme is not strictly monotone: allow rare, small rises
+    rises = np.diff(e)
+    assert (rises > 1e-9 * e[0]).mean() < 0.1
+    assert rises.max() < 0.1 * e[0]
+    # the history is the energy of the returned level set
+    img01 = (img - img.min()) / (img.max() - img.min())
+    a = flat_atlas(*img.shape)
+    assert chan_vese_energy(a, [img01], r.fields, mu=0.25) == pytest.approx(e[-1])
+
+
+def test_boundary_length_of_a_square_and_a_diagonal():
+    a = flat_atlas(40, 40, h=0.5)
+    H = np.zeros((40, 40))
+    H[10:30, 10:30] = 1.0
+    # forward-difference TV: exact on the sides, sqrt(2) instead of 2 at one corner
+    assert _boundary_length(H, a.charts[0]) == pytest.approx(4 * 20 * 0.5, rel=0.01)
+    Y, X = np.mgrid[:40, :40]
+    D = (X + Y < 40).astype(float)  # a diagonal edge of length 40 sqrt(2) h
+    assert _boundary_length(D, a.charts[0]) == pytest.approx(40 * np.sqrt(2) * 0.5, rel=0.03)
+
+
+def test_metric_scaling_invariance():
+    # the same flat surface parametrised with h = 2 and lam = 1/4: same cells on M, same result
+    _, img = _noisy_disk(seed=5)
+    ny, nx = img.shape
+    ones = np.ones((ny, nx), bool)
+    scaled = ChartAtlas(
+        "flat", [ChartGrid("flat", np.full((ny, nx), 0.25), ones, ones, 2, 2, 0, 0)]
+    )
+    r1 = chan_vese(flat_atlas(ny, nx), [img], mu=0.2, init_level_set="image")
+    r2 = chan_vese(scaled, [img], mu=0.2, init_level_set="image")
+    np.testing.assert_allclose(r2.fields[0], r1.fields[0], atol=1e-10)
+    np.testing.assert_allclose(r2.energy, r1.energy, rtol=1e-10)
+
+
+def test_lambda_weighted_means():
+    # left half has 3x the surface area per cell: c1/c2 must be lam-weighted (eq. 16-17)
+    ny, nx = 20, 20
+    lam = np.ones((ny, nx))
+    lam[:, :10] = 3.0
+    img = np.zeros((ny, nx))
+    img[:, :10] = 1.0
+    img[:, 10:] = 2.0
+    ones = np.ones((ny, nx), bool)
+    atlas = ChartAtlas("flat", [ChartGrid("flat", lam, ones, ones, 1, 1, 0, 0)])
+    psi = [np.ones((ny, nx))]  # everything "inside": c1 is the area-weighted mean
+    r = chan_vese(atlas, [img], init_level_set=psi, max_num_iter=0, rescale=False)
+    assert r.info["c1"] == pytest.approx((3 * 1 + 1 * 2) / 4)
+
+
+def test_sphere_cap_through_both_charts_no_seam():
+    atlas = analytic_sphere_atlas(64)
+    P = sphere_xyz(atlas)
+    rng = np.random.default_rng(1)
+    # a cap centred on the equator (+X axis) so it lies half in each chart
+    truth = [X > 0.5 for X, _, _ in P]
+    img = [t + 0.5 * rng.standard_normal(t.shape) for t in truth]
+    r = chan_vese(atlas, img, mu=0.1, init_level_set="image")
+    seg = [p > 0 for p in r.fields]
+    assert atlas_dice(atlas, seg, truth) >= 0.95
+    for c, s in zip(atlas.charts, seg, strict=True):
+        assert s[c.owned].any()
+    # a seam at the chart border would add spurious boundary: the length stays near the
+    # true circle 2 pi sin(60 deg) (noise roughens it a little)
+    length = sum(
+        _boundary_length(s.astype(float), c) for s, c in zip(seg, atlas.charts, strict=True)
+    )
+    assert length == pytest.approx(2 * np.pi * np.sqrt(0.75), rel=0.25)
+    # charts agree on the overlap: the ring was refreshed from the other chart
+    ex = atlas.exchange(r.fields)
+    for a, b in zip(ex, r.fields, strict=True):
+        np.testing.assert_allclose(a, b)
+
+
+def test_torus_band_across_the_periodic_edge():
+    atlas = analytic_torus_atlas(nu=96)
+    c = atlas.charts[0]
+    U, _ = c.centres()
+    truth = np.abs(U) > 2.4  # a band around u = +-pi: it wraps across the array edge
+    rng = np.random.default_rng(2)
+    img = truth + 0.4 * rng.standard_normal(truth.shape)
+    r = chan_vese(atlas, [img], mu=0.1, init_level_set="image")
+    assert atlas_dice(atlas, [r.fields[0] > 0], [truth]) >= 0.95
+
+
+def test_disk_mask_neumann_and_outside_untouched():
+    atlas = disk_atlas(80)
+    c = atlas.charts[0]
+    U, V = c.centres()
+    truth = (U - 0.1) ** 2 + V**2 < 0.2**2
+    rng = np.random.default_rng(4)
+    img = truth + 0.3 * rng.standard_normal(truth.shape)
+    init = [np.full(c.shape, -7.0)]
+    # a disk offset from the target: it has to move and grow to find it
+    init[0][c.inside] = (0.15 - np.hypot(U + 0.05, V)[c.inside]) / 0.15
+    # mu in surface-length units: 0.003 here is scikit-image's 0.25 per pixel of this grid
+    r = chan_vese(atlas, [img], mu=0.003, init_level_set=init, tol=1e-4)
+    assert np.all(r.fields[0][~c.inside] == -7.0)
+    seg = r.fields[0] > 0
+    if r.info["c1"] < r.info["c2"]:
+        seg = ~seg
+    assert atlas_dice(atlas, [seg & c.inside], [truth & c.inside]) >= 0.95
+
+
+def test_validation():
+    a = flat_atlas(10, 10)
+    img = np.zeros((10, 10))
+    with pytest.raises(ValueError, match="init_level_set"):
+        chan_vese(a, [img], init_level_set="spiral")
+    with pytest.raises(ValueError, match="mu"):
+        chan_vese(a, [img], mu=-1)
+    with pytest.raises(ValueError, match="dt"):
+        chan_vese(a, [img], dt=0)
+    with pytest.raises(ValueError, match="shape"):
+        chan_vese(a, [np.zeros((5, 5))])
+    with pytest.raises(ValueError, match="one grid field per chart"):
+        chan_vese(analytic_sphere_atlas(8), [img])
+    with pytest.raises(ValueError, match="NaN"):
+        chan_vese(a, [np.full((10, 10), np.nan)])

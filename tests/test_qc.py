@@ -1,0 +1,355 @@
+"""QC layer: renderer geometry, derivative loading, subject page, study summary, CLI.
+
+The derivatives fixture is made from real computations on fsaverage5: the ``clean`` and
+``curvature`` stages run through the CLI; the parametrization is FreeSurfer's own ``?h.sphere``
+seen through two stereographic charts (a real, if not conformal, map to the sphere); the sulci
+mask and its energy history come from a two-phase piecewise-constant (Chan-Vese fidelity)
+Lloyd iteration on the smoothed curvature; the ROF history from gradient descent on a smoothed
+total-variation energy. Stages not available are simply absent, which the pages must report.
+"""
+
+from __future__ import annotations
+
+import html as htmllib
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from corticonf.cli import main
+from corticonf.io import save_map, save_mask, write_json
+from corticonf.meshops import face_areas, face_gradient, smooth_vertex_values
+from corticonf.qc import render
+from corticonf.qc.derivatives import angle_distortion, dice, file_name, load_hemi, lookup
+from corticonf.qc.summary import robust_z, summary_report
+from corticonf.sample import fsaverage5
+
+HEMIS = {"L": "lh", "R": "rh"}
+
+
+def _stereographic_param(Vs: np.ndarray, V: np.ndarray, F: np.ndarray) -> dict:
+    S = Vs / np.linalg.norm(Vs, axis=1, keepdims=True)
+    south = S[:, 2] < 0
+    chart = np.where(south, 0, 1)
+    # chart 0 projects from the north pole, chart 1 from the south pole (mirrored to keep
+    # orientation); both are conformal maps of the sphere onto the plane
+    uv = np.empty((len(S), 2))
+    uv[south] = S[south, :2] / (1 - S[south, 2:3])
+    uv[~south] = np.column_stack([S[~south, 0], -S[~south, 1]]) / (1 + S[~south, 2:3])
+    r2 = (uv**2).sum(axis=1)
+    area_v = np.zeros(len(V))
+    area_s = np.zeros(len(V))
+    for k in range(3):
+        np.add.at(area_v, F[:, k], face_areas(V, F) / 3)
+        np.add.at(area_s, F[:, k], face_areas(S, F) / 3)
+    lam = area_v / area_s * 4 / (1 + r2) ** 2
+    return {"uv": uv, "chart": chart, "sphere": S, "vertex_lambda": lam}
+
+
+def _two_phase(u: np.ndarray, w: np.ndarray, iters: int = 15):
+    t = np.percentile(u, 70)
+    energy = []
+    for _ in range(iters):
+        inside = u > t
+        c1, c2 = np.average(u[inside], weights=w[inside]), np.average(u[~inside], weights=w[~inside])
+        energy.append(float((w * np.where(inside, (u - c1) ** 2, (u - c2) ** 2)).sum()))
+        t = (c1 + c2) / 2
+    return u > t, energy
+
+
+def _rof(V, F, f, nu=50.0, eps=1e-3, iters=25, step=2e-4):
+    G = face_gradient(V, F)
+    A = face_areas(V, F)
+    Av = np.zeros(len(V))
+    for k in range(3):
+        np.add.at(Av, F[:, k], A / 3)
+    z, energy = f.copy(), []
+    for _ in range(iters):
+        g = (G @ z).reshape(-1, 3)
+        norm = np.sqrt((g**2).sum(axis=1) + eps**2)
+        energy.append(float((A * norm).sum() + nu * (Av * (z - f) ** 2).sum()))
+        grad = G.T @ ((A / norm)[:, None] * g).ravel() + 2 * nu * Av * (z - f)
+        z = z - step * grad / Av
+    return z, energy
+
+
+def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=()) -> Path:
+    """Write a derivatives tree for ``subject`` under ``root``; ``skip``: FILES keys to omit."""
+    data = fsaverage5()
+    anat = root / f"sub-{subject}" / "anat"
+    anat.mkdir(parents=True, exist_ok=True)
+    src = root / "src"
+    src.mkdir(exist_ok=True)
+    for h in hemis:
+        d = data[HEMIS[h]]
+        V, F = d["white"]
+
+        def name(key, h=h):
+            return str(anat / file_name(subject, h, key))
+
+        from corticonf.io.freesurfer import write_geometry, write_morph
+
+        write_geometry(src / f"{HEMIS[h]}.white", V, F)
+        write_morph(src / f"{HEMIS[h]}.curv", d["curv"])
+        assert (
+            main(["clean", str(src / f"{HEMIS[h]}.white"), "-o", name("surface"),
+                  "--report", name("clean_json"), "--vertex-map", name("vertexmap")]) == 0
+        )
+        assert (
+            main(["curvature", name("surface"), "-o", name("curv"), "--report", name("curv_json"),
+                  "--vertex-map", name("vertexmap"),
+                  "--reference-curv", str(src / f"{HEMIS[h]}.curv")]) == 0
+        )
+        save_map(name("fs_sulc"), d["sulc"], hemi=h)
+        save_map(name("fs_curv"), d["curv"], hemi=h)
+        from corticonf.io import load_map
+
+        curv = load_map(name("curv"))
+        p = _stereographic_param(d["sphere"][0], V, F)
+        if "param" not in skip:
+            np.savez(name("param"), **p)
+            write_json(name("param_json"), {
+                "Sources": [name("surface")],
+                "parameters": {"method": "FreeSurfer sphere + stereographic charts (fixture)"},
+                "metrics": {"lambda_min": float(p["vertex_lambda"].min()),
+                            "lambda_max": float(p["vertex_lambda"].max())},
+            })
+        smooth = smooth_vertex_values(curv, F, 10)
+        Av = np.zeros(len(V))
+        for k in range(3):
+            np.add.at(Av, F[:, k], face_areas(V, F) / 3)
+        mask, e_cv = _two_phase(smooth, Av)
+        if "mask" not in skip:
+            save_mask(name("mask"), mask, name="sulci", hemi=h)
+            save_map(name("levelset"), smooth, hemi=h)
+            write_json(name("mask_json"), {
+                "Sources": [name("curv")],
+                "parameters": {"method": "two-phase Lloyd iteration (fixture)", "iterations": 15},
+                "metrics": {"sulcal_fraction": float(mask.mean())},
+                "energy": e_cv,
+                "command": ["corticonf", "sulci", name("surface"), name("curv")],
+            })
+        z, e_rof = _rof(V, F, curv)
+        save_map(name("rof"), z, hemi=h)
+        write_json(name("rof_json"), {"Sources": [name("curv")], "parameters": {"nu": 50.0},
+                                      "energy": e_rof})
+    return root
+
+
+@pytest.fixture(scope="module")
+def deriv(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("deriv")
+    make_derivatives(root, "01")
+    make_derivatives(root, "02", hemis=("L",), skip=("param", "mask"))
+    return root
+
+
+# --- renderer -----------------------------------------------------------------------------
+
+
+def _box():
+    import trimesh
+
+    m = trimesh.creation.box(extents=(2.0, 4.0, 6.0))
+    return np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+
+
+def test_camera_sides_per_hemisphere():
+    d, up = render.camera("lateral", "L")
+    assert d[0] > 0 and up[2] == 1  # looking at the left hemisphere from its left
+    assert render.camera("lateral", "R")[0][0] < 0
+    assert render.camera("medial", "L")[0][0] < 0
+    assert render.camera("dorsal", "L")[0][2] < 0
+    assert render.camera("ventral", "R")[0][2] > 0
+    with pytest.raises(ValueError, match="view"):
+        render.camera("front", "L")
+    with pytest.raises(ValueError, match="hemi"):
+        render.camera("lateral", "X")
+
+
+def test_rasterize_box_silhouette_and_depth():
+    V, F = _box()
+    # dorsal view of a 2 x 4 box into a 20 x 40 image of exactly that window
+    r = render.rasterize(V, F, *render.camera("dorsal", "L"), 20, 40, bounds=(-1, 1, -2, 2))
+    assert r.covered.all()
+    # visible faces are the top ones (normal +z), interpolated z is the top height 3
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    assert np.all(fn[np.unique(r.face)][:, 2] > 0)
+    z = render.interpolate(r, F, V[:, 2])
+    np.testing.assert_allclose(z, 3.0)
+    # a window twice as wide covers exactly half the pixels
+    r2 = render.rasterize(V, F, *render.camera("dorsal", "L"), 40, 40, bounds=(-2, 2, -2, 2))
+    assert r2.covered.sum() == 20 * 40
+    assert r2.covered[:, 10:30].all() and not r2.covered[:, :10].any()
+
+
+def test_interpolation_reproduces_linear_field():
+    V, F = _box()
+    r = render.rasterize(V, F, *render.camera("lateral", "R"), 64, 96, bounds=(-2, 2, -3, 3))
+    field = 2 * V[:, 1] - V[:, 2]
+    got = render.interpolate(r, F, field)
+    # lateral view of the right hemisphere: image right = anterior (+y), up = +z
+    cols = (np.arange(64) + 0.5) / 64 * 4 - 2
+    rows = 3 - (np.arange(96) + 0.5) / 96 * 6
+    expect = 2 * cols[None, :] - rows[:, None]
+    cov = r.covered
+    assert cov.sum() > 0.3 * cov.size
+    np.testing.assert_allclose(got[cov], expect[cov], atol=1e-9)
+
+
+def test_checker_squares_stay_square_on_plane():
+    # a planar grid with uv = xy: the checkerboard must be exactly the squares of the plane
+    n = 21
+    x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    V = np.column_stack([x.ravel(), y.ravel(), np.zeros(n * n)])
+    i = np.arange(n - 1)
+    a = (i[:, None] * n + i[None, :]).ravel()
+    F = np.concatenate([np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])])
+    col = render.checker_color(F, V[:, :2], np.zeros(n * n, int), 0.25)
+    r = render.rasterize(V, F, np.array([0, 0, -1.0]), np.array([0, 1.0, 0]), 80, 80,
+                         bounds=(0, 1, 0, 1), cull=False)
+    rgb = col(r)
+    dark = rgb[..., 0] < 0.5
+    blocks = dark.reshape(4, 20, 4, 20).transpose(0, 2, 1, 3).reshape(16, -1)
+    assert np.all(blocks.all(axis=1) | (~blocks).all(axis=1))
+    parity = (np.arange(4)[:, None] + np.arange(4)[None, ::-1]) % 2
+    assert np.array_equal(blocks.all(axis=1).reshape(4, 4), parity == 0)
+
+
+def test_render_views_shapes_and_coverage():
+    V, F = _box()
+    out = render.render_views(V, F, "L", render.scalar_color(F, V[:, 2], "viridis"), size=60)
+    assert set(out) == set(render.VIEWS)
+    lat, dor = out["lateral"], out["dorsal"]
+    # same scale for all views: lateral shows y (4) x z (6), dorsal x (2) x y (4)
+    assert abs(lat.shape[0] / lat.shape[1] - 6 / 4) < 0.1
+    assert abs(dor.shape[0] / dor.shape[1] - 4 / 2) < 0.15
+    assert lat[..., 3].mean() > 0.85
+    with pytest.raises(ValueError):
+        render.render_views(V, F, "L", lambda r: 0, ssaa=0)
+
+
+# --- derivatives ----------------------------------------------------------------------------
+
+
+def test_lookup_and_dice():
+    assert lookup({"metrics": {"dice": 0.9}}, "dice_vs_sulc", "dice") == 0.9
+    assert lookup({"a": 1}, "b", default=3) == 3
+    assert dice(np.array([1, 1, 0, 0]), np.array([1, 0, 1, 0])) == 0.5
+
+
+def test_angle_distortion_zero_for_identity_map():
+    import trimesh
+
+    m = trimesh.creation.icosphere(3)
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    err, flips = angle_distortion(V, F, {"sphere": V})
+    assert flips == 0 and err.max() < 1e-9
+    err, flips = angle_distortion(V, F[:, ::-1], {"sphere": V})
+    assert flips == len(F)
+
+
+def test_load_hemi_complete_and_missing(deriv):
+    d = load_hemi(deriv, "sub-01", "L")
+    assert d.V.shape == (10242, 3) and d.missing == [
+        file_name("01", "L", k) for k in ("inpainted", "inpainted_json")
+    ]
+    m = d.metrics
+    assert m["vertices"] == 10242 and m["genus"] == 0 and m["repairs"] >= 0
+    np.testing.assert_allclose(m["sulcal_fraction"], d.maps["mask"].mean())
+    assert 0 < m["dice_vs_sulc"] < 1
+    assert m["angle_distortion_mean_deg"] > 0 and m["flipped_faces"] >= 0
+    d2 = load_hemi(deriv, "02", "L")
+    assert file_name("02", "L", "param") in d2.missing
+    assert d2.param is None and "mask" not in d2.maps
+
+
+# --- pages -----------------------------------------------------------------------------------
+
+
+def _imgs(text):
+    return re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)
+
+
+def test_subject_page(deriv, tmp_path):
+    out = tmp_path / "sub-01.html"
+    figs = tmp_path / "figs"
+    assert main(["qc", "--derivatives", str(deriv), "--subject", "01", "-o", str(out),
+                 "--figures-dir", str(figs), "--size", "120"]) == 0
+    text = out.read_text()
+    for h in ("L", "R"):
+        assert f'id="hemi-{h}"' in text
+        assert "missing: " + file_name("01", h, "inpainted") in text
+        for key in ("curvature", "fs_sulc", "sulci", "checkerboard", "param_domain",
+                    "angle_distortion", "energy"):
+            assert (figs / f"sub-01_hemi-{h}_{key}.png").stat().st_size > 1000
+    assert len(_imgs(text)) == 2 * 9
+    import base64
+
+    assert all(base64.b64decode(b)[:8] == b"\x89PNG\r\n\x1a\n" for b in _imgs(text))
+    assert "Topology before / after" in text and "pymeshlab" in text
+    # FreeSurfer's sphere is not conformal: the page must say so
+    assert "mean angle distortion" in text and "exceeds the target" in text
+
+
+def test_subject_page_escapes_and_missing(deriv, tmp_path):
+    sc = deriv / "sub-02" / "anat" / file_name("02", "L", "rof_json")
+    payload = json.loads(sc.read_text())
+    payload["parameters"]["note"] = "<script>alert(1)</script>"
+    sc.write_text(json.dumps(payload))
+    out = tmp_path / "sub-02.html"
+    assert main(["qc", "--derivatives", str(deriv), "--subject", "sub-02", "-o", str(out),
+                 "--size", "80"]) == 0
+    text = out.read_text()
+    assert "<script>alert" not in text and htmllib.escape("<script>alert(1)</script>") in text
+    assert "missing: " + file_name("02", "L", "param") in text
+    assert "not drawn: conformal parametrization" in text
+    assert 'id="hemi-R"' not in text
+
+
+def test_qc_cli_bad_subject(tmp_path, capsys):
+    assert main(["qc", "--derivatives", str(tmp_path), "--subject", "99", "-o",
+                 str(tmp_path / "x.html")]) == 2
+    assert "no derivatives" in capsys.readouterr().err
+
+
+def test_robust_z():
+    x = np.array([1.0, 1.1, 0.9, 1.0, 1.05, 10.0])
+    z = robust_z(x)
+    assert abs(z[-1]) > 3.5 and np.all(np.abs(z[:-1]) < 3.5)
+    assert np.all(robust_z(np.array([2.0, 2.0, 2.0])) == 0)
+    assert np.isnan(robust_z(np.array([1.0, np.nan, 2.0]))[1])
+
+
+def test_summary_page(deriv, tmp_path):
+    fails = tmp_path / "failures"
+    fails.mkdir()
+    (fails / "sub-03_hemi-R.error.txt").write_text("parametrize: <genus 2> surface refused\n")
+    (fails / "sub-04_hemi-L.error.json").write_text(
+        json.dumps({"stage": "clean", "error": "file not found", "log": "logs/x.log"})
+    )
+    bench = deriv / "benchmarks"
+    bench.mkdir(exist_ok=True)
+    (bench / "clean_sub-01_hemi-L.tsv").write_text("s\th:m:s\tmax_rss\n1.5\t0:00:01\t100\n")
+    (bench / "curvature_sub-01_hemi-L.tsv").write_text("s\th:m:s\tmax_rss\n2.0\t0:00:02\t90\n")
+    out = tmp_path / "reports" / "summary.html"
+    assert main(["summary", "--derivatives", str(deriv), "-o", str(out),
+                 "--failures", str(fails)]) == 0
+    text = out.read_text()
+    rows = re.findall(r'<tr class="subject(?: outlier-row)?" data-subject="([^"]+)"', text)
+    assert rows == ["sub-01 hemi-L", "sub-01 hemi-R", "sub-02 hemi-L"]
+    assert 'href="sub-01.html#hemi-L"' in text
+    assert "3.5" in text and "MAD" in text
+    assert "sub-03" in text and htmllib.escape("<genus 2>") in text and "file not found" in text
+    assert ">3.5<" in text or "3.5 s" in text  # run time of sub-01 L = 1.5 + 2.0
+
+
+def test_summary_outlier_flag(tmp_path):
+    rows = [{"subject": f"{i:02d}", "hemi": "L", "vertices": 1000 + i} for i in range(8)]
+    rows.append({"subject": "99", "hemi": "L", "vertices": 5000})
+    out = summary_report(rows, tmp_path / "s.html")
+    text = out.read_text()
+    flagged = re.findall(r'<td class="num outlier" title="robust z = ([-0-9.]+)"', text)
+    assert len(flagged) == 1 and float(flagged[0]) > 3.5

@@ -1,0 +1,154 @@
+import numpy as np
+import pytest
+from skimage.restoration import denoise_tv_chambolle
+
+from corticonf.grid import (
+    ChartAtlas,
+    ChartGrid,
+    analytic_sphere_atlas,
+    analytic_torus_atlas,
+    flat_atlas,
+)
+from corticonf.models import rof, rof_energy
+
+# ---- fixtures made in code (same helpers as test_chan_vese.py)
+
+
+def sphere_xyz(atlas):
+    """Unit-sphere coordinates of every cell centre of an analytic two-chart sphere atlas."""
+    out = []
+    for c in atlas.charts:
+        U, V = c.centres()
+        r2 = U**2 + V**2
+        d = 1.0 + r2
+        X, Y, Z = 2 * U / d, 2 * V / d, (1 - r2) / d
+        if c.name == "south":  # w = (X - iY) / (1 - Z)
+            Y, Z = -Y, -Z
+        out.append((X, Y, Z))
+    return out
+
+
+def atlas_dice(atlas, a, b):
+    """Area-weighted Dice of two per-chart boolean fields over owned cells."""
+    inter = sum(
+        float(c.lam[c.owned & x & y].sum()) for c, x, y in zip(atlas.charts, a, b, strict=True)
+    )
+    sa = sum(float(c.lam[c.owned & x].sum()) for c, x in zip(atlas.charts, a, strict=True))
+    sb = sum(float(c.lam[c.owned & y].sum()) for c, y in zip(atlas.charts, b, strict=True))
+    return 2 * inter / (sa + sb)
+
+
+def atlas_rel_l2(atlas, a, b):
+    """Area-weighted ||a - b|| / ||b|| over owned cells."""
+    num = sum(
+        float(((x - y) ** 2 * c.lam)[c.owned].sum())
+        for c, x, y in zip(atlas.charts, a, b, strict=True)
+    )
+    den = sum(float((y**2 * c.lam)[c.owned].sum()) for c, y in zip(atlas.charts, b, strict=True))
+    return np.sqrt(num / den)
+
+
+def disk_atlas(n: int = 96, radius: float = 0.45):
+    """A flat chart masked to a disk (lam == 1): Neumann at the mask's edge."""
+    h = 1.0 / n
+    u = (np.arange(n) + 0.5) * h - 0.5
+    U, V = np.meshgrid(u, u)
+    inside = U**2 + V**2 <= radius**2
+    chart = ChartGrid("disk", np.ones((n, n)), inside, inside.copy(), h, h, u[0], u[0])
+    return ChartAtlas("disk", [chart])
+
+
+def _noisy_square(n=64, sigma=0.3, seed=0):
+    rng = np.random.default_rng(seed)
+    Y, X = np.mgrid[:n, :n]
+    clean = ((np.abs(X - 30) < 14) & (np.abs(Y - 34) < 12)).astype(float)
+    return clean, clean + sigma * rng.standard_normal((n, n))
+
+
+@pytest.mark.parametrize("weight", [0.1, 0.3])
+def test_flat_matches_skimage_after_convergence(weight):
+    _, img = _noisy_square()
+    ref = denoise_tv_chambolle(img, weight=weight, eps=1e-8, max_num_iter=5000)
+    r = rof(flat_atlas(*img.shape), [img], weight=weight, eps=1e-8, max_num_iter=5000)
+    assert r.converged
+    assert np.linalg.norm(r.fields[0] - ref) / np.linalg.norm(ref) <= 0.02
+
+
+def test_flat_first_iterate_is_skimage_first_iterate():
+    # one Chambolle step from p = 0: both give f + weight-scaled divergence of the same p
+    _, img = _noisy_square(seed=1)
+    ref = denoise_tv_chambolle(img, weight=0.2, eps=0.0, max_num_iter=2)
+    r = rof(flat_atlas(*img.shape), [img], weight=0.2, eps=0.0, max_num_iter=1)
+    np.testing.assert_allclose(r.fields[0], ref, atol=1e-12)
+
+
+def test_energy_decreases_and_denoises():
+    clean, img = _noisy_square(seed=2)
+    a = flat_atlas(*img.shape)
+    r = rof(a, [img], weight=0.25, eps=1e-7, max_num_iter=3000)
+    e = np.asarray(r.energy)
+    assert np.all(np.diff(e) <= 1e-9 * e[0])
+    assert e[-1] < 0.7 * e[0]
+    assert rof_energy(a, r.fields, [img], 0.25) == pytest.approx(e[-1])
+    assert np.linalg.norm(r.fields[0] - clean) < 0.5 * np.linalg.norm(img - clean)
+
+
+def test_metric_scaling_invariance():
+    _, img = _noisy_square(seed=3)
+    n = img.shape[0]
+    ones = np.ones((n, n), bool)
+    scaled = ChartAtlas("flat", [ChartGrid("flat", np.full((n, n), 0.25), ones, ones, 2, 2, 0, 0)])
+    r1 = rof(flat_atlas(n, n), [img], weight=0.2, eps=1e-6, max_num_iter=500)
+    r2 = rof(scaled, [img], weight=0.2, eps=1e-6, max_num_iter=500)
+    np.testing.assert_allclose(r2.fields[0], r1.fields[0], atol=1e-9)
+
+
+def test_sphere_denoises_without_seam():
+    atlas = analytic_sphere_atlas(48)
+    P = sphere_xyz(atlas)
+    rng = np.random.default_rng(1)
+    clean = [X for X, _, _ in P]
+    noisy = [x + 0.3 * rng.standard_normal(x.shape) for x in clean]
+    r = rof(atlas, noisy, weight=0.05, eps=1e-6, max_num_iter=3000)
+    assert r.converged
+    assert np.all(np.diff(r.energy) <= 1e-9 * r.energy[0])
+    assert atlas_rel_l2(atlas, r.fields, clean) < 0.6 * atlas_rel_l2(atlas, noisy, clean)
+    # no seam: Z's level sets are geodesic at the equator |z| = 1 (the chart border), so ROF
+    # leaves Z nearly unchanged there; a seam would show as a jump
+    Zs = [Z for _, _, Z in P]
+    r0 = rof(atlas, Zs, weight=0.01, eps=1e-7, max_num_iter=3000)
+    for c, z, x in zip(atlas.charts, r0.fields, Zs, strict=True):
+        U, V = c.centres()
+        band = c.owned & (U**2 + V**2 > 0.8**2)
+        assert np.abs(z - x)[band].max() < 0.01
+
+
+def test_torus_periodic_translation_equivariance():
+    atlas = analytic_torus_atlas(nu=64)
+    c = atlas.charts[0]
+    rng = np.random.default_rng(5)
+    f = rng.standard_normal(c.shape)
+    r = rof(atlas, [f], weight=0.3, eps=0.0, max_num_iter=50)
+    # lam depends on v only: shifting along u (axis 1), across the periodic edge, commutes
+    rs = rof(atlas, [np.roll(f, 17, axis=1)], weight=0.3, eps=0.0, max_num_iter=50)
+    np.testing.assert_allclose(rs.fields[0], np.roll(r.fields[0], 17, axis=1), atol=1e-12)
+
+
+def test_disk_mask_neumann():
+    atlas = disk_atlas(64)
+    c = atlas.charts[0]
+    f = np.where(c.inside, 3.0, 99.0)
+    r = rof(atlas, [f], weight=0.5, max_num_iter=20)
+    # a constant inside is a fixed point (zero flux through the mask edge); outside untouched
+    np.testing.assert_allclose(r.fields[0][c.inside], 3.0, atol=1e-12)
+    assert np.all(r.fields[0][~c.inside] == 99.0)
+
+
+def test_validation():
+    a = flat_atlas(8, 8)
+    with pytest.raises(ValueError, match="weight"):
+        rof(a, [np.zeros((8, 8))], weight=0)
+    with pytest.raises(ValueError, match="shape"):
+        rof(a, [np.zeros((4, 8))])
+    with pytest.raises(ValueError, match="max_num_iter"):
+        rof(a, [np.zeros((8, 8))], max_num_iter=-1)
