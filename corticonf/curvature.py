@@ -19,8 +19,7 @@ Mean curvature uses the cotangent mean-curvature normal of Meyer, Desbrun, Schro
   not barycentric ones);
 - on the bundled fsaverage5 white surfaces it correlates with FreeSurfer's own ``curv``
   (quadric fit plus neighbour averaging) at Pearson r = 0.950 (lh) and 0.945 (rh) after two
-  averaging steps
-  (see ``reports/curvature_vs_freesurfer.md``).
+  averaging steps (see ``reports/curvature_vs_freesurfer.md``).
 
 The mean-curvature normal is projected on the area-weighted vertex normal, which fixes the sign
 from the face orientation (outward normals, as the cleaning stage guarantees). Optional smoothing

@@ -94,7 +94,11 @@ class MeshGridTransfer:
 
 
 def _rasterise(
-    P: np.ndarray, u0: float, v0: float, h: tuple[float, float], shape: tuple[int, int],
+    P: np.ndarray,
+    u0: float,
+    v0: float,
+    h: tuple[float, float],
+    shape: tuple[int, int],
     periodic: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cells whose centres fall in each triangle ``P`` (k, 3, 2), vectorised over faces.
@@ -147,8 +151,9 @@ def _nearest_fill(covered: np.ndarray) -> np.ndarray:
     return (iy * covered.shape[1] + ix).ravel()
 
 
-def _auto_cells(lengths: np.ndarray, span: float, percentile: float, fraction: float,
-                lo: int, hi: int) -> int:
+def _auto_cells(
+    lengths: np.ndarray, span: float, percentile: float, fraction: float, lo: int, hi: int
+) -> int:
     q = float(np.percentile(lengths[lengths > 0], percentile))
     return int(np.clip(np.ceil(span / (fraction * q)), lo, hi))
 
@@ -235,8 +240,9 @@ def build_atlas(
     if param.method == "sphere":
         fchart = (param.sphere[Fp, 2].mean(axis=1) < 0).astype(int)
         own = np.concatenate([edge_lengths(corners[c][fchart == c]) for c in (0, 1)])
-        nres = resolution or _auto_cells(own, 2.0, edge_percentile, cell_fraction,
-                                         min_resolution, max_resolution)
+        nres = resolution or _auto_cells(
+            own, 2.0, edge_percentile, cell_fraction, min_resolution, max_resolution
+        )
         h, origin, size = sphere_grid_layout(nres, overlap)
         for c, name in enumerate(("north", "south")):
             P = corners[c]
@@ -264,8 +270,9 @@ def build_atlas(
         lo = P.reshape(-1, 2).min(axis=0)
         hi = P.reshape(-1, 2).max(axis=0)
         span = float((hi - lo).max())
-        nres = resolution or _auto_cells(edge_lengths(P), span, edge_percentile, cell_fraction,
-                                         min_resolution, max_resolution)
+        nres = resolution or _auto_cells(
+            edge_lengths(P), span, edge_percentile, cell_fraction, min_resolution, max_resolution
+        )
         h = span / nres
         shape = (int(np.ceil((hi[1] - lo[1]) / h)) + 3, int(np.ceil((hi[0] - lo[0]) / h)) + 3)
         u0, v0 = lo[0] - h, lo[1] - h  # one cell of margin keeps the boundary stencil inside
@@ -288,8 +295,14 @@ def build_atlas(
                 "axis-aligned periodic grid needs a rectangular lattice"
             )
         P1, P2 = float(p[0, 0]), float(p[1, 1])
-        nx = resolution or _auto_cells(edge_lengths(corners[0]), P1, edge_percentile,
-                                       cell_fraction, min_resolution, max_resolution)
+        nx = resolution or _auto_cells(
+            edge_lengths(corners[0]),
+            P1,
+            edge_percentile,
+            cell_fraction,
+            min_resolution,
+            max_resolution,
+        )
         hx = P1 / nx
         ny = max(4, int(round(P2 / hx)))
         hy = P2 / ny

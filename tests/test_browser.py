@@ -113,7 +113,8 @@ class DevTools:
     def open_page(self) -> None:
         target = self.send("Target.createTarget", {"url": "about:blank"}, session=False)
         self.session = self.send(
-            "Target.attachToTarget", {"targetId": target["targetId"], "flatten": True},
+            "Target.attachToTarget",
+            {"targetId": target["targetId"], "flatten": True},
             session=False,
         )["sessionId"]
         for m in ("Runtime.enable", "Log.enable", "Page.enable"):
@@ -222,11 +223,17 @@ def pages(tmp_path_factory):
     size = os.environ.get("CORTICONF_QC_SIZE", "150")
     for s in ("01", "02"):
         out = reports / f"sub-{s}.html"
-        assert main(["qc", "--derivatives", str(deriv), "--subject", s, "-o", str(out),
-                     "--size", size]) == 0
+        assert (
+            main(
+                ["qc", "--derivatives", str(deriv), "--subject", s, "-o", str(out), "--size", size]
+            )
+            == 0
+        )
     summary = reports / "summary.html"
-    assert main(["summary", "--derivatives", str(deriv), "-o", str(summary),
-                 "--failures", str(fails)]) == 0
+    assert (
+        main(["summary", "--derivatives", str(deriv), "-o", str(summary), "--failures", str(fails)])
+        == 0
+    )
     return reports
 
 
@@ -274,21 +281,22 @@ def test_summary_page_in_browser(pages, browser, tmp_path):
     # links resolve to the subject pages beside the summary
     hrefs = browser.evaluate("Array.from(document.querySelectorAll('#summary a')).map(a => a.href)")
     assert all(Path(h.split("#")[0].removeprefix("file://")).is_file() for h in hrefs)
+    shot = _shot_dir(tmp_path) / "screenshot_summary.png"
+    browser.screenshot(shot)
+    assert shot.stat().st_size > 1000
     # sorting: clicking "sulcal fraction" twice gives descending order
     col = browser.evaluate(
         "Array.from(document.querySelectorAll('#summary th')).findIndex("
         "t => t.textContent.startsWith('sulcal fraction'))"
     )
     vals = browser.evaluate(
-        f"(function(){{var th=document.querySelectorAll('#summary th')[{col}];th.click();th.click();"
+        f"(function(){{var th=document.querySelectorAll('#summary th')[{col}];"
+        "th.click();th.click();"
         f"return Array.from(document.querySelectorAll('#summary tbody tr'))"
         f".map(r => r.cells[{col}].dataset.value);}})()"
     )
     nums = [float(v) for v in vals if v]
     assert len(nums) == 2 and nums == sorted(nums, reverse=True) and vals[-1] == ""
-    shot = _shot_dir(tmp_path) / "screenshot_summary.png"
-    browser.screenshot(shot)
-    assert shot.stat().st_size > 1000
 
 
 def test_harness_detects_broken_image_and_console_error(browser, tmp_path):

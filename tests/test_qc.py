@@ -53,7 +53,10 @@ def _two_phase(u: np.ndarray, w: np.ndarray, iters: int = 15):
     energy = []
     for _ in range(iters):
         inside = u > t
-        c1, c2 = np.average(u[inside], weights=w[inside]), np.average(u[~inside], weights=w[~inside])
+        c1, c2 = (
+            np.average(u[inside], weights=w[inside]),
+            np.average(u[~inside], weights=w[~inside]),
+        )
         energy.append(float((w * np.where(inside, (u - c1) ** 2, (u - c2) ** 2)).sum()))
         t = (c1 + c2) / 2
     return u > t, energy
@@ -94,13 +97,36 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
         write_geometry(src / f"{HEMIS[h]}.white", V, F)
         write_morph(src / f"{HEMIS[h]}.curv", d["curv"])
         assert (
-            main(["clean", str(src / f"{HEMIS[h]}.white"), "-o", name("surface"),
-                  "--report", name("clean_json"), "--vertex-map", name("vertexmap")]) == 0
+            main(
+                [
+                    "clean",
+                    str(src / f"{HEMIS[h]}.white"),
+                    "-o",
+                    name("surface"),
+                    "--report",
+                    name("clean_json"),
+                    "--vertex-map",
+                    name("vertexmap"),
+                ]
+            )
+            == 0
         )
         assert (
-            main(["curvature", name("surface"), "-o", name("curv"), "--report", name("curv_json"),
-                  "--vertex-map", name("vertexmap"),
-                  "--reference-curv", str(src / f"{HEMIS[h]}.curv")]) == 0
+            main(
+                [
+                    "curvature",
+                    name("surface"),
+                    "-o",
+                    name("curv"),
+                    "--report",
+                    name("curv_json"),
+                    "--vertex-map",
+                    name("vertexmap"),
+                    "--reference-curv",
+                    str(src / f"{HEMIS[h]}.curv"),
+                ]
+            )
+            == 0
         )
         save_map(name("fs_sulc"), d["sulc"], hemi=h)
         save_map(name("fs_curv"), d["curv"], hemi=h)
@@ -110,12 +136,17 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
         p = _stereographic_param(d["sphere"][0], V, F)
         if "param" not in skip:
             np.savez(name("param"), **p)
-            write_json(name("param_json"), {
-                "Sources": [name("surface")],
-                "parameters": {"method": "FreeSurfer sphere + stereographic charts (fixture)"},
-                "metrics": {"lambda_min": float(p["vertex_lambda"].min()),
-                            "lambda_max": float(p["vertex_lambda"].max())},
-            })
+            write_json(
+                name("param_json"),
+                {
+                    "Sources": [name("surface")],
+                    "parameters": {"method": "FreeSurfer sphere + stereographic charts (fixture)"},
+                    "metrics": {
+                        "lambda_min": float(p["vertex_lambda"].min()),
+                        "lambda_max": float(p["vertex_lambda"].max()),
+                    },
+                },
+            )
         smooth = smooth_vertex_values(curv, F, 10)
         Av = np.zeros(len(V))
         for k in range(3):
@@ -124,17 +155,25 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
         if "mask" not in skip:
             save_mask(name("mask"), mask, name="sulci", hemi=h)
             save_map(name("levelset"), smooth, hemi=h)
-            write_json(name("mask_json"), {
-                "Sources": [name("curv")],
-                "parameters": {"method": "two-phase Lloyd iteration (fixture)", "iterations": 15},
-                "metrics": {"sulcal_fraction": float(mask.mean())},
-                "energy": e_cv,
-                "command": ["corticonf", "sulci", name("surface"), name("curv")],
-            })
+            write_json(
+                name("mask_json"),
+                {
+                    "Sources": [name("curv")],
+                    "parameters": {
+                        "method": "two-phase Lloyd iteration (fixture)",
+                        "iterations": 15,
+                    },
+                    "metrics": {"sulcal_fraction": float(mask.mean())},
+                    "energy": e_cv,
+                    "command": ["corticonf", "sulci", name("surface"), name("curv")],
+                },
+            )
         z, e_rof = _rof(V, F, curv)
         save_map(name("rof"), z, hemi=h)
-        write_json(name("rof_json"), {"Sources": [name("curv")], "parameters": {"nu": 50.0},
-                                      "energy": e_rof})
+        write_json(
+            name("rof_json"),
+            {"Sources": [name("curv")], "parameters": {"nu": 50.0}, "energy": e_rof},
+        )
     return root
 
 
@@ -206,10 +245,13 @@ def test_checker_squares_stay_square_on_plane():
     V = np.column_stack([x.ravel(), y.ravel(), np.zeros(n * n)])
     i = np.arange(n - 1)
     a = (i[:, None] * n + i[None, :]).ravel()
-    F = np.concatenate([np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])])
+    F = np.concatenate(
+        [np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])]
+    )
     col = render.checker_color(F, V[:, :2], np.zeros(n * n, int), 0.25)
-    r = render.rasterize(V, F, np.array([0, 0, -1.0]), np.array([0, 1.0, 0]), 80, 80,
-                         bounds=(0, 1, 0, 1), cull=False)
+    r = render.rasterize(
+        V, F, np.array([0, 0, -1.0]), np.array([0, 1.0, 0]), 80, 80, bounds=(0, 1, 0, 1), cull=False
+    )
     rgb = col(r)
     dark = rgb[..., 0] < 0.5
     blocks = dark.reshape(4, 20, 4, 20).transpose(0, 2, 1, 3).reshape(16, -1)
@@ -276,14 +318,37 @@ def _imgs(text):
 def test_subject_page(deriv, tmp_path):
     out = tmp_path / "sub-01.html"
     figs = tmp_path / "figs"
-    assert main(["qc", "--derivatives", str(deriv), "--subject", "01", "-o", str(out),
-                 "--figures-dir", str(figs), "--size", "120"]) == 0
+    assert (
+        main(
+            [
+                "qc",
+                "--derivatives",
+                str(deriv),
+                "--subject",
+                "01",
+                "-o",
+                str(out),
+                "--figures-dir",
+                str(figs),
+                "--size",
+                "120",
+            ]
+        )
+        == 0
+    )
     text = out.read_text()
     for h in ("L", "R"):
         assert f'id="hemi-{h}"' in text
         assert "missing: " + file_name("01", h, "inpainted") in text
-        for key in ("curvature", "fs_sulc", "sulci", "checkerboard", "param_domain",
-                    "angle_distortion", "energy"):
+        for key in (
+            "curvature",
+            "fs_sulc",
+            "sulci",
+            "checkerboard",
+            "param_domain",
+            "angle_distortion",
+            "energy",
+        ):
             assert (figs / f"sub-01_hemi-{h}_{key}.png").stat().st_size > 1000
     assert len(_imgs(text)) == 2 * 9
     import base64
@@ -300,8 +365,22 @@ def test_subject_page_escapes_and_missing(deriv, tmp_path):
     payload["parameters"]["note"] = "<script>alert(1)</script>"
     sc.write_text(json.dumps(payload))
     out = tmp_path / "sub-02.html"
-    assert main(["qc", "--derivatives", str(deriv), "--subject", "sub-02", "-o", str(out),
-                 "--size", "80"]) == 0
+    assert (
+        main(
+            [
+                "qc",
+                "--derivatives",
+                str(deriv),
+                "--subject",
+                "sub-02",
+                "-o",
+                str(out),
+                "--size",
+                "80",
+            ]
+        )
+        == 0
+    )
     text = out.read_text()
     assert "<script>alert" not in text and htmllib.escape("<script>alert(1)</script>") in text
     assert "missing: " + file_name("02", "L", "param") in text
@@ -310,8 +389,20 @@ def test_subject_page_escapes_and_missing(deriv, tmp_path):
 
 
 def test_qc_cli_bad_subject(tmp_path, capsys):
-    assert main(["qc", "--derivatives", str(tmp_path), "--subject", "99", "-o",
-                 str(tmp_path / "x.html")]) == 2
+    assert (
+        main(
+            [
+                "qc",
+                "--derivatives",
+                str(tmp_path),
+                "--subject",
+                "99",
+                "-o",
+                str(tmp_path / "x.html"),
+            ]
+        )
+        == 2
+    )
     assert "no derivatives" in capsys.readouterr().err
 
 
@@ -335,8 +426,10 @@ def test_summary_page(deriv, tmp_path):
     (bench / "clean_sub-01_hemi-L.tsv").write_text("s\th:m:s\tmax_rss\n1.5\t0:00:01\t100\n")
     (bench / "curvature_sub-01_hemi-L.tsv").write_text("s\th:m:s\tmax_rss\n2.0\t0:00:02\t90\n")
     out = tmp_path / "reports" / "summary.html"
-    assert main(["summary", "--derivatives", str(deriv), "-o", str(out),
-                 "--failures", str(fails)]) == 0
+    assert (
+        main(["summary", "--derivatives", str(deriv), "-o", str(out), "--failures", str(fails)])
+        == 0
+    )
     text = out.read_text()
     rows = re.findall(r'<tr class="subject(?: outlier-row)?" data-subject="([^"]+)"', text)
     assert rows == ["sub-01 hemi-L", "sub-01 hemi-R", "sub-02 hemi-L"]

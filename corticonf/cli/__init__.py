@@ -24,6 +24,7 @@ STAGES = [
     "describe",
     "clean",
     "curvature",
+    "parametrize",
     "qc",
 ]
 

@@ -18,11 +18,12 @@ def add_parser(sub):
     p.add_argument("--derivatives", required=True, help="the workflow's output directory")
     p.add_argument("--subject", required=True, help="subject label, e.g. 01 or sub-01")
     p.add_argument("-o", "--output", required=True, help="HTML file, e.g. reports/sub-01.html")
+    p.add_argument("--figures-dir", help="also save every figure as sub-S_hemi-H_<figure>.png here")
     p.add_argument(
-        "--figures-dir", help="also save every figure as sub-S_hemi-H_<figure>.png here"
-    )
-    p.add_argument(
-        "--hemi", action="append", choices=["L", "R"], help="hemisphere (repeatable; default: all found)"
+        "--hemi",
+        action="append",
+        choices=["L", "R"],
+        help="hemisphere (repeatable; default: all found)",
     )
     p.add_argument(
         "--size", type=int, default=300, help="pixels across a rendered view (default 300)"

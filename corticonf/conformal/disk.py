@@ -47,8 +47,10 @@ def boundary_loop(F: np.ndarray) -> np.ndarray:
         if len(loop) > len(bhe):
             raise ValueError("boundary edges do not form a simple loop")
     if len(loop) != len(bhe):
-        raise ValueError(f"the mesh has more than one boundary loop ({len(bhe)} boundary edges, "
-                         f"first loop {len(loop)})")
+        raise ValueError(
+            f"the mesh has more than one boundary loop ({len(bhe)} boundary edges, "
+            f"first loop {len(loop)})"
+        )
     return np.asarray(loop, dtype=np.int64)
 
 

@@ -130,9 +130,7 @@ def distortion(
     mu = np.abs(beltrami_coefficient(_flatten(P), W))
     area_map = np.abs(signed)
     ok = (area_map > 0) & (area_mesh > 0)
-    lar = np.log(
-        (area_map[ok] / area_map[ok].sum()) / (area_mesh[ok] / area_mesh[ok].sum())
-    )
+    lar = np.log((area_map[ok] / area_map[ok].sum()) / (area_mesh[ok] / area_mesh[ok].sum()))
     lam = face_lambda if face_lambda is not None else area_mesh[ok] / area_map[ok]
     lam = np.asarray(lam, dtype=np.float64)
     lam = lam[np.isfinite(lam)]

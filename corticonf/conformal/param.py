@@ -76,8 +76,17 @@ class Parametrization:
         """Vertices that carry coordinates (inside the mask)."""
         return self.chart >= 0
 
-    _ARRAYS = ("F", "uv", "chart", "face_lambda", "vertex_lambda", "sphere", "sphere_lambda",
-               "face_uv", "periods")
+    _ARRAYS = (
+        "F",
+        "uv",
+        "chart",
+        "face_lambda",
+        "vertex_lambda",
+        "sphere",
+        "sphere_lambda",
+        "face_uv",
+        "periods",
+    )
 
     def save(self, path: str | os.PathLike) -> None:
         """Write an ``.npz`` atomically (metrics as a JSON string)."""
@@ -133,8 +142,10 @@ def choose_method(topo: dict) -> str:
         For several components, non-manifold edges, several boundary loops, or genus >= 2.
     """
     if topo["n_components"] != 1:
-        raise ValueError(f"the surface has {topo['n_components']} connected components; "
-                         "parametrize one component (clean the surface first)")
+        raise ValueError(
+            f"the surface has {topo['n_components']} connected components; "
+            "parametrize one component (clean the surface first)"
+        )
     if topo["n_nonmanifold_edges"]:
         raise ValueError(f"the surface has {topo['n_nonmanifold_edges']} non-manifold edges")
     g, b = topo["genus"], topo["n_boundary_loops"]
@@ -145,10 +156,14 @@ def choose_method(topo: dict) -> str:
     if b == 1 and g == 0:
         return "disk"
     if g >= 2 or not float(g).is_integer():
-        raise ValueError(f"genus {g} surfaces are not supported yet (needs holomorphic 1-forms "
-                         "with zeros and several rectangles); only genus 0 and 1 are")
-    raise ValueError(f"surfaces with genus {g} and {b} boundary loops are not supported: "
-                     "use one boundary loop (a disk) or a closed surface")
+        raise ValueError(
+            f"genus {g} surfaces are not supported yet (needs holomorphic 1-forms "
+            "with zeros and several rectangles); only genus 0 and 1 are"
+        )
+    raise ValueError(
+        f"surfaces with genus {g} and {b} boundary loops are not supported: "
+        "use one boundary loop (a disk) or a closed surface"
+    )
 
 
 def parametrize(
@@ -210,20 +225,24 @@ def parametrize(
     if method == "auto":
         method = auto
     elif method != auto:
-        raise ValueError(f"method {method!r} does not fit this surface: it has genus "
-                         f"{topo['genus']} and {topo['n_boundary_loops']} boundary loops "
-                         f"(it needs {auto!r})")
+        raise ValueError(
+            f"method {method!r} does not fit this surface: it has genus "
+            f"{topo['genus']} and {topo['n_boundary_loops']} boundary loops "
+            f"(it needs {auto!r})"
+        )
     t0 = time.perf_counter()
     ms = len(Fs)
-    area = 0.5 * np.linalg.norm(np.cross(Vs[Fs[:, 1]] - Vs[Fs[:, 0]], Vs[Fs[:, 2]] - Vs[Fs[:, 0]]),
-                                axis=1)
+    area = 0.5 * np.linalg.norm(
+        np.cross(Vs[Fs[:, 1]] - Vs[Fs[:, 0]], Vs[Fs[:, 2]] - Vs[Fs[:, 0]]), axis=1
+    )
     sphere = sphere_lambda = face_uv = periods = None
     if method == "sphere":
         S = sphere_map(Vs, Fs, **options)
         elapsed = time.perf_counter() - t0
         chart_s, uv_s = sphere_charts(S)
         sph_area = 0.5 * np.linalg.norm(
-            np.cross(S[Fs[:, 1]] - S[Fs[:, 0]], S[Fs[:, 2]] - S[Fs[:, 0]]), axis=1)
+            np.cross(S[Fs[:, 1]] - S[Fs[:, 0]], S[Fs[:, 2]] - S[Fs[:, 0]]), axis=1
+        )
         sphere_lambda = area / sph_area
         fchart = (S[Fs, 2].mean(axis=1) < 0).astype(np.int8)
         zf = stereographic(S[Fs.ravel()], np.repeat(fchart, 3)).reshape(ms, 3)
@@ -254,14 +273,16 @@ def parametrize(
         par = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
         face_lambda = area / par
         vl = _ring_ratio(Fs, len(Vs), area, par)
-        metrics = distortion(Vs, Fs, None, face_uv=face_uv, face_lambda=face_lambda,
-                             vertex_lambda=vl)
+        metrics = distortion(
+            Vs, Fs, None, face_uv=face_uv, face_lambda=face_lambda, vertex_lambda=vl
+        )
         lp = np.linalg.norm(periods, axis=1)
         metrics["periods"] = periods.tolist()
         metrics["period_ratio"] = float(lp.min() / lp.max())
         metrics["lattice_skew"] = out["skew"]
-    metrics.update(method=method, seconds=elapsed, topology=topo,
-                   n_masked_out_vertices=int(n - len(used)))
+    metrics.update(
+        method=method, seconds=elapsed, topology=topo, n_masked_out_vertices=int(n - len(used))
+    )
     uv = np.full((n, 2), np.nan)
     uv[used] = uv_s
     chart = np.full(n, -1, dtype=np.int8)

@@ -10,9 +10,21 @@ from corticonf.models._common import ModelResult
 from corticonf.models.cdd import cdd, harmonic_fill
 from corticonf.models.chan_vese import chan_vese, chan_vese_energy
 from corticonf.models.rof import rof, rof_energy
+from corticonf.models.surface import (
+    SurfaceModelResult,
+    cdd_on_surface,
+    chan_vese_on_surface,
+    prepare_atlas,
+    rof_on_surface,
+)
 
 __all__ = [
     "ModelResult",
+    "SurfaceModelResult",
+    "cdd_on_surface",
+    "chan_vese_on_surface",
+    "prepare_atlas",
+    "rof_on_surface",
     "cdd",
     "chan_vese",
     "chan_vese_energy",

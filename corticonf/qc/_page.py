@@ -25,7 +25,8 @@ img{max-width:100%;height:auto;display:block;margin:6px 0}
 table{border-collapse:collapse;font-size:13px;margin:6px 0}
 td,th{border:1px solid #d5dae1;padding:3px 8px;text-align:left;vertical-align:top}
 th{background:#eef1f5}
-td.num{text-align:right;font-variant-numeric:tabular-nums}
+td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
+.toc{font-size:13px}
 .warn{background:#fff4e5;border-left:4px solid #e69500;padding:6px 10px;margin:4px 0;
 font-size:13px}
 .ok{background:#eaf7ee;border-left:4px solid #2e8b57;padding:6px 10px;margin:4px 0;font-size:13px}
@@ -76,7 +77,7 @@ def page(title: str, subtitle: str, nav: list[tuple[str, str]], body: str, scrip
     links = "".join(f'<a href="#{esc(a)}">{esc(t)}</a>' for a, t in nav)
     js = f"<script>{script}</script>" if script else ""
     return (
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>{esc(title)}</title><style>{CSS}</style></head><body>"
         f"<header><h1>{esc(title)}</h1><p>{esc(subtitle)}</p></header>"
         f"<nav>{links}</nav><main>{body}</main>{js}</body></html>\n"

@@ -140,17 +140,23 @@ def angle_distortion(V: np.ndarray, F: np.ndarray, param: dict) -> tuple[np.ndar
         err = np.abs(corner_angles(S, F) - corner_angles(V, F))
         P = S[F]
         # a face is flipped on the sphere when its normal points inwards
-        flips = int((np.einsum("ij,ij->i", np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]),
-                               P.mean(axis=1)) < 0).sum())
+        flips = int(
+            (
+                np.einsum(
+                    "ij,ij->i", np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), P.mean(axis=1)
+                )
+                < 0
+            ).sum()
+        )
         return np.degrees(err).ravel(), flips
     uv, chart = param["uv"], param["chart"]
     same = (chart[F] == chart[F[:, :1]]).all(axis=1)
     Fs = F[same]
     err = np.abs(corner_angles(uv, Fs) - corner_angles(V, Fs))
     P = uv[Fs]
-    signed = (P[:, 1, 0] - P[:, 0, 0]) * (P[:, 2, 1] - P[:, 0, 1]) - (
-        P[:, 2, 0] - P[:, 0, 0]
-    ) * (P[:, 1, 1] - P[:, 0, 1])
+    signed = (P[:, 1, 0] - P[:, 0, 0]) * (P[:, 2, 1] - P[:, 0, 1]) - (P[:, 2, 0] - P[:, 0, 0]) * (
+        P[:, 1, 1] - P[:, 0, 1]
+    )
     return np.degrees(err).ravel(), int((signed < 0).sum())
 
 
@@ -332,7 +338,8 @@ def _metrics(data: HemiData) -> None:
         m["curv_pearson_r"] = float(r)
         if r < CURV_R_TARGET:
             data.warnings.append(
-                f"mean curvature vs FreeSurfer curv: Pearson r = {r:.3f} (target >= {CURV_R_TARGET})"
+                f"mean curvature vs FreeSurfer curv: Pearson r = {r:.3f} "
+                f"(target >= {CURV_R_TARGET})"
             )
     pj = data.sidecars.get("param_json", {})
     p = data.param

@@ -73,7 +73,9 @@ def multiview_figure(
         import matplotlib as mpl
 
         cmap, vmin, vmax, label = colorbar
-        cax = fig.add_axes([left + 0.05 / fig_w, 0.2 / fig_h, 0.15 / fig_w, 0.6 * height / dpi / fig_h])
+        cax = fig.add_axes(
+            [left + 0.05 / fig_w, 0.2 / fig_h, 0.15 / fig_w, 0.6 * height / dpi / fig_h]
+        )
         sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(vmin, vmax), cmap=cmap)
         cb = fig.colorbar(sm, cax=cax)
         cb.set_label(label, fontsize=8)

@@ -244,7 +244,10 @@ def fit_bounds(
 
 
 def interpolate(raster: Raster, F: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Per-pixel barycentric interpolation of per-vertex ``values`` ((n,) or (n, k)); NaN outside."""
+    """Per-pixel barycentric interpolation of per-vertex ``values`` ((n,) or (n, k)).
+
+    Background pixels get NaN.
+    """
     values = np.asarray(values, dtype=np.float64)
     face = raster.face.ravel()
     hit = face >= 0

@@ -151,20 +151,23 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
         col = render.checker_color(F, p["uv"], p["chart"], squares)
         views = render.render_views(V, F, h, col, size=size)
         n_charts = int(p["chart"].max()) + 1
-        legend = [(f"chart {c}", c_rgb[0]) for c, c_rgb in zip(
-            range(n_charts),
-            [((0.13, 0.33, 0.62),), ((0.85, 0.45, 0.1),), ((0.2, 0.55, 0.3),)],
-            strict=False,
-        )]
+        legend = [
+            (f"chart {c}", c_rgb[0])
+            for c, c_rgb in zip(
+                range(n_charts),
+                [((0.13, 0.33, 0.62),), ((0.85, 0.45, 0.1),), ((0.2, 0.55, 0.3),)],
+                strict=False,
+            )
+        ]
         png = figures.multiview_figure(views, f"{tag}: conformal checkerboard", legend=legend)
         figs.append(
             Figure(
                 "checkerboard",
                 "conformal grid (checkerboard)",
                 png,
-                "A checkerboard in the chart coordinates (u, v) mapped onto the surface, one colour "
-                "pair per chart; grey faces straddle two charts. A conformal map keeps angles, so "
-                "the squares stay square (their size varies as 1/sqrt(lambda)).",
+                "A checkerboard in the chart coordinates (u, v) mapped onto the surface, one "
+                "colour pair per chart; grey faces straddle two charts. A conformal map keeps "
+                "angles, so the squares stay square (their size varies as 1/sqrt(lambda)).",
             )
         )
         fields = []
@@ -172,12 +175,16 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
             fields.append(("lambda", p["vertex_lambda"], {"log": True, "label": "lambda"}))
         intensity = maps.get("curv")
         if intensity is not None:
-            fields.append(("intensity (mean curvature)", intensity, {"cmap": "RdBu_r",
-                                                                     "label": "1/mm"}))
+            fields.append(
+                ("intensity (mean curvature)", intensity, {"cmap": "RdBu_r", "label": "1/mm"})
+            )
         if "mask" in maps:
             fields.append(
-                ("segmentation (sulci)", maps["mask"].astype(float),
-                 {"cmap": "Greys", "vmin": 0, "vmax": 1, "label": "mask"})
+                (
+                    "segmentation (sulci)",
+                    maps["mask"].astype(float),
+                    {"cmap": "Greys", "vmin": 0, "vmax": 1, "label": "mask"},
+                )
             )
         if fields:
             png = figures.param_domain_figure(p["uv"], p["chart"], F, fields)
@@ -246,7 +253,19 @@ def _cleaning_html(data: HemiData) -> str:
         out.append("<h3>Topology before / after</h3>")
         out.append(_page.table(rows, ["quantity", "before", "after"], num_cols=(1, 2)))
     steps = clean.get("steps")
-    if isinstance(steps, list) and steps:
+    if isinstance(steps, list) and steps and all(isinstance(x, dict) for x in steps):
+        rows = [
+            (
+                st.get("filter", ""),
+                ", ".join(f"{k}={v}" for k, v in (st.get("parameters") or {}).items()),
+                f"{st.get('vertices_before', '')} -> {st.get('vertices_after', '')}",
+                f"{st.get('faces_before', '')} -> {st.get('faces_after', '')}",
+            )
+            for st in steps
+        ]
+        out.append("<h3>pymeshlab steps</h3>")
+        out.append(_page.table(rows, ["filter", "parameters", "vertices", "faces"]))
+    elif isinstance(steps, list) and steps:
         out.append("<h3>Steps</h3><pre>" + _page.esc("\n".join(map(str, steps))) + "</pre>")
     return "".join(out)
 
@@ -285,6 +304,13 @@ def _metrics_html(data: HemiData) -> str:
 def hemi_section(data: HemiData, figs: list[Figure]) -> str:
     h = data.hemi
     out = [f'<section id="hemi-{h}"><h2>{_page.esc(HEMI_NAMES[h])} (hemi-{h})</h2>']
+    toc = [("warnings", "warnings"), ("cleaning", "cleaning report")]
+    toc += [(f.key, f.title) for f in figs] + [("provenance", "parameters")]
+    out.append(
+        '<p class="toc">'
+        + " · ".join(f'<a href="#{_page.esc(k)}-{h}">{_page.esc(t)}</a>' for k, t in toc)
+        + "</p>"
+    )
     out.append(f'<h3 id="warnings-{h}">Warnings</h3>')
     if data.warnings or data.missing:
         out += [f'<div class="warn">{_page.esc(w)}</div>' for w in data.warnings]
@@ -365,13 +391,10 @@ def subject_report(
                 with atomic_path(Path(figures_dir) / f"sub-{label}_hemi-{h}_{f.key}.png") as tmp:
                     Path(tmp).write_bytes(f.png)
         sections.append(hemi_section(data, figs))
-        nav += [(f"hemi-{h}", f"hemi-{h}"), (f"warnings-{h}", "warnings"),
-                (f"cleaning-{h}", "cleaning")]
-        nav += [(f"{f.key}-{h}", f.title) for f in figs]
-        nav.append((f"provenance-{h}", "parameters"))
+        nav.append((f"hemi-{h}", HEMI_NAMES[h]))
     elapsed = time.perf_counter() - start
     about = (
-        "<section id=\"about\"><h2>About this report</h2>"
+        '<section id="about"><h2>About this report</h2>'
         + "<h3>Versions</h3>"
         + _page.table(_page.versions(), ["package", "version"])
         + "<h3>QC command</h3><pre>"

@@ -138,8 +138,7 @@ def read_failures(failures: str | os.PathLike | None) -> list[dict]:
         m = pat.match(p.name)
         if not m:
             continue
-        rec = {"subject": m.group(1), "hemi": m.group(2) or "", "stage": "", "error": "",
-               "log": ""}
+        rec = {"subject": m.group(1), "hemi": m.group(2) or "", "stage": "", "error": "", "log": ""}
         try:
             text = p.read_text(errors="replace")
         except OSError as exc:

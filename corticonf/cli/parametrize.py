@@ -1,0 +1,108 @@
+"""``corticonf parametrize``: global conformal parametrization of a cleaned surface."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "parametrize",
+        help="conformal parametrization (sphere / disk / torus charts) with distortion metrics",
+        description="Choose the conformal map from the topology of the (masked) cleaned surface: "
+        "closed genus 0 (a whole hemisphere, the default for cortex) -> spherical conformal map "
+        "and two stereographic charts; open with one boundary loop (e.g. --mask "
+        "?h.cortex.label, medial wall removed) -> one free-boundary conformal chart; genus 1 -> "
+        "one periodic chart. Writes per-vertex chart, u, v and conformal factor lambda (.npz) "
+        "and a JSON report with the distortion metrics and the chart-grid resolution.",
+    )
+    p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
+    p.add_argument("-o", "--output", required=True, help="parametrization (.npz)")
+    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--mask", help="vertex mask (.label / .label.gii) of the part to parametrize")
+    p.add_argument(
+        "--vertex-map",
+        help="vertex map .npz from `corticonf clean`, when --mask is in the input vertex order",
+    )
+    p.add_argument(
+        "--method",
+        default="auto",
+        choices=["auto", "sphere", "disk", "torus"],
+        help="map (default: auto, chosen by topology)",
+    )
+    p.add_argument(
+        "--resolution",
+        type=int,
+        help="chart-grid cells across the unit disk / chart / first period "
+        "(default: chosen from lambda, see corticonf.transfer)",
+    )
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> None:
+    import numpy as np
+
+    from corticonf import __version__
+    from corticonf.conformal import parametrize
+    from corticonf.errors import SurfaceInputError
+    from corticonf.io import load_mask, load_surface, write_json
+    from corticonf.transfer import build_atlas
+    from corticonf.vertexmap import VertexMap
+
+    if args.resolution is not None and args.resolution < 4:
+        raise ValueError(f"--resolution must be >= 4, got {args.resolution}")
+    surface = load_surface(args.surface)
+    mask = None
+    if args.mask:
+        if args.vertex_map:
+            vmap = VertexMap.load(args.vertex_map)
+            if vmap.n_clean != surface.n_vertices:
+                raise SurfaceInputError(
+                    args.vertex_map,
+                    f"vertex map is for {vmap.n_clean} cleaned vertices but "
+                    f"{surface.name} has {surface.n_vertices}",
+                )
+            raw = load_mask(args.mask, vmap.n_input)
+            mask = vmap.to_clean(raw.astype(np.float64)) > 0.5
+        else:
+            mask = load_mask(args.mask, surface.n_vertices)
+    try:
+        param = parametrize(surface, mask=mask, method=args.method)
+    except SurfaceInputError:
+        raise
+    except ValueError as exc:
+        raise SurfaceInputError(args.surface, str(exc)) from exc
+    atlas, _ = build_atlas(surface.vertices, surface.faces, param, args.resolution)
+    param.metrics["grid"] = {
+        "kind": atlas.kind,
+        "charts": [
+            {
+                "name": c.name,
+                "shape": list(c.shape),
+                "h": [c.hx, c.hy],
+                "n_inside": int(c.inside.sum()),
+            }
+            for c in atlas.charts
+        ],
+    }
+    param.save(args.output)
+    sources = [args.surface] + [x for x in (args.mask, args.vertex_map) if x]
+    write_json(
+        args.report,
+        {
+            "Sources": sources,
+            "GeneratedBy": {"Name": "corticonf parametrize", "Version": __version__},
+            "parameters": {
+                "method": param.method,
+                "requested_method": args.method,
+                "resolution": args.resolution,
+                "maps": {
+                    "sphere": "Choi, Lam & Lui 2015 two-step linear spherical conformal map, "
+                    "Moebius area balancing; charts z=(X+iY)/(1+Z) (north), "
+                    "w=(X-iY)/(1-Z) (south)",
+                    "disk": "free-boundary least-squares conformal map (LSCM)",
+                    "torus": "holomorphic 1-form (Gu & Yau 2003)",
+                }[param.method],
+            },
+            "metrics": param.metrics,
+        },
+    )

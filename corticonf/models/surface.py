@@ -1,0 +1,210 @@
+"""Mesh-level wrappers: per-vertex maps in, per-vertex results out (paper section 5).
+
+Each wrapper moves a per-vertex map onto the chart grids of the surface's conformal
+parametrization (:func:`corticonf.transfer.build_atlas`), runs the atlas-level model there and
+samples the result back at the vertices. Vertex order is that of ``(V, F)`` (the cleaned
+surface); the CLI converts to the input order with :class:`corticonf.vertexmap.VertexMap`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from corticonf.models._common import ModelResult
+from corticonf.models.cdd import cdd
+from corticonf.models.chan_vese import chan_vese
+from corticonf.models.rof import rof
+
+__all__ = [
+    "SurfaceModelResult",
+    "cdd_on_surface",
+    "chan_vese_on_surface",
+    "prepare_atlas",
+    "rof_on_surface",
+]
+
+
+@dataclass
+class SurfaceModelResult:
+    """Per-vertex output of a mesh-level model.
+
+    Attributes
+    ----------
+    values : (n,) ndarray
+        The per-vertex result (Chan-Vese: the level set; ROF: the denoised map; CDD: the
+        inpainted map).
+    grid : ModelResult
+        The atlas-level result (per-chart fields, energy history, iterations, convergence).
+    mask : (n,) bool ndarray or None
+        Chan-Vese only: ``values > 0``.
+    """
+
+    values: np.ndarray
+    grid: ModelResult
+    mask: np.ndarray | None = None
+
+
+def _check_values(V, values, name: str) -> np.ndarray:
+    values = np.asarray(values, dtype=np.float64)
+    n = np.asarray(V).shape[0]
+    if values.shape != (n,):
+        raise ValueError(f"{name} must have one value per vertex ({n},), got {values.shape}")
+    if not np.isfinite(values).all():
+        raise ValueError(f"{name} has {int((~np.isfinite(values)).sum())} NaN/infinite values")
+    return values
+
+
+def prepare_atlas(V, F, param=None, atlas=None, transfer=None, **atlas_options):
+    """The ``(atlas, transfer)`` pair for a mesh: given, or built from ``param`` (computed with
+    :func:`corticonf.conformal.parametrize` when ``None``)."""
+    if (atlas is None) != (transfer is None):
+        raise ValueError("give both atlas and transfer, or neither")
+    if atlas is not None:
+        if transfer.n_vertices != np.asarray(V).shape[0]:
+            raise ValueError(
+                f"transfer is for {transfer.n_vertices} vertices, the mesh has "
+                f"{np.asarray(V).shape[0]}"
+            )
+        return atlas, transfer
+    from corticonf.transfer import build_atlas
+
+    if param is None:
+        from corticonf.conformal import parametrize
+
+        param = parametrize((np.asarray(V, float), np.asarray(F)))
+    return build_atlas(V, F, param, **atlas_options)
+
+
+def _back(transfer, fields, fallback: np.ndarray) -> np.ndarray:
+    out = transfer.to_mesh(fields)
+    # vertices outside a parametrization mask get NaN from the transfer: keep their input
+    return np.where(np.isfinite(out), out, fallback)
+
+
+def chan_vese_on_surface(
+    V: np.ndarray,
+    F: np.ndarray,
+    values: np.ndarray,
+    param=None,
+    atlas=None,
+    transfer=None,
+    bright_inside: bool = True,
+    **kw,
+) -> SurfaceModelResult:
+    """Chan-Vese segmentation (eq. 15-18) of a per-vertex map, solved on the conformal charts.
+
+    Parameters
+    ----------
+    V, F : ndarray
+        The (cleaned) mesh.
+    values : (n,) ndarray
+        The intensity (e.g. mean curvature for sulci).
+    param : corticonf.conformal.Parametrization, optional
+        Its parametrization; computed when neither it nor ``atlas``/``transfer`` is given.
+    atlas, transfer : optional
+        A prebuilt pair from :func:`corticonf.transfer.build_atlas` (reuse across models).
+    bright_inside : bool, optional
+        Orient the result so that ``level set > 0`` is the phase with the larger mean (for
+        curvature: the sulci); scikit-image leaves the orientation to the initialisation.
+    **kw
+        Passed to :func:`corticonf.models.chan_vese` (``mu``, ``nu``, ``lambda1``, ``lambda2``,
+        ``tol``, ``max_num_iter``, ``dt``, ``init_level_set``: a string or a per-vertex array).
+
+    Returns
+    -------
+    SurfaceModelResult
+        ``values``: the level set per vertex, ``mask``: ``values > 0``.
+    """
+    values = _check_values(V, values, "values")
+    atlas, transfer = prepare_atlas(V, F, param, atlas, transfer)
+    init = kw.pop("init_level_set", "image")
+    if not isinstance(init, str):
+        init = transfer.to_grids(_check_values(V, init, "init_level_set"))
+    res = chan_vese(atlas, transfer.to_grids(values), init_level_set=init, **kw)
+    if bright_inside and res.info["c1"] < res.info["c2"]:
+        res.fields = [-f for f in res.fields]
+        res.info["c1"], res.info["c2"] = res.info["c2"], res.info["c1"]
+        res.info["flipped"] = True
+    ls = _back(transfer, res.fields, np.zeros_like(values))
+    return SurfaceModelResult(values=ls, grid=res, mask=ls > 0)
+
+
+def rof_on_surface(
+    V: np.ndarray,
+    F: np.ndarray,
+    values: np.ndarray,
+    param=None,
+    atlas=None,
+    transfer=None,
+    **kw,
+) -> SurfaceModelResult:
+    """ROF total-variation denoising (eq. 20-24) of a per-vertex map on the conformal charts.
+
+    Parameters
+    ----------
+    V, F, values, param, atlas, transfer
+        As in :func:`chan_vese_on_surface`.
+    **kw
+        Passed to :func:`corticonf.models.rof` (``weight`` = ``1 / (2 nu)`` in map units x mm,
+        ``eps``, ``max_num_iter``).
+
+    Returns
+    -------
+    SurfaceModelResult
+        ``values``: the denoised map per vertex.
+    """
+    values = _check_values(V, values, "values")
+    atlas, transfer = prepare_atlas(V, F, param, atlas, transfer)
+    res = rof(atlas, transfer.to_grids(values), **kw)
+    return SurfaceModelResult(values=_back(transfer, res.fields, values), grid=res)
+
+
+def cdd_on_surface(
+    V: np.ndarray,
+    F: np.ndarray,
+    values: np.ndarray,
+    region: np.ndarray,
+    param=None,
+    atlas=None,
+    transfer=None,
+    **kw,
+) -> SurfaceModelResult:
+    """CDD inpainting (eq. 25-31) of a per-vertex map inside a vertex region.
+
+    The grid region is every cell whose interpolated region indicator is non-zero, so the grid
+    data outside it come from non-region vertices only. On the mesh only the region's vertices
+    take the grid result: every other vertex keeps its input value exactly.
+
+    Parameters
+    ----------
+    V, F, values, param, atlas, transfer
+        As in :func:`chan_vese_on_surface`; ``values`` inside the region are ignored.
+    region : (n,) bool ndarray
+        Vertices to inpaint.
+    **kw
+        Passed to :func:`corticonf.models.cdd` (``p``, ``dt``, ``eps``, ``tol``,
+        ``max_num_iter``, ``init``).
+
+    Returns
+    -------
+    SurfaceModelResult
+        ``values``: the inpainted map per vertex.
+    """
+    values = _check_values(V, values, "values")
+    region = np.asarray(region)
+    if region.shape != values.shape:
+        raise ValueError(f"region must have shape {values.shape}, got {region.shape}")
+    region = region.astype(bool)
+    if not region.any():
+        raise ValueError("the inpainting region is empty")
+    if region.all():
+        raise ValueError("the inpainting region covers every vertex: nothing to inpaint from")
+    atlas, transfer = prepare_atlas(V, F, param, atlas, transfer)
+    # region vertices must not leak into the Dirichlet data: zero them before rasterising
+    known = np.where(region, 0.0, values)
+    grid_region = [g > 1e-12 for g in transfer.to_grids(region.astype(np.float64))]
+    res = cdd(atlas, transfer.to_grids(known), grid_region, **kw)
+    filled = _back(transfer, res.fields, values)
+    return SurfaceModelResult(values=np.where(region, filled, values), grid=res)

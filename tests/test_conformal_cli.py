@@ -1,0 +1,72 @@
+"""``corticonf parametrize`` end to end on small surfaces."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import trimesh
+
+from corticonf.cli import main
+from corticonf.conformal import Parametrization
+from corticonf.io import save_mask, save_surface
+from corticonf.surface import Surface
+
+
+def test_parametrize_sphere_and_mask(tmp_path):
+    s = trimesh.creation.icosphere(subdivisions=3)
+    surf = tmp_path / "sub-01_hemi-L_desc-clean_white.surf.gii"
+    save_surface(surf, Surface(s.vertices, s.faces), hemi="L")
+    out, rep = tmp_path / "P.npz", tmp_path / "P.json"
+    assert main(["parametrize", str(surf), "-o", str(out), "--report", str(rep)]) == 0
+    p = Parametrization.load(out)
+    assert p.method == "sphere" and p.uv.shape == (len(s.vertices), 2)
+    report = json.loads(rep.read_text())
+    assert report["metrics"]["n_flipped_faces"] == 0
+    assert [c["name"] for c in report["metrics"]["grid"]["charts"]] == ["north", "south"]
+    assert report["Sources"] == [str(surf)]
+
+    mask = tmp_path / "cap.label.gii"
+    save_mask(mask, np.asarray(s.vertices)[:, 2] > -0.3, hemi="L")
+    assert (
+        main(
+            [
+                "parametrize",
+                str(surf),
+                "-o",
+                str(out),
+                "--report",
+                str(rep),
+                "--mask",
+                str(mask),
+                "--resolution",
+                "48",
+            ]
+        )
+        == 0
+    )
+    p = Parametrization.load(out)
+    assert p.method == "disk"
+    assert json.loads(rep.read_text())["metrics"]["grid"]["charts"][0]["name"] == "disk"
+
+
+def test_parametrize_wrong_method_exits_2(tmp_path, capsys):
+    s = trimesh.creation.icosphere(subdivisions=2)
+    surf = tmp_path / "s.surf.gii"
+    save_surface(surf, Surface(s.vertices, s.faces))
+    rc = main(
+        [
+            "parametrize",
+            str(surf),
+            "-o",
+            str(tmp_path / "P.npz"),
+            "--report",
+            str(tmp_path / "R.json"),
+            "--method",
+            "torus",
+        ]
+    )
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.startswith("corticonf parametrize: error:") and "needs 'sphere'" in err
+    assert not (tmp_path / "P.npz").exists()

@@ -1,0 +1,112 @@
+"""Spherical conformal map: analytic checks on the unit sphere, charts, fsaverage5 quality."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from corticonf.conformal import Parametrization, parametrize, sphere_map, stereographic
+from corticonf.conformal.metrics import distortion
+from corticonf.grid import stereographic_factor
+
+
+@pytest.fixture(scope="module")
+def ico():
+    s = trimesh.creation.icosphere(subdivisions=5)
+    return np.asarray(s.vertices), np.asarray(s.faces)
+
+
+@pytest.fixture(scope="module")
+def ico_param(ico):
+    return parametrize(ico)
+
+
+def test_unit_sphere_lambda_is_stereographic(ico_param):
+    p = ico_param
+    assert p.method == "sphere"
+    r2 = np.sum(p.uv**2, axis=1)
+    ratio = p.vertex_lambda / (4.0 / (1.0 + r2) ** 2)
+    ratio /= ratio.mean()
+    assert np.abs(ratio - 1).max() < 0.01
+
+
+def test_unit_sphere_map_is_a_rotation(ico, ico_param):
+    V, _ = ico
+    S = ico_param.sphere
+    # a conformal automorphism balanced on the sphere's uniform area is a rotation
+    R, *_ = np.linalg.lstsq(V, S, rcond=None)
+    assert np.allclose(R.T @ R, np.eye(3), atol=5e-3)
+    assert np.linalg.norm(V @ R - S, axis=1).max() < 5e-3
+
+
+def test_chart_convention_matches_grid(ico_param):
+    p = ico_param
+    S = p.sphere
+    north = S[:, 2] >= 0
+    assert np.array_equal(p.chart == 0, north)
+    z = (S[:, 0] + 1j * S[:, 1]) / (1 + S[:, 2])
+    w = (S[:, 0] - 1j * S[:, 1]) / (1 - S[:, 2])
+    expect = np.where(north, z, w)
+    assert np.allclose(p.uv[:, 0] + 1j * p.uv[:, 1], expect)
+    assert np.all(np.sum(p.uv**2, axis=1) <= 1 + 1e-12)
+    assert np.allclose(stereographic(S, 1), 1 / stereographic(S, 0))
+    # face lambda on the unit sphere approaches the stereographic factor at the face centre
+    c = p.uv[p.F].mean(axis=1)
+    same = p.chart[p.F].min(axis=1) == p.chart[p.F].max(axis=1)
+    lam = stereographic_factor(c[same, 0], c[same, 1])
+    rel = p.face_lambda[same] / lam
+    assert np.abs(rel / rel.mean() - 1).max() < 0.03
+
+
+def test_no_flips_and_orientation_on_an_ellipsoid():
+    s = trimesh.creation.icosphere(subdivisions=4)
+    V = np.asarray(s.vertices) * [3.0, 1.0, 0.5]
+    S = sphere_map(V, s.faces)
+    assert np.allclose(np.linalg.norm(S, axis=1), 1)
+    m = distortion(V, s.faces, S)
+    assert m["n_flipped_faces"] == 0
+    assert m["angle_distortion_deg_mean"] < 2.5
+
+
+def test_moebius_balance_centres_area(ico):
+    V, F = ico
+    # squash one side: the unbalanced map would crowd that area near a pole
+    V2 = V.copy()
+    V2[V2[:, 2] > 0, 2] *= 0.3
+    S = sphere_map(V2, F)
+    from corticonf.meshops import mass_matrix
+
+    w = mass_matrix(V2, F).diagonal()
+    assert np.linalg.norm(w @ S / w.sum()) < 1e-6
+
+
+def test_fsaverage5_quality():
+    from corticonf.sample import fsaverage5
+
+    V, F = fsaverage5()["lh"]["white"]
+    p = parametrize((V, F))
+    m = p.metrics
+    assert m["n_flipped_faces"] == 0
+    assert m["angle_distortion_deg_mean"] < 2.1
+    assert m["beltrami_abs_max"] < 1
+    assert np.all(p.vertex_lambda > 0)
+
+
+def test_save_load_roundtrip(tmp_path, ico_param):
+    path = tmp_path / "p.npz"
+    ico_param.save(path)
+    q = Parametrization.load(path)
+    assert q.method == "sphere"
+    for k in ("F", "uv", "chart", "face_lambda", "vertex_lambda", "sphere", "sphere_lambda"):
+        assert np.array_equal(getattr(q, k), getattr(ico_param, k))
+    assert q.metrics["n_flipped_faces"] == 0
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="fix_fraction"):
+        s = trimesh.creation.icosphere(1)
+        sphere_map(s.vertices, s.faces, fix_fraction=1.5)
+    with pytest.raises(ValueError, match="must be"):
+        sphere_map(np.zeros((5, 2)), np.zeros((2, 3), int))

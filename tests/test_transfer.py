@@ -1,0 +1,124 @@
+"""Mesh <-> chart-grid transfer: conventions, lambda on cells, round-trip accuracy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import Delaunay
+
+from corticonf.conformal import parametrize
+from corticonf.grid import sphere_grid_layout, stereographic_factor
+from corticonf.meshops import face_areas
+from corticonf.transfer import build_atlas
+
+
+def rel_err(a, b):
+    return np.linalg.norm(a - b) / np.linalg.norm(b - b.mean())
+
+
+@pytest.fixture(scope="module")
+def fs5():
+    from corticonf.sample import fsaverage5
+
+    V, F = fsaverage5()["lh"]["white"]
+    p = parametrize((V, F))
+    atlas, tr = build_atlas(V, F, p)
+    return V, F, p, atlas, tr
+
+
+def test_sphere_atlas_conventions(fs5):
+    V, F, p, atlas, tr = fs5
+    assert atlas.kind == "sphere"
+    assert [c.name for c in atlas.charts] == ["north", "south"]
+    c = atlas.charts[0]
+    n = int(round(2.0 / c.hx))
+    h, origin, size = sphere_grid_layout(n, 1.25)
+    assert np.isclose(c.hx, h) and c.u0 == origin and c.shape == (size, size)
+    U, W = c.centres()
+    assert np.array_equal(c.inside, U**2 + W**2 <= 1.25**2)
+    assert np.array_equal(c.owned, U**2 + W**2 <= 1.0)
+    assert np.all(c.lam > 0)
+    # the owned cells tile the surface once: their lambda-weighted area is the mesh area
+    total = atlas.integrate([np.ones(ch.shape) for ch in atlas.charts])
+    assert abs(total / face_areas(V, F).sum() - 1) < 0.01
+
+
+def test_round_trip_fsaverage5_per_chart(fs5):
+    V, F, p, atlas, tr = fs5
+    S = p.sphere
+    for f in (V[:, 0], S[:, 0] * S[:, 1] + S[:, 2]):
+        back = tr.to_mesh(atlas.exchange(tr.to_grids(f)))
+        for c in (0, 1):
+            sel = p.chart == c
+            assert rel_err(back[sel], f[sel]) < 0.01
+
+
+def test_unit_sphere_lambda_on_cells():
+    s = trimesh.creation.icosphere(subdivisions=5)
+    V, F = np.asarray(s.vertices), np.asarray(s.faces)
+    p = parametrize((V, F))
+    atlas, tr = build_atlas(V, F, p, resolution=128)
+    for c in atlas.charts:
+        U, W = c.centres()
+        exact = stereographic_factor(U, W)
+        assert np.abs(c.lam[c.inside] / exact[c.inside] - 1).max() < 0.02
+    f = V[:, 2] ** 2 + V[:, 0]
+    back = tr.to_mesh(tr.to_grids(f))
+    for c in (0, 1):
+        assert rel_err(back[p.chart == c], f[p.chart == c]) < 0.01
+
+
+def test_disk_grid_reproduces_linear_fields():
+    pts = [np.zeros((1, 2))]
+    for k in range(1, 13):
+        t = np.linspace(0, 2 * np.pi, 6 * k, endpoint=False)
+        pts.append(k / 12 * np.column_stack([np.cos(t), np.sin(t)]))
+    pts = np.vstack(pts)
+    F = Delaunay(pts).simplices
+    V = np.column_stack([pts, np.zeros(len(pts))])
+    p = parametrize((V, F))
+    atlas, tr = build_atlas(V, F, p, resolution=64)
+    c = atlas.charts[0]
+    assert atlas.kind == "disk" and np.array_equal(c.inside, c.owned)
+    # inside = rasterised faces: about the unit disk's area in cells
+    assert abs(c.inside.sum() * c.hx * c.hy / np.pi - 1) < 0.05
+    f = 2.0 * p.uv[:, 0] - p.uv[:, 1] + 0.5
+    g = tr.to_grids(f)[0]
+    U, W = c.centres()
+    assert np.allclose(g[c.inside], (2.0 * U - W + 0.5)[c.inside], atol=1e-9)
+    # interior vertices come back exactly (bilinear is exact on linear fields)
+    back = tr.to_mesh([g])
+    r = np.linalg.norm(pts, axis=1)
+    assert np.allclose(back[r < 0.8], f[r < 0.8], atol=1e-9)
+
+
+def test_torus_grid_is_periodic_and_round_trips():
+    R, r = 3.0, 1.0
+    t = trimesh.creation.torus(major_radius=R, minor_radius=r, major_sections=96, minor_sections=48)
+    V, F = np.asarray(t.vertices), np.asarray(t.faces)
+    p = parametrize((V, F))
+    atlas, tr = build_atlas(V, F, p, resolution=64)
+    c = atlas.charts[0]
+    assert atlas.kind == "torus" and c.periodic and c.inside.all()
+    assert np.isclose(c.hx * c.shape[1], p.periods[0, 0])
+    assert np.isclose(c.hy * c.shape[0], p.periods[1, 1])
+    assert abs(atlas.integrate([np.ones(c.shape)]) / face_areas(V, F).sum() - 1) < 0.01
+    phi = np.arctan2(V[:, 1], V[:, 0])
+    f = np.cos(phi) + 0.5 * V[:, 2]
+    back = tr.to_mesh(tr.to_grids(f))
+    assert rel_err(back, f) < 0.01
+
+
+def test_resolution_rule_and_errors(fs5):
+    V, F, p, atlas, tr = fs5
+    coarse, _ = build_atlas(V, F, p, edge_percentile=50.0)
+    assert coarse.charts[0].hx > atlas.charts[0].hx
+    capped, _ = build_atlas(V, F, p, max_resolution=40)
+    assert np.isclose(capped.charts[0].hx, 2.0 / 40)
+    with pytest.raises(ValueError, match="resolution"):
+        build_atlas(V, F, p, resolution=2)
+    with pytest.raises(ValueError, match="values must have shape"):
+        tr.to_grids(np.zeros(3))
+    with pytest.raises(ValueError, match="vertices"):
+        build_atlas(V[:-1], F[:10], p)
