@@ -90,6 +90,62 @@ def torus_error(nu, R=2.0, r=1.0):
     return np.abs(L - exact).max() / np.abs(exact).max()
 
 
+def fsaverage_section():
+    """Grid Delta_M on fsaverage5 (lh white, sphere atlas) against the cotangent reference."""
+    import scipy.sparse as sp
+
+    from corticonf import meshops
+    from corticonf.conformal import parametrize
+    from corticonf.sample import fsaverage5
+    from corticonf.transfer import build_atlas
+
+    lh = fsaverage5()["lh"]
+    V, F = lh["white"]
+    param = parametrize((V, F))
+    L, M = meshops.cotangent_laplacian(V, F), meshops.mass_matrix(V, F)
+    fields = {
+        "sulc, 20 smoothing steps": meshops.smooth_vertex_values(lh["sulc"], F, 20),
+        "cos(y/30) + sin(z/25) (mm)": np.cos(V[:, 1] / 30.0) + np.sin(V[:, 2] / 25.0),
+    }
+    out = [
+        "## fsaverage5 lh white (10,242 vertices): grid Δ_M vs mesh −M⁻¹Lf",
+        "",
+        "Sphere atlas from `conformal.parametrize` + `transfer.build_atlas` (resolution as given; "
+        "`auto` = the transfer's rule). `pointwise`: grid Δ_M sampled bilinearly at vertices "
+        "(`to_mesh`); `hat avg`: grid Δ_M averaged with each vertex's hat function and dS "
+        "(the Galerkin quantity that −M⁻¹Lf is). Pearson correlation over all vertices.",
+        "",
+        "| resolution | grid | field | pointwise r | hat avg r |",
+        "|---|---|---|---|---|",
+    ]
+    for res in (None, 256):
+        atlas, tr = build_atlas(V, F, param, resolution=res)
+        rows, cols, vals, off = [], [], [], 0
+        for c, r in zip(atlas.charts, tr._rasters, strict=True):
+            cw = c.lam.ravel()[r.cells] * c.hx * c.hy * c.owned.ravel()[r.cells]
+            rows.append(r.verts.ravel())
+            cols.append(np.repeat(r.cells + off, 3))
+            vals.append((r.weights * cw[:, None]).ravel())
+            off += c.lam.size
+        P = sp.coo_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(len(V), off),
+        ).tocsr()
+        mass = P @ np.ones(off)
+        ok = mass > 0
+        for name, f in fields.items():
+            ref = -(L @ f) / M.diagonal()
+            grids = op.exchange(atlas, tr.to_grids(f))
+            lap = [op.laplace_beltrami(g, c) for g, c in zip(grids, atlas.charts, strict=True)]
+            weak = (P @ np.concatenate([x.ravel() for x in lap]))[ok] / mass[ok]
+            pt = tr.to_mesh(lap)
+            out.append(
+                f"| {res or 'auto'} | {atlas.charts[0].shape[0]}² x 2 | {name} "
+                f"| {np.corrcoef(pt, ref)[0, 1]:.3f} | {np.corrcoef(weak, ref[ok])[0, 1]:.3f} |"
+            )
+    return out + [""]
+
+
 def orders(errs):
     e = np.asarray(errs, dtype=float)
     return ["-"] + [f"{o:.2f}" for o in np.log2(e[:-1] / e[1:])]
@@ -140,12 +196,14 @@ def main(argv=None) -> int:
         )
     errs1 = [harmonic_error(atlases[n], 3, order=1) for n in ns]
     lines += [
-        f"| 3, bilinear exchange | {' | '.join(f'{e:.2e}' for e in errs1)} "
+        f"| 3, bilinear ring refresh | {' | '.join(f'{e:.2e}' for e in errs1)} "
         f"| {', '.join(orders(errs1))} |",
         "",
-        "The last row refreshes the overlap with bilinear interpolation, as "
-        "`grid.ChartAtlas.exchange` does: an O(h²) ghost error divided by h² leaves an O(1) "
-        "error at the seam |z| = 1.",
+        "The last row refreshes the whole overlap ring, seam included, by bilinear "
+        "interpolation (`operators.exchange(..., order=1)`): an O(h²) ghost error divided by h² "
+        "leaves an O(1) error at the seam |z| = 1. `grid.ChartAtlas.exchange` avoids it "
+        "differently: it refreshes only |z| > 1 + 2h and leaves the band next to the seam to "
+        "each chart's own time update.",
         "",
         "## Unit sphere: area, latitude lengths (co-area, eq. 3), eq. 9 and eq. 10",
         "",
@@ -188,6 +246,8 @@ def main(argv=None) -> int:
         "| error | " + " | ".join(f"{e:.2e}" for e in terr) + f" | {', '.join(orders(terr))} |",
         "",
     ]
+
+    lines += fsaverage_section()
 
     chart = grid.flat_atlas(512, 512).charts[0]
     f = np.random.default_rng(0).standard_normal(chart.shape)

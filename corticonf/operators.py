@@ -14,12 +14,17 @@ a Euclidean finite-difference operator reweighted by the conformal factor ``lam`
 
 Every operator acts on ONE :class:`~corticonf.grid.ChartGrid`. Boundary handling lives in one
 place, :func:`neighbours` (built on :func:`pad`): a periodic chart wraps; otherwise a
-neighbour outside ``chart.inside`` or past the array edge takes the centre cell's value, which
-is a zero-flux (homogeneous Neumann) condition. On a two-chart sphere the caller refreshes the
-overlap ring before applying an operator, with :func:`exchange` (cubic splines: keeps
-second-order operators second order at the seam) or :meth:`~corticonf.grid.ChartAtlas.exchange`
-(bilinear: fine for first-order use); :func:`on_atlas` exchanges and applies. Outputs are zero at
-cells outside ``chart.inside``.
+neighbour outside ``chart.inside`` or past the array edge is a ghost cell holding the centre
+cell's value for scalars (homogeneous Neumann) and minus it for the normal component of a flux
+(zero flux; used by :func:`divergence`). On a two-chart sphere the caller makes the overlap
+ring consistent before applying an operator. :meth:`~corticonf.grid.ChartAtlas.exchange` refreshes
+only ``|z| > 1 + 2h`` (bilinear) and leaves the band next to the seam to each chart's own time
+update, which suits PDE solvers. :func:`exchange` here refreshes the whole ring with cubic
+splines, which suits one-shot evaluation of a field that is valid only on owned cells: a
+bilinear refresh of the cells next to the seam would leave an ``O(1)`` error in second-order
+operators there (ghost error ``O(h^2)`` divided by ``h^2``). :func:`on_atlas` uses
+:func:`exchange`, then applies an operator per chart. Outputs are zero at cells outside
+``chart.inside``.
 
 Arrays are indexed ``[iy, ix]``: axis 1 is ``x`` (``u``, spacing ``hx``), axis 0 is ``y``
 (``v``, spacing ``hy``).
@@ -461,8 +466,9 @@ def tv_flux_divergence(
     L = pad(lam, chart)
     Wt = pad(weight, chart) if weight is not None else None
     q = pad(chart.inside, chart)
-    # Neumann copy at the mask edge: a ghost outside `inside` mirrors its inside neighbour for
-    # the transverse differences; the normal flux through such a face is zeroed below.
+    # Cell-centred central differences feed the transverse derivative on each face; with a mask
+    # they come from neighbours() (Neumann ghosts). Faces touching a cell outside `inside` get
+    # zero normal flux below, so their (meaningless) transverse values never matter.
     cx = (P[:, 2:] - P[:, :-2]) / (2.0 * hx)  # (ny+2, nx) central x-diff at padded rows
     cy = (P[2:, :] - P[:-2, :]) / (2.0 * hy)  # (ny, nx+2)
     if not chart.inside.all():
@@ -765,13 +771,13 @@ def covariant_derivative(
 def exchange(atlas: ChartAtlas, fields: Sequence[np.ndarray], order: int = 3) -> list[np.ndarray]:
     """Refresh the overlap ring of a two-chart sphere atlas by spline interpolation.
 
-    Same plan as :meth:`ChartAtlas.exchange` (north ring ``1 < |z| <= overlap`` read from the
-    south chart's owned cells at ``w = 1/z`` and vice versa) but with cubic-spline rather than
-    bilinear interpolation. Why: a second-order operator divides the ghost values by ``h^2``;
-    bilinear interpolation errs by ``O(h^2)``, which leaves an ``O(1)`` error in ``Delta_M`` on
-    the cells next to the seam ``|z| = 1`` (measured: 12-16 % for ``Y_2..Y_4`` at every
-    resolution). Cubic splines err by ``O(h^4)`` and keep the scheme second order. Other atlas
-    kinds are returned unchanged (copied).
+    The whole north ring ``1 < |z| <= overlap`` is read from the south chart at ``w = 1/z`` and
+    vice versa (unlike :meth:`ChartAtlas.exchange`, which keeps a band ``1 < |z| <= 1 + 2h``
+    for each chart's own update), by cubic-spline interpolation. Why cubic: a second-order
+    operator divides the ghost values next to the seam ``|z| = 1`` by ``h^2``; bilinear
+    interpolation errs by ``O(h^2)`` and so leaves an ``O(1)`` error in ``Delta_M`` there
+    (measured: 12-23 % for ``Y_2..Y_4`` at every resolution). Cubic splines err by ``O(h^4)``
+    and keep the scheme second order. Other atlas kinds are returned unchanged (copied).
 
     Parameters
     ----------

@@ -55,6 +55,31 @@ def test_curved_cap_is_near_conformal():
     assert np.corrcoef(r, lam)[0, 1] < -0.9
 
 
+def test_disk_shape_puts_boundary_on_unit_circle_and_balances_area():
+    pts, F = polar_disk(20)
+    # an ellipse: the free-boundary map is exact (planar), the Riemann map is not a similarity
+    V = np.column_stack([2.0 * pts[:, 0], pts[:, 1], np.zeros(len(pts))])
+    free = disk_map(V, F, shape="free")
+    from corticonf.conformal.metrics import distortion
+
+    assert distortion(V, F, free)["angle_distortion_deg_mean"] < 1e-8
+    UV = disk_map(V, F)
+    loop = boundary_loop(F)
+    assert np.allclose(np.linalg.norm(UV[loop], axis=1), 1.0, atol=1e-12)
+    assert np.all(np.linalg.norm(UV, axis=1) <= 1 + 1e-12)
+    m = distortion(V, F, UV)
+    assert m["n_flipped_faces"] == 0 and m["angle_distortion_deg_mean"] < 2.0
+    from corticonf.meshops import mass_matrix
+
+    w = mass_matrix(V, F).diagonal()
+    assert abs(w @ (UV[:, 0] + 1j * UV[:, 1])) / w.sum() < 1e-8
+    # the Riemann map of an ellipse squeezes its far ends: |z| along the long axis lags
+    tip = int(np.argmax(V[:, 0]))
+    assert np.isclose(np.linalg.norm(UV[tip]), 1.0)
+    with pytest.raises(ValueError, match="shape must be"):
+        disk_map(V, F, shape="square")
+
+
 def test_boundary_loop_order_and_errors():
     pts, F = polar_disk(4)
     loop = boundary_loop(F)

@@ -221,8 +221,8 @@ def test_sphere_laplace_beltrami_converges_at_second_order():
 
 
 def test_seam_needs_cubic_exchange():
-    # bilinear ghost values (ChartAtlas.exchange) err by O(h^2); divided by h^2 in Delta_M that
-    # is an O(1) error at the seam |z| = 1 which does not shrink with resolution
+    # bilinear ghost values next to the seam err by O(h^2); divided by h^2 in Delta_M that is an
+    # O(1) error at |z| = 1 which does not shrink with resolution
     errs1 = [harmonic_error(grid.analytic_sphere_atlas(n), 3, order=1) for n in (64, 128)]
     errs3 = [harmonic_error(grid.analytic_sphere_atlas(n), 3, order=3) for n in (64, 128)]
     assert min(errs1) > 0.05
@@ -449,3 +449,61 @@ def test_masked_chart_integration_by_parts_is_exact():
     )
     rhs = -op.surface_integral(u * op.divergence(X1, X2, chart), chart, w)
     assert lhs == pytest.approx(rhs, rel=1e-10)
+
+
+# ------------------------------------------------------------------------- fsaverage5
+
+
+def _hat_projection(atlas, transfer, n_vertices):
+    """Sparse (n_vertices, total cells) matrix of hat functions phi_i(cell) lam h^2 on owned
+    cells, from the transfer's rasterisation (so grid results can be compared with the mesh's
+    Galerkin quantities: -M^{-1} L f is the hat-function average of Delta f)."""
+    import scipy.sparse as sp
+
+    rows, cols, vals, off = [], [], [], 0
+    # the barycentric weights of each covered cell are private to MeshGridTransfer; on covered
+    # cells the public to_grids applies exactly the transpose of this matrix (without lam h^2)
+    for c, r in zip(atlas.charts, transfer._rasters, strict=True):
+        cw = c.lam.ravel()[r.cells] * c.hx * c.hy * c.owned.ravel()[r.cells]
+        rows.append(r.verts.ravel())
+        cols.append(np.repeat(r.cells + off, 3))
+        vals.append((r.weights * cw[:, None]).ravel())
+        off += c.lam.size
+    return sp.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(n_vertices, off),
+    ).tocsr()
+
+
+def test_fsaverage5_grid_laplacian_matches_cotangent_reference():
+    try:
+        from corticonf.conformal import parametrize
+        from corticonf.transfer import build_atlas
+    except ImportError as exc:  # pragma: no cover - only while the conformal stage is missing
+        pytest.skip(f"needs corticonf.conformal.parametrize and corticonf.transfer: {exc}")
+    from corticonf import meshops
+    from corticonf.sample import fsaverage5
+
+    lh = fsaverage5()["lh"]
+    V, F = lh["white"]
+    param = parametrize((V, F))
+    assert param.method == "sphere"
+    atlas, transfer = build_atlas(V, F, param)
+    L, M = meshops.cotangent_laplacian(V, F), meshops.mass_matrix(V, F)
+    P = _hat_projection(atlas, transfer, len(V))
+    mass = P @ np.ones(P.shape[1])
+    assert np.all(mass > 0)
+    fields = {
+        "sulc smoothed": meshops.smooth_vertex_values(lh["sulc"], F, 20),
+        "ambient cosines": np.cos(V[:, 1] / 30.0) + np.sin(V[:, 2] / 25.0),
+    }
+    for name, f in fields.items():
+        ref = -(L @ f) / M.diagonal()
+        grids = op.exchange(atlas, transfer.to_grids(f))
+        lap = [op.laplace_beltrami(g, c) for g, c in zip(grids, atlas.charts, strict=True)]
+        # Galerkin comparison: hat-function averages of the grid's Delta_M f
+        weak = (P @ np.concatenate([x.ravel() for x in lap])) / mass
+        assert np.corrcoef(weak, ref)[0, 1] >= 0.95, name
+        # pointwise bilinear sampling is noisier (piecewise-linear kinks, per-face lam)
+        pointwise = transfer.to_mesh(lap)
+        assert np.corrcoef(pointwise, ref)[0, 1] >= 0.8, name

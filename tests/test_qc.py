@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html as htmllib
 import json
+import os
 import re
 from pathlib import Path
 
@@ -22,30 +23,18 @@ from corticonf.cli import main
 from corticonf.io import save_map, save_mask, write_json
 from corticonf.meshops import face_areas, face_gradient, smooth_vertex_values
 from corticonf.qc import render
-from corticonf.qc.derivatives import angle_distortion, dice, file_name, load_hemi, lookup
+from corticonf.qc.derivatives import (
+    angle_distortion,
+    dice,
+    face_coordinates,
+    file_name,
+    load_hemi,
+    lookup,
+)
 from corticonf.qc.summary import robust_z, summary_report
 from corticonf.sample import fsaverage5
 
 HEMIS = {"L": "lh", "R": "rh"}
-
-
-def _stereographic_param(Vs: np.ndarray, V: np.ndarray, F: np.ndarray) -> dict:
-    S = Vs / np.linalg.norm(Vs, axis=1, keepdims=True)
-    south = S[:, 2] < 0
-    chart = np.where(south, 0, 1)
-    # chart 0 projects from the north pole, chart 1 from the south pole (mirrored to keep
-    # orientation); both are conformal maps of the sphere onto the plane
-    uv = np.empty((len(S), 2))
-    uv[south] = S[south, :2] / (1 - S[south, 2:3])
-    uv[~south] = np.column_stack([S[~south, 0], -S[~south, 1]]) / (1 + S[~south, 2:3])
-    r2 = (uv**2).sum(axis=1)
-    area_v = np.zeros(len(V))
-    area_s = np.zeros(len(V))
-    for k in range(3):
-        np.add.at(area_v, F[:, k], face_areas(V, F) / 3)
-        np.add.at(area_s, F[:, k], face_areas(S, F) / 3)
-    lam = area_v / area_s * 4 / (1 + r2) ** 2
-    return {"uv": uv, "chart": chart, "sphere": S, "vertex_lambda": lam}
 
 
 def _two_phase(u: np.ndarray, w: np.ndarray, iters: int = 15):
@@ -78,8 +67,24 @@ def _rof(V, F, f, nu=50.0, eps=1e-3, iters=25, step=2e-4):
     return z, energy
 
 
+def _stage(name: str) -> bool:
+    from corticonf.cli import STAGES
+
+    return name in STAGES
+
+
 def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=()) -> Path:
-    """Write a derivatives tree for ``subject`` under ``root``; ``skip``: FILES keys to omit."""
+    """Write a derivatives tree for ``subject`` under ``root``; ``skip``: FILES keys to omit.
+
+    ``clean``, ``curvature`` and ``parametrize`` run through the CLI. The model stages
+    (``sulci``, ``denoise``, ``inpaint``) run through the CLI too when they are registered and
+    ``CORTICONF_QC_REAL_STAGES=1`` (slow); otherwise the sulci mask and ROF history come from
+    the small real computations above and the inpainting is absent.
+    """
+    from corticonf.io import load_map
+    from corticonf.io.freesurfer import write_geometry, write_morph
+
+    real = os.environ.get("CORTICONF_QC_REAL_STAGES") == "1"
     data = fsaverage5()
     anat = root / f"sub-{subject}" / "anat"
     anat.mkdir(parents=True, exist_ok=True)
@@ -92,61 +97,93 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
         def name(key, h=h):
             return str(anat / file_name(subject, h, key))
 
-        from corticonf.io.freesurfer import write_geometry, write_morph
-
-        write_geometry(src / f"{HEMIS[h]}.white", V, F)
-        write_morph(src / f"{HEMIS[h]}.curv", d["curv"])
-        assert (
-            main(
-                [
-                    "clean",
-                    str(src / f"{HEMIS[h]}.white"),
-                    "-o",
-                    name("surface"),
-                    "--report",
-                    name("clean_json"),
-                    "--vertex-map",
-                    name("vertexmap"),
-                ]
-            )
-            == 0
-        )
-        assert (
-            main(
-                [
-                    "curvature",
-                    name("surface"),
-                    "-o",
-                    name("curv"),
-                    "--report",
-                    name("curv_json"),
-                    "--vertex-map",
-                    name("vertexmap"),
-                    "--reference-curv",
-                    str(src / f"{HEMIS[h]}.curv"),
-                ]
-            )
-            == 0
-        )
+        white, fs_curv = src / f"{HEMIS[h]}.white", src / f"{HEMIS[h]}.curv"
+        write_geometry(white, V, F)
+        write_morph(fs_curv, d["curv"])
+        surf, vmap = name("surface"), name("vertexmap")
+        run = [
+            ["clean", str(white), "-o", surf, "--report", name("clean_json"), "--vertex-map", vmap],
+            [
+                "curvature",
+                surf,
+                "-o",
+                name("curv"),
+                "--report",
+                name("curv_json"),
+                "--vertex-map",
+                vmap,
+                "--reference-curv",
+                str(fs_curv),
+            ],
+        ]
+        if "param" not in skip:
+            run.append(["parametrize", surf, "-o", name("param"), "--report", name("param_json")])
+        for argv in run:
+            assert main(argv) == 0, argv
         save_map(name("fs_sulc"), d["sulc"], hemi=h)
         save_map(name("fs_curv"), d["curv"], hemi=h)
-        from corticonf.io import load_map
-
         curv = load_map(name("curv"))
-        p = _stereographic_param(d["sphere"][0], V, F)
-        if "param" not in skip:
-            np.savez(name("param"), **p)
-            write_json(
-                name("param_json"),
-                {
-                    "Sources": [name("surface")],
-                    "parameters": {"method": "FreeSurfer sphere + stereographic charts (fixture)"},
-                    "metrics": {
-                        "lambda_min": float(p["vertex_lambda"].min()),
-                        "lambda_max": float(p["vertex_lambda"].max()),
-                    },
-                },
+        if real and "param" not in skip and _stage("sulci"):
+            common = ["--param", name("param"), "--vertex-map", vmap]
+            assert (
+                main(
+                    [
+                        "sulci",
+                        surf,
+                        name("curv"),
+                        *common,
+                        "-o",
+                        name("mask"),
+                        "--levelset",
+                        name("levelset"),
+                        "--report",
+                        name("mask_json"),
+                        "--reference-sulc",
+                        name("fs_sulc"),
+                    ]
+                )
+                == 0
             )
+            if _stage("denoise"):
+                assert (
+                    main(
+                        [
+                            "denoise",
+                            surf,
+                            name("curv"),
+                            *common,
+                            "-o",
+                            name("rof"),
+                            "--report",
+                            name("rof_json"),
+                        ]
+                    )
+                    == 0
+                )
+            if _stage("inpaint"):
+                # a 20 mm patch around the vertex nearest the centre of the lateral surface
+                c = V[np.argmin(V[:, 0] if h == "L" else -V[:, 0])]
+                region = np.linalg.norm(V - c, axis=1) < 20
+                reg = str(root / f"region_{subject}_{h}.label.gii")
+                save_mask(reg, region, name="inpaint", hemi=h)
+                assert (
+                    main(
+                        [
+                            "inpaint",
+                            surf,
+                            name("curv"),
+                            *common,
+                            "--region",
+                            reg,
+                            "-o",
+                            name("inpainted"),
+                            "--report",
+                            name("inpainted_json"),
+                        ]
+                    )
+                    == 0
+                )
+            continue
         smooth = smooth_vertex_values(curv, F, 10)
         Av = np.zeros(len(V))
         for k in range(3):
@@ -160,19 +197,23 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
                 {
                     "Sources": [name("curv")],
                     "parameters": {
-                        "method": "two-phase Lloyd iteration (fixture)",
+                        "method": "two-phase Lloyd iteration (test fixture)",
                         "iterations": 15,
                     },
                     "metrics": {"sulcal_fraction": float(mask.mean())},
                     "energy": e_cv,
-                    "command": ["corticonf", "sulci", name("surface"), name("curv")],
+                    "command": ["python", "tests/test_qc.py::make_derivatives"],
                 },
             )
         z, e_rof = _rof(V, F, curv)
         save_map(name("rof"), z, hemi=h)
         write_json(
             name("rof_json"),
-            {"Sources": [name("curv")], "parameters": {"nu": 50.0}, "energy": e_rof},
+            {
+                "Sources": [name("curv")],
+                "parameters": {"method": "smoothed-TV gradient descent (test fixture)", "nu": 50.0},
+                "energy": e_rof,
+            },
         )
     return root
 
@@ -248,7 +289,7 @@ def test_checker_squares_stay_square_on_plane():
     F = np.concatenate(
         [np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])]
     )
-    col = render.checker_color(F, V[:, :2], np.zeros(n * n, int), 0.25)
+    col = render.checker_color(V[F][:, :, :2], np.zeros(len(F), int), 0.25)
     r = render.rasterize(
         V, F, np.array([0, 0, -1.0]), np.array([0, 1.0, 0]), 80, 80, bounds=(0, 1, 0, 1), cull=False
     )
@@ -355,8 +396,7 @@ def test_subject_page(deriv, tmp_path):
 
     assert all(base64.b64decode(b)[:8] == b"\x89PNG\r\n\x1a\n" for b in _imgs(text))
     assert "Topology before / after" in text and "pymeshlab" in text
-    # FreeSurfer's sphere is not conformal: the page must say so
-    assert "mean angle distortion" in text and "exceeds the target" in text
+    assert "angle_distortion_mean_deg" in text
 
 
 def test_subject_page_escapes_and_missing(deriv, tmp_path):
@@ -446,3 +486,22 @@ def test_summary_outlier_flag(tmp_path):
     text = out.read_text()
     flagged = re.findall(r'<td class="num outlier" title="robust z = ([-0-9.]+)"', text)
     assert len(flagged) == 1 and float(flagged[0]) > 3.5
+
+
+def test_face_coordinates_sphere_seam_consistent():
+    import trimesh
+
+    from corticonf.meshops import corner_angles
+
+    m = trimesh.creation.icosphere(4)
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    uv, fc = face_coordinates(F, {"sphere": V, "uv": V[:, :2], "chart": np.zeros(len(V), int)})
+    assert np.isfinite(uv).all()
+    np.testing.assert_array_equal(fc, (V[F, 2].mean(axis=1) < 0).astype(int))
+    # stereographic charts are conformal: corner angles match the sphere's, seam faces included
+    ang = np.abs(
+        corner_angles(uv.reshape(-1, 2), np.arange(3 * len(F)).reshape(-1, 3)) - corner_angles(V, F)
+    )
+    # (chord triangles vs straight chart triangles differ at O(h): about 2 deg at this size;
+    # a face projected in the wrong chart would be off by tens of degrees)
+    assert np.degrees(ang).max() < 5.0 and np.degrees(ang).mean() < 1.0

@@ -10,7 +10,7 @@ def add_parser(sub):
         description="Choose the conformal map from the topology of the (masked) cleaned surface: "
         "closed genus 0 (a whole hemisphere, the default for cortex) -> spherical conformal map "
         "and two stereographic charts; open with one boundary loop (e.g. --mask "
-        "?h.cortex.label, medial wall removed) -> one free-boundary conformal chart; genus 1 -> "
+        "?h.cortex.label, medial wall removed) -> one conformal chart on the unit disk; genus 1 -> "
         "one periodic chart. Writes per-vertex chart, u, v and conformal factor lambda (.npz) "
         "and a JSON report with the distortion metrics and the chart-grid resolution.",
     )
@@ -99,7 +99,8 @@ def run(args) -> None:
                     "sphere": "Choi, Lam & Lui 2015 two-step linear spherical conformal map, "
                     "Moebius area balancing; charts z=(X+iY)/(1+Z) (north), "
                     "w=(X-iY)/(1-Z) (south)",
-                    "disk": "free-boundary least-squares conformal map (LSCM)",
+                    "disk": "LSCM, then the Riemann map to the unit disk through the Green's "
+                    "function (Dirichlet + Neumann cotangent solves), Moebius area balancing",
                     "torus": "holomorphic 1-form (Gu & Yau 2003)",
                 }[param.method],
             },

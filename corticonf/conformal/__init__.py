@@ -1,7 +1,7 @@
 """Global conformal parametrization (Lui, Wang & Chan 2005, section 3.1).
 
-``parametrize`` picks the map from the topology of the (masked) surface: a free-boundary
-conformal chart for disk-type surfaces, a spherical conformal map with two stereographic charts
+``parametrize`` picks the map from the topology of the (masked) surface: one conformal chart
+on the unit disk for disk-type surfaces, a spherical conformal map with two stereographic charts
 for closed genus 0 (the default for whole hemispheres), a holomorphic 1-form for genus 1.
 """
 

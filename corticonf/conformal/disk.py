@@ -1,12 +1,13 @@
-"""Free-boundary conformal map of a disk-type mesh (least-squares conformal map, LSCM).
+"""Conformal map of a disk-type mesh: free-boundary LSCM, then the unit disk.
 
 A disk-type surface (open, one boundary loop, genus 0: the cortex with the medial wall cut away)
 needs one chart (Lui, Wang & Chan 2005, section 3.1). We minimise the discrete conformal energy
 ``E_C(f) = sum_T A_T |f_zbar|^2`` of the piecewise-linear map ``f`` to the plane (Levy et al.
 2002; Desbrun et al. 2002), with two boundary vertices pinned to remove the similarity freedom.
-The boundary is free, so the chart domain is the surface's own conformal shape (exact, up to
-a similarity, for a planar mesh) rather than a round disk; the grid stage rasterises whatever
-shape comes out and puts Neumann conditions on its edge.
+The boundary is free, so that chart is the surface's own conformal shape (exact, up to a
+similarity, for a planar mesh); :func:`disk_map` then composes it with the Riemann map onto the
+unit disk and a disk Moebius map that balances area. The grid stage rasterises whichever shape
+comes out and puts Neumann conditions on its edge.
 """
 
 from __future__ import annotations
@@ -54,8 +55,8 @@ def boundary_loop(F: np.ndarray) -> np.ndarray:
     return np.asarray(loop, dtype=np.int64)
 
 
-def disk_map(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Least-squares conformal map of a disk-type mesh to the plane.
+def lscm(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Least-squares conformal map of a disk-type mesh to the plane (free boundary).
 
     Parameters
     ----------
@@ -118,3 +119,87 @@ def disk_map(V: np.ndarray, F: np.ndarray) -> np.ndarray:
         signed = -signed
     centroid = (signed[:, None] * UV[F].mean(axis=1)).sum(axis=0) / signed.sum()
     return (UV - centroid) * np.sqrt(np.pi / signed.sum())
+
+
+def _balance_disk(z: np.ndarray, weights: np.ndarray, tol: float = 1e-10) -> np.ndarray:
+    """Disk automorphisms ``z -> (z - c) / (1 - conj(c) z)`` until the weighted centroid is 0."""
+    w = weights / weights.sum()
+    for _ in range(200):
+        c = w @ z
+        if abs(c) < tol:
+            break
+        z = (z - c) / (1.0 - np.conj(c) * z)
+    return z
+
+
+def disk_map(V: np.ndarray, F: np.ndarray, shape: str = "disk", balance: bool = True) -> np.ndarray:
+    """Conformal map of a disk-type mesh onto the unit disk (or its free-boundary shape).
+
+    ``shape="disk"``: the Riemann map, built on the free-boundary conformal coordinates ``f``
+    of :func:`lscm` through the Green's function with pole at the innermost vertex ``p0``:
+    ``g = (f - f(p0)) exp(h + i h*)``, where ``h`` is harmonic with ``h = -log|f - f(p0)|`` on
+    the boundary (one Dirichlet cotangent-Laplacian solve, so ``|g| = 1`` there exactly) and
+    ``h*`` its harmonic conjugate (the least-squares solution of ``grad h* = n x grad h``, a
+    Neumann cotangent-Laplacian solve). With ``balance`` the disk automorphisms
+    ``z -> (z - a) / (1 - conj(a) z)`` then centre the mesh area (Moebius area balancing).
+    ``shape="free"``: the LSCM coordinates (scaled to area pi).
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertices (every vertex must belong to a face).
+    F : (m, 3) ndarray of int
+        Faces of an open, connected mesh with one boundary loop.
+    shape : {"disk", "free"}
+    balance : bool
+        Moebius area balancing (``shape="disk"`` only).
+
+    Returns
+    -------
+    UV : (n, 2) ndarray
+        Counter-clockwise like ``F``.
+
+    Raises
+    ------
+    ValueError
+        On bad shapes, degenerate faces or a mesh without exactly one boundary loop.
+    """
+    from scipy.spatial import cKDTree
+
+    from corticonf.conformal._linalg import dirichlet_solve
+    from corticonf.meshops import cotangent_laplacian, face_areas, face_gradient
+
+    if shape not in ("disk", "free"):
+        raise ValueError(f"shape must be 'disk' or 'free', got {shape!r}")
+    UV = lscm(V, F)
+    if shape == "free":
+        return UV
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    n = V.shape[0]
+    loop = boundary_loop(F)
+    f = UV[:, 0] + 1j * UV[:, 1]
+    # the pole: the vertex furthest (in the conformal plane) from the boundary
+    dist, _ = cKDTree(UV[loop]).query(UV)
+    p0 = int(np.argmax(dist))
+    d = f - f[p0]
+    L = cotangent_laplacian(V, F)
+    h = dirichlet_solve(L, loop, -np.log(np.abs(d[loop])))
+    G = face_gradient(V, F)
+    m = len(F)
+    N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    grad = (G @ h).reshape(m, 3)
+    rot = np.cross(N, grad) * face_areas(V, F)[:, None]
+    rhs = G.T @ rot.ravel()
+    # Neumann problem: pin p0 (h* is defined up to a constant, which only rotates the disk)
+    hs = np.zeros(n)
+    free = np.flatnonzero(np.arange(n) != p0)
+    hs[free] = SPDSolver(L[free][:, free]).solve(rhs[free])
+    z = d * np.exp(h + 1j * hs)
+    z /= np.maximum(np.abs(z), 1.0)  # round-off only: |z| = 1 on the boundary by construction
+    if balance:
+        area = np.bincount(F.ravel(), weights=np.repeat(face_areas(V, F) / 3.0, 3), minlength=n)
+        z = _balance_disk(z, area)
+    z *= np.conj(z[loop[0]]) / abs(z[loop[0]])
+    return np.column_stack([z.real, z.imag])

@@ -175,8 +175,9 @@ def parametrize(
     """Global conformal parametrization with the fewest charts the topology allows.
 
     Lui, Wang & Chan (2005) section 3.1 (metric ``ds^2 = lam (du^2 + dv^2)``, eq. 1): a
-    disk-type surface (open, one boundary loop, genus 0) gets one free-boundary conformal chart
-    (:func:`~corticonf.conformal.disk.disk_map`); a closed genus-0 surface gets a spherical
+    disk-type surface (open, one boundary loop, genus 0) gets one conformal chart onto the unit
+    disk, area-balanced by a disk Moebius map (:func:`~corticonf.conformal.disk.disk_map`;
+    ``shape="free"`` keeps the free-boundary LSCM shape); a closed genus-0 surface gets a spherical
     conformal map (:func:`~corticonf.conformal.sphere.sphere_map`) and the two stereographic
     charts of :mod:`corticonf.grid`; a genus-1 surface one periodic chart from a holomorphic
     1-form (:func:`~corticonf.conformal.torus.torus_map`). **Default for whole cortical

@@ -193,7 +193,8 @@ def chan_vese(
         Pseudo-time step of the semi-implicit scheme.
     init_level_set : {'checkerboard', 'image'} or list of (ny, nx) ndarray, optional
         ``'checkerboard'``: ``sin(pi iy / 5) sin(pi ix / 5)`` per chart (scikit-image's);
-        ``'image'``: the rescaled intensity minus its surface mean (a threshold at the mean);
+        ``'image'``: the rescaled intensity minus its surface mean, scaled to amplitude 1
+        (a threshold at the mean);
         or one initial level set per chart.
     rescale : bool, optional
         Rescale the intensity to [0, 1] over the inside cells first, as scikit-image does
@@ -235,7 +236,11 @@ def chan_vese(
             psi = [_checkerboard(c.shape) for c in charts]
         elif init_level_set == "image":
             mean = atlas_sum(atlas, image, areas) / sum(float(a.sum()) for a in areas)
-            psi = [u - mean for u in image]
+            # amplitude 1, like scikit-image's presets: the delta width (1) and tol assume it
+            amp = max(
+                float(np.abs(u - mean)[c.inside].max()) for u, c in zip(image, charts, strict=True)
+            )
+            psi = [(u - mean) / (amp if amp > 0 else 1.0) for u in image]
         else:
             raise ValueError(
                 f"init_level_set must be 'checkerboard', 'image' or a list of arrays, "

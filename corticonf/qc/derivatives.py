@@ -8,11 +8,12 @@ Sidecar keys read (the first that exists wins; nested dicts such as ``metrics`` 
 * cleaning ``..._desc-clean_white.json``: ``changes`` (or ``repairs``: ``{repair: count}``),
   ``topology_before``, ``topology_after`` (:func:`corticonf.surface.topology` dicts), ``steps``.
 * mean curvature ``..._desc-mean_curv.json``: ``metrics.pearson_r`` (vs FreeSurfer ``curv``).
-* parametrization ``..._desc-conformal_param.json``: ``metrics`` with ``angle_distortion_mean``
-  / ``angle_distortion_mean_deg``, ``angle_distortion_sd(_deg)``, ``flipped_faces`` /
-  ``n_flipped`` / ``flips``, ``lambda_min``, ``lambda_max`` (or ``lambda_range``), ``method``.
-  The ``.npz`` holds per cleaned vertex ``uv`` (n, 2), ``chart`` (n,), optionally ``sphere``
-  (n, 3) and ``vertex_lambda`` (n,).
+* parametrization ``..._desc-conformal_param.json``: ``metrics`` with
+  ``angle_distortion_deg_mean``, ``angle_distortion_deg_sd``, ``n_flipped_faces`` (these win
+  over the recomputed values), ``lambda_min``, ``lambda_max``.
+  The ``.npz`` (:class:`corticonf.conformal.param.Parametrization`) holds per cleaned vertex
+  ``uv`` (n, 2), ``chart`` (n,; -1 outside a mask), optionally ``sphere`` (n, 3),
+  ``vertex_lambda`` (n,), the parametrized faces ``F`` and per-corner ``face_uv``.
 * models (``..._desc-sulci_mask.json``, ``..._desc-rof_curv.json``,
   ``..._desc-inpainted_curv.json``): ``energy`` (a list, or ``{name: list}``), ``metrics.dice``
   / ``dice_vs_sulc``.
@@ -150,7 +151,7 @@ def angle_distortion(V: np.ndarray, F: np.ndarray, param: dict) -> tuple[np.ndar
         )
         return np.degrees(err).ravel(), flips
     uv, chart = param["uv"], param["chart"]
-    same = (chart[F] == chart[F[:, :1]]).all(axis=1)
+    same = (chart[F] == chart[F[:, :1]]).all(axis=1) & (chart[F[:, 0]] >= 0)
     Fs = F[same]
     err = np.abs(corner_angles(uv, Fs) - corner_angles(V, Fs))
     P = uv[Fs]
@@ -191,6 +192,61 @@ def _load_json(path: Path, data: HemiData, key: str) -> None:
     data.sidecars[key] = payload
 
 
+def _stereo(S: np.ndarray, chart: np.ndarray) -> np.ndarray:
+    # the convention of corticonf.grid / conformal.sphere: chart 0 north z = (X + iY) / (1 + Z),
+    # chart 1 south w = (X - iY) / (1 - Z)
+    north = S[:, :2] / np.maximum(1.0 + S[:, 2:3], 1e-300)
+    south = np.column_stack([S[:, 0], -S[:, 1]]) / np.maximum(1.0 - S[:, 2:3], 1e-300)
+    return np.where((chart == 0)[:, None], north, south)
+
+
+def face_coordinates(F: np.ndarray, param: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Per-corner chart coordinates ``(m, 3, 2)`` and chart ``(m,)`` of the surface faces ``F``.
+
+    Sphere: each face in the chart of its mean Z (north when >= 0, as the parametrization
+    assigns face charts), all three corners projected in that chart, so faces at the chart seam
+    keep consistent coordinates. Otherwise the parametrization's ``face_uv`` where given (the
+    torus: continuous across the seam), else the per-vertex ``uv`` of faces whose corners share
+    a chart. Faces the parametrization does not cover get chart -1.
+    """
+    F = np.asarray(F, np.int64)
+    m = len(F)
+    face_uv = np.full((m, 3, 2), np.nan)
+    face_chart = np.full(m, -1, np.int64)
+    S = param.get("sphere")
+    if S is not None:
+        fc = (S[F, 2].mean(axis=1) < 0).astype(np.int64)
+        face_uv[:] = _stereo(S[F.ravel()], np.repeat(fc, 3)).reshape(m, 3, 2)
+        face_chart[:] = fc
+    else:
+        uv, chart = param["uv"], param["chart"]
+        same = (chart[F] == chart[F[:, :1]]).all(axis=1) & (chart[F[:, 0]] >= 0)
+        face_uv[same] = uv[F[same]]
+        face_chart[same] = chart[F[same, 0]]
+        Fp, fuv = param.get("F"), param.get("face_uv")
+        if Fp is not None and fuv is not None and fuv.shape == (len(Fp), 3, 2):
+            # match the parametrized faces to the surface's (same vertices, maybe rotated)
+            n = int(max(F.max(), Fp.max())) + 1
+            key = _face_key(F, n)
+            pkey = _face_key(Fp, n)
+            order = np.argsort(pkey)
+            pos = np.clip(np.searchsorted(pkey[order], key), 0, len(order) - 1)
+            hit = pkey[order][pos] == key
+            j = order[pos[hit]]
+            i = np.flatnonzero(hit)
+            # rotation r with Fp[j, (k + r) % 3] == F[i, k]
+            r = np.argmax(Fp[j] == F[i, :1], axis=1)
+            idx = (np.arange(3)[None, :] + r[:, None]) % 3
+            face_uv[i] = np.take_along_axis(fuv[j], idx[..., None], axis=1)
+            face_chart[i] = 0
+    return face_uv, face_chart
+
+
+def _face_key(F: np.ndarray, n: int) -> np.ndarray:
+    s = np.sort(F, axis=1).astype(np.int64)
+    return (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
+
+
 def _load_param(path: Path, n: int, data: HemiData) -> dict | None:
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -216,11 +272,15 @@ def _load_param(path: Path, n: int, data: HemiData) -> dict | None:
     chart = np.zeros(n, np.int64) if chart is None else chart.astype(np.int64).ravel()
     lam = pick("vertex_lambda", "lambda_vertex", "lambda")
     sphere = pick("sphere")
+    Fp = pick("F")
+    fuv = pick("face_uv")
     return {
         "uv": uv.astype(float),
         "chart": chart,
         "vertex_lambda": None if lam is None or lam.shape != (n,) else lam.astype(float),
         "sphere": None if sphere is None or sphere.shape != (n, 3) else sphere.astype(float),
+        "F": None if Fp is None or Fp.ndim != 2 else Fp.astype(np.int64),
+        "face_uv": None if fuv is None or fuv.ndim != 3 else fuv.astype(float),
     }
 
 
@@ -356,17 +416,21 @@ def _metrics(data: HemiData) -> None:
             m["lambda_min"], m["lambda_max"] = float(lo), float(hi)
     flips = None
     if p is not None and data.V is not None:
-        err, flips = angle_distortion(data.V, data.F, p)
+        Fp = p["F"] if p.get("F") is not None else data.F
+        err, flips = angle_distortion(data.V, Fp, p)
         data.angle_errors = err
         if err.size:
             m["angle_distortion_mean_deg"] = float(err.mean())
             m["angle_distortion_sd_deg"] = float(err.std())
-    else:
-        a = lookup(pj, "angle_distortion_mean_deg", "angle_distortion_mean")
-        if isinstance(a, int | float):
-            m["angle_distortion_mean_deg"] = float(a)
-    f_json = lookup(pj, "flipped_faces", "n_flipped", "flips")
-    if flips is None and isinstance(f_json, int | float):
+    # the stage's own numbers win over the recomputation when its sidecar has them
+    a = lookup(pj, "angle_distortion_deg_mean", "angle_distortion_mean_deg")
+    if isinstance(a, int | float):
+        m["angle_distortion_mean_deg"] = float(a)
+    a = lookup(pj, "angle_distortion_deg_sd", "angle_distortion_sd_deg")
+    if isinstance(a, int | float):
+        m["angle_distortion_sd_deg"] = float(a)
+    f_json = lookup(pj, "n_flipped_faces", "flipped_faces", "n_flipped")
+    if isinstance(f_json, int | float):
         flips = int(f_json)
     if flips is not None:
         m["flipped_faces"] = int(flips)

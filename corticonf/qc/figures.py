@@ -121,7 +121,7 @@ def param_domain_figure(
     uv = np.asarray(uv, float)
     chart = np.asarray(chart, np.int64)
     F = np.asarray(F, np.int64)
-    charts = np.unique(chart)
+    charts = np.unique(chart[chart >= 0])
     nr, nc = len(charts), len(fields)
     fig, axes = plt.subplots(nr, nc, figsize=(3.3 * nc, 3.0 * nr), squeeze=False)
     for r, c in enumerate(charts):

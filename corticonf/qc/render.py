@@ -263,6 +263,23 @@ def interpolate(raster: Raster, F: np.ndarray, values: np.ndarray) -> np.ndarray
     return out.reshape(*raster.face.shape, *tail)
 
 
+def interpolate_corners(raster: Raster, corner_values: np.ndarray) -> np.ndarray:
+    """Per-pixel interpolation of per-face-corner values ``(m, 3)`` or ``(m, 3, k)``.
+
+    For attributes that are discontinuous across some edges (chart coordinates at a chart
+    seam), where per-vertex values cannot be used. Background pixels get NaN.
+    """
+    corner_values = np.asarray(corner_values, dtype=np.float64)
+    face = raster.face.ravel()
+    hit = face >= 0
+    tail = corner_values.shape[2:]
+    out = np.full((face.size, *tail), np.nan)
+    b = raster.bary.reshape(-1, 3)[hit]
+    cv = corner_values[face[hit]]
+    out[hit] = np.einsum("pk,pk...->p...", b, cv)
+    return out.reshape(*raster.face.shape, *tail)
+
+
 def _downsample(img: np.ndarray, f: int) -> np.ndarray:
     if f == 1:
         return img
@@ -414,17 +431,16 @@ def mask_color(F, mask, underlay=None, color=(0.86, 0.2, 0.12), alpha=0.75):
     return fn
 
 
-def checker_color(F, uv, chart, square, palettes=None):
+def checker_color(face_uv, face_chart, square, palettes=None):
     """Colour function drawing a checkerboard of the conformal coordinates on the surface.
 
     Parameters
     ----------
-    F : (m, 3) int
-    uv : (n, 2) float
-        Per-vertex chart coordinates.
-    chart : (n,) int
-        Chart of each vertex. Faces whose corners lie in different charts have no common
-        coordinates and are drawn grey.
+    face_uv : (m, 3, 2) float
+        Chart coordinates of each face corner (per corner, so a face on a chart seam or across
+        a torus period keeps consistent coordinates).
+    face_chart : (m,) int
+        Chart of each face; -1 (outside the parametrized part) is drawn grey.
     square : float or sequence of float
         Checker square side in chart units (one per chart, or one for all).
     palettes : list of ((r, g, b), (r, g, b)), optional
@@ -435,30 +451,24 @@ def checker_color(F, uv, chart, square, palettes=None):
     A conformal map preserves angles, so the image of a square grid stays a grid of (locally)
     squares on the surface, scaled by 1/sqrt(lambda) (the metric is lambda (du^2 + dv^2)).
     """
-    uv = np.asarray(uv, dtype=np.float64)
-    chart = np.asarray(chart, dtype=np.int64)
-    F = np.asarray(F, dtype=np.int64)
-    if uv.shape != (len(chart), 2):
-        raise ValueError(f"uv must be (n, 2) matching chart {chart.shape}, got {uv.shape}")
-    n_charts = int(chart.max()) + 1
+    face_uv = np.asarray(face_uv, dtype=np.float64)
+    face_chart = np.asarray(face_chart, dtype=np.int64)
+    if face_uv.shape != (len(face_chart), 3, 2):
+        raise ValueError(
+            f"face_uv must be (m, 3, 2) matching face_chart {face_chart.shape}, got {face_uv.shape}"
+        )
+    n_charts = max(int(face_chart.max()) + 1, 1)
     square = np.broadcast_to(np.asarray(square, dtype=np.float64), (n_charts,))
     if np.any(square <= 0):
         raise ValueError("checker square size must be positive")
-    if palettes is None:
-        palettes = [
-            ((0.13, 0.33, 0.62), (0.93, 0.93, 0.93)),
-            ((0.85, 0.45, 0.1), (0.96, 0.93, 0.85)),
-            ((0.2, 0.55, 0.3), (0.9, 0.95, 0.9)),
-        ]
-    same = (chart[F[:, 0]] == chart[F[:, 1]]) & (chart[F[:, 0]] == chart[F[:, 2]])
-    face_chart = np.where(same, chart[F[:, 0]], -1)
+    palettes = palettes or CHART_PALETTES
 
     def fn(raster: Raster) -> np.ndarray:
-        q = interpolate(raster, F, uv)
+        q = interpolate_corners(raster, face_uv)
         fc = np.where(raster.covered, face_chart[np.maximum(raster.face, 0)], -1)
         rgb = np.full((*raster.face.shape, 3), 0.6)
         for c in range(n_charts):
-            sel = fc == c
+            sel = (fc == c) & np.isfinite(q).all(axis=-1)
             s = square[c]
             parity = (np.floor(q[sel, 0] / s) + np.floor(q[sel, 1] / s)).astype(np.int64) % 2
             a, b = palettes[c % len(palettes)]
@@ -466,3 +476,11 @@ def checker_color(F, uv, chart, square, palettes=None):
         return rgb
 
     return fn
+
+
+#: two colours per chart for the checkerboard
+CHART_PALETTES = [
+    ((0.13, 0.33, 0.62), (0.93, 0.93, 0.93)),
+    ((0.85, 0.45, 0.1), (0.96, 0.93, 0.85)),
+    ((0.2, 0.55, 0.3), (0.9, 0.95, 0.9)),
+]

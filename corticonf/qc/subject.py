@@ -25,6 +25,7 @@ from corticonf.qc.derivatives import (
     ANGLE_TARGET_DEG,
     HemiData,
     energy_curves,
+    face_coordinates,
     find_hemis,
     load_hemi,
     subject_label,
@@ -43,22 +44,21 @@ class Figure:
     caption: str
 
 
-def checker_squares(V: np.ndarray, F: np.ndarray, uv: np.ndarray, chart: np.ndarray, n: int = 30):
+def checker_squares(V: np.ndarray, F: np.ndarray, face_uv: np.ndarray, face_chart, n: int = 30):
     """Checker square side per chart, in chart units, so a square is ~1/n of the surface size.
 
-    The scale between chart and surface lengths is the median over the chart's edges of
+    The scale between chart and surface lengths is the median over the chart's face edges of
     |Δuv| / |ΔV| (that is, the median of 1/sqrt(λ)).
     """
     target = float(np.ptp(V, axis=0).max()) / n
-    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    same = chart[E[:, 0]] == chart[E[:, 1]]
-    E = E[same]
-    ratio = np.linalg.norm(uv[E[:, 0]] - uv[E[:, 1]], axis=1) / np.maximum(
-        np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1), 1e-12
-    )
+    P = V[F]
+    duv = np.linalg.norm(face_uv - np.roll(face_uv, 1, axis=1), axis=2)
+    dV = np.linalg.norm(P - np.roll(P, 1, axis=1), axis=2)
+    ratio = duv / np.maximum(dV, 1e-12)
     out = []
-    for c in range(int(chart.max()) + 1):
-        r = ratio[chart[E[:, 0]] == c]
+    for c in range(max(int(face_chart.max()) + 1, 1)):
+        r = ratio[face_chart == c]
+        r = r[np.isfinite(r)]
         out.append(target * float(np.median(r)) if r.size else 1.0)
     return out
 
@@ -147,18 +147,15 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
         )
     p = data.param
     if p is not None:
-        squares = checker_squares(V, F, p["uv"], p["chart"])
-        col = render.checker_color(F, p["uv"], p["chart"], squares)
+        face_uv, face_chart = face_coordinates(F, p)
+        squares = checker_squares(V, F, face_uv, face_chart)
+        col = render.checker_color(face_uv, face_chart, squares)
         views = render.render_views(V, F, h, col, size=size)
-        n_charts = int(p["chart"].max()) + 1
-        legend = [
-            (f"chart {c}", c_rgb[0])
-            for c, c_rgb in zip(
-                range(n_charts),
-                [((0.13, 0.33, 0.62),), ((0.85, 0.45, 0.1),), ((0.2, 0.55, 0.3),)],
-                strict=False,
-            )
-        ]
+        n_charts = max(int(face_chart.max()) + 1, 1)
+        pal = render.CHART_PALETTES
+        legend = [(f"chart {c}", pal[c % len(pal)][0]) for c in range(n_charts)]
+        if (face_chart < 0).any():
+            legend.append(("not parametrized", (0.6, 0.6, 0.6)))
         png = figures.multiview_figure(views, f"{tag}: conformal checkerboard", legend=legend)
         figs.append(
             Figure(
@@ -166,7 +163,8 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
                 "conformal grid (checkerboard)",
                 png,
                 "A checkerboard in the chart coordinates (u, v) mapped onto the surface, one "
-                "colour pair per chart; grey faces straddle two charts. A conformal map keeps "
+                "colour pair per chart; grey faces are outside the parametrized part. A conformal "
+                "map keeps "
                 "angles, so the squares stay square (their size varies as 1/sqrt(lambda)).",
             )
         )
@@ -187,7 +185,8 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
                 )
             )
         if fields:
-            png = figures.param_domain_figure(p["uv"], p["chart"], F, fields)
+            Fp = p["F"] if p.get("F") is not None else F
+            png = figures.param_domain_figure(p["uv"], p["chart"], Fp, fields)
             figs.append(
                 Figure(
                     "param_domain",
