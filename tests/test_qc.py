@@ -14,6 +14,7 @@ import html as htmllib
 import json
 import os
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -119,7 +120,15 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
         if "param" not in skip:
             run.append(["parametrize", surf, "-o", name("param"), "--report", name("param_json")])
         for argv in run:
+            # timed like a Snakemake benchmark: directive (only the wall-clock columns)
+            t0 = time.perf_counter()
             assert main(argv) == 0, argv
+            sec = time.perf_counter() - t0
+            bench = root / "benchmarks" / argv[0] / f"sub-{subject}_hemi-{h}.tsv"
+            bench.parent.mkdir(parents=True, exist_ok=True)
+            bench.write_text(
+                f"s\th:m:s\n{sec:.4f}\t{time.strftime('%H:%M:%S', time.gmtime(sec))}\n"
+            )
         save_map(name("fs_sulc"), d["sulc"], hemi=h)
         save_map(name("fs_curv"), d["curv"], hemi=h)
         curv = load_map(name("curv"))
@@ -395,7 +404,8 @@ def test_subject_page(deriv, tmp_path):
     import base64
 
     assert all(base64.b64decode(b)[:8] == b"\x89PNG\r\n\x1a\n" for b in _imgs(text))
-    assert "Topology before / after" in text and "pymeshlab" in text
+    assert "Topology before / after" in text and "pymeshlab steps" in text
+    assert "no repair needed" in text  # fsaverage5 is clean
     assert "angle_distortion_mean_deg" in text
 
 
@@ -461,10 +471,20 @@ def test_summary_page(deriv, tmp_path):
     (fails / "sub-04_hemi-L.error.json").write_text(
         json.dumps({"stage": "clean", "error": "file not found", "log": "logs/x.log"})
     )
-    bench = deriv / "benchmarks"
-    bench.mkdir(exist_ok=True)
-    (bench / "clean_sub-01_hemi-L.tsv").write_text("s\th:m:s\tmax_rss\n1.5\t0:00:01\t100\n")
-    (bench / "curvature_sub-01_hemi-L.tsv").write_text("s\th:m:s\tmax_rss\n2.0\t0:00:02\t90\n")
+    import shutil
+
+    # a copy with known benchmark files: run time = sum of the files' mean "s"
+    deriv2 = tmp_path / "deriv"
+    shutil.copytree(deriv, deriv2, ignore=shutil.ignore_patterns("benchmarks", "src"))
+    bench = deriv2 / "benchmarks" / "clean"
+    bench.mkdir(parents=True)
+    (bench / "sub-01_hemi-L.tsv").write_text(
+        "s\th:m:s\tmax_rss\n1.0\t0:00:01\t100\n2.0\t0:00:02\t100\n"
+    )
+    (deriv2 / "benchmarks" / "curvature_sub-01_hemi-L.tsv").write_text(
+        "s\th:m:s\tmax_rss\n2.0\t0:00:02\t90\n"
+    )
+    deriv = deriv2
     out = tmp_path / "reports" / "summary.html"
     assert (
         main(["summary", "--derivatives", str(deriv), "-o", str(out), "--failures", str(fails)])

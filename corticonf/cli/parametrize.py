@@ -74,6 +74,8 @@ def run(args) -> None:
     atlas, _ = build_atlas(surface.vertices, surface.faces, param, args.resolution)
     param.metrics["grid"] = {
         "kind": atlas.kind,
+        # what later stages pass to build_atlas (None = the automatic rule, deterministic)
+        "resolution": args.resolution,
         "charts": [
             {
                 "name": c.name,

@@ -28,8 +28,8 @@ class Parametrization:
     Attributes
     ----------
     method : str
-        ``"sphere"`` (two stereographic charts), ``"disk"`` (one chart) or ``"torus"``
-        (one periodic chart).
+        ``"sphere"`` (two stereographic charts), ``"disk"`` (one chart, the unit disk) or
+        ``"torus"`` (one periodic chart).
     F : (m, 3) int ndarray
         The faces that were parametrized (the masked, cleaned surface).
     uv : (n, 2) ndarray

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.csgraph import breadth_first_order, shortest_path
 
 from corticonf.conformal._linalg import dirichlet_solve
 from corticonf.meshops import cotangent_weights
@@ -41,10 +41,12 @@ def _edge_structure(F: np.ndarray, n: int):
 
 
 def _levels(order: np.ndarray, pred: np.ndarray) -> np.ndarray:
-    depth = np.zeros(len(pred), dtype=np.int64)
-    for v in order[1:]:  # BFS order: parents come first
-        depth[v] = depth[pred[v]] + 1
-    return depth
+    """Depth of every node of a BFS tree given by ``pred`` (root ``order[0]``)."""
+    child = order[1:]
+    n = len(pred)
+    T = sp.coo_matrix((np.ones(len(child)), (child, pred[child])), shape=(n, n))
+    d = shortest_path(T.tocsr(), directed=False, unweighted=True, indices=int(order[0]))
+    return d.astype(np.int64)
 
 
 def torus_map(V: np.ndarray, F: np.ndarray) -> dict:

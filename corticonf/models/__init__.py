@@ -14,6 +14,7 @@ from corticonf.models.surface import (
     SurfaceModelResult,
     cdd_on_surface,
     chan_vese_on_surface,
+    mesh_harmonic_fill,
     prepare_atlas,
     rof_on_surface,
 )
@@ -23,6 +24,7 @@ __all__ = [
     "SurfaceModelResult",
     "cdd_on_surface",
     "chan_vese_on_surface",
+    "mesh_harmonic_fill",
     "prepare_atlas",
     "rof_on_surface",
     "cdd",

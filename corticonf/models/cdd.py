@@ -158,11 +158,15 @@ def _crop(c: ChartGrid, r: np.ndarray, margin: int = 4):
     return sl, sub
 
 
-def _tv(atlas, z, region) -> float:
+def _tv(z, region, crops) -> float:
+    """``int_D |grad_M zeta|_M dS`` over the owned region cells, evaluated on the crops."""
     total = 0.0
-    for c, q, r in zip(atlas.charts, z, region, strict=True):
-        fx, fy = operators.gradient(q, c)
-        m = r & c.owned
+    for q, r, cr in zip(z, region, crops, strict=True):
+        if cr is None:
+            continue
+        sl, c = cr
+        fx, fy = operators.gradient(q[sl], c)
+        m = r[sl] & c.owned
         total += float(np.sum((np.sqrt(c.lam) * np.hypot(fx, fy))[m])) * c.hx * c.hy
     return total
 
@@ -236,7 +240,9 @@ def cdd(
             continue
         _, sc = cr
         geo.append((operators.neighbours(sc.lam, sc), operators.neighbours(np.sqrt(sc.lam), sc)))
-    energy = [_tv(atlas, z, region)]
+    # the overlap needs refreshing only where region cells are overwritten by the exchange
+    need_exchange = any((r & _refreshed(atlas, k)).any() for k, r in enumerate(region))
+    energy = [_tv(z, region, crops)]
     changes = []
     converged = False
     n_iter = 0
@@ -275,15 +281,18 @@ def cdd(
             out = zk.copy()
             out[sl] = np.where(r[sl], num / den, g0[sl])
             new.append(out)
-        new = [np.where(r, e, g) for r, e, g in zip(region, atlas.exchange(new), f, strict=True)]
+        if need_exchange:
+            new = [
+                np.where(r, e, g) for r, e, g in zip(region, atlas.exchange(new), f, strict=True)
+            ]
         change = max(
-            float(np.abs(a - b)[r].max()) if r.any() else 0.0
-            for a, b, r in zip(new, z, region, strict=True)
+            float(np.abs(a[cr[0]] - b[cr[0]])[r[cr[0]]].max()) if cr is not None else 0.0
+            for a, b, r, cr in zip(new, z, region, crops, strict=True)
         )
         z = new
         n_iter += 1
         changes.append(change)
-        energy.append(_tv(atlas, z, region))
+        energy.append(_tv(z, region, crops))
         if change <= tol * span:
             converged = True
             break

@@ -21,6 +21,7 @@ __all__ = [
     "SurfaceModelResult",
     "cdd_on_surface",
     "chan_vese_on_surface",
+    "mesh_harmonic_fill",
     "prepare_atlas",
     "rof_on_surface",
 ]
@@ -161,6 +162,22 @@ def rof_on_surface(
     return SurfaceModelResult(values=_back(transfer, res.fields, values), grid=res)
 
 
+def mesh_harmonic_fill(V: np.ndarray, F: np.ndarray, values: np.ndarray, region: np.ndarray):
+    """Harmonic (Laplace) fill of ``region`` on the mesh: cotangent ``L u = 0`` on the region's
+    vertices, ``u = values`` elsewhere (the baseline CDD is compared with, and its start)."""
+    import scipy.sparse.linalg as spla
+
+    from corticonf.meshops import cotangent_laplacian
+
+    values = _check_values(V, values, "values")
+    region = np.asarray(region, dtype=bool)
+    L = cotangent_laplacian(np.asarray(V, float), np.asarray(F)).tocsr()
+    out = values.copy()
+    rhs = -(L[region][:, ~region] @ values[~region])
+    out[region] = spla.spsolve(L[region][:, region].tocsc(), rhs)
+    return out
+
+
 def cdd_on_surface(
     V: np.ndarray,
     F: np.ndarray,
@@ -174,8 +191,11 @@ def cdd_on_surface(
     """CDD inpainting (eq. 25-31) of a per-vertex map inside a vertex region.
 
     The grid region is every cell whose interpolated region indicator is non-zero, so the grid
-    data outside it come from non-region vertices only. On the mesh only the region's vertices
-    take the grid result: every other vertex keeps its input value exactly.
+    data outside it come from non-region vertices only. The flow starts from the harmonic fill
+    computed on the mesh (:func:`mesh_harmonic_fill`, where the data live: a grid harmonic fill
+    of the rasterised region starts one triangle ring further from the known values), then
+    evolves eq. 29 on the grids. On the mesh only the region's vertices take the grid result:
+    every other vertex keeps its input value exactly.
 
     Parameters
     ----------
@@ -185,7 +205,7 @@ def cdd_on_surface(
         Vertices to inpaint.
     **kw
         Passed to :func:`corticonf.models.cdd` (``p``, ``dt``, ``eps``, ``tol``,
-        ``max_num_iter``, ``init``).
+        ``max_num_iter``).
 
     Returns
     -------
@@ -202,9 +222,11 @@ def cdd_on_surface(
     if region.all():
         raise ValueError("the inpainting region covers every vertex: nothing to inpaint from")
     atlas, transfer = prepare_atlas(V, F, param, atlas, transfer)
-    # region vertices must not leak into the Dirichlet data: zero them before rasterising
-    known = np.where(region, 0.0, values)
+    if "init" in kw:
+        raise ValueError("cdd_on_surface starts from the mesh harmonic fill; do not pass init")
+    start = mesh_harmonic_fill(V, F, values, region)
     grid_region = [g > 1e-12 for g in transfer.to_grids(region.astype(np.float64))]
-    res = cdd(atlas, transfer.to_grids(known), grid_region, **kw)
+    res = cdd(atlas, transfer.to_grids(start), grid_region, init="keep", **kw)
+    res.info["harmonic_start"] = start
     filled = _back(transfer, res.fields, values)
     return SurfaceModelResult(values=np.where(region, filled, values), grid=res)

@@ -3,6 +3,18 @@
 :mod:`~corticonf.qc.render` rasterises surfaces (numpy z-buffer, no display or GPU),
 :mod:`~corticonf.qc.figures` makes the PNG figures, :mod:`~corticonf.qc.derivatives` loads what
 a subject has, :mod:`~corticonf.qc.subject` and :mod:`~corticonf.qc.summary` write the pages.
+
+Snakemake report integration
+----------------------------
+``corticonf qc ... --figures-dir DIR`` also writes every figure as
+``DIR/sub-<S>_hemi-<H>_<key>.png`` with ``key`` one of ``curvature``, ``fs_sulc``, ``fs_curv``,
+``sulci``, ``rof``, ``inpainted``, ``checkerboard``, ``param_domain``, ``angle_distortion``,
+``energy`` (a figure whose inputs are missing is not written). Each key has a caption in
+``workflow/report/<key>.rst`` (plus ``subject.rst`` and ``summary.rst`` for the pages), e.g.::
+
+    report(f"{QC}/sub-{{subject}}_hemi-{{hemi}}_checkerboard.png",
+           caption="../report/checkerboard.rst", category="QC", subcategory="sub-{subject}",
+           labels={"hemi": "{hemi}", "figure": "conformal checkerboard"})
 """
 
 from corticonf.qc.subject import subject_report

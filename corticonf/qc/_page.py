@@ -20,7 +20,8 @@ main{padding:8px 24px 40px}
 section{background:#fff;border:1px solid #e1e4e8;border-radius:6px;padding:8px 16px;
 margin:14px 0}
 h2{font-size:18px;border-bottom:2px solid #24364b;padding-bottom:4px}
-h3{font-size:15px;margin:14px 0 6px}
+h3{font-size:15px;margin:14px 0 6px} h4{font-size:13px;margin:8px 0 4px}
+summary{cursor:pointer;font-size:13px;margin:6px 0}
 img{max-width:100%;height:auto;display:block;margin:6px 0}
 table{border-collapse:collapse;font-size:13px;margin:6px 0}
 td,th{border:1px solid #d5dae1;padding:3px 8px;text-align:left;vertical-align:top}
@@ -33,7 +34,7 @@ font-size:13px}
 .missing{color:#a35a00;font-size:13px;margin:6px 0}
 .outlier{background:#ffd9d4;font-weight:600}
 .caption{font-size:12px;color:#555;margin:0 0 10px}
-.row{display:flex;flex-wrap:wrap;gap:16px;align-items:flex-start}
+.row{display:flex;flex-wrap:wrap;gap:28px;align-items:flex-start}
 pre{background:#f3f4f6;padding:6px;font-size:12px;overflow-x:auto;white-space:pre-wrap}
 th.sortable{cursor:pointer} th.sortable:after{content:" \\2195";color:#888}
 """

@@ -101,60 +101,83 @@ def param_domain_figure(
     chart: np.ndarray,
     F: np.ndarray,
     fields: Sequence[tuple[str, np.ndarray, dict]],
+    pixels: int = 240,
 ) -> bytes:
     """Parameter-domain images: one row per chart, one column per per-vertex field.
 
-    Each field is drawn with Gouraud shading on the chart's (u, v) triangulation (faces whose
-    three corners lie in that chart), which is what the chart grid samples.
+    Each chart's (u, v) triangulation (faces whose three corners lie in that chart) is
+    rasterised with :func:`render.rasterize` and the fields interpolated linearly per pixel:
+    the picture the chart grid samples.
 
     Parameters
     ----------
     uv : (n, 2) float
     chart : (n,) int
+        -1 for vertices outside the parametrized part.
     F : (m, 3) int
     fields : list of (title, values (n,), options)
         ``options``: ``cmap``, ``log`` (bool: colour by log10), ``vmin``, ``vmax``, ``label``.
+    pixels : int
+        Image size per panel.
     """
-    import matplotlib.tri as mtri
-
     plt = _pyplot()
     uv = np.asarray(uv, float)
     chart = np.asarray(chart, np.int64)
     F = np.asarray(F, np.int64)
+    if uv.shape != (len(chart), 2):
+        raise ValueError(f"uv must be (n, 2) matching chart {chart.shape}, got {uv.shape}")
+    if not fields:
+        raise ValueError("no fields to draw")
     charts = np.unique(chart[chart >= 0])
-    nr, nc = len(charts), len(fields)
-    fig, axes = plt.subplots(nr, nc, figsize=(3.3 * nc, 3.0 * nr), squeeze=False)
+    nr, nc = max(len(charts), 1), len(fields)
+    fig, axes = plt.subplots(nr, nc, figsize=(3.4 * nc, 3.0 * nr), squeeze=False)
+    fig.subplots_adjust(left=0.06, right=0.95, bottom=0.08, top=0.92, wspace=0.5, hspace=0.35)
+    P = np.column_stack([uv, np.zeros(len(uv))])
     for r, c in enumerate(charts):
-        same = (chart[F] == c).all(axis=1)
-        Fc = F[same]
-        used = np.unique(Fc)
+        Fc = F[(chart[F] == c).all(axis=1)]
         if len(Fc) == 0:
             for ax in axes[r]:
                 ax.text(0.5, 0.5, f"chart {c}: no faces", ha="center", transform=ax.transAxes)
                 ax.axis("off")
             continue
-        remap = np.full(len(uv), -1)
-        remap[used] = np.arange(len(used))
-        tri = mtri.Triangulation(uv[used, 0], uv[used, 1], remap[Fc])
+        used = np.unique(Fc)
+        bounds = render.fit_bounds(uv[used, 0], uv[used, 1], pixels, pixels)
+        ras = render.rasterize(
+            P,
+            Fc,
+            np.array([0.0, 0.0, -1.0]),
+            np.array([0.0, 1.0, 0.0]),
+            pixels,
+            pixels,
+            bounds=bounds,
+            cull=False,
+        )
         for k, (title, values, opt) in enumerate(fields):
             ax = axes[r, k]
-            v = np.asarray(values, float)[used]
+            v = np.asarray(values, float)
             label = opt.get("label", "")
             if opt.get("log"):
                 v = np.log10(np.maximum(v, 1e-30))
                 label = f"log10 {label}".strip()
             cmap = opt.get("cmap", "viridis")
-            vmin, vmax = render.color_limits(v, cmap, opt.get("vmin"), opt.get("vmax"))
-            pc = ax.tripcolor(tri, v, shading="gouraud", cmap=cmap, vmin=vmin, vmax=vmax)
-            ax.set_aspect("equal")
+            vmin, vmax = render.color_limits(v[used], cmap, opt.get("vmin"), opt.get("vmax"))
+            img = render.interpolate(ras, Fc, v)
+            im = ax.imshow(
+                img,
+                extent=bounds,
+                origin="upper",
+                cmap=cmap,
+                vmin=vmin,
+                vmax=vmax,
+                interpolation="nearest",
+            )
             ax.set_title(f"chart {c}: {title}", fontsize=9)
             ax.tick_params(labelsize=7)
             ax.set_xlabel("u", fontsize=8)
             ax.set_ylabel("v", fontsize=8)
-            cb = fig.colorbar(pc, ax=ax, shrink=0.8)
+            cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
             cb.set_label(label, fontsize=8)
             cb.ax.tick_params(labelsize=7)
-    fig.tight_layout()
     return to_png(fig)
 
 
@@ -167,7 +190,8 @@ def histogram_figure(
     values = values[np.isfinite(values)]
     fig, ax = plt.subplots(figsize=(5.2, 3.2))
     if values.size:
-        ax.hist(values, bins=bins, color="#3b6ea8", alpha=0.85)
+        counts, edges = np.histogram(values, bins=bins)
+        ax.stairs(counts, edges, fill=True, color="#3b6ea8", alpha=0.85)
         ax.axvline(
             values.mean(),
             color="k",
@@ -181,6 +205,7 @@ def histogram_figure(
     ax.set_ylabel("count", fontsize=9)
     ax.set_title(title, fontsize=10)
     ax.set_yscale("log")
+    ax.set_ylim(bottom=0.8)
     ax.legend(fontsize=8)
     ax.tick_params(labelsize=8)
     fig.tight_layout()

@@ -299,6 +299,7 @@ def render_views(
     ambient: float = 0.35,
     background: tuple[float, float, float] = (1.0, 1.0, 1.0),
     cull: bool | None = None,
+    cache: dict | None = None,
 ) -> dict[str, np.ndarray]:
     """Render several views of a surface with a per-pixel colour function.
 
@@ -323,6 +324,9 @@ def render_views(
     background : RGB tuple
     cull : bool, optional
         Back-face culling; default on for closed meshes, off for open ones.
+    cache : dict, optional
+        Reused across calls on the SAME mesh: holds each view's raster and shading, so
+        several maps on one surface are rasterised once.
 
     Returns
     -------
@@ -335,26 +339,14 @@ def render_views(
         raise ValueError(f"ambient must be in [0, 1], got {ambient}")
     if ssaa < 1 or size < 8:
         raise ValueError(f"need ssaa >= 1 and size >= 8, got {ssaa} and {size}")
-    if cull is None:
-        cull = _is_closed(F)
-    fn, vn = _vertex_normals(V, F)
-    # one mm-per-pixel for all views, so the views of a figure are to the same scale
-    pad = 1.03
-    mm = float(np.ptp(V, axis=0).max()) * pad / size
+    cache = {} if cache is None else cache
     out = {}
     for view in views:
-        d, up = camera(view, hemi)
-        right, true_up = _frame(d, up)
-        X, Y = V @ right, V @ true_up
-        w = max(int(np.ceil(np.ptp(X) * pad / mm)), 8) * ssaa
-        h = max(int(np.ceil(np.ptp(Y) * pad / mm)), 8) * ssaa
-        cx, cy = (X.max() + X.min()) / 2, (Y.max() + Y.min()) / 2
-        hw, hh = w / ssaa * mm / 2, h / ssaa * mm / 2
-        bounds = (cx - hw, cx + hw, cy - hh, cy + hh)
-        raster = rasterize(V, F, d, up, w, h, bounds=bounds, cull=cull, face_normals=fn)
-        n = interpolate(raster, F, vn)
-        lam = np.abs(np.einsum("ijk,k->ij", np.nan_to_num(n), -d))
-        shade = ambient + (1 - ambient) * np.clip(lam, 0, 1)
+        key = (view, hemi, size, ssaa, ambient, cull, V.shape, F.shape)
+        if key not in cache:
+            cache[key] = _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache)
+        raster, shade = cache[key]
+        h, w = shade.shape
         rgb = np.asarray(color(raster), dtype=np.float64)[..., :3] * shade[..., None]
         cov = raster.covered
         img = np.empty((h, w, 4))
@@ -362,6 +354,30 @@ def render_views(
         img[..., 3] = cov
         out[view] = np.clip(_downsample(img, ssaa), 0, 1)
     return out
+
+
+def _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache):
+    if "normals" not in cache:
+        cache["normals"] = _vertex_normals(V, F)
+        cache["closed"] = _is_closed(F)
+    fn, vn = cache["normals"]
+    cull = cache["closed"] if cull is None else cull
+    # one mm-per-pixel for all views, so the views of a figure are to the same scale
+    pad = 1.03
+    mm = float(np.ptp(V, axis=0).max()) * pad / size
+    d, up = camera(view, hemi)
+    right, true_up = _frame(d, up)
+    X, Y = V @ right, V @ true_up
+    w = max(int(np.ceil(np.ptp(X) * pad / mm)), 8) * ssaa
+    h = max(int(np.ceil(np.ptp(Y) * pad / mm)), 8) * ssaa
+    cx, cy = (X.max() + X.min()) / 2, (Y.max() + Y.min()) / 2
+    hw, hh = w / ssaa * mm / 2, h / ssaa * mm / 2
+    bounds = (cx - hw, cx + hw, cy - hh, cy + hh)
+    raster = rasterize(V, F, d, up, w, h, bounds=bounds, cull=cull, face_normals=fn)
+    n = interpolate(raster, F, vn)
+    lam = np.abs(np.einsum("ijk,k->ij", np.nan_to_num(n), -d))
+    shade = ambient + (1 - ambient) * np.clip(lam, 0, 1)
+    return raster, shade
 
 
 def scalar_color(F, values, cmap="RdBu_r", vmin=None, vmax=None, nan_color=(0.7, 0.7, 0.7)):

@@ -71,10 +71,11 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
     V, F, h = data.V, data.F, data.hemi
     maps = data.maps
     tag = f"sub-{data.subject} hemi-{h}"
+    cache: dict = {}  # every figure shows the same surface: rasterise each view once
 
     def scalar(key, title, values, cmap, label, caption):
         col = render.scalar_color(F, values, cmap)
-        views = render.render_views(V, F, h, col, size=size)
+        views = render.render_views(V, F, h, col, size=size, cache=cache)
         vmin, vmax = col.limits
         png = figures.multiview_figure(
             views, f"{tag}: {title}", colorbar=(col.cmap, vmin, vmax, label)
@@ -111,7 +112,7 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
     if "mask" in maps:
         under = maps.get("fs_sulc", maps.get("curv"))
         col = render.mask_color(F, maps["mask"], under)
-        views = render.render_views(V, F, h, col, size=size)
+        views = render.render_views(V, F, h, col, size=size, cache=cache)
         png = figures.multiview_figure(
             views,
             f"{tag}: sulci mask",
@@ -150,7 +151,7 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
         face_uv, face_chart = face_coordinates(F, p)
         squares = checker_squares(V, F, face_uv, face_chart)
         col = render.checker_color(face_uv, face_chart, squares)
-        views = render.render_views(V, F, h, col, size=size)
+        views = render.render_views(V, F, h, col, size=size, cache=cache)
         n_charts = max(int(face_chart.max()) + 1, 1)
         pal = render.CHART_PALETTES
         legend = [(f"chart {c}", pal[c % len(pal)][0]) for c in range(n_charts)]
@@ -238,19 +239,28 @@ def _cleaning_html(data: HemiData) -> str:
     clean = data.sidecars.get("clean_json")
     if not clean:
         return '<p class="missing">missing: cleaning report</p>'
-    out = []
+    blocks = []
     repairs = clean.get("changes", clean.get("repairs"))
     if isinstance(repairs, dict):
-        out.append("<h3>Repairs</h3>")
-        out.append(table_rows(sorted(repairs.items()), ["repair", "count"]))
-    if clean.get("unchanged") is True:
-        out.append('<p class="ok">input was already clean: output identical to input</p>')
+        done = [(k, v) for k, v in sorted(repairs.items()) if v]
+        head = "<h4>Repairs</h4>"
+        if done:
+            head += table_rows(done, ["repair", "count"])
+        else:
+            head += f'<p class="ok">no repair needed ({len(repairs)} checks, all 0)</p>'
+        if clean.get("unchanged") is True:
+            head += '<p class="ok">output identical to input (same vertices, same order)</p>'
+        blocks.append(f"<div>{head}</div>")
     before, after = clean.get("topology_before"), clean.get("topology_after")
     if isinstance(before, dict) and isinstance(after, dict):
         keys = list(dict.fromkeys([*before, *after]))
         rows = [(k, before.get(k), after.get(k)) for k in keys]
-        out.append("<h3>Topology before / after</h3>")
-        out.append(_page.table(rows, ["quantity", "before", "after"], num_cols=(1, 2)))
+        blocks.append(
+            "<div><h4>Topology before / after</h4>"
+            + _page.table(rows, ["quantity", "before", "after"], num_cols=(1, 2))
+            + "</div>"
+        )
+    out = ['<div class="row">' + "".join(blocks) + "</div>"]
     steps = clean.get("steps")
     if isinstance(steps, list) and steps and all(isinstance(x, dict) for x in steps):
         rows = [
@@ -262,10 +272,15 @@ def _cleaning_html(data: HemiData) -> str:
             )
             for st in steps
         ]
-        out.append("<h3>pymeshlab steps</h3>")
+        out.append(f"<details><summary>pymeshlab steps ({len(rows)})</summary>")
         out.append(_page.table(rows, ["filter", "parameters", "vertices", "faces"]))
+        out.append("</details>")
     elif isinstance(steps, list) and steps:
-        out.append("<h3>Steps</h3><pre>" + _page.esc("\n".join(map(str, steps))) + "</pre>")
+        out.append(
+            "<details><summary>steps</summary><pre>"
+            + _page.esc("\n".join(map(str, steps)))
+            + "</pre></details>"
+        )
     return "".join(out)
 
 
@@ -316,8 +331,13 @@ def hemi_section(data: HemiData, figs: list[Figure]) -> str:
         out += [f'<div class="warn">missing: {_page.esc(m)}</div>' for m in data.missing]
     else:
         out.append('<div class="ok">no warnings; every derivative present</div>')
-    out.append("<h3>Key metrics</h3>" + _metrics_html(data))
-    out.append(f'<h3 id="cleaning-{h}">Cleaning report</h3>' + _cleaning_html(data))
+    out.append(
+        '<div class="row"><div><h3>Key metrics</h3>'
+        + _metrics_html(data)
+        + f'</div><div><h3 id="cleaning-{h}">Cleaning report</h3>'
+        + _cleaning_html(data)
+        + "</div></div>"
+    )
     for f in figs:
         out.append(f'<h3 id="{_page.esc(f.key)}-{h}">{_page.esc(f.title)}</h3>')
         out.append(_page.img(f.png, f"{f.title}, hemi-{h}"))

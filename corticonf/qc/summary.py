@@ -269,7 +269,7 @@ def summary_report(
     parts = [
         '<section id="table"><h2>Subjects</h2>',
         f"<p>{len(rows)} hemispheres of {n_subj} subjects; {n_out} rows with an outlier; "
-        f"{len(failures)} failures. Click a column header to sort.</p>",
+        f"{len(failures)} failed. Click a column header to sort.</p>",
         '<p class="caption">Outliers (red cells): robust z-score |z| = 0.6745 |x − median| / MAD '
         f"&gt; {Z_THRESHOLD} per column (Iglewicz &amp; Hoaglin); λ range scored on "
         "log10(λmax/λmin); columns with fewer than 3 values are not scored. "
