@@ -525,3 +525,31 @@ def test_face_coordinates_sphere_seam_consistent():
     # (chord triangles vs straight chart triangles differ at O(h): about 2 deg at this size;
     # a face projected in the wrong chart would be off by tens of degrees)
     assert np.degrees(ang).max() < 5.0 and np.degrees(ang).mean() < 1.0
+
+
+def test_masked_disk_parametrization_paths():
+    import trimesh
+
+    m = trimesh.creation.icosphere(3)
+    V, F = np.asarray(m.vertices), np.asarray(m.faces)
+    # a disk-type part (the upper cap) projected to the plane; the rest is unparametrized
+    chart = np.where(V[:, 2] > 0.3, 0, -1)
+    uv = np.where(chart[:, None] >= 0, V[:, :2], np.nan)
+    Fp = F[(chart[F] >= 0).all(axis=1)]
+    p = {"uv": uv, "chart": chart, "F": Fp, "face_uv": None, "sphere": None}
+    fuv, fc = face_coordinates(F, p)
+    inside = (chart[F] >= 0).all(axis=1)
+    np.testing.assert_array_equal(fc, np.where(inside, 0, -1))
+    assert np.isfinite(fuv[inside]).all() and np.isnan(fuv[~inside]).all()
+    err, flips = angle_distortion(V, Fp, p)
+    assert np.isfinite(err).all() and err.size == 3 * len(Fp) and flips == 0
+    from corticonf.qc import figures
+
+    png = figures.param_domain_figure(uv, chart, Fp, [("z", V[:, 2], {})])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    # the checkerboard draws the unparametrized faces grey
+    col = render.checker_color(fuv, fc, 0.1)
+    r = render.rasterize(V, F, *render.camera("lateral", "L"), 60, 60)
+    rgb = col(r)
+    lower = render.interpolate(r, F, V[:, 2]) < 0
+    assert np.allclose(rgb[lower & r.covered], 0.6)

@@ -25,6 +25,9 @@ STAGES = [
     "clean",
     "curvature",
     "parametrize",
+    "inpaint",
+    "denoise",
+    "sulci",
     "qc",
 ]
 

@@ -1,0 +1,91 @@
+"""``corticonf denoise``: ROF total-variation denoising of a per-vertex map on the charts."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "denoise",
+        help="ROF (total variation) denoising of a per-vertex map",
+        description="ROF denoising (Lui, Wang & Chan 2005, eq. 20-24) solved on the conformal "
+        "chart grids of --param by Chambolle's dual projection, Neumann at chart boundaries. "
+        "--weight is 1/(2 nu) of eq. 20 (scikit-image's denoise_tv_chambolle weight), in map "
+        "units x mm. MAP and the output are in the INPUT vertex order when --vertex-map is given.",
+    )
+    p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
+    p.add_argument("map", help="per-vertex map to denoise (e.g. mean curvature)")
+    p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
+    p.add_argument("-o", "--output", required=True, help="denoised map (*.shape.gii)")
+    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
+    p.add_argument(
+        "--weight",
+        type=float,
+        default=0.2,
+        help="TV weight 1/(2 nu) (default 0.2, tuned for mean curvature in 1/mm)",
+    )
+    p.add_argument("--eps", type=float, default=2e-4, help="relative energy change to stop")
+    p.add_argument("--max-num-iter", type=int, default=300, help="iteration limit (default 300)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> None:
+    import time
+
+    import numpy as np
+
+    from corticonf import __version__
+    from corticonf.cli.sulci import build, grid_summary, load_model_inputs
+    from corticonf.io import guess_hemi, save_map, write_json
+    from corticonf.models import rof_on_surface
+
+    if not args.weight > 0:
+        raise ValueError(f"--weight must be > 0, got {args.weight}")
+    if args.max_num_iter < 0:
+        raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+    surface, vmap, param, values = load_model_inputs(args)
+    start = time.perf_counter()
+    atlas, transfer = build(surface, param, args.param)
+    res = rof_on_surface(
+        surface.vertices,
+        surface.faces,
+        values,
+        atlas=atlas,
+        transfer=transfer,
+        weight=args.weight,
+        eps=args.eps,
+        max_num_iter=args.max_num_iter,
+    )
+    seconds = time.perf_counter() - start
+    out = vmap.to_input(res.values)
+    hemi = surface.meta.get("hemi") or guess_hemi(args.output)
+    save_map(args.output, out, hemi=hemi)
+    norm = float(np.linalg.norm(values))
+    metrics = {
+        "iterations": res.grid.n_iter,
+        "converged": res.grid.converged,
+        "relative_change": float(np.linalg.norm(res.values - values) / norm) if norm else 0.0,
+        "std_in": float(np.std(values)),
+        "std_out": float(np.std(res.values)),
+        "seconds": seconds,
+        **grid_summary(atlas),
+    }
+    sources = [args.surface, args.map, args.param] + ([args.vertex_map] if args.vertex_map else [])
+    write_json(
+        args.report,
+        {
+            "Sources": sources,
+            "GeneratedBy": {"Name": "corticonf denoise", "Version": __version__},
+            "parameters": {
+                "model": "ROF on conformal charts (Lui, Wang & Chan 2005, eq. 20-24), "
+                "Chambolle dual projection",
+                "weight": args.weight,
+                "nu_eq20": 1.0 / (2.0 * args.weight),
+                "eps": args.eps,
+                "max_num_iter": args.max_num_iter,
+            },
+            "metrics": metrics,
+            "energy": res.grid.energy,
+        },
+    )

@@ -1,0 +1,106 @@
+"""``corticonf inpaint``: CDD inpainting of a per-vertex map inside a region, on the charts."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "inpaint",
+        help="CDD (curvature-driven diffusion) inpainting of a map inside a region",
+        description="Curvature-driven diffusion inpainting (Lui, Wang & Chan 2005, eq. 25-31; "
+        "Chan & Shen 2001) on the conformal chart grids of --param, started from the mesh "
+        "harmonic fill. Vertices outside --region keep their input values exactly. MAP, --region "
+        "and the output are in the INPUT vertex order when --vertex-map is given.",
+    )
+    p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
+    p.add_argument("map", help="per-vertex map to inpaint")
+    p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
+    p.add_argument("--region", required=True, help="region to inpaint (.label or .label.gii)")
+    p.add_argument("-o", "--output", required=True, help="inpainted map (*.shape.gii)")
+    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
+    p.add_argument("--p", type=float, default=1.0, help="exponent of g(s) = s^p (default 1)")
+    p.add_argument("--dt", type=float, default=5.0, help="pseudo-time step (default 5)")
+    p.add_argument("--tol", type=float, default=1e-4, help="relative max change to stop")
+    p.add_argument("--max-num-iter", type=int, default=500, help="iteration limit (default 500)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> None:
+    import time
+
+    import numpy as np
+
+    from corticonf import __version__
+    from corticonf.cli.sulci import build, grid_summary, load_model_inputs
+    from corticonf.io import guess_hemi, load_mask, save_map, write_json
+    from corticonf.models import cdd_on_surface
+
+    if args.max_num_iter < 0:
+        raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+    surface, vmap, param, values = load_model_inputs(args)
+    region_in = load_mask(args.region, vmap.n_input)
+    region = vmap.to_clean(region_in)
+    hemi = surface.meta.get("hemi") or guess_hemi(args.output)
+    metrics = {"n_region_vertices": int(region.sum())}
+    energy: list[float] = []
+    start = time.perf_counter()
+    if not region.any():
+        # nothing untrusted: the map passes through unchanged (a valid, common case)
+        out_clean = values
+        metrics.update({"iterations": 0, "converged": True})
+    elif region.all():
+        raise ValueError(f"{args.region}: the region covers every vertex; nothing to inpaint from")
+    else:
+        atlas, transfer = build(surface, param, args.param)
+        res = cdd_on_surface(
+            surface.vertices,
+            surface.faces,
+            values,
+            region,
+            atlas=atlas,
+            transfer=transfer,
+            p=args.p,
+            dt=args.dt,
+            tol=args.tol,
+            max_num_iter=args.max_num_iter,
+        )
+        out_clean = res.values
+        energy = res.grid.energy
+        harm = res.grid.info["harmonic_start"]
+        metrics.update(
+            {
+                "iterations": res.grid.n_iter,
+                "converged": res.grid.converged,
+                "max_change_outside_region": float(
+                    np.abs(out_clean - values)[~region].max(initial=0.0)
+                ),
+                "rms_change_from_harmonic_in_region": float(
+                    np.sqrt(np.mean((out_clean - harm)[region] ** 2))
+                ),
+                **grid_summary(atlas),
+            }
+        )
+    metrics["seconds"] = time.perf_counter() - start
+    save_map(args.output, vmap.to_input(out_clean), hemi=hemi)
+    sources = [args.surface, args.map, args.param, args.region] + (
+        [args.vertex_map] if args.vertex_map else []
+    )
+    write_json(
+        args.report,
+        {
+            "Sources": sources,
+            "GeneratedBy": {"Name": "corticonf inpaint", "Version": __version__},
+            "parameters": {
+                "model": "CDD on conformal charts (Lui, Wang & Chan 2005, eq. 25-31), "
+                "lagged-diffusivity semi-implicit scheme from the mesh harmonic fill",
+                "p": args.p,
+                "dt": args.dt,
+                "tol": args.tol,
+                "max_num_iter": args.max_num_iter,
+            },
+            "metrics": metrics,
+            "energy": energy,
+        },
+    )

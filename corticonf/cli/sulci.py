@@ -1,0 +1,177 @@
+"""``corticonf sulci``: Chan-Vese sulci segmentation of a curvature map on the conformal charts."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "sulci",
+        help="Chan-Vese sulci mask (sulci = 1) and level set from a curvature map",
+        description="Two-phase Chan-Vese segmentation (Lui, Wang & Chan 2005, eq. 15-18) of a "
+        "per-vertex intensity (mean curvature, > 0 in sulci) solved on the conformal chart grids "
+        "of --param. The phase with the larger mean curvature is labelled sulci (1). Outputs are "
+        "in the INPUT vertex order when --vertex-map is given; MAP and --reference-sulc are read "
+        "in that order too. The JSON report holds Sources, parameters, metrics (sulcal fraction, "
+        "Dice against --reference-sulc > 0, iterations, convergence, run time) and the energy.",
+    )
+    p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
+    p.add_argument("map", help="intensity map, e.g. the ROF-cleaned mean curvature")
+    p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
+    p.add_argument("-o", "--output", required=True, help="sulci mask (*.label.gii)")
+    p.add_argument("--levelset", required=True, help="level set (*.shape.gii)")
+    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
+    p.add_argument("--reference-sulc", help="reference sulcal depth (e.g. FreeSurfer ?h.sulc)")
+    p.add_argument(
+        "--mu",
+        type=float,
+        default=1.0,
+        help="length weight per mm (default 1.0, tuned on fsaverage5)",
+    )
+    p.add_argument("--nu", type=float, default=0.0, help="area weight (default 0)")
+    p.add_argument("--lambda1", type=float, default=1.0, help="fit weight, sulci (default 1)")
+    p.add_argument("--lambda2", type=float, default=1.0, help="fit weight, gyri (default 1)")
+    p.add_argument("--tol", type=float, default=1e-3, help="RMS level-set change to stop")
+    p.add_argument("--max-num-iter", type=int, default=500, help="iteration limit (default 500)")
+    p.add_argument("--dt", type=float, default=0.5, help="time step (default 0.5)")
+    p.add_argument(
+        "--init",
+        choices=("image", "checkerboard"),
+        default="image",
+        help="initial level set (default: the intensity minus its mean)",
+    )
+    p.set_defaults(func=run)
+    return p
+
+
+def load_model_inputs(args, need_map: bool = True):
+    """Surface, vertex map, parametrization and (clean-order) map of a model stage."""
+    from corticonf.conformal import Parametrization
+    from corticonf.errors import SurfaceInputError
+    from corticonf.io import load_map, load_surface
+    from corticonf.vertexmap import VertexMap
+
+    surface = load_surface(args.surface)
+    vmap = VertexMap.identity(surface.n_vertices)
+    if args.vertex_map:
+        vmap = VertexMap.load(args.vertex_map)
+        if vmap.n_clean != surface.n_vertices:
+            raise SurfaceInputError(
+                args.vertex_map,
+                f"vertex map is for a cleaned surface of {vmap.n_clean} vertices but "
+                f"{args.surface} has {surface.n_vertices}",
+            )
+    param = Parametrization.load(args.param)
+    if param.n_vertices != surface.n_vertices:
+        raise SurfaceInputError(
+            args.param,
+            f"parametrization is for {param.n_vertices} vertices but {args.surface} has "
+            f"{surface.n_vertices}",
+        )
+    values = None
+    if need_map:
+        values = vmap.to_clean(load_map(args.map, n_vertices=vmap.n_input))
+    return surface, vmap, param, values
+
+
+def build(surface, param, path):
+    """Atlas and transfer of a stage's parametrization (bad files become SurfaceInputError)."""
+    from corticonf.errors import SurfaceInputError
+    from corticonf.transfer import build_atlas
+
+    try:
+        return build_atlas(surface.vertices, surface.faces, param)
+    except ValueError as exc:
+        raise SurfaceInputError(path, str(exc)) from exc
+
+
+def grid_summary(atlas) -> dict:
+    return {
+        "atlas_kind": atlas.kind,
+        "grid_shapes": [list(c.shape) for c in atlas.charts],
+        "grid_cells_inside": int(sum(int(c.inside.sum()) for c in atlas.charts)),
+    }
+
+
+def run(args) -> None:
+    import time
+
+    import numpy as np
+
+    from corticonf import __version__
+    from corticonf.io import guess_hemi, load_map, save_map, save_mask, write_json
+    from corticonf.meshops import mass_matrix
+    from corticonf.models import chan_vese_on_surface
+
+    if args.max_num_iter < 0:
+        raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+    surface, vmap, param, values = load_model_inputs(args)
+    reference = None
+    if args.reference_sulc:
+        reference = load_map(args.reference_sulc, n_vertices=vmap.n_input)
+    start = time.perf_counter()
+    atlas, transfer = build(surface, param, args.param)
+    res = chan_vese_on_surface(
+        surface.vertices,
+        surface.faces,
+        values,
+        atlas=atlas,
+        transfer=transfer,
+        mu=args.mu,
+        nu=args.nu,
+        lambda1=args.lambda1,
+        lambda2=args.lambda2,
+        tol=args.tol,
+        max_num_iter=args.max_num_iter,
+        dt=args.dt,
+        init_level_set=args.init,
+    )
+    seconds = time.perf_counter() - start
+    mask = vmap.to_input(res.mask)
+    levelset = vmap.to_input(res.values)
+    hemi = surface.meta.get("hemi") or guess_hemi(args.output)
+    save_mask(args.output, mask, name="sulci", hemi=hemi)
+    save_map(args.levelset, levelset, hemi=hemi)
+
+    area = np.asarray(mass_matrix(surface.vertices, surface.faces).diagonal())
+    metrics = {
+        "sulcal_fraction_area": float(area[res.mask].sum() / area.sum()),
+        "sulcal_fraction_vertices": float(mask.mean()),
+        "iterations": res.grid.n_iter,
+        "converged": res.grid.converged,
+        "c1_sulci": res.grid.info["c1"],
+        "c2_gyri": res.grid.info["c2"],
+        "seconds": seconds,
+        **grid_summary(atlas),
+    }
+    if reference is not None:
+        ref = reference > 0
+        denom = mask.sum() + ref.sum()
+        metrics["dice_vs_reference_sulc"] = float(2 * (mask & ref).sum() / denom) if denom else None
+        metrics["reference_sulcal_fraction_vertices"] = float(ref.mean())
+    sources = [args.surface, args.map, args.param] + [
+        p for p in (args.vertex_map, args.reference_sulc) if p
+    ]
+    write_json(
+        args.report,
+        {
+            "Sources": sources,
+            "GeneratedBy": {"Name": "corticonf sulci", "Version": __version__},
+            "parameters": {
+                "model": "Chan-Vese on conformal charts (Lui, Wang & Chan 2005, eq. 15-18), "
+                "Getreuer semi-implicit scheme",
+                "mu": args.mu,
+                "nu": args.nu,
+                "lambda1": args.lambda1,
+                "lambda2": args.lambda2,
+                "tol": args.tol,
+                "max_num_iter": args.max_num_iter,
+                "dt": args.dt,
+                "init_level_set": args.init,
+                "intensity_rescaled_to_unit_range": True,
+                "labels": {"0": "gyri / other", "1": "sulci"},
+            },
+            "metrics": metrics,
+            "energy": res.grid.energy,
+        },
+    )
