@@ -9,7 +9,14 @@ rule qc:
             f"{REPORTS}/sub-{{subject}}.html",
             caption="../report/subject.rst",
             category="Subjects",
-            labels={"subject": "{subject}"},
+            labels={"subject": "{subject}", "page": "QC page"},
+        ),
+        figures=report(
+            directory(f"{REPORTS}/sub-{{subject}}/figures"),
+            patterns=["{name}.png"],
+            caption="../report/figures.rst",
+            category="Figures",
+            subcategory="sub-{subject}",
         ),
     params:
         cli=CORTICONF,
@@ -26,7 +33,7 @@ rule qc:
         runtime=10,
     shell:
         "{params.cli} qc --derivatives {params.derivatives} --subject {wildcards.subject} "
-        "-o {output.page} > {log} 2>&1"
+        "-o {output.page} --figures-dir {output.figures} > {log} 2>&1"
 
 
 rule summary:
