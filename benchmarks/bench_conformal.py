@@ -38,14 +38,23 @@ NOTES = """
   cotangent solve, pole balancing, south-pole re-solve with the southernmost 10 % fixed), then
   Moebius normalisation (mesh-area centroid at the origin) and a Procrustes rotation to the mesh.
   Two sparse Cholesky factorisations (n and 0.9 n), which is why the map/Cholesky ratio is ~2.
-- Quality target 1.5 deg on fsaverage5 white: see the tables (linear map, and with 3 optional
-  Gauss-Newton angle-refinement steps, `sphere_map(..., refine_steps=3)`). The refinement
-  minimises a smoothed L1 norm of the corner-angle error itself; run to 10 steps it gives the
-  "refined to convergence" figure above, and the LP bound above ignores that the angles must
-  come from actual vertex positions, so the best reachable value lies between the two.
+- Sphere map default `fix_fraction=0.05` (Choi et al. use 0.1): lower distortion on fsaverage5
+  white (lh 1.95 -> 1.92, rh 2.00 -> 1.93 deg) and on the icosphere check (0.76 % -> 0.42 %).
+- Quality target 1.5 deg on fsaverage5 white: see the tables (linear map, and with optional
+  angle-refinement steps, `sphere_map(..., refine_steps=k)`). The refinement minimises a
+  smoothed L1 norm of the chord-triangle corner-angle error (the measured quantity) by
+  reweighted Gauss-Newton with a shrinking smoothing width (0.5 deg x 0.8^k, floor 0.003 deg);
+  it is off by default because each step costs one (2n, 2n) sparse factorisation (about
+  0.7 s at 10k vertices; for 163,842 vertices see the line under that table). Run to
+  convergence it stops at the figure above, a local
+  optimum; the LP bound ignores that the angles must come from vertex positions on the sphere,
+  so the best reachable value lies between the two, and no refinement we tried reaches 1.5 deg.
 - Resolution rule (corticonf.transfer): cell size = 1.0 x the 1st percentile of parameter-domain
   edge lengths, clipped to 32..512 cells across the unit disk / chart.
 """
+
+
+CONVERGED_STEPS = 60
 
 
 def _timed(fn, repeat=1):
@@ -85,6 +94,12 @@ def child_163k() -> None:
     t, p = _timed(lambda: parametrize((V, F)))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2  # KiB -> GiB
     base2 = cholesky_baseline(V, F)
+    # one refinement step, after the peak-memory reading so that stays the pipeline's own
+    from corticonf.conformal.metrics import distortion
+    from corticonf.conformal.sphere import refine_angles
+
+    tr, S1 = _timed(lambda: refine_angles(V, F, p.sphere, steps=1))
+    m1 = distortion(V, F, S1)
     print(
         json.dumps(
             {
@@ -96,6 +111,9 @@ def child_163k() -> None:
                 "angle": p.metrics["angle_distortion_deg_mean"],
                 "flips": p.metrics["n_flipped_faces"],
                 "beltrami": p.metrics["beltrami_abs_mean"],
+                "refine1_seconds": tr,
+                "refine1_angle": m1["angle_distortion_deg_mean"],
+                "refine1_flips": m1["n_flipped_faces"],
             }
         )
     )
@@ -196,8 +214,10 @@ def main() -> None:
     for h in ("lh", "rh"):
         V, F = d[h]["white"]
         base = min(cholesky_baseline(V, F) for _ in range(3))
-        for steps in (0, 3):
-            ts, S = _timed(lambda V=V, F=F, st=steps: sphere_map(V, F, refine_steps=st), 3)
+        for steps in (0, 1, 3, 10):
+            ts, S = _timed(
+                lambda V=V, F=F, st=steps: sphere_map(V, F, refine_steps=st), 3 if steps < 3 else 1
+            )
             m = distortion(V, F, S)
             pp = parametrize((V, F), refine_steps=steps)
             lam = pp.metrics
@@ -217,11 +237,19 @@ def main() -> None:
             f"face and to the angle-defect change per vertex; realisability ignored): "
             f"**{lp_lower_bound(V, F):.2f} deg**.",
         ]
-        m10 = distortion(V, F, sphere_map(V, F, refine_steps=10))
+        conv = []
+        for h in ("lh", "rh"):
+            V, F = d[h]["white"]
+            mc = distortion(V, F, sphere_map(V, F, refine_steps=CONVERGED_STEPS))
+            conv.append(
+                f"{h} {mc['angle_distortion_deg_mean']:.3f} deg (flips {mc['n_flipped_faces']})"
+            )
         lines += [
             "",
-            f"lh refined to convergence (10 Gauss-Newton angle steps): "
-            f"{m10['angle_distortion_deg_mean']:.3f} deg, flips {m10['n_flipped_faces']}.",
+            f"Refined to convergence ({CONVERGED_STEPS} reweighted Gauss-Newton steps on the "
+            f"smoothed L1 angle error, the last ones changing it by < 0.001 deg): "
+            f"{', '.join(conv)}: the local optimum of the measured quantity over vertex "
+            "positions, above the target 1.5 deg.",
         ]
     lines.append("")
 
@@ -243,6 +271,10 @@ def main() -> None:
             f"({c['cholesky'][0]:.2f}, {c['cholesky'][1]:.2f}) | {c['map_seconds'] / base:.2f} | "
             f"{c['peak_gib']:.2f} GiB | {c['angle']:.3f} deg | {c['beltrami']:.4f} | "
             f"{c['flips']} |",
+            "",
+            f"One angle-refinement step (`refine_angles(V, F, S, steps=1)`, not in the default "
+            f"pipeline) on the same surface: {c['refine1_seconds']:.1f} s, angle distortion "
+            f"{c['angle']:.3f} -> {c['refine1_angle']:.3f} deg, flips {c['refine1_flips']}.",
             "",
         ]
 

@@ -147,3 +147,47 @@ def test_validation():
         cdd(a, [f], [np.eye(10, dtype=bool)], init="zero")
     with pytest.raises(ValueError, match="dt"):
         cdd(a, [f], [np.eye(10, dtype=bool)], dt=0)
+
+
+def test_cdd_on_surface_and_cli(tmp_path):
+    import json
+
+    import trimesh
+
+    from corticonf.cli import main
+    from corticonf.conformal import parametrize
+    from corticonf.io import load_map, save_map, save_mask, save_surface
+    from corticonf.models import cdd_on_surface, mesh_harmonic_fill
+    from corticonf.surface import Surface
+
+    m = trimesh.creation.icosphere(subdivisions=3, radius=50.0)
+    V, F = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+    values = np.tanh((V[:, 0] + 0.5 * V[:, 1]) / 10.0)
+    region = np.linalg.norm(V - V[np.argmax(V[:, 0])], axis=1) < 18.0
+    r = cdd_on_surface(V, F, np.where(region, 99.0, values), region, max_num_iter=200)
+    # outside the region: exactly the input; inside: filled from the boundary, not from the 99s
+    assert np.array_equal(r.values[~region], values[~region])
+    assert np.all(np.abs(r.values[region]) <= 1.0)
+    h = mesh_harmonic_fill(V, F, values, region)
+    assert np.array_equal(h[~region], values[~region])
+    with pytest.raises(ValueError, match="empty"):
+        cdd_on_surface(V, F, values, np.zeros_like(region))
+
+    surf = tmp_path / "s.surf.gii"
+    save_surface(surf, Surface(V, F))
+    save_map(tmp_path / "m.shape.gii", values)
+    save_mask(tmp_path / "r.label.gii", region)
+    save_mask(tmp_path / "none.label.gii", np.zeros_like(region))
+    parametrize((V, F)).save(tmp_path / "p.npz")
+    base = ["inpaint", str(surf), str(tmp_path / "m.shape.gii"), "--param", str(tmp_path / "p.npz")]
+    out = ["-o", str(tmp_path / "o.shape.gii"), "--report", str(tmp_path / "o.json")]
+    assert main(base + ["--region", str(tmp_path / "r.label.gii")] + out) == 0
+    got = load_map(tmp_path / "o.shape.gii")
+    # float32 GIFTI round trip of the untouched values
+    assert np.array_equal(got[~region], values[~region].astype(np.float32))
+    rep = json.loads((tmp_path / "o.json").read_text())
+    assert rep["metrics"]["max_change_outside_region"] == 0.0
+    assert rep["metrics"]["n_region_vertices"] == int(region.sum())
+    # an empty region passes the map through
+    assert main(base + ["--region", str(tmp_path / "none.label.gii")] + out) == 0
+    assert np.array_equal(load_map(tmp_path / "o.shape.gii"), values.astype(np.float32))

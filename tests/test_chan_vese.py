@@ -203,3 +203,96 @@ def test_validation():
         chan_vese(analytic_sphere_atlas(8), [img])
     with pytest.raises(ValueError, match="NaN"):
         chan_vese(a, [np.full((10, 10), np.nan)])
+
+
+# ---- mesh level and CLI
+
+
+def _icosphere(subdivisions=3, radius=50.0):
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+
+
+def test_chan_vese_on_surface_orients_the_bright_phase():
+    from corticonf.models import chan_vese_on_surface
+
+    V, F = _icosphere()
+    truth = V[:, 0] > 20.0  # a cap across the equator of the parametrization
+    rng = np.random.default_rng(0)
+    values = truth + 0.3 * rng.standard_normal(V.shape[0])
+    for init in ("image", "checkerboard"):
+        r = chan_vese_on_surface(V, F, values, mu=0.5, init_level_set=init)
+        assert r.values.shape == (V.shape[0],)
+        assert np.array_equal(r.mask, r.values > 0)
+        # the sulci-like (bright) phase is the positive one whatever the initialisation
+        assert r.grid.info["c1"] > r.grid.info["c2"]
+        assert 2 * (r.mask & truth).sum() / (r.mask.sum() + truth.sum()) > 0.9
+
+
+def test_sulci_cli(tmp_path):
+    from corticonf.cli import main
+    from corticonf.conformal import parametrize
+    from corticonf.io import gifti, load_map, save_map, save_surface
+    from corticonf.surface import Surface
+
+    V, F = _icosphere()
+    truth = V[:, 2] > 10.0
+    rng = np.random.default_rng(1)
+    values = np.where(truth, 0.2, -0.2) + 0.05 * rng.standard_normal(V.shape[0])
+    surf = tmp_path / "sub-01_hemi-L_desc-clean_white.surf.gii"
+    save_surface(surf, Surface(V, F))
+    save_map(tmp_path / "curv.shape.gii", values)
+    save_map(tmp_path / "sulc.shape.gii", np.where(truth, 1.0, -1.0))
+    parametrize((V, F)).save(tmp_path / "p.npz")
+    out = tmp_path / "sub-01_hemi-L_desc-sulci_mask.label.gii"
+    rc = main(
+        [
+            "sulci",
+            str(surf),
+            str(tmp_path / "curv.shape.gii"),
+            "--param",
+            str(tmp_path / "p.npz"),
+            "-o",
+            str(out),
+            "--levelset",
+            str(tmp_path / "ls.shape.gii"),
+            "--report",
+            str(tmp_path / "r.json"),
+            "--reference-sulc",
+            str(tmp_path / "sulc.shape.gii"),
+            "--mu",
+            "0.5",
+        ]
+    )
+    assert rc == 0
+    mask = load_map(out)
+    assert set(np.unique(mask)) <= {0.0, 1.0}
+    assert gifti.read_label_table(out)[1] == "sulci"
+    ls = load_map(tmp_path / "ls.shape.gii")
+    assert np.array_equal(mask > 0, ls > 0)
+    import json
+
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["metrics"]["dice_vs_reference_sulc"] > 0.9
+    assert {"Sources", "parameters", "metrics", "energy"} <= set(rep)
+    assert len(rep["energy"]) == rep["metrics"]["iterations"] + 1
+    # a map of the wrong length is a one-line input error
+    save_map(tmp_path / "short.shape.gii", values[:10])
+    rc = main(
+        [
+            "sulci",
+            str(surf),
+            str(tmp_path / "short.shape.gii"),
+            "--param",
+            str(tmp_path / "p.npz"),
+            "-o",
+            str(out),
+            "--levelset",
+            str(tmp_path / "ls.shape.gii"),
+            "--report",
+            str(tmp_path / "r.json"),
+        ]
+    )
+    assert rc == 2

@@ -8,6 +8,7 @@ import trimesh
 
 from corticonf.conformal import Parametrization, parametrize, sphere_map, stereographic
 from corticonf.conformal.metrics import distortion
+from corticonf.conformal.sphere import _angle_jacobian, refine_angles
 from corticonf.grid import stereographic_factor
 
 
@@ -91,6 +92,43 @@ def test_fsaverage5_quality():
     assert m["angle_distortion_deg_mean"] < 2.1
     assert m["beltrami_abs_max"] < 1
     assert np.all(p.vertex_lambda > 0)
+
+
+def test_angle_jacobian_matches_finite_differences():
+    s = trimesh.creation.icosphere(subdivisions=2)
+    V = np.asarray(s.vertices) * [2.0, 1.0, 0.7]
+    F = np.asarray(s.faces)
+    S = sphere_map(V, F)
+    from corticonf.meshops import corner_angles
+
+    target = corner_angles(V, F)
+    r, J, t1, t2 = _angle_jacobian(S, F, target)
+    assert np.allclose(r, (corner_angles(S, F) - target).ravel())
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=2 * len(S)) * 1e-6
+    S2 = S + d[0::2, None] * t1 + d[1::2, None] * t2
+    r2 = (corner_angles(S2, F) - target).ravel()
+    lin = J @ d
+    assert np.abs(r2 - r - lin).max() < 1e-3 * np.abs(lin).max()
+
+
+def test_refinement_lowers_distortion_on_fsaverage5():
+    from corticonf.sample import fsaverage5
+
+    V, F = fsaverage5()["rh"]["white"]
+    S0 = sphere_map(V, F)
+    S2 = refine_angles(V, F, S0, steps=2)
+    m0, m2 = distortion(V, F, S0), distortion(V, F, S2)
+    assert np.allclose(np.linalg.norm(S2, axis=1), 1)
+    assert m2["n_flipped_faces"] == 0
+    # linear map 1.93 deg, two steps about 1.76 deg
+    assert m2["angle_distortion_deg_mean"] < m0["angle_distortion_deg_mean"] - 0.1
+    assert np.array_equal(sphere_map(V, F, refine_steps=2), S2)
+    assert np.array_equal(refine_angles(V, F, S0, steps=0), S0)
+    with pytest.raises(ValueError, match="eps_decay"):
+        refine_angles(V, F, S0, eps_decay=0.0)
+    with pytest.raises(ValueError, match="must be"):
+        refine_angles(V, F, S0[:-1])
 
 
 def test_save_load_roundtrip(tmp_path, ico_param):

@@ -152,3 +152,39 @@ def test_validation():
         rof(a, [np.zeros((4, 8))])
     with pytest.raises(ValueError, match="max_num_iter"):
         rof(a, [np.zeros((8, 8))], max_num_iter=-1)
+
+
+def test_rof_on_surface_and_cli(tmp_path):
+    import json
+
+    import trimesh
+
+    from corticonf.cli import main
+    from corticonf.conformal import parametrize
+    from corticonf.io import load_map, save_map, save_surface
+    from corticonf.models import rof_on_surface
+    from corticonf.surface import Surface
+
+    m = trimesh.creation.icosphere(subdivisions=3, radius=50.0)
+    V, F = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+    clean = np.tanh(V[:, 0] / 15.0)
+    rng = np.random.default_rng(0)
+    noisy = clean + 0.3 * rng.standard_normal(V.shape[0])
+    r = rof_on_surface(V, F, noisy, weight=2.0, eps=1e-6, max_num_iter=2000)
+    assert np.all(np.diff(r.grid.energy) <= 1e-9 * r.grid.energy[0])
+    assert np.linalg.norm(r.values - clean) < 0.7 * np.linalg.norm(noisy - clean)
+
+    surf = tmp_path / "s.surf.gii"
+    save_surface(surf, Surface(V, F))
+    save_map(tmp_path / "m.shape.gii", noisy)
+    parametrize((V, F)).save(tmp_path / "p.npz")
+    args = ["denoise", str(surf), str(tmp_path / "m.shape.gii"), "--param", str(tmp_path / "p.npz")]
+    args += ["-o", str(tmp_path / "o.shape.gii"), "--report", str(tmp_path / "o.json")]
+    assert main(args + ["--weight", "2.0"]) == 0
+    out = load_map(tmp_path / "o.shape.gii")
+    assert out.shape == noisy.shape
+    assert np.linalg.norm(out - clean) < np.linalg.norm(noisy - clean)
+    rep = json.loads((tmp_path / "o.json").read_text())
+    assert rep["parameters"]["nu_eq20"] == pytest.approx(0.25)
+    assert rep["energy"][-1] < rep["energy"][0]
+    assert main(args + ["--weight", "0"]) == 2

@@ -17,9 +17,15 @@ linear steps and one cheap normalisation:
    transformations; apply the ball automorphisms ``x -> T_c(x)`` until the mesh-area-weighted
    centroid of the image is the origin (the area is balanced over the sphere), then the rotation
    that best aligns the image with the centred mesh (so the ``north`` chart looks at +Z).
-5. *Optional angle refinement* (``refine_steps``): Gauss-Newton on the corner-angle error
-   itself (:func:`refine_angles`); the linear steps minimise a Dirichlet energy, not the
-   reported angle distortion.
+5. *Optional angle refinement* (``refine_steps``): iteratively reweighted Gauss-Newton on a
+   smoothed L1 norm of the chord-triangle corner-angle error itself (:func:`refine_angles`),
+   i.e. the reported angle distortion; the linear steps minimise a Dirichlet energy instead.
+
+On fsaverage5 white (10,242 vertices) the linear map gives a mean angle distortion of 1.92 (lh)
+/ 1.93 (rh) degrees; the refinement run to convergence (60 steps) stops at 1.708 / 1.672
+degrees, a local optimum of the exact L1 objective, above the 1.42 degree LP bound that ignores
+realisability by vertex positions. Each refinement step costs about 0.7 s there (one (2n, 2n)
+sparse factorisation), so it is off by default to keep the map within its time budget.
 """
 
 from __future__ import annotations
@@ -82,7 +88,7 @@ def sphere_map(
     V: np.ndarray,
     F: np.ndarray,
     *,
-    fix_fraction: float = 0.1,
+    fix_fraction: float = 0.05,
     balance: bool = True,
     align: bool = True,
     refine_steps: int = 0,
@@ -102,15 +108,18 @@ def sphere_map(
         Faces, counter-clockwise seen from outside.
     fix_fraction : float
         Fraction of vertices (furthest from the pinned triangle) kept fixed in the south-pole
-        step; Choi et al. use 0.1.
+        step. Choi et al. use 0.1; 0.05 is the default because on fsaverage5 white it lowers
+        the mean angle distortion (lh 1.95 -> 1.92, rh 2.00 -> 1.93 degrees) and halves the
+        stereographic-factor error on a unit icosphere (0.76 % -> 0.42 %).
     balance : bool
         Moebius-normalise so the mesh area is centred on the sphere.
     align : bool
         Rotate the result to best match the mesh's own orientation.
     refine_steps : int
-        Gauss-Newton steps of :func:`refine_angles` after the linear map (0: none). On
-        fsaverage5 white three steps take the mean angle distortion from 1.95 to about 1.8
-        degrees, at one (2n, 2n) sparse factorisation each.
+        Gauss-Newton steps of :func:`refine_angles` after the linear map (0: none, the
+        default: each step costs one (2n, 2n) sparse factorisation, about 0.7 s at 10k
+        vertices). On fsaverage5 white three steps take the mean angle distortion from
+        1.92 / 1.93 (lh / rh) to 1.78 / 1.74 degrees, ten steps to 1.73 / 1.69.
 
     Returns
     -------
@@ -211,24 +220,81 @@ def _n_flipped(S: np.ndarray, F: np.ndarray) -> int:
 
 
 def refine_angles(
-    V: np.ndarray, F: np.ndarray, S: np.ndarray, steps: int = 3, eps_deg: float = 0.3
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    steps: int = 3,
+    eps_deg: float = 0.5,
+    *,
+    eps_decay: float = 0.8,
+    eps_min_deg: float = 0.003,
+    damping: float = 1e-4,
 ) -> np.ndarray:
     """Decrease the mean corner-angle distortion of a sphere map by Gauss-Newton steps.
 
-    Minimises ``sum_c sqrt((theta_c(S) - theta_c(V))^2 + eps^2)`` (a smoothed L1 norm of the
-    corner-angle error over all ``3 m`` corners, i.e. the reported angle distortion) by
-    iteratively reweighted Gauss-Newton on tangent-plane moves of the sphere points, with a
-    Levenberg damping; a step that would flip a triangle is halved (up to 5 times) or dropped.
-    Each step costs one sparse factorisation of a (2n, 2n) matrix.
+    Minimises ``sum_c sqrt((theta_c(S) - theta_c(V))^2 + eps^2)``, a smoothed L1 norm of the
+    corner-angle error over all ``3 m`` corners of the chord triangles, i.e. exactly the
+    angle distortion reported by :func:`corticonf.conformal.metrics.distortion` (Lui, Wang &
+    Chan 2005 section 3.1 ask for a conformal map; the linear steps of :func:`sphere_map` only
+    minimise a Dirichlet energy). Iteratively reweighted Gauss-Newton on tangent-plane moves of
+    the sphere points with a small Levenberg damping; the smoothing width ``eps`` starts at
+    ``eps_deg`` and shrinks by ``eps_decay`` per step down to ``eps_min_deg`` (a continuation
+    towards the non-smooth L1 objective: a wide ``eps`` gives long, safe first steps, a narrow
+    one lets many corners reach zero error, which is what an L1 optimum looks like). A step
+    that would flip a triangle is halved (up to 5 times) or the iteration stops. Each step
+    costs one sparse factorisation of a (2n, 2n) matrix.
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Mesh vertices.
+    F : (m, 3) ndarray of int
+        Faces.
+    S : (n, 3) ndarray
+        Flip-free starting map onto the unit sphere (e.g. the linear :func:`sphere_map`).
+    steps : int
+        Number of Gauss-Newton steps (0 returns ``S`` unchanged).
+    eps_deg : float
+        Initial smoothing width of the L1 norm, degrees.
+    eps_decay : float
+        Factor in (0, 1] applied to the width after each step (1: fixed width).
+    eps_min_deg : float
+        Smallest smoothing width, degrees.
+    damping : float
+        Levenberg damping, relative to the mean diagonal of the Gauss-Newton matrix.
+
+    Returns
+    -------
+    S : (n, 3) ndarray
+        Refined points on the unit sphere, still free of flipped chord triangles.
+
+    Raises
+    ------
+    ValueError
+        On inconsistent shapes or parameters out of range.
     """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    S = np.asarray(S, dtype=np.float64)
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3 or S.shape != V.shape:
+        raise ValueError(
+            f"V and S must be (n, 3) and F (m, 3); got {V.shape}, {S.shape} and {F.shape}"
+        )
+    if steps < 0:
+        raise ValueError(f"steps must be >= 0, got {steps}")
+    if not (eps_deg > 0 and eps_min_deg > 0 and 0 < eps_decay <= 1 and damping >= 0):
+        raise ValueError(
+            "need eps_deg > 0, eps_min_deg > 0, 0 < eps_decay <= 1 and damping >= 0; got "
+            f"{eps_deg}, {eps_min_deg}, {eps_decay}, {damping}"
+        )
     target = corner_angles(V, F)
-    eps = np.radians(eps_deg)
     n = S.shape[0]
-    for _ in range(steps):
+    for it in range(steps):
+        eps = np.radians(max(eps_min_deg, eps_deg * eps_decay**it))
         r, J, t1, t2 = _angle_jacobian(S, F, target)
         w = 1.0 / np.sqrt(r**2 + eps**2)
         A = (J.T @ sp.diags(w) @ J).tocsr()
-        A = A + (1e-3 * A.diagonal().mean()) * sp.identity(2 * n, format="csr")
+        A = A + (damping * A.diagonal().mean() + 1e-300) * sp.identity(2 * n, format="csr")
         d = SPDSolver(A).solve(-(J.T @ (w * r)))
         D = d[0::2, None] * t1 + d[1::2, None] * t2
         for _try in range(6):

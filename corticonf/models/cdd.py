@@ -28,8 +28,9 @@ exactly. The flow starts from the harmonic fill of ``D`` (``init='harmonic'``: `
 which is conformally invariant, solved per chart with a sparse LU and, on a sphere, Schwarz
 alternation through the overlap) so that ``kappa`` is defined everywhere from the start.
 
-CDD has no energy; as the progress history this returns the total variation
-``int_D |grad_M zeta|_M dS`` of the fill, which CDD's diffusion (a weighted TV flow) decreases.
+CDD is not the gradient flow of an energy (Chan & Shen 2001); as its progress history this
+returns the total variation ``int_D |grad_M zeta|_M dS`` of the fill over the region's owned
+cells. It is a diagnostic, not a Lyapunov function: it can rise while isophotes straighten.
 """
 
 from __future__ import annotations

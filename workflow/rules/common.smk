@@ -94,7 +94,7 @@ def hemi_outputs(subject, hemi):
     return paths
 
 
-def subject_pages():
+def subject_pages(wildcards=None):
     subjects = sorted({e["subject"] for e in good_inputs()})
     return [f"{REPORTS}/sub-{s}.html" for s in subjects]
 
