@@ -19,7 +19,7 @@ _HEMIS = {"lh": "left", "rh": "right"}
 
 
 def fsaverage5() -> dict:
-    """Load fsaverage5 from nilearn: ``{'lh': {'white': (V, F), ..., 'curv': array}, 'rh': ...}``."""
+    """Load fsaverage5 from nilearn: ``{"lh": {"white": (V, F), "curv": ..., ...}, "rh": ...}``."""
     from nilearn import datasets
 
     meshes = datasets.load_fsaverage("fsaverage5")

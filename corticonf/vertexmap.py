@@ -42,6 +42,20 @@ class VertexMap:
         idx = np.arange(n, dtype=np.int64)
         return cls(idx, idx.copy(), np.zeros(n, dtype=bool))
 
+    @classmethod
+    def for_surface(cls, path: str | os.PathLike | None, surface) -> VertexMap:
+        """The vertex map at ``path`` checked against the cleaned ``surface``; identity if None."""
+        if not path:
+            return cls.identity(surface.n_vertices)
+        vmap = cls.load(path)
+        if vmap.n_clean != surface.n_vertices:
+            raise SurfaceInputError(
+                path,
+                f"vertex map is for a cleaned surface of {vmap.n_clean} vertices but "
+                f"{surface.name} has {surface.n_vertices}",
+            )
+        return vmap
+
     @property
     def n_input(self) -> int:
         return int(self.input_to_clean.shape[0])

@@ -257,9 +257,9 @@ def test_subject_page_in_browser(pages, browser, tmp_path):
     events = browser.navigate((pages / "sub-01.html").as_uri())
     assert _errors(events) == []
     imgs = browser.evaluate(IMAGES_JS)
-    assert len(imgs) == 18 and all(i["ok"] for i in imgs), [i for i in imgs if not i["ok"]]
+    assert len(imgs) == 20 and all(i["ok"] for i in imgs), [i for i in imgs if not i["ok"]]
     text = browser.evaluate("document.body.innerText")
-    assert "missing: sub-01_hemi-L_desc-inpainted_curv.shape.gii" in text
+    assert "missing: " not in text
     shot = _shot_dir(tmp_path) / "screenshot_subject.png"
     browser.screenshot(shot)
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -267,6 +267,8 @@ def test_subject_page_in_browser(pages, browser, tmp_path):
     events = browser.navigate((pages / "sub-02.html").as_uri())
     assert _errors(events) == []
     assert all(i["ok"] for i in browser.evaluate(IMAGES_JS))
+    text = browser.evaluate("document.body.innerText")
+    assert "missing: sub-02_hemi-L_desc-conformal_param.npz" in text
 
 
 def test_summary_page_in_browser(pages, browser, tmp_path):

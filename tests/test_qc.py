@@ -1,18 +1,14 @@
 """QC layer: renderer geometry, derivative loading, subject page, study summary, CLI.
 
-The derivatives fixture is made from real computations on fsaverage5: the ``clean`` and
-``curvature`` stages run through the CLI; the parametrization is FreeSurfer's own ``?h.sphere``
-seen through two stereographic charts (a real, if not conformal, map to the sphere); the sulci
-mask and its energy history come from a two-phase piecewise-constant (Chan-Vese fidelity)
-Lloyd iteration on the smoothed curvature; the ROF history from gradient descent on a smoothed
-total-variation energy. Stages not available are simply absent, which the pages must report.
+The derivatives fixture runs the real stages on fsaverage5 through the CLI (clean, curvature,
+parametrize, sulci, denoise, inpaint). Stages a test skips are simply absent, which the pages
+must report.
 """
 
 from __future__ import annotations
 
 import html as htmllib
 import json
-import os
 import re
 import time
 from pathlib import Path
@@ -21,8 +17,7 @@ import numpy as np
 import pytest
 
 from corticonf.cli import main
-from corticonf.io import save_map, save_mask, write_json
-from corticonf.meshops import face_areas, face_gradient, smooth_vertex_values
+from corticonf.io import save_map, save_mask
 from corticonf.qc import render
 from corticonf.qc.derivatives import (
     angle_distortion,
@@ -38,54 +33,14 @@ from corticonf.sample import fsaverage5
 HEMIS = {"L": "lh", "R": "rh"}
 
 
-def _two_phase(u: np.ndarray, w: np.ndarray, iters: int = 15):
-    t = np.percentile(u, 70)
-    energy = []
-    for _ in range(iters):
-        inside = u > t
-        c1, c2 = (
-            np.average(u[inside], weights=w[inside]),
-            np.average(u[~inside], weights=w[~inside]),
-        )
-        energy.append(float((w * np.where(inside, (u - c1) ** 2, (u - c2) ** 2)).sum()))
-        t = (c1 + c2) / 2
-    return u > t, energy
-
-
-def _rof(V, F, f, nu=50.0, eps=1e-3, iters=25, step=2e-4):
-    G = face_gradient(V, F)
-    A = face_areas(V, F)
-    Av = np.zeros(len(V))
-    for k in range(3):
-        np.add.at(Av, F[:, k], A / 3)
-    z, energy = f.copy(), []
-    for _ in range(iters):
-        g = (G @ z).reshape(-1, 3)
-        norm = np.sqrt((g**2).sum(axis=1) + eps**2)
-        energy.append(float((A * norm).sum() + nu * (Av * (z - f) ** 2).sum()))
-        grad = G.T @ ((A / norm)[:, None] * g).ravel() + 2 * nu * Av * (z - f)
-        z = z - step * grad / Av
-    return z, energy
-
-
-def _stage(name: str) -> bool:
-    from corticonf.cli import STAGES
-
-    return name in STAGES
-
-
 def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=()) -> Path:
     """Write a derivatives tree for ``subject`` under ``root``; ``skip``: FILES keys to omit.
 
-    ``clean``, ``curvature`` and ``parametrize`` run through the CLI. The model stages
-    (``sulci``, ``denoise``, ``inpaint``) run through the CLI too when they are registered and
-    ``CORTICONF_QC_REAL_STAGES=1`` (slow); otherwise the sulci mask and ROF history come from
-    the small real computations above and the inpainting is absent.
+    Every stage runs through the CLI: ``clean``, ``curvature``, ``parametrize`` and, unless
+    ``param`` or ``mask`` is skipped, ``sulci``, ``denoise`` and ``inpaint`` (a 20 mm patch).
     """
-    from corticonf.io import load_map
     from corticonf.io.freesurfer import write_geometry, write_morph
 
-    real = os.environ.get("CORTICONF_QC_REAL_STAGES") == "1"
     data = fsaverage5()
     anat = root / f"sub-{subject}" / "anat"
     anat.mkdir(parents=True, exist_ok=True)
@@ -131,8 +86,7 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
             )
         save_map(name("fs_sulc"), d["sulc"], hemi=h)
         save_map(name("fs_curv"), d["curv"], hemi=h)
-        curv = load_map(name("curv"))
-        if real and "param" not in skip and _stage("sulci"):
+        if "param" not in skip and "mask" not in skip:
             common = ["--param", name("param"), "--vertex-map", vmap]
             assert (
                 main(
@@ -153,7 +107,7 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
                 )
                 == 0
             )
-            if _stage("denoise"):
+            if "rof" not in skip:
                 assert (
                     main(
                         [
@@ -169,7 +123,7 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
                     )
                     == 0
                 )
-            if _stage("inpaint"):
+            if "inpainted" not in skip:
                 # a 20 mm patch around the vertex nearest the centre of the lateral surface
                 c = V[np.argmin(V[:, 0] if h == "L" else -V[:, 0])]
                 region = np.linalg.norm(V - c, axis=1) < 20
@@ -192,38 +146,6 @@ def make_derivatives(root: Path, subject: str = "01", hemis=("L", "R"), skip=())
                     )
                     == 0
                 )
-            continue
-        smooth = smooth_vertex_values(curv, F, 10)
-        Av = np.zeros(len(V))
-        for k in range(3):
-            np.add.at(Av, F[:, k], face_areas(V, F) / 3)
-        mask, e_cv = _two_phase(smooth, Av)
-        if "mask" not in skip:
-            save_mask(name("mask"), mask, name="sulci", hemi=h)
-            save_map(name("levelset"), smooth, hemi=h)
-            write_json(
-                name("mask_json"),
-                {
-                    "Sources": [name("curv")],
-                    "parameters": {
-                        "method": "two-phase Lloyd iteration (test fixture)",
-                        "iterations": 15,
-                    },
-                    "metrics": {"sulcal_fraction": float(mask.mean())},
-                    "energy": e_cv,
-                    "command": ["python", "tests/test_qc.py::make_derivatives"],
-                },
-            )
-        z, e_rof = _rof(V, F, curv)
-        save_map(name("rof"), z, hemi=h)
-        write_json(
-            name("rof_json"),
-            {
-                "Sources": [name("curv")],
-                "parameters": {"method": "smoothed-TV gradient descent (test fixture)", "nu": 50.0},
-                "energy": e_rof,
-            },
-        )
     return root
 
 
@@ -345,9 +267,7 @@ def test_angle_distortion_zero_for_identity_map():
 
 def test_load_hemi_complete_and_missing(deriv):
     d = load_hemi(deriv, "sub-01", "L")
-    assert d.V.shape == (10242, 3) and d.missing == [
-        file_name("01", "L", k) for k in ("inpainted", "inpainted_json")
-    ]
+    assert d.V.shape == (10242, 3) and d.missing == []
     m = d.metrics
     assert m["vertices"] == 10242 and m["genus"] == 0 and m["repairs"] >= 0
     np.testing.assert_allclose(m["sulcal_fraction"], d.maps["mask"].mean())
@@ -389,7 +309,7 @@ def test_subject_page(deriv, tmp_path):
     text = out.read_text()
     for h in ("L", "R"):
         assert f'id="hemi-{h}"' in text
-        assert "missing: " + file_name("01", h, "inpainted") in text
+        assert "missing: " not in text
         for key in (
             "curvature",
             "fs_sulc",
@@ -398,9 +318,11 @@ def test_subject_page(deriv, tmp_path):
             "param_domain",
             "angle_distortion",
             "energy",
+            "rof",
+            "inpainted",
         ):
             assert (figs / f"sub-01_hemi-{h}_{key}.png").stat().st_size > 1000
-    assert len(_imgs(text)) == 2 * 9
+    assert len(_imgs(text)) == 2 * 10
     import base64
 
     assert all(base64.b64decode(b)[:8] == b"\x89PNG\r\n\x1a\n" for b in _imgs(text))
@@ -410,7 +332,7 @@ def test_subject_page(deriv, tmp_path):
 
 
 def test_subject_page_escapes_and_missing(deriv, tmp_path):
-    sc = deriv / "sub-02" / "anat" / file_name("02", "L", "rof_json")
+    sc = deriv / "sub-02" / "anat" / file_name("02", "L", "clean_json")
     payload = json.loads(sc.read_text())
     payload["parameters"]["note"] = "<script>alert(1)</script>"
     sc.write_text(json.dumps(payload))

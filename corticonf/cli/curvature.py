@@ -53,15 +53,7 @@ def run(args) -> None:
     if args.smoothing_steps < 0:
         raise ValueError(f"--smoothing-steps must be >= 0, got {args.smoothing_steps}")
     surface = load_surface(args.surface)
-    vmap = VertexMap.identity(surface.n_vertices)
-    if args.vertex_map:
-        vmap = VertexMap.load(args.vertex_map)
-        if vmap.n_clean != surface.n_vertices:
-            raise SurfaceInputError(
-                args.vertex_map,
-                f"vertex map is for a cleaned surface of {vmap.n_clean} vertices but "
-                f"{surface.name} has {surface.n_vertices}",
-            )
+    vmap = VertexMap.for_surface(args.vertex_map, surface)
     reference = None
     if args.reference_curv:
         reference = load_map(args.reference_curv, n_vertices=vmap.n_input)

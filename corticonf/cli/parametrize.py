@@ -39,7 +39,6 @@ def add_parser(sub):
 
 
 def run(args) -> None:
-    import numpy as np
 
     from corticonf import __version__
     from corticonf.conformal import parametrize
@@ -53,18 +52,8 @@ def run(args) -> None:
     surface = load_surface(args.surface)
     mask = None
     if args.mask:
-        if args.vertex_map:
-            vmap = VertexMap.load(args.vertex_map)
-            if vmap.n_clean != surface.n_vertices:
-                raise SurfaceInputError(
-                    args.vertex_map,
-                    f"vertex map is for {vmap.n_clean} cleaned vertices but "
-                    f"{surface.name} has {surface.n_vertices}",
-                )
-            raw = load_mask(args.mask, vmap.n_input)
-            mask = vmap.to_clean(raw.astype(np.float64)) > 0.5
-        else:
-            mask = load_mask(args.mask, surface.n_vertices)
+        vmap = VertexMap.for_surface(args.vertex_map, surface)
+        mask = vmap.to_clean(load_mask(args.mask, vmap.n_input))
     try:
         param = parametrize(surface, mask=mask, method=args.method)
     except SurfaceInputError:

@@ -52,15 +52,7 @@ def load_model_inputs(args, need_map: bool = True):
     from corticonf.vertexmap import VertexMap
 
     surface = load_surface(args.surface)
-    vmap = VertexMap.identity(surface.n_vertices)
-    if args.vertex_map:
-        vmap = VertexMap.load(args.vertex_map)
-        if vmap.n_clean != surface.n_vertices:
-            raise SurfaceInputError(
-                args.vertex_map,
-                f"vertex map is for a cleaned surface of {vmap.n_clean} vertices but "
-                f"{args.surface} has {surface.n_vertices}",
-            )
+    vmap = VertexMap.for_surface(args.vertex_map, surface)
     param = Parametrization.load(args.param)
     if param.n_vertices != surface.n_vertices:
         raise SurfaceInputError(
