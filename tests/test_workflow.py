@@ -2,15 +2,15 @@
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from corticonf.io import load_map, load_mask, load_surface
-from corticonf.sample import write_sample
+from corticonf.io import load_map, load_mask, load_surface, save_map, save_surface
+from corticonf.sample import fsaverage5
+from corticonf.surface import Surface
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
@@ -56,28 +56,49 @@ def test_default_config_runs_bundled_sample(tmp_path):
         assert (out / "benchmarks" / "clean" / f"sub-sample_hemi-{hemi}.tsv").exists()
     assert (reports / "sub-sample.html").stat().st_size > 10_000
     assert "sub-sample" in (reports / "summary.html").read_text()
+    figures = sorted(p.name for p in (reports / "sub-sample" / "figures").glob("*.png"))
+    assert "sub-sample_hemi-L_checkerboard.png" in figures and len(figures) >= 20
+    # Snakemake's own report embeds the pages and figures with their captions
+    proc = _run(
+        tmp_path,
+        "--config",
+        f"output_dir={out}",
+        f"report_dir={reports}",
+        "--report",
+        str(tmp_path / "report.html"),
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "ERROR" not in proc.stderr
+    assert (tmp_path / "report.html").stat().st_size > 100_000
 
 
-def test_batch_keeps_going_past_a_bad_subject(tmp_path):
-    subjects = tmp_path / "subjects"
-    write_sample(subjects, "sub-good")
-    bad = subjects / "sub-bad" / "surf"
+def test_bids_batch_keeps_going_past_a_bad_subject(tmp_path):
+    """fMRIPrep-style input; one subject's surface is corrupt, the other is processed."""
+    data = fsaverage5()["lh"]
+    bids = tmp_path / "fmriprep"
+    good = bids / "sub-good" / "anat"
+    good.mkdir(parents=True)
+    V, F = data["white"]
+    save_surface(good / "sub-good_hemi-L_white.surf.gii", Surface(V, F), hemi="L")
+    save_map(good / "sub-good_hemi-L_sulc.shape.gii", data["sulc"], hemi="L")
+    bad = bids / "sub-bad" / "anat"
     bad.mkdir(parents=True)
-    shutil.copy(subjects / "sub-good" / "surf" / "lh.white", bad / "lh.white")
-    (bad / "lh.curv").write_bytes(b"\xff\xff\xff" + b"\x00" * 20)  # truncated morph file
+    (bad / "sub-bad_hemi-L_white.surf.gii").write_text("<?xml version='1.0'?><GIFTI>truncated")
     out, reports = tmp_path / "out", tmp_path / "reports"
     proc = _run(
         tmp_path,
         "--config",
-        f"freesurfer_dir={subjects}",
+        f"bids_dir={bids}",
         f"output_dir={out}",
         f"report_dir={reports}",
         "hemispheres=[L]",
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert (reports / "sub-good.html").exists() and not (reports / "sub-bad.html").exists()
+    stem = out / "sub-good" / "anat" / "sub-good_hemi-L"
+    assert load_mask(f"{stem}_desc-sulci_mask.label.gii", len(V)).any()
     error = (out / "failures" / "sub-bad_hemi-L.error.txt").read_text()
-    assert "lh.curv" in error
+    assert "sub-bad_hemi-L_white.surf.gii" in error
     summary = (reports / "summary.html").read_text()
-    assert "sub-bad" in summary and "lh.curv" in summary
+    assert "sub-bad" in summary and "sub-bad_hemi-L_white.surf.gii" in summary
     assert not os.path.exists(out / "sub-bad")
