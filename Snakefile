@@ -26,3 +26,12 @@ rule all:
     input:
         all_targets,
     default_target: True
+
+
+# A failed job stops only its own subject (keep-going in the default profile); the study
+# summary is still written, listing every failure recorded under FAILURES.
+onerror:
+    shell(
+        f"{CORTICONF} summary --derivatives '{OUT}' --failures '{FAILURES}' "
+        f"-o '{REPORTS}/summary.html' || true"
+    )

@@ -6,7 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+import trimesh
 
 from corticonf.io import load_map, load_mask, load_surface, save_map, save_surface
 from corticonf.sample import fsaverage5
@@ -72,8 +74,10 @@ def test_default_config_runs_bundled_sample(tmp_path):
     assert (tmp_path / "report.html").stat().st_size > 100_000
 
 
-def test_bids_batch_keeps_going_past_a_bad_subject(tmp_path):
-    """fMRIPrep-style input; one subject's surface is corrupt, the other is processed."""
+def test_bids_batch_keeps_going_past_bad_subjects(tmp_path):
+    """fMRIPrep-style input: one subject's surface is corrupt (caught by validation), one
+    fails later (two disconnected pieces cannot be parametrized); the good one is processed
+    and the study summary lists both failures."""
     data = fsaverage5()["lh"]
     bids = tmp_path / "fmriprep"
     good = bids / "sub-good" / "anat"
@@ -84,6 +88,12 @@ def test_bids_batch_keeps_going_past_a_bad_subject(tmp_path):
     bad = bids / "sub-bad" / "anat"
     bad.mkdir(parents=True)
     (bad / "sub-bad_hemi-L_white.surf.gii").write_text("<?xml version='1.0'?><GIFTI>truncated")
+    split = bids / "sub-split" / "anat"
+    split.mkdir(parents=True)
+    ball = trimesh.creation.icosphere(3, radius=40.0)
+    twin = np.vstack([ball.vertices, ball.vertices + [100.0, 0, 0]])
+    faces = np.vstack([ball.faces, ball.faces + len(ball.vertices)])
+    save_surface(split / "sub-split_hemi-L_white.surf.gii", Surface(twin, faces), hemi="L")
     out, reports = tmp_path / "out", tmp_path / "reports"
     proc = _run(
         tmp_path,
@@ -93,12 +103,15 @@ def test_bids_batch_keeps_going_past_a_bad_subject(tmp_path):
         f"report_dir={reports}",
         "hemispheres=[L]",
     )
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert proc.returncode != 0  # a job failed, and Snakemake says so
     assert (reports / "sub-good.html").exists() and not (reports / "sub-bad.html").exists()
     stem = out / "sub-good" / "anat" / "sub-good_hemi-L"
     assert load_mask(f"{stem}_desc-sulci_mask.label.gii", len(V)).any()
     error = (out / "failures" / "sub-bad_hemi-L.error.txt").read_text()
     assert "sub-bad_hemi-L_white.surf.gii" in error
+    late = (out / "failures" / "sub-split_hemi-L.error.txt").read_text()
+    assert late.startswith("corticonf parametrize: error:") and "component" in late
     summary = (reports / "summary.html").read_text()
     assert "sub-bad" in summary and "sub-bad_hemi-L_white.surf.gii" in summary
+    assert "sub-split" in summary and "component" in summary
     assert not os.path.exists(out / "sub-bad")

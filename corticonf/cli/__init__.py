@@ -41,6 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
         "(Lui, Wang & Chan 2005).",
     )
     parser.add_argument("--version", action="version", version=f"corticonf {__version__}")
+    parser.add_argument(
+        "--record-failure",
+        metavar="FILE",
+        help="on failure, write the one-line error to FILE (how a batch lists its failed "
+        "subjects); on success, remove FILE if an earlier run left it",
+    )
     sub = parser.add_subparsers(dest="command", metavar="<stage>")
     for stage in STAGES:
         importlib.import_module(f"corticonf.cli.{stage}").add_parser(sub)
@@ -55,13 +61,34 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         args.func(args)
-    except SurfaceInputError as exc:
-        print(f"corticonf {args.command}: error: {exc}", file=sys.stderr)
+    except (SurfaceInputError, ValueError) as exc:
+        message = f"corticonf {args.command}: error: {exc}"
+        print(message, file=sys.stderr)
+        _record(args.record_failure, message)
         return EXIT_BAD_INPUT
-    except ValueError as exc:
-        print(f"corticonf {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except BaseException as exc:
+        # a bug, not a user error: keep the traceback, but let the batch report it too
+        _record(args.record_failure, f"corticonf {args.command}: {type(exc).__name__}: {exc}")
+        raise
+    _record(args.record_failure, None)
     return 0
+
+
+def _record(path: str | None, message: str | None) -> None:
+    """Write (or, after a success, clear) the failure record of a batch job."""
+    if not path:
+        return
+    import os
+    from pathlib import Path
+
+    from corticonf.io.atomic import atomic_path
+
+    if message is None:
+        if os.path.exists(path):
+            os.unlink(path)
+        return
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(" ".join(message.split()) + "\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,6 +23,14 @@ LOG = f"{OUT}/logs/{{rule}}/sub-{{subject}}_hemi-{{hemi}}.log"
 BENCH = f"{OUT}/benchmarks/{{rule}}/sub-{{subject}}_hemi-{{hemi}}.tsv"
 
 
+def stage_cli(wildcards):
+    """The command line of a per-hemisphere (or per-subject) job, recording its failure in
+    FAILURES so the study summary can list it even when the job stops the subject."""
+    hemi = f"_hemi-{wildcards.hemi}" if "hemi" in wildcards.keys() else ""
+    record = f"{FAILURES}/sub-{wildcards.subject}{hemi}.error.txt"
+    return f"{CORTICONF} --record-failure '{record}'"
+
+
 def deriv(desc_suffix):
     """Derivative path pattern: deriv('desc-clean_white.surf.gii')."""
     return f"{ANAT}_{desc_suffix}"

@@ -85,7 +85,7 @@ rule reference_map:
     wildcard_constraints:
         kind="curv|sulc",
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
     log:
         f"{OUT}/logs/reference_map/sub-{{subject}}_hemi-{{hemi}}_{{kind}}.log",
     benchmark:

@@ -10,7 +10,7 @@ rule untrusted:
         mask=deriv("desc-untrusted_mask.label.gii"),
         report=deriv("desc-untrusted_mask.json"),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
         z=config["untrusted"]["z_threshold"],
     conda:
         ENV
@@ -40,7 +40,7 @@ rule inpaint:
         curv=deriv("desc-inpainted_curv.shape.gii"),
         report=deriv("desc-inpainted_curv.json"),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
     conda:
         ENV
     log:
@@ -69,7 +69,7 @@ rule denoise:
         curv=deriv("desc-rof_curv.shape.gii"),
         report=deriv("desc-rof_curv.json"),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
     conda:
         ENV
     log:
@@ -99,7 +99,7 @@ rule sulci:
         levelset=deriv("desc-sulci_levelset.shape.gii"),
         report=deriv("desc-sulci_mask.json"),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
         reference=reference_flag("--reference-sulc", "sulc"),
     conda:
         ENV

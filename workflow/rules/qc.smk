@@ -19,7 +19,7 @@ rule qc:
             subcategory="sub-{subject}",
         ),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
         derivatives=OUT,
     log:
         f"{OUT}/logs/qc/sub-{{subject}}.log",

@@ -9,7 +9,7 @@ rule clean:
         report=deriv("desc-clean_white.json"),
         vertex_map=deriv("desc-clean_vertexmap.npz"),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
         holes=config["clean"]["max_hole_edges"],
         pieces=config["clean"]["min_component_fraction"],
     conda:
@@ -39,7 +39,7 @@ rule curvature:
         curv=deriv("desc-mean_curv.shape.gii"),
         report=deriv("desc-mean_curv.json"),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
         steps=config["curvature"]["smoothing_steps"],
         reference=reference_flag("--reference-curv", "curv"),
     conda:
@@ -67,7 +67,7 @@ rule parametrize:
         param=deriv("desc-conformal_param.npz"),
         report=deriv("desc-conformal_param.json"),
     params:
-        cli=CORTICONF,
+        cli=stage_cli,
         method=config["parametrize"]["method"],
     conda:
         ENV

@@ -1,4 +1,4 @@
-# Loaded automatically by Snakemake >= 8 for this workflow. Keep a batch going past one bad
+# Loaded automatically by Snakemake (profiles/default beside the Snakefile). Keep a batch going past one bad
 # subject and resume cleanly after a kill.
 keep-going: true
 rerun-incomplete: true
