@@ -143,6 +143,28 @@ def fsaverage_section():
                 f"| {res or 'auto'} | {atlas.charts[0].shape[0]}² x 2 | {name} "
                 f"| {np.corrcoef(pt, ref)[0, 1]:.3f} | {np.corrcoef(weak, ref[ok])[0, 1]:.3f} |"
             )
+    # a field smooth in every chart: a polynomial in the sphere coordinates, evaluated exactly
+    # at cell centres (no piecewise-linear kinks), so pointwise sampling is the fair comparison
+    atlas, tr = build_atlas(V, F, param)
+
+    def poly(X, Y, Z):
+        return X * Y + Z + 0.5 * (3 * Z**2 - 1)
+
+    S = param.sphere
+    f = poly(S[:, 0], S[:, 1], S[:, 2])
+    ref = -(L @ f) / M.diagonal()
+    lap = []
+    for c in atlas.charts:
+        U, W = c.centres()
+        d = 1 + U**2 + W**2
+        X, Y, Z = 2 * U / d, 2 * W / d, (2 - d) / d
+        if c.name == "south":
+            Y, Z = -Y, -Z
+        lap.append(op.laplace_beltrami(poly(X, Y, Z), c))
+    out.append(
+        f"| auto | {atlas.charts[0].shape[0]}² x 2 | S_x S_y + S_z + P_2(S_z) on the conformal "
+        f"sphere, exact at cells | {np.corrcoef(tr.to_mesh(lap), ref)[0, 1]:.3f} | - |"
+    )
     return out + [""]
 
 

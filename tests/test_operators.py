@@ -507,3 +507,34 @@ def test_fsaverage5_grid_laplacian_matches_cotangent_reference():
         # pointwise bilinear sampling is noisier (piecewise-linear kinks, per-face lam)
         pointwise = transfer.to_mesh(lap)
         assert np.corrcoef(pointwise, ref)[0, 1] >= 0.8, name
+
+
+def test_fsaverage5_grid_laplacian_of_a_chart_smooth_field_pointwise():
+    """A field smooth on the conformal sphere (a polynomial in the sphere coordinates S, so
+    smooth in every chart): the grid Delta_M, sampled bilinearly at each vertex, against the
+    cotangent reference on the cortex mesh. The rasterised piecewise-linear field of the test
+    above has kinks at every edge, which is why that one compares hat-function averages."""
+    from corticonf import meshops
+    from corticonf.conformal import parametrize
+    from corticonf.sample import fsaverage5
+    from corticonf.transfer import build_atlas
+
+    V, F = fsaverage5()["lh"]["white"]
+    param = parametrize((V, F))
+    atlas, transfer = build_atlas(V, F, param)
+
+    def field(X, Y, Z):
+        return X * Y + Z + 0.5 * (3 * Z**2 - 1)
+
+    S = param.sphere
+    f = field(S[:, 0], S[:, 1], S[:, 2])
+    ref = -(meshops.cotangent_laplacian(V, F) @ f) / meshops.mass_matrix(V, F).diagonal()
+    lap = []
+    for c in atlas.charts:
+        U, W = c.centres()
+        d = 1 + U**2 + W**2
+        X, Y, Z = 2 * U / d, 2 * W / d, (2 - d) / d
+        if c.name == "south":  # w = (X - iY) / (1 - Z)
+            Y, Z = -Y, -Z
+        lap.append(op.laplace_beltrami(field(X, Y, Z), c))
+    assert np.corrcoef(transfer.to_mesh(lap), ref)[0, 1] >= 0.95
