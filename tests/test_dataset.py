@@ -98,5 +98,5 @@ def test_validate_cli_writes_table_and_failures(tmp_path, sphere):
     assert proc.returncode == 0, proc.stderr
     table = json.loads(out.read_text())["inputs"]
     assert {(e["subject"], e["ok"]) for e in table} == {("good", True), ("bad", False)}
-    error = (tmp_path / "failures" / "sub-bad_hemi-L.error.txt").read_text()
+    error = (tmp_path / "failures" / "sub-bad_hemi-L.validate.error.txt").read_text()
     assert "lh.white" in error and "\n" == error[-1] and error.count("\n") == 1

@@ -107,9 +107,9 @@ def test_bids_batch_keeps_going_past_bad_subjects(tmp_path):
     assert (reports / "sub-good.html").exists() and not (reports / "sub-bad.html").exists()
     stem = out / "sub-good" / "anat" / "sub-good_hemi-L"
     assert load_mask(f"{stem}_desc-sulci_mask.label.gii", len(V)).any()
-    error = (out / "failures" / "sub-bad_hemi-L.error.txt").read_text()
+    error = (out / "failures" / "sub-bad_hemi-L.validate.error.txt").read_text()
     assert "sub-bad_hemi-L_white.surf.gii" in error
-    late = (out / "failures" / "sub-split_hemi-L.error.txt").read_text()
+    late = (out / "failures" / "sub-split_hemi-L.parametrize.error.txt").read_text()
     assert late.startswith("corticonf parametrize: error:") and "component" in late
     summary = (reports / "summary.html").read_text()
     assert "sub-bad" in summary and "sub-bad_hemi-L_white.surf.gii" in summary

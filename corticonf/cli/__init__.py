@@ -43,9 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"corticonf {__version__}")
     parser.add_argument(
         "--record-failure",
-        metavar="FILE",
-        help="on failure, write the one-line error to FILE (how a batch lists its failed "
-        "subjects); on success, remove FILE if an earlier run left it",
+        metavar="PREFIX",
+        help="on failure, write the one-line error to PREFIX.<stage>.error.txt (how a batch "
+        "lists its failed subjects, e.g. PREFIX = failures/sub-01_hemi-L); on success, remove "
+        "that stage's record if an earlier run left one",
     )
     sub = parser.add_subparsers(dest="command", metavar="<stage>")
     for stage in STAGES:
@@ -64,20 +65,21 @@ def main(argv: list[str] | None = None) -> int:
     except (SurfaceInputError, ValueError) as exc:
         message = f"corticonf {args.command}: error: {exc}"
         print(message, file=sys.stderr)
-        _record(args.record_failure, message)
+        _record(args, message)
         return EXIT_BAD_INPUT
     except BaseException as exc:
         # a bug, not a user error: keep the traceback, but let the batch report it too
-        _record(args.record_failure, f"corticonf {args.command}: {type(exc).__name__}: {exc}")
+        _record(args, f"corticonf {args.command}: {type(exc).__name__}: {exc}")
         raise
-    _record(args.record_failure, None)
+    _record(args, None)
     return 0
 
 
-def _record(path: str | None, message: str | None) -> None:
-    """Write (or, after a success, clear) the failure record of a batch job."""
-    if not path:
+def _record(args: argparse.Namespace, message: str | None) -> None:
+    """Write (or, after a success, clear) this stage's failure record of a batch job."""
+    if not args.record_failure:
         return
+    path = f"{args.record_failure}.{args.command}.error.txt"
     import os
     from pathlib import Path
 

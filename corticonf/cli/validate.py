@@ -8,9 +8,9 @@ def add_parser(sub):
         "validate",
         help="discover subjects in a SUBJECTS_DIR or BIDS derivatives tree and check their inputs",
         description="Writes a JSON list with one entry per subject and hemisphere (input paths, "
-        "ok, error, topology) and, for each failure, <failures>/sub-S_hemi-H.error.txt holding "
-        "the one-line error. Bad subjects never stop the batch: exit status 0 unless no "
-        "hemisphere at all was found.",
+        "ok, error, topology) and, for each failure, "
+        "<failures>/sub-S_hemi-H.validate.error.txt holding the one-line error. Bad subjects "
+        "never stop the batch: exit status 0 unless no hemisphere at all was found.",
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--freesurfer-dir", help="FreeSurfer SUBJECTS_DIR")
@@ -46,11 +46,11 @@ def run(args) -> None:
         result = validate_input(item)
         entry = {**item.as_dict(), **result}
         table.append(entry)
-        error_file = failures / f"{item.key}.error.txt"
+        error_file = failures / f"{item.key}.validate.error.txt"
         if result["ok"]:
             if error_file.exists():
                 os.unlink(error_file)
         else:
             with atomic_path(error_file) as tmp:
-                Path(tmp).write_text(f"validate: {result['error']}\n")
+                Path(tmp).write_text(f"corticonf validate: error: {result['error']}\n")
     write_json(args.output, {"inputs": table})

@@ -18,10 +18,11 @@ Run time
     their ``s`` column (wall seconds, one line per repeat).
 
 Failures (``--failures DIR``)
-    One file per failed subject/hemisphere written by the workflow:
-    ``sub-<S>_hemi-<H>.error.txt`` whose whole text is the error message (first line shown,
-    the rest folded), or ``sub-<S>_hemi-<H>.error.json`` holding ``{"stage": ..., "error": ...,
-    "log": <path, optional>}``. ``sub-<S>.error.txt`` / ``.json`` marks a whole subject.
+    One file per failed subject/hemisphere and stage, written by the workflow
+    (``corticonf --record-failure``): ``sub-<S>_hemi-<H>[.<stage>].error.txt`` whose whole text
+    is the error message (first line shown, the rest folded), or ``....error.json`` holding
+    ``{"stage": ..., "error": ..., "log": <path, optional>}``. Without ``_hemi-<H>`` the record
+    marks a whole subject (e.g. its QC page).
 """
 
 from __future__ import annotations
@@ -133,17 +134,23 @@ def read_failures(failures: str | os.PathLike | None) -> list[dict]:
 
         raise SurfaceInputError(root, "failures directory not found")
     out = []
-    pat = re.compile(r"^sub-([A-Za-z0-9]+)(?:_hemi-(L|R))?\.error\.(txt|json)$")
+    pat = re.compile(r"^sub-([A-Za-z0-9]+)(?:_hemi-(L|R))?(?:\.([a-z_]+))?\.error\.(txt|json)$")
     for p in sorted(root.iterdir()):
         m = pat.match(p.name)
         if not m:
             continue
-        rec = {"subject": m.group(1), "hemi": m.group(2) or "", "stage": "", "error": "", "log": ""}
+        rec = {
+            "subject": m.group(1),
+            "hemi": m.group(2) or "",
+            "stage": m.group(3) or "",
+            "error": "",
+            "log": "",
+        }
         try:
             text = p.read_text(errors="replace")
         except OSError as exc:
             text = f"unreadable failure record: {exc}"
-        if m.group(3) == "json":
+        if m.group(4) == "json":
             try:
                 payload = json.loads(text)
                 if not isinstance(payload, dict):

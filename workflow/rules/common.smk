@@ -27,7 +27,7 @@ def stage_cli(wildcards):
     """The command line of a per-hemisphere (or per-subject) job, recording its failure in
     FAILURES so the study summary can list it even when the job stops the subject."""
     hemi = f"_hemi-{wildcards.hemi}" if "hemi" in wildcards.keys() else ""
-    record = f"{FAILURES}/sub-{wildcards.subject}{hemi}.error.txt"
+    record = f"{FAILURES}/sub-{wildcards.subject}{hemi}"
     return f"{CORTICONF} --record-failure '{record}'"
 
 
