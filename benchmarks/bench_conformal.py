@@ -70,7 +70,7 @@ def cholesky_baseline(V, F) -> float:
     """One cholespy factor + solve of the cotangent Laplacian with one vertex pinned."""
     import scipy.sparse as sp
 
-    from corticonf.conformal._linalg import SPDSolver
+    from corticonf.linalg import SPDSolver
     from corticonf.meshops import cotangent_laplacian
 
     L = cotangent_laplacian(V, F).tocsr()[1:, 1:]

@@ -33,7 +33,7 @@ def run(args) -> None:
     import numpy as np
 
     from corticonf import __version__
-    from corticonf.cli.sulci import build, grid_summary, load_model_inputs
+    from corticonf.cli._models import build, grid_summary, load_model_inputs
     from corticonf.io import guess_hemi, load_mask, save_map, write_json
     from corticonf.models import cdd_on_surface
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from corticonf.conformal._linalg import SPDSolver
 from corticonf.conformal.metrics import _flatten
+from corticonf.linalg import SPDSolver
 from corticonf.surface import edges_of
 
 
@@ -166,7 +166,7 @@ def disk_map(V: np.ndarray, F: np.ndarray, shape: str = "disk", balance: bool = 
     """
     from scipy.spatial import cKDTree
 
-    from corticonf.conformal._linalg import dirichlet_solve
+    from corticonf.linalg import dirichlet_solve
     from corticonf.meshops import cotangent_laplacian, face_areas, face_gradient
 
     if shape not in ("disk", "free"):

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from corticonf.conformal._linalg import SPDSolver, dirichlet_solve
+from corticonf.linalg import SPDSolver, dirichlet_solve
 from corticonf.meshops import corner_angles, cotangent_laplacian, face_areas
 
 

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, shortest_path
 
-from corticonf.conformal._linalg import dirichlet_solve
+from corticonf.linalg import dirichlet_solve
 from corticonf.meshops import cotangent_weights
 
 
@@ -205,7 +205,7 @@ def _pinned_solve(L: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
     is_free = np.ones(n, dtype=bool)
     is_free[0] = False
     free = np.flatnonzero(is_free)
-    from corticonf.conformal._linalg import SPDSolver
+    from corticonf.linalg import SPDSolver
 
     g = np.zeros((n, b.shape[1]))
     g[free] = SPDSolver(L[free][:, free]).solve(b[free])

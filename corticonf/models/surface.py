@@ -165,17 +165,16 @@ def rof_on_surface(
 def mesh_harmonic_fill(V: np.ndarray, F: np.ndarray, values: np.ndarray, region: np.ndarray):
     """Harmonic (Laplace) fill of ``region`` on the mesh: cotangent ``L u = 0`` on the region's
     vertices, ``u = values`` elsewhere (the baseline CDD is compared with, and its start)."""
-    import scipy.sparse.linalg as spla
-
+    from corticonf.linalg import dirichlet_solve
     from corticonf.meshops import cotangent_laplacian
 
     values = _check_values(V, values, "values")
     region = np.asarray(region, dtype=bool)
-    L = cotangent_laplacian(np.asarray(V, float), np.asarray(F)).tocsr()
-    out = values.copy()
-    rhs = -(L[region][:, ~region] @ values[~region])
-    out[region] = spla.spsolve(L[region][:, region].tocsc(), rhs)
-    return out
+    if not region.any():
+        return values.copy()
+    L = cotangent_laplacian(np.asarray(V, float), np.asarray(F))
+    keep = np.flatnonzero(~region)
+    return dirichlet_solve(L, keep, values[keep])
 
 
 def cdd_on_surface(

@@ -1,4 +1,4 @@
-"""Sparse symmetric positive-definite solves shared by the conformal maps.
+"""Sparse symmetric positive-definite solves shared by the conformal maps and the models.
 
 cholespy (a supernodal CHOLMOD-style sparse Cholesky) is several times faster than SuperLU on
 cotangent Laplacians; SciPy's ``splu`` is the fallback when cholespy is missing.
