@@ -35,9 +35,11 @@ NOTES = """
 - Default for whole hemispheres (closed genus 0): `method="sphere"`, two stereographic charts
   (north `z=(X+iY)/(1+Z)`, south `w=(X-iY)/(1-Z)`), overlap `|z| <= 1.25`.
 - Sphere map: Choi, Lam & Lui 2015 two-step linear method (pinned most-regular triangle, complex
-  cotangent solve, pole balancing, south-pole re-solve with the southernmost 10 % fixed), then
+  cotangent solve, pole balancing, south-pole re-solve with the northernmost 5 % fixed), then
   Moebius normalisation (mesh-area centroid at the origin) and a Procrustes rotation to the mesh.
-  Two sparse Cholesky factorisations (n and 0.9 n), which is why the map/Cholesky ratio is ~2.
+  Two sparse Dirichlet solves (n and 0.95 n unknowns): cholespy factorisations up to 50,000
+  unknowns, above that CG preconditioned by pyamg smoothed-aggregation multigrid to a relative
+  residual of 1e-12 (`corticonf.linalg`), which is why the 163k map costs about one factorisation.
 - Sphere map default `fix_fraction=0.05` (Choi et al. use 0.1): lower distortion on fsaverage5
   white (lh 1.95 -> 1.92, rh 2.00 -> 1.93 deg) and on the icosphere check (0.76 % -> 0.42 %).
 - Quality target 1.5 deg on fsaverage5 white: see the tables (linear map, and with optional
