@@ -32,11 +32,14 @@ from corticonf.models import (  # noqa: E402
     rof_on_surface,
 )
 from corticonf.models.chan_vese import _boundary_length  # noqa: E402
+from corticonf.models.surface import CDD_CELL_FRACTION  # noqa: E402
 from corticonf.sample import fsaverage5  # noqa: E402
 from corticonf.transfer import build_atlas  # noqa: E402
 
 # pipeline defaults (the CLI's): curvature smoothing 2, ROF weight 0.2, Chan-Vese mu 1.0
 SMOOTHING, ROF_WEIGHT, MU = 2, 0.2, 1.0
+# the defaults of `corticonf inpaint`
+CDD_OPTIONS = {"p": 1.0, "dt": 5.0, "tol": 1e-4, "max_num_iter": 300}
 
 
 def dice(a, b) -> float:
@@ -127,9 +130,10 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
         "|---|---|---|---|---|---|",
     ]
     cdd_rows = [
-        "| hemi | map | patch radius (mm) | patches | vertices per patch | RMSE harmonic (mesh) | "
-        "RMSE CDD | CDD better in | max change outside |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| hemi | map | patch radius (mm) | kappa_scale (mm) | patches | vertices per patch | "
+        "RMSE harmonic (mesh), mean | RMSE CDD, mean | median harmonic / CDD | CDD better in | "
+        "CDD iterations (mean) | max change outside |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     speed = [
         "| step | seconds (fastest of 3) | seconds (median of 3) |",
@@ -168,30 +172,44 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
                 f"{Rn.grid.n_iter} |"
             )
         # CDD vs harmonic filling of removed patches: sulc itself (smooth) and an edge-like
-        # sharpened sulc (the kind of image CDD was designed for), same patches
+        # sharpened sulc (the kind of image CDD was designed for), same patches. CDD runs on
+        # its own finer atlas (CDD_CELL_FRACTION), as `corticonf inpaint` does.
         sulc = data[h]["sulc"]
+        cdd_atlas, cdd_tr = build_atlas(V, F, param, cell_fraction=CDD_CELL_FRACTION)
         rng = np.random.default_rng(3)
         centres = rng.choice(V.shape[0], n_patches, replace=False)
-        cases = [("sulc", sulc, r) for r in (5.0, 8.0, 12.0)]
-        cases.append(("tanh(sulc / 0.25)", np.tanh(sulc / 0.25), 8.0))
-        for name, fmap, rad in cases:
-            eh, ec, nv, wins, outside = [], [], [], 0, 0.0
+        cases = [("sulc", sulc, r, None) for r in (5.0, 8.0, 12.0)]
+        cases.append(("sulc", sulc, 8.0, 0.0))
+        cases.append(("tanh(sulc / 0.25)", np.tanh(sulc / 0.25), 8.0, None))
+        for name, fmap, rad, kscale in cases:
+            eh, ec, nv, its, wins, outside = [], [], [], [], 0, 0.0
             for k in centres:
                 reg = np.linalg.norm(V - V[k], axis=1) < rad
                 hv = mesh_harmonic_fill(V, F, fmap, reg)
                 r = cdd_on_surface(
-                    V, F, fmap, reg, atlas=atlas, transfer=tr, dt=5.0, max_num_iter=500
+                    V,
+                    F,
+                    fmap,
+                    reg,
+                    atlas=cdd_atlas,
+                    transfer=cdd_tr,
+                    kappa_scale=kscale,
+                    **CDD_OPTIONS,
                 )
                 e1 = np.sqrt(np.mean((hv - fmap)[reg] ** 2))
                 e2 = np.sqrt(np.mean((r.values - fmap)[reg] ** 2))
                 eh.append(e1)
                 ec.append(e2)
                 nv.append(reg.sum())
+                its.append(r.grid.n_iter)
                 wins += e2 < e1
                 outside = max(outside, float(np.abs(r.values - fmap)[~reg].max()))
+            ks = f"{r.grid.info['kappa_scale']:.2f}"
             cdd_rows.append(
-                f"| {h} | {name} | {rad:g} | {len(centres)} | {np.mean(nv):.0f} | "
-                f"{np.mean(eh):.4f} | {np.mean(ec):.4f} | {wins}/{len(centres)} | {outside:.1e} |"
+                f"| {h} | {name} | {rad:g} | {ks} | {len(centres)} | {np.mean(nv):.0f} | "
+                f"{np.mean(eh):.4f} | **{np.mean(ec):.4f}** | {np.median(eh):.4f} / "
+                f"{np.median(ec):.4f} | {wins}/{len(centres)} | {np.mean(its):.0f} | "
+                f"{outside:.1e} |"
             )
         if h == "lh":
             # the machine is shared: repeat the timed models and report the fastest and median
@@ -203,7 +221,9 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
                 tb = time.perf_counter()
                 cv = chan_vese_on_surface(V, F, R.values, atlas=atlas, transfer=tr, mu=MU)
                 tc = time.perf_counter()
-                cdd_on_surface(V, F, sulc, reg, atlas=atlas, transfer=tr, dt=5.0, max_num_iter=500)
+                # as `corticonf inpaint`: build CDD's own atlas, then inpaint
+                a2, t2_ = build_atlas(V, F, param, cell_fraction=CDD_CELL_FRACTION)
+                cdd_on_surface(V, F, sulc, reg, atlas=a2, transfer=t2_, **CDD_OPTIONS)
                 td = time.perf_counter()
                 runs.append((tb - ta, tc - tb, td - tc, td - ta))
             runs = np.array(runs)
@@ -217,7 +237,9 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
                 f"{med[0]:.2f} |",
                 f"| Chan-Vese (mu {MU}, {cv.grid.n_iter} iterations) | {best[1]:.2f} | "
                 f"{med[1]:.2f} |",
-                f"| CDD (one 8 mm patch, 500 iterations) | {best[2]:.2f} | {med[2]:.2f} |",
+                f"| CDD (one 8 mm patch, inpaint defaults, with its atlas) | "
+                f"{best[2]:.2f} | "
+                f"{med[2]:.2f} |",
                 f"| **Chan-Vese + ROF + CDD** | **{best[3]:.2f}** | {med[3]:.2f} |",
             ]
     return sulci, rof_rows, cdd_rows, speed
@@ -274,25 +296,25 @@ def main() -> None:
         "",
         "## CDD vs harmonic filling of removed sulc patches",
         "",
-        "Patches: all vertices within a Euclidean radius of a random vertex (seeded); the map's "
-        "values there are removed and filled. Harmonic = cotangent-Laplacian Dirichlet fill on "
-        "the mesh (also CDD's starting point); CDD: p = 1, dt = 5, 500 iterations on the grids. "
-        "RMSE in map units over the patch vertices, mean over patches.",
+        "Patches: all vertices within a Euclidean radius of a random vertex (seeded, the same "
+        "patches in every row of a hemisphere); the map's values there are removed and filled. "
+        "Harmonic = cotangent-Laplacian Dirichlet fill on the mesh (also CDD's starting point). "
+        f"CDD = `corticonf inpaint` defaults: p = {CDD_OPTIONS['p']}, dt = {CDD_OPTIONS['dt']}, "
+        f"tol {CDD_OPTIONS['tol']}, at most {CDD_OPTIONS['max_num_iter']} lagged-diffusivity "
+        "implicit steps, on an atlas with "
+        f"{CDD_CELL_FRACTION} x the automatic cell size, isophote curvature taken from the map "
+        "smoothed over kappa_scale (default half the median edge length, at least 2 cells); the "
+        "kappa_scale 0.00 row is the unregularised curvature. RMSE in map units over the patch "
+        "vertices; mean and median over patches; 'CDD better in' counts patches.",
         "",
         *cdd_rows,
         "",
-        "**Finding: on the smooth sulc map CDD does not reliably beat harmonic filling** (see "
-        "the sulc rows: on average it is worse in most hemisphere/radius cells and better in "
-        "only a third to a half of the patches). CDD's "
-        "diffusivity g(|kappa|) = |kappa| drives the fill towards straight (geodesic) isophotes, "
-        "which suits edges; inside a patch of a smooth map the minimal-Dirichlet-energy harmonic "
-        "fill is the better interpolant, and every further CDD iteration moves away from it "
-        "(lh, 8 mm, 20 patches: RMSE 0.1938 after 50 iterations at dt 1, 0.1995 after 100 at "
-        "dt 5, 0.222 with p = 0.5 after 500, against 0.1935 harmonic). On the edge-like map "
-        "tanh(sulc / 0.25) (sharp sulcal walls) the same CDD beats harmonic filling, as on the "
-        "flat straight-edge test in tests/test_cdd.py. The issue's requirement 'CDD error lower "
-        "than harmonic on a sulc patch' is therefore not met; use CDD for edge-like maps "
-        "(masks, thresholded or sharpened maps) and report harmonic filling for smooth ones.",
+        "Reading: sulc is smooth, and where its isophotes cross a patch (a sulcus or gyrus "
+        "running through it) the harmonic fill sags towards the mean of the rim while CDD joins "
+        "the isophotes across; where the patch holds a bowl-like extremum neither can recover it "
+        "(both obey the maximum principle). With the unregularised curvature, CDD follows the "
+        "kinks of the piecewise-linear map at every mesh edge instead, and loses to harmonic "
+        "filling (the kappa_scale 0.00 row).",
         "",
         "## Speed, one hemisphere (lh)",
         "",

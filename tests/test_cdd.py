@@ -29,11 +29,13 @@ def test_outside_untouched_exactly_on_every_atlas():
             U, V = c.centres()
             u0 = 0.5 * (U.min() + U.max())
             region.append((np.abs(U - u0) < 4 * c.hx) & (np.abs(V - 0.3 * V.max()) < 4 * c.hy))
-        r = cdd(atlas, f, region, max_num_iter=20)
-        for c, z, g, reg in zip(atlas.charts, r.fields, f, region, strict=True):
-            keep = ~(reg & c.inside)
-            assert np.array_equal(z[keep], g[keep])
-            assert np.isfinite(z).all()
+        cell = min(float(np.sqrt(c.lam[c.inside]).min()) * c.hx for c in atlas.charts)
+        for kappa_scale in (0.0, 2 * cell):
+            r = cdd(atlas, f, region, max_num_iter=20, kappa_scale=kappa_scale)
+            for c, z, g, reg in zip(atlas.charts, r.fields, f, region, strict=True):
+                keep = ~(reg & c.inside)
+                assert np.array_equal(z[keep], g[keep])
+                assert np.isfinite(z).all()
 
 
 def test_straight_edge_beats_harmonic_fill():
@@ -47,6 +49,29 @@ def test_straight_edge_beats_harmonic_fill():
     # maximum principle: the fill stays within the boundary data's range
     assert r.fields[0].max() <= truth.max() + 1e-12
     assert r.fields[0].min() >= truth.min() - 1e-12
+
+
+def test_ridge_across_the_hole_is_reconnected():
+    # a smooth ridge crossing a round hole: the harmonic fill sags in the middle (maximum
+    # principle, mean-value property); CDD with a regularised isophote curvature joins the
+    # ridge's isophotes across the hole and recovers it far better. Unregularised, the
+    # curvature of the eps-regularised gradient is dominated by the flat flanks and it does not.
+    n = 64
+    Y, X = np.mgrid[:n, :n] + 0.5
+    truth = np.exp(-(((X - 0.5 * Y - 16) / 6.0) ** 2))
+    hole = (X - 32) ** 2 + (Y - 32) ** 2 < 10**2
+    a = flat_atlas(n, n)
+    h = harmonic_fill(a, [truth], [hole])[0]
+    r = cdd(a, [truth], [hole], dt=5.0, max_num_iter=150, kappa_scale=2.0)
+
+    def rmse(z):
+        return float(np.sqrt(np.mean((z - truth)[hole] ** 2)))
+
+    assert rmse(r.fields[0]) < 0.6 * rmse(h)
+    raw = cdd(a, [truth], [hole], dt=5.0, max_num_iter=150)
+    assert rmse(raw.fields[0]) > rmse(h)
+    assert r.fields[0][hole].max() <= truth[~hole].max() + 1e-12
+    assert r.fields[0][hole].min() >= truth[~hole].min() - 1e-12
 
 
 def test_linear_map_is_kept():
@@ -100,6 +125,8 @@ def test_validation():
         cdd(a, [f], [np.eye(10, dtype=bool)], init="zero")
     with pytest.raises(ValueError, match="dt"):
         cdd(a, [f], [np.eye(10, dtype=bool)], dt=0)
+    with pytest.raises(ValueError, match="kappa_scale"):
+        cdd(a, [f], [np.eye(10, dtype=bool)], kappa_scale=-1.0)
 
 
 def test_cdd_on_surface_and_cli(tmp_path):

@@ -25,13 +25,14 @@ def load_model_inputs(args, need_map: bool = True):
     return surface, vmap, param, values
 
 
-def build(surface, param, path):
-    """Atlas and transfer of a stage's parametrization (bad files become SurfaceInputError)."""
+def build(surface, param, path, **atlas_options):
+    """Atlas and transfer of a stage's parametrization (bad files become SurfaceInputError);
+    ``atlas_options`` go to :func:`corticonf.transfer.build_atlas`."""
     from corticonf.errors import SurfaceInputError
     from corticonf.transfer import build_atlas
 
     try:
-        return build_atlas(surface.vertices, surface.faces, param)
+        return build_atlas(surface.vertices, surface.faces, param, **atlas_options)
     except ValueError as exc:
         raise SurfaceInputError(path, str(exc)) from exc
 

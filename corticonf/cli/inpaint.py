@@ -4,6 +4,8 @@ from __future__ import annotations
 
 
 def add_parser(sub):
+    from corticonf.models.surface import CDD_CELL_FRACTION
+
     p = sub.add_parser(
         "inpaint",
         help="CDD (curvature-driven diffusion) inpainting of a map inside a region",
@@ -22,7 +24,22 @@ def add_parser(sub):
     p.add_argument("--p", type=float, default=1.0, help="exponent of g(s) = s^p (default 1)")
     p.add_argument("--dt", type=float, default=5.0, help="pseudo-time step (default 5)")
     p.add_argument("--tol", type=float, default=1e-4, help="relative max change to stop")
-    p.add_argument("--max-num-iter", type=int, default=500, help="iteration limit (default 500)")
+    p.add_argument("--max-num-iter", type=int, default=300, help="iteration limit (default 300)")
+    p.add_argument(
+        "--kappa-scale",
+        type=float,
+        default=None,
+        help="smoothing length (mm) of the map before its isophote curvature is taken "
+        "(default: half the median edge length; 0: none)",
+    )
+    p.add_argument(
+        "--cell-fraction",
+        type=float,
+        default=CDD_CELL_FRACTION,
+        help="grid cell size as a fraction of the 1st-percentile parameter edge length "
+        f"(default {CDD_CELL_FRACTION}: CDD's isophote curvature needs a finer grid than the "
+        "other models)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -39,12 +56,17 @@ def run(args) -> None:
 
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+    if not args.cell_fraction > 0:
+        raise ValueError(f"--cell-fraction must be > 0, got {args.cell_fraction}")
+    if args.kappa_scale is not None and not args.kappa_scale >= 0:
+        raise ValueError(f"--kappa-scale must be >= 0, got {args.kappa_scale}")
     surface, vmap, param, values = load_model_inputs(args)
     region_in = load_mask(args.region, vmap.n_input)
     region = vmap.to_clean(region_in)
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
     metrics = {"n_region_vertices": int(region.sum())}
     energy: list[float] = []
+    kappa_scale = args.kappa_scale
     start = time.perf_counter()
     if not region.any():
         # nothing untrusted: the map passes through unchanged (a valid, common case)
@@ -53,7 +75,7 @@ def run(args) -> None:
     elif region.all():
         raise ValueError(f"{args.region}: the region covers every vertex; nothing to inpaint from")
     else:
-        atlas, transfer = build(surface, param, args.param)
+        atlas, transfer = build(surface, param, args.param, cell_fraction=args.cell_fraction)
         res = cdd_on_surface(
             surface.vertices,
             surface.faces,
@@ -65,8 +87,10 @@ def run(args) -> None:
             dt=args.dt,
             tol=args.tol,
             max_num_iter=args.max_num_iter,
+            kappa_scale=args.kappa_scale,
         )
         out_clean = res.values
+        kappa_scale = res.grid.info["kappa_scale"]
         energy = res.grid.energy
         harm = res.grid.info["harmonic_start"]
         metrics.update(
@@ -94,11 +118,14 @@ def run(args) -> None:
             "GeneratedBy": {"Name": "corticonf inpaint", "Version": __version__},
             "parameters": {
                 "model": "CDD on conformal charts (Lui, Wang & Chan 2005, eq. 25-31), "
-                "lagged-diffusivity semi-implicit scheme from the mesh harmonic fill",
+                "lagged-diffusivity semi-implicit scheme from the mesh harmonic fill, "
+                "isophote curvature of the map smoothed over kappa_scale_mm",
                 "p": args.p,
                 "dt": args.dt,
                 "tol": args.tol,
                 "max_num_iter": args.max_num_iter,
+                "kappa_scale_mm": kappa_scale,
+                "cell_fraction": args.cell_fraction,
             },
             "metrics": metrics,
             "energy": energy,

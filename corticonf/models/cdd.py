@@ -12,21 +12,29 @@ instead of averaging them away as harmonic (Laplace) filling does.
 
 Scheme
 ------
-Lagged diffusivity, semi-implicit per cell: with ``kappa`` from
+Lagged diffusivity, linearly implicit: with ``kappa`` from
 :func:`corticonf.operators.geodesic_curvature`, face weights
 ``W_d = sqrt(lam)_d g_d / (lam h_d^2 G_d)`` (face averages of ``sqrt(lam)`` and ``g``;
 ``G_d = sqrt(|grad zeta|_d^2 + lam_d eps^2)`` the regularised face gradient norm, ``eps`` in map
-units per surface length) the update is::
+units per surface length) are frozen at the current iterate and one sparse system::
 
-    zeta_new = (zeta + dt sum_d W_d zeta_d) / (1 + dt sum_d W_d)     in D
+    (1 + dt sum_d W_d) zeta_new - dt sum_d W_d zeta_new_d = zeta     in D
 
-a convex combination of the cell and its neighbours, so it obeys the maximum principle for any
-``dt`` (no CFL limit) and converges to the steady state of eq. 29. Neighbours outside ``inside``
-take the centre value (Neumann at a chart's mask edge); a sphere atlas exchanges its overlap
-every iteration. Cells outside ``D`` are reset to ``zeta0`` after every step, so they are returned
-exactly. The flow starts from the harmonic fill of ``D`` (``init='harmonic'``: ``Delta_M zeta = 0``,
-which is conformally invariant, solved per chart with a sparse LU and, on a sphere, Schwarz
-alternation through the overlap) so that ``kappa`` is defined everywhere from the start.
+is solved for the region's cells (cells outside ``D`` are Dirichlet data). Its matrix is a
+diagonally dominant M-matrix, so every step obeys the maximum principle for any ``dt`` (no CFL
+limit), and it carries information across the whole region at once: the slow, connecting part of
+CDD (isophotes joined across the hole) takes tens of steps instead of the thousands a pointwise
+update needs. Neighbours outside ``inside`` carry no flux (Neumann at a chart's mask edge); a
+sphere atlas treats the overlap cells the exchange overwrites as Dirichlet data and exchanges
+after every step. Cells outside ``D`` keep ``zeta0`` exactly. The flow starts from the harmonic
+fill of ``D`` (``init='harmonic'``: ``Delta_M zeta = 0``, which is conformally invariant, solved
+per chart with a sparse LU and, on a sphere, Schwarz alternation through the overlap) so that
+``kappa`` is defined everywhere from the start.
+
+``kappa`` can be taken from ``zeta`` smoothed over a length ``kappa_scale`` (one implicit heat
+step), the regularisation Catte, Lions, Morel & Coll (1992) introduced for nonlinear
+diffusivities: the curvature of isophotes is a second derivative of the data and, unsmoothed,
+follows grid- and mesh-scale kinks rather than the shape of the map.
 
 CDD is not the gradient flow of an energy (Chan & Shen 2001); as its progress history this
 returns the total variation ``int_D |grad_M zeta|_M dS`` of the fill over the region's owned
@@ -36,6 +44,7 @@ cells. It is a diagnostic, not a Lyapunov function: it can rise while isophotes 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from corticonf import operators
@@ -50,6 +59,9 @@ from corticonf.models._common import (
 )
 
 __all__ = ["cdd", "harmonic_fill"]
+
+#: smallest smoothing width of the isophote-curvature regularisation, in grid cells
+KAPPA_MIN_CELLS = 2.0
 
 
 def _check_region(atlas, region_fields):
@@ -159,6 +171,56 @@ def _crop(c: ChartGrid, r: np.ndarray, margin: int = 4):
     return sl, sub
 
 
+def _stencil(c: ChartGrid, unknown: np.ndarray):
+    """Neighbour indices (E, W, N, S; a ghost neighbour is the cell itself) of the unknown cells
+    of a crop, and each cell's position among the unknowns (-1: known)."""
+    flat_index = np.arange(unknown.size, dtype=np.float64).reshape(unknown.shape)
+    cells = np.flatnonzero(unknown)
+    nbs = [nb.ravel()[cells].astype(np.int64) for nb in operators.neighbours(flat_index, c)]
+    position = np.full(unknown.size, -1, dtype=np.int64)
+    position[cells] = np.arange(cells.size)
+    return cells, nbs, position
+
+
+def _implicit_step(q, weights, system, dt):
+    """One lagged-diffusivity step ``(I - dt A(q)) q_new = q`` for the unknown cells, with the
+    diffusivity frozen at ``q`` and every other cell as Dirichlet data.
+
+    ``I - dt A`` is a diagonally dominant M-matrix, so the step obeys the maximum principle
+    for any ``dt``; unlike a pointwise (Jacobi) update it moves information across the whole
+    region in one step, which is what lets the slow connecting part of CDD converge.
+    """
+    cells, nbs, position = system
+    flat = q.ravel()
+    out = flat.copy()
+    if cells.size == 0:
+        return out.reshape(q.shape)
+    n = cells.size
+    diag = np.ones(n)
+    rhs = flat[cells].copy()
+    rows, cols, vals = [], [], []
+    for nb, w in zip(nbs, weights, strict=True):
+        wc = dt * w.ravel()[cells]
+        real = nb != cells  # a ghost (Neumann) neighbour carries no flux
+        wc = np.where(real, wc, 0.0)
+        diag += wc
+        pos = position[nb]
+        free = real & (pos >= 0)
+        rows.append(np.flatnonzero(free))
+        cols.append(pos[free])
+        vals.append(-wc[free])
+        fixed = real & (pos < 0)
+        rhs[fixed] += wc[fixed] * flat[nb[fixed]]
+    rows.append(np.arange(n))
+    cols.append(np.arange(n))
+    vals.append(diag)
+    A = sp.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+    out[cells] = spla.spsolve(A, rhs)
+    return out.reshape(q.shape)
+
+
 def _tv(z, region, crops) -> float:
     """``int_D |grad_M zeta|_M dS`` over the owned region cells, evaluated on the crops."""
     total = 0.0
@@ -182,6 +244,7 @@ def cdd(
     tol: float = 1e-4,
     max_num_iter: int = 300,
     init: str = "harmonic",
+    kappa_scale: float = 0.0,
 ) -> ModelResult:
     """CDD inpainting of a surface map inside a region (eq. 25-31).
 
@@ -207,6 +270,11 @@ def cdd(
         Iteration limit.
     init : {'harmonic', 'keep'}, optional
         Start from the harmonic fill of ``D`` (:func:`harmonic_fill`) or from ``f`` as given.
+    kappa_scale : float, optional
+        Length (surface units) over which ``zeta`` is smoothed before the isophote curvature in
+        ``g(|kappa|)`` is taken: one implicit heat step ``(I - s^2/2 Delta_M) zeta_s = zeta``
+        (the Catte-Lions-Morel-Coll regularisation of a nonlinear diffusivity). 0 (default):
+        ``kappa`` of ``zeta`` itself.
 
     Returns
     -------
@@ -219,7 +287,7 @@ def cdd(
     f = check_fields(atlas, f_fields, "f_fields")
     region = _check_region(atlas, region_fields)
     check_positive(dt=dt)
-    check_nonnegative(p=p, tol=tol)
+    check_nonnegative(p=p, tol=tol, kappa_scale=kappa_scale)
     max_num_iter = check_iter(max_num_iter)
     if init not in ("harmonic", "keep"):
         raise ValueError(f"init must be 'harmonic' or 'keep', got {init!r}")
@@ -233,14 +301,34 @@ def cdd(
     z = _harmonic(atlas, f, region, 10) if init == "harmonic" else [g.copy() for g in f]
 
     # work on crops around the region; charts without region cells stay fixed
-    crops = [_crop(c, r) if r.any() else None for c, r in zip(charts, region, strict=True)]
-    geo = []
+    margin = 4
+    if kappa_scale > 0:
+        # the smoothing reaches about three scales: keep the crop edge that far from D
+        cell = min(float(np.sqrt(c.lam[c.inside]).min()) * min(c.hx, c.hy) for c in charts)
+        margin = max(4, int(np.ceil(3 * max(kappa_scale / cell, KAPPA_MIN_CELLS))) + 4)
+    crops = [_crop(c, r, margin) if r.any() else None for c, r in zip(charts, region, strict=True)]
+    geo, smoothers = [], []
     for cr in crops:
         if cr is None:
             geo.append(None)
+            smoothers.append(None)
             continue
         _, sc = cr
         geo.append((operators.neighbours(sc.lam, sc), operators.neighbours(np.sqrt(sc.lam), sc)))
+        if kappa_scale > 0:
+            A = operators.laplace_beltrami_matrix(sc)
+            # smoothing length: kappa_scale on the surface, but never under KAPPA_MIN_CELLS
+            # cells, where the grid is coarse for the surface (large lam) too
+            h2 = (KAPPA_MIN_CELLS * min(sc.hx, sc.hy)) ** 2 * sc.lam.ravel()
+            width2 = np.maximum(kappa_scale**2, h2)
+            heat_step = sp.identity(A.shape[0], format="csc") - sp.diags(0.5 * width2) @ A
+            smoothers.append(spla.factorized(heat_step.tocsc()))
+        else:
+            smoothers.append(None)
+    systems = [
+        None if cr is None else _stencil(cr[1], r[cr[0]] & ~_refreshed(atlas, k)[cr[0]])
+        for k, (cr, r) in enumerate(zip(crops, region, strict=True))
+    ]
     # the overlap needs refreshing only where region cells are overwritten by the exchange
     need_exchange = any((r & _refreshed(atlas, k)).any() for k, r in enumerate(region))
     energy = [_tv(z, region, crops)]
@@ -257,7 +345,8 @@ def cdd(
             lf, sf = geo[k]
             q = zk[sl]
             s = np.sqrt(c.lam)
-            kappa = operators.geodesic_curvature(q, c, eps=eps)
+            qs = q if smoothers[k] is None else smoothers[k](q.ravel()).reshape(q.shape)
+            kappa = operators.geodesic_curvature(qs, c, eps=eps)
             gk = np.abs(kappa) ** p
             E, W, N, S = operators.neighbours(q, c)
             gE, gW, gN, gS = operators.neighbours(gk, c)
@@ -266,21 +355,18 @@ def cdd(
             cy = (N - S) / (2 * c.hy)
             cyE, cyW, _, _ = operators.neighbours(cy, c)
             _, _, cxN, cxS = operators.neighbours(cx, c)
-            num = q.copy()
-            den = np.ones_like(q)
-            for nb, gn, ln, sn, dn, tr, h in (
-                (E, gE, lf[0], sf[0], (E - q) / c.hx, 0.5 * (cy + cyE), c.hx),
-                (W, gW, lf[1], sf[1], (q - W) / c.hx, 0.5 * (cy + cyW), c.hx),
-                (N, gN, lf[2], sf[2], (N - q) / c.hy, 0.5 * (cx + cxN), c.hy),
-                (S, gS, lf[3], sf[3], (q - S) / c.hy, 0.5 * (cx + cxS), c.hy),
+            weights = []
+            for gn, ln, sn, dn, tr, h in (
+                (gE, lf[0], sf[0], (E - q) / c.hx, 0.5 * (cy + cyE), c.hx),
+                (gW, lf[1], sf[1], (q - W) / c.hx, 0.5 * (cy + cyW), c.hx),
+                (gN, lf[2], sf[2], (N - q) / c.hy, 0.5 * (cx + cxN), c.hy),
+                (gS, lf[3], sf[3], (q - S) / c.hy, 0.5 * (cx + cxS), c.hy),
             ):
                 lam_f = 0.5 * (c.lam + ln)
                 G = np.sqrt(dn**2 + tr**2 + lam_f * eps**2)
-                wd = dt * 0.5 * (s + sn) * 0.5 * (gk + gn) / (c.lam * h**2 * G)
-                num += wd * nb
-                den += wd
+                weights.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (c.lam * h**2 * G))
             out = zk.copy()
-            out[sl] = np.where(r[sl], num / den, g0[sl])
+            out[sl] = np.where(r[sl], _implicit_step(q, weights, systems[k], dt), g0[sl])
             new.append(out)
         if need_exchange:
             new = [
@@ -302,5 +388,5 @@ def cdd(
         energy=energy,
         n_iter=n_iter,
         converged=converged,
-        info={"eps": eps, "p": p, "max_change": changes},
+        info={"eps": eps, "p": p, "kappa_scale": kappa_scale, "max_change": changes},
     )

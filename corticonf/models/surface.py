@@ -162,6 +162,25 @@ def rof_on_surface(
     return SurfaceModelResult(values=_back(transfer, res.fields, values), grid=res)
 
 
+#: default CDD curvature smoothing length, in median mesh edge lengths (fsaverage5 sulc patches,
+#: reports/models.md: 0.5 beats harmonic filling at 5, 8 and 12 mm; 0 does not)
+KAPPA_SCALE_EDGES = 0.5
+
+#: grid cell size for CDD as a fraction of the automatic one (corticonf.transfer): isophote
+#: curvature is a second derivative and needs about two cells per mesh edge where the automatic
+#: grid has one or two (fsaverage5 5 mm sulc patches: 0.5 beats harmonic filling, 1.0 does not)
+CDD_CELL_FRACTION = 0.5
+
+
+def median_edge_length(V: np.ndarray, F: np.ndarray) -> float:
+    """Median length of the mesh's (unique) edges."""
+    from corticonf.surface import edges_of
+
+    edges, _ = edges_of(np.asarray(F))
+    V = np.asarray(V, dtype=np.float64)
+    return float(np.median(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
+
+
 def mesh_harmonic_fill(V: np.ndarray, F: np.ndarray, values: np.ndarray, region: np.ndarray):
     """Harmonic (Laplace) fill of ``region`` on the mesh: cotangent ``L u = 0`` on the region's
     vertices, ``u = values`` elsewhere (the baseline CDD is compared with, and its start)."""
@@ -185,6 +204,7 @@ def cdd_on_surface(
     param=None,
     atlas=None,
     transfer=None,
+    kappa_scale: float | None = None,
     **kw,
 ) -> SurfaceModelResult:
     """CDD inpainting (eq. 25-31) of a per-vertex map inside a vertex region.
@@ -196,12 +216,23 @@ def cdd_on_surface(
     evolves eq. 29 on the grids. On the mesh only the region's vertices take the grid result:
     every other vertex keeps its input value exactly.
 
+    A per-vertex map is piecewise linear on the grids: its isophotes bend at every mesh edge, and
+    those kinks, not the map's shape, would dominate the isophote curvature that drives CDD. So
+    ``kappa`` is taken from the map smoothed over ``kappa_scale`` (default: half the median edge
+    length, the scale below which the mesh says nothing about the map); the flux itself uses the
+    unsmoothed map.
+
     Parameters
     ----------
     V, F, values, param, atlas, transfer
-        As in :func:`chan_vese_on_surface`; ``values`` inside the region are ignored.
+        As in :func:`chan_vese_on_surface`; ``values`` inside the region are ignored. An atlas
+        built here has ``CDD_CELL_FRACTION`` times the automatic cell size.
     region : (n,) bool ndarray
         Vertices to inpaint.
+    kappa_scale : float, optional
+        Smoothing length for the curvature in ``g(|kappa|)`` (mesh units; see
+        :func:`corticonf.models.cdd`). ``None``: ``KAPPA_SCALE_EDGES`` x the median edge length;
+        0: the curvature of the piecewise-linear map itself.
     **kw
         Passed to :func:`corticonf.models.cdd` (``p``, ``dt``, ``eps``, ``tol``,
         ``max_num_iter``).
@@ -220,12 +251,23 @@ def cdd_on_surface(
         raise ValueError("the inpainting region is empty")
     if region.all():
         raise ValueError("the inpainting region covers every vertex: nothing to inpaint from")
-    atlas, transfer = prepare_atlas(V, F, param, atlas, transfer)
+    atlas, transfer = prepare_atlas(
+        V,
+        F,
+        param,
+        atlas,
+        transfer,
+        **({} if atlas is not None else {"cell_fraction": CDD_CELL_FRACTION}),
+    )
     if "init" in kw:
         raise ValueError("cdd_on_surface starts from the mesh harmonic fill; do not pass init")
+    if kappa_scale is None:
+        kappa_scale = KAPPA_SCALE_EDGES * median_edge_length(V, F)
     start = mesh_harmonic_fill(V, F, values, region)
     grid_region = [g > 1e-12 for g in transfer.to_grids(region.astype(np.float64))]
-    res = cdd(atlas, transfer.to_grids(start), grid_region, init="keep", **kw)
+    res = cdd(
+        atlas, transfer.to_grids(start), grid_region, init="keep", kappa_scale=kappa_scale, **kw
+    )
     res.info["harmonic_start"] = start
     filled = _back(transfer, res.fields, values)
     return SurfaceModelResult(values=np.where(region, filled, values), grid=res)
