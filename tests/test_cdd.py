@@ -168,6 +168,23 @@ def test_cdd_on_surface_and_cli(tmp_path):
     rep = json.loads((tmp_path / "o.json").read_text())
     assert rep["metrics"]["max_change_outside_region"] == 0.0
     assert rep["metrics"]["n_region_vertices"] == int(region.sum())
+    # the defaults are recorded: half the median edge length, CDD's finer grid
+    from corticonf.models.surface import CDD_CELL_FRACTION, median_edge_length
+
+    assert np.isclose(rep["parameters"]["kappa_scale_mm"], 0.5 * median_edge_length(V, F))
+    assert rep["parameters"]["cell_fraction"] == CDD_CELL_FRACTION
+    assert (
+        main(base + ["--region", str(tmp_path / "r.label.gii"), "--kappa-scale", "-1"] + out) == 2
+    )
     # an empty region passes the map through
     assert main(base + ["--region", str(tmp_path / "none.label.gii")] + out) == 0
     assert np.array_equal(load_map(tmp_path / "o.shape.gii"), values.astype(np.float32))
+
+
+def test_median_edge_length():
+    from corticonf.models.surface import median_edge_length
+
+    # unit square split along a diagonal: unique edges 1, 1, 1, 1 and sqrt(2)
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    assert median_edge_length(V, F) == 1.0
