@@ -43,9 +43,12 @@ cells. It is a diagnostic, not a Lyapunov function: it can rise while isophotes 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy import ndimage
 
 from corticonf import operators
 from corticonf.grid import ChartAtlas, ChartGrid
@@ -308,15 +311,18 @@ def cdd(
         margin = max(4, int(np.ceil(3 * max(kappa_scale / cell, KAPPA_MIN_CELLS))) + 4)
     crops = [_crop(c, r, margin) if r.any() else None for c, r in zip(charts, region, strict=True)]
     geo, smoothers = [], []
-    for cr in crops:
+    for cr, r in zip(crops, region, strict=True):
         if cr is None:
             geo.append(None)
             smoothers.append(None)
             continue
-        _, sc = cr
+        sl, sc = cr
         geo.append((operators.neighbours(sc.lam, sc), operators.neighbours(np.sqrt(sc.lam), sc)))
         if kappa_scale > 0:
-            A = operators.laplace_beltrami_matrix(sc)
+            # smooth only within reach of D (kappa is needed on D and its neighbours): a
+            # scattered region spans a whole chart, its band does not
+            band = ndimage.binary_dilation(r[sl], iterations=margin) & sc.inside
+            A = operators.laplace_beltrami_matrix(dataclasses.replace(sc, inside=band))
             # smoothing length: kappa_scale on the surface, but never under KAPPA_MIN_CELLS
             # cells, where the grid is coarse for the surface (large lam) too
             h2 = (KAPPA_MIN_CELLS * min(sc.hx, sc.hy)) ** 2 * sc.lam.ravel()
