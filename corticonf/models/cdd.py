@@ -224,17 +224,92 @@ def _implicit_step(q, weights, system, dt):
     return out.reshape(q.shape)
 
 
-def _tv(z, region, crops) -> float:
+def _tv(z, pieces) -> float:
     """``int_D |grad_M zeta|_M dS`` over the owned region cells, evaluated on the crops."""
     total = 0.0
-    for q, r, cr in zip(z, region, crops, strict=True):
-        if cr is None:
-            continue
-        sl, c = cr
-        fx, fy = operators.gradient(q[sl], c)
-        m = r[sl] & c.owned
+    for pc in pieces:
+        c = pc.chart
+        fx, fy = operators.gradient(z[pc.k][pc.sl], c)
+        m = pc.region & c.owned
         total += float(np.sum((np.sqrt(c.lam) * np.hypot(fx, fy))[m])) * c.hx * c.hy
     return total
+
+
+@dataclasses.dataclass
+class _Piece:
+    """One connected part of the region on one chart, with its crop and fixed operators."""
+
+    k: int  # chart index
+    sl: tuple  # crop of the chart
+    chart: ChartGrid  # the crop as a sub-chart
+    region: np.ndarray  # this part's region cells in the crop
+    lam_nb: tuple  # neighbour values of lam (E, W, N, S)
+    sqrt_lam_nb: tuple  # neighbour values of sqrt(lam)
+    smoother: object  # solve of the curvature-smoothing heat step, or None
+    system: tuple  # see _stencil
+
+
+def _parts(c: ChartGrid, r: np.ndarray, margin: int) -> list[np.ndarray]:
+    """The region of one chart split into parts more than ``2 margin`` cells apart (their crops
+    do not interact); a periodic chart is kept whole."""
+    if not r.any():
+        return []
+    if c.periodic:
+        return [r]
+    labels, n = ndimage.label(ndimage.binary_dilation(r, iterations=margin))
+    return [r & (labels == i) for i in range(1, n + 1)]
+
+
+def _piece(atlas: ChartAtlas, k: int, part: np.ndarray, margin: int, kappa_scale: float):
+    sl, sc = _crop(atlas.charts[k], part, margin)
+    region = part[sl]
+    smoother = None
+    if kappa_scale > 0:
+        # smooth only within reach of the part (kappa is needed on it and its neighbours)
+        band = ndimage.binary_dilation(region, iterations=margin) & sc.inside
+        A = operators.laplace_beltrami_matrix(dataclasses.replace(sc, inside=band))
+        # smoothing length: kappa_scale on the surface, but never under KAPPA_MIN_CELLS
+        # cells, where the grid is coarse for the surface (large lam) too
+        h2 = (KAPPA_MIN_CELLS * min(sc.hx, sc.hy)) ** 2 * sc.lam.ravel()
+        width2 = np.maximum(kappa_scale**2, h2)
+        heat_step = sp.identity(A.shape[0], format="csc") - sp.diags(0.5 * width2) @ A
+        smoother = spla.factorized(heat_step.tocsc())
+    return _Piece(
+        k,
+        sl,
+        sc,
+        region,
+        operators.neighbours(sc.lam, sc),
+        operators.neighbours(np.sqrt(sc.lam), sc),
+        smoother,
+        _stencil(sc, region & ~_refreshed(atlas, k)[sl]),
+    )
+
+
+def _weights(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray]:
+    """Face weights ``W_d`` (E, W, N, S) of the lagged diffusivity at the iterate ``q``."""
+    c = pc.chart
+    s = np.sqrt(c.lam)
+    qs = q if pc.smoother is None else pc.smoother(q.ravel()).reshape(q.shape)
+    gk = np.abs(operators.geodesic_curvature(qs, c, eps=eps)) ** p
+    E, W, N, S = operators.neighbours(q, c)
+    gE, gW, gN, gS = operators.neighbours(gk, c)
+    # transverse derivative on a face: mean of the two cells' central differences
+    cx = (E - W) / (2 * c.hx)
+    cy = (N - S) / (2 * c.hy)
+    cyE, cyW, _, _ = operators.neighbours(cy, c)
+    _, _, cxN, cxS = operators.neighbours(cx, c)
+    weights = []
+    for gn, ln, sn, dn, tr, h in (
+        (gE, pc.lam_nb[0], pc.sqrt_lam_nb[0], (E - q) / c.hx, 0.5 * (cy + cyE), c.hx),
+        (gW, pc.lam_nb[1], pc.sqrt_lam_nb[1], (q - W) / c.hx, 0.5 * (cy + cyW), c.hx),
+        (gN, pc.lam_nb[2], pc.sqrt_lam_nb[2], (N - q) / c.hy, 0.5 * (cx + cxN), c.hy),
+        (gS, pc.lam_nb[3], pc.sqrt_lam_nb[3], (q - S) / c.hy, 0.5 * (cx + cxS), c.hy),
+    ):
+        lam_f = 0.5 * (c.lam + ln)
+        G = np.sqrt(dn**2 + tr**2 + lam_f * eps**2)
+        weights.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (c.lam * h**2 * G))
+    return weights
 
 
 def cdd(
@@ -303,89 +378,41 @@ def cdd(
     check_positive(eps=eps)
     z = _harmonic(atlas, f, region, 10) if init == "harmonic" else [g.copy() for g in f]
 
-    # work on crops around the region; charts without region cells stay fixed
+    # work on crops around each separate part of the region (scattered vertices would
+    # otherwise make one crop the size of the chart); charts without region cells stay fixed
     margin = 4
     if kappa_scale > 0:
         # the smoothing reaches about three scales: keep the crop edge that far from D
         cell = min(float(np.sqrt(c.lam[c.inside]).min()) * min(c.hx, c.hy) for c in charts)
         margin = max(4, int(np.ceil(3 * max(kappa_scale / cell, KAPPA_MIN_CELLS))) + 4)
-    crops = [_crop(c, r, margin) if r.any() else None for c, r in zip(charts, region, strict=True)]
-    geo, smoothers = [], []
-    for cr, r in zip(crops, region, strict=True):
-        if cr is None:
-            geo.append(None)
-            smoothers.append(None)
-            continue
-        sl, sc = cr
-        geo.append((operators.neighbours(sc.lam, sc), operators.neighbours(np.sqrt(sc.lam), sc)))
-        if kappa_scale > 0:
-            # smooth only within reach of D (kappa is needed on D and its neighbours): a
-            # scattered region spans a whole chart, its band does not
-            band = ndimage.binary_dilation(r[sl], iterations=margin) & sc.inside
-            A = operators.laplace_beltrami_matrix(dataclasses.replace(sc, inside=band))
-            # smoothing length: kappa_scale on the surface, but never under KAPPA_MIN_CELLS
-            # cells, where the grid is coarse for the surface (large lam) too
-            h2 = (KAPPA_MIN_CELLS * min(sc.hx, sc.hy)) ** 2 * sc.lam.ravel()
-            width2 = np.maximum(kappa_scale**2, h2)
-            heat_step = sp.identity(A.shape[0], format="csc") - sp.diags(0.5 * width2) @ A
-            smoothers.append(spla.factorized(heat_step.tocsc()))
-        else:
-            smoothers.append(None)
-    systems = [
-        None if cr is None else _stencil(cr[1], r[cr[0]] & ~_refreshed(atlas, k)[cr[0]])
-        for k, (cr, r) in enumerate(zip(crops, region, strict=True))
+    pieces = [
+        _piece(atlas, k, part, margin, kappa_scale)
+        for k, r in enumerate(region)
+        for part in _parts(charts[k], r, margin)
     ]
     # the overlap needs refreshing only where region cells are overwritten by the exchange
     need_exchange = any((r & _refreshed(atlas, k)).any() for k, r in enumerate(region))
-    energy = [_tv(z, region, crops)]
+    energy = [_tv(z, pieces)]
     changes = []
     converged = False
     n_iter = 0
     while n_iter < max_num_iter:
-        new = []
-        for k, (zk, g0, r) in enumerate(zip(z, f, region, strict=True)):
-            if crops[k] is None:
-                new.append(zk)
-                continue
-            sl, c = crops[k]
-            lf, sf = geo[k]
-            q = zk[sl]
-            s = np.sqrt(c.lam)
-            qs = q if smoothers[k] is None else smoothers[k](q.ravel()).reshape(q.shape)
-            kappa = operators.geodesic_curvature(qs, c, eps=eps)
-            gk = np.abs(kappa) ** p
-            E, W, N, S = operators.neighbours(q, c)
-            gE, gW, gN, gS = operators.neighbours(gk, c)
-            # transverse derivative on a face: mean of the two cells' central differences
-            cx = (E - W) / (2 * c.hx)
-            cy = (N - S) / (2 * c.hy)
-            cyE, cyW, _, _ = operators.neighbours(cy, c)
-            _, _, cxN, cxS = operators.neighbours(cx, c)
-            weights = []
-            for gn, ln, sn, dn, tr, h in (
-                (gE, lf[0], sf[0], (E - q) / c.hx, 0.5 * (cy + cyE), c.hx),
-                (gW, lf[1], sf[1], (q - W) / c.hx, 0.5 * (cy + cyW), c.hx),
-                (gN, lf[2], sf[2], (N - q) / c.hy, 0.5 * (cx + cxN), c.hy),
-                (gS, lf[3], sf[3], (q - S) / c.hy, 0.5 * (cx + cxS), c.hy),
-            ):
-                lam_f = 0.5 * (c.lam + ln)
-                G = np.sqrt(dn**2 + tr**2 + lam_f * eps**2)
-                weights.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (c.lam * h**2 * G))
-            out = zk.copy()
-            out[sl] = np.where(r[sl], _implicit_step(q, weights, systems[k], dt), g0[sl])
-            new.append(out)
+        new = [zk.copy() for zk in z]
+        for pc in pieces:
+            q = z[pc.k][pc.sl]
+            step = _implicit_step(q, _weights(q, pc, p, eps), pc.system, dt)
+            new[pc.k][pc.sl] = np.where(pc.region, step, new[pc.k][pc.sl])
         if need_exchange:
             new = [
                 np.where(r, e, g) for r, e, g in zip(region, atlas.exchange(new), f, strict=True)
             ]
         change = max(
-            float(np.abs(a[cr[0]] - b[cr[0]])[r[cr[0]]].max()) if cr is not None else 0.0
-            for a, b, r, cr in zip(new, z, region, crops, strict=True)
+            float(np.abs(new[pc.k][pc.sl] - z[pc.k][pc.sl])[pc.region].max()) for pc in pieces
         )
         z = new
         n_iter += 1
         changes.append(change)
-        energy.append(_tv(z, region, crops))
+        energy.append(_tv(z, pieces))
         if change <= tol * span:
             converged = True
             break
