@@ -117,11 +117,15 @@ class ChartAtlas:
         margin = 1.0 + 2.0 * max(c.hx, c.hy)
         return c.inside & ~c.owned & (U**2 + V**2 > margin**2)
 
-    def exchange(self, fields: list[np.ndarray]) -> list[np.ndarray]:
+    def exchange(
+        self, fields: list[np.ndarray], cells: list[np.ndarray] | None = None
+    ) -> list[np.ndarray]:
         """Refresh each chart's overlap ring from the other chart (sphere); else a no-op.
 
         The ring of the north chart (``1 + 2h < |z| <= overlap``) maps by ``w = 1/z`` into the
         south chart's owned disk, and vice versa; values come by bilinear interpolation.
+        ``cells`` (one bool array per chart) restricts the refresh to those cells of the ring,
+        for a solver that only evolves a small region.
         """
         if self.kind != "sphere":
             return fields
@@ -135,9 +139,18 @@ class ChartAtlas:
             self._exchange_plan = plan
         out = [f.copy() for f in fields]
         for me, (ring, index, other) in enumerate(self._exchange_plan):
-            out[me][ring] = ndimage.map_coordinates(
-                fields[other], index, order=1, mode="nearest", prefilter=False
-            )
+            if cells is None:
+                out[me][ring] = ndimage.map_coordinates(
+                    fields[other], index, order=1, mode="nearest", prefilter=False
+                )
+                continue
+            chosen = np.asarray(cells[me], dtype=bool)[ring]
+            if chosen.any():
+                values = out[me][ring]
+                values[chosen] = ndimage.map_coordinates(
+                    fields[other], index[:, chosen], order=1, mode="nearest", prefilter=False
+                )
+                out[me][ring] = values
         return out
 
     def integrate(self, fields: list[np.ndarray]) -> float:

@@ -185,13 +185,16 @@ def _stencil(c: ChartGrid, unknown: np.ndarray):
     return cells, nbs, position
 
 
-def _implicit_step(q, weights, system, dt):
+def _implicit_step(q, lam, conductances, system, dt):
     """One lagged-diffusivity step ``(I - dt A(q)) q_new = q`` for the unknown cells, with the
     diffusivity frozen at ``q`` and every other cell as Dirichlet data.
 
-    ``I - dt A`` is a diagonally dominant M-matrix, so the step obeys the maximum principle
-    for any ``dt``; unlike a pointwise (Jacobi) update it moves information across the whole
-    region in one step, which is what lets the slow connecting part of CDD converge.
+    ``A = (1/lam) div(K grad)`` with face conductances ``K`` (:func:`_weights`), so multiplied by
+    ``lam`` the step is the symmetric positive-definite system
+    ``(lam + dt sum K) q_new_i - dt sum K q_new_j = lam q_i``. It is a
+    diagonally dominant M-matrix, so every step obeys the maximum principle for any ``dt``;
+    unlike a pointwise (Jacobi) update it moves information across the whole region in one
+    step, which is what lets the slow connecting part of CDD converge.
     """
     cells, nbs, position = system
     flat = q.ravel()
@@ -199,28 +202,30 @@ def _implicit_step(q, weights, system, dt):
     if cells.size == 0:
         return out.reshape(q.shape)
     n = cells.size
-    diag = np.ones(n)
-    rhs = flat[cells].copy()
+    lam_cells = lam.ravel()[cells]
+    diag = lam_cells.copy()
+    rhs = lam_cells * flat[cells]
     rows, cols, vals = [], [], []
-    for nb, w in zip(nbs, weights, strict=True):
-        wc = dt * w.ravel()[cells]
+    for nb, k in zip(nbs, conductances, strict=True):
+        kc = dt * k.ravel()[cells]
         real = nb != cells  # a ghost (Neumann) neighbour carries no flux
-        wc = np.where(real, wc, 0.0)
-        diag += wc
+        kc = np.where(real, kc, 0.0)
+        diag += kc
         pos = position[nb]
         free = real & (pos >= 0)
         rows.append(np.flatnonzero(free))
         cols.append(pos[free])
-        vals.append(-wc[free])
+        vals.append(-kc[free])
         fixed = real & (pos < 0)
-        rhs[fixed] += wc[fixed] * flat[nb[fixed]]
+        rhs[fixed] += kc[fixed] * flat[nb[fixed]]
     rows.append(np.arange(n))
     cols.append(np.arange(n))
     vals.append(diag)
-    A = sp.csc_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-    )
-    out[cells] = spla.spsolve(A, rhs)
+    A = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), (n, n))
+    # SuperLU with a minimum-degree ordering of the symmetric pattern: per step (a new matrix
+    # each time) it is faster here than cholespy's analyse + factor or Jacobi-CG
+    lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    out[cells] = lu.solve(rhs)
     return out.reshape(q.shape)
 
 
@@ -287,7 +292,7 @@ def _piece(atlas: ChartAtlas, k: int, part: np.ndarray, margin: int, kappa_scale
 
 
 def _weights(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray]:
-    """Face weights ``W_d`` (E, W, N, S) of the lagged diffusivity at the iterate ``q``."""
+    """Face conductances ``K_d = W_d lam`` (E, W, N, S) of the lagged diffusivity at ``q``."""
     c = pc.chart
     s = np.sqrt(c.lam)
     qs = q if pc.smoother is None else pc.smoother(q.ravel()).reshape(q.shape)
@@ -308,7 +313,8 @@ def _weights(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray
     ):
         lam_f = 0.5 * (c.lam + ln)
         G = np.sqrt(dn**2 + tr**2 + lam_f * eps**2)
-        weights.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (c.lam * h**2 * G))
+        # face conductance, the same bits from both sides of the face (symmetric system)
+        weights.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (h**2 * G))
     return weights
 
 
@@ -400,11 +406,12 @@ def cdd(
         new = [zk.copy() for zk in z]
         for pc in pieces:
             q = z[pc.k][pc.sl]
-            step = _implicit_step(q, _weights(q, pc, p, eps), pc.system, dt)
+            step = _implicit_step(q, pc.chart.lam, _weights(q, pc, p, eps), pc.system, dt)
             new[pc.k][pc.sl] = np.where(pc.region, step, new[pc.k][pc.sl])
         if need_exchange:
             new = [
-                np.where(r, e, g) for r, e, g in zip(region, atlas.exchange(new), f, strict=True)
+                np.where(r, e, g)
+                for r, e, g in zip(region, atlas.exchange(new, cells=region), f, strict=True)
             ]
         change = max(
             float(np.abs(new[pc.k][pc.sl] - z[pc.k][pc.sl])[pc.region].max()) for pc in pieces
