@@ -118,7 +118,7 @@ def run(args) -> None:
             "GeneratedBy": {"Name": "corticonf inpaint", "Version": __version__},
             "parameters": {
                 "model": "CDD on conformal charts (Lui, Wang & Chan 2005, eq. 25-31), "
-                "lagged-diffusivity semi-implicit scheme from the mesh harmonic fill, "
+                "linearly implicit lagged-diffusivity steps from the mesh harmonic fill, "
                 "isophote curvature of the map smoothed over kappa_scale_mm",
                 "p": args.p,
                 "dt": args.dt,

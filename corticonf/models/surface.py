@@ -163,12 +163,14 @@ def rof_on_surface(
 
 
 #: default CDD curvature smoothing length, in median mesh edge lengths (fsaverage5 sulc patches,
-#: reports/models.md: 0.5 beats harmonic filling at 5, 8 and 12 mm; 0 does not)
+#: reports/models.md: with 0.5 the mean RMSE is below harmonic filling's at 5, 8 and 12 mm on
+#: both hemispheres; with 0 it is above)
 KAPPA_SCALE_EDGES = 0.5
 
 #: grid cell size for CDD as a fraction of the automatic one (corticonf.transfer): isophote
 #: curvature is a second derivative and needs about two cells per mesh edge where the automatic
-#: grid has one or two (fsaverage5 5 mm sulc patches: 0.5 beats harmonic filling, 1.0 does not)
+#: grid has one or two (lh fsaverage5, 20 sulc patches of 5 mm: mean RMSE 0.118 with 0.5, 0.126
+#: with 1.0, harmonic filling 0.125)
 CDD_CELL_FRACTION = 0.5
 
 
