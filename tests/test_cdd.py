@@ -179,6 +179,8 @@ def test_cdd_on_surface_and_cli(tmp_path):
     # an empty region passes the map through
     assert main(base + ["--region", str(tmp_path / "none.label.gii")] + out) == 0
     assert np.array_equal(load_map(tmp_path / "o.shape.gii"), values.astype(np.float32))
+    rep = json.loads((tmp_path / "o.json").read_text())
+    assert np.isclose(rep["parameters"]["kappa_scale_mm"], 0.5 * median_edge_length(V, F))
 
 
 def test_median_edge_length():

@@ -53,6 +53,7 @@ def run(args) -> None:
     from corticonf.cli._models import build, grid_summary, load_model_inputs
     from corticonf.io import guess_hemi, load_mask, save_map, write_json
     from corticonf.models import cdd_on_surface
+    from corticonf.models.surface import KAPPA_SCALE_EDGES, median_edge_length
 
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
@@ -67,6 +68,8 @@ def run(args) -> None:
     metrics = {"n_region_vertices": int(region.sum())}
     energy: list[float] = []
     kappa_scale = args.kappa_scale
+    if kappa_scale is None:
+        kappa_scale = KAPPA_SCALE_EDGES * median_edge_length(surface.vertices, surface.faces)
     start = time.perf_counter()
     if not region.any():
         # nothing untrusted: the map passes through unchanged (a valid, common case)
@@ -87,10 +90,9 @@ def run(args) -> None:
             dt=args.dt,
             tol=args.tol,
             max_num_iter=args.max_num_iter,
-            kappa_scale=args.kappa_scale,
+            kappa_scale=kappa_scale,
         )
         out_clean = res.values
-        kappa_scale = res.grid.info["kappa_scale"]
         energy = res.grid.energy
         harm = res.grid.info["harmonic_start"]
         metrics.update(
