@@ -189,10 +189,10 @@ def _implicit_step(q, lam, conductances, system, dt):
     """One lagged-diffusivity step ``(I - dt A(q)) q_new = q`` for the unknown cells, with the
     diffusivity frozen at ``q`` and every other cell as Dirichlet data.
 
-    ``A = (1/lam) div(K grad)`` with face conductances ``K`` (:func:`_weights`), so multiplied by
-    ``lam`` the step is the symmetric positive-definite system
-    ``(lam + dt sum K) q_new_i - dt sum K q_new_j = lam q_i``. It is a
-    diagonally dominant M-matrix, so every step obeys the maximum principle for any ``dt``;
+    ``A = (1/lam) div(K grad)`` with face conductances ``K`` (:func:`_conductances`), so
+    multiplied by ``lam`` the step is the symmetric positive-definite system
+    ``(lam + dt sum K) q_new_i - dt sum K q_new_j = lam q_i``. It is a diagonally dominant
+    M-matrix, so every step obeys the maximum principle for any ``dt``;
     unlike a pointwise (Jacobi) update it moves information across the whole region in one
     step, which is what lets the slow connecting part of CDD converge.
     """
@@ -291,7 +291,7 @@ def _piece(atlas: ChartAtlas, k: int, part: np.ndarray, margin: int, kappa_scale
     )
 
 
-def _weights(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray]:
+def _conductances(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray]:
     """Face conductances ``K_d = W_d lam`` (E, W, N, S) of the lagged diffusivity at ``q``."""
     c = pc.chart
     s = np.sqrt(c.lam)
@@ -304,7 +304,7 @@ def _weights(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray
     cy = (N - S) / (2 * c.hy)
     cyE, cyW, _, _ = operators.neighbours(cy, c)
     _, _, cxN, cxS = operators.neighbours(cx, c)
-    weights = []
+    out = []
     for gn, ln, sn, dn, tr, h in (
         (gE, pc.lam_nb[0], pc.sqrt_lam_nb[0], (E - q) / c.hx, 0.5 * (cy + cyE), c.hx),
         (gW, pc.lam_nb[1], pc.sqrt_lam_nb[1], (q - W) / c.hx, 0.5 * (cy + cyW), c.hx),
@@ -314,8 +314,8 @@ def _weights(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray
         lam_f = 0.5 * (c.lam + ln)
         G = np.sqrt(dn**2 + tr**2 + lam_f * eps**2)
         # face conductance, the same bits from both sides of the face (symmetric system)
-        weights.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (h**2 * G))
-    return weights
+        out.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (h**2 * G))
+    return out
 
 
 def cdd(
@@ -357,8 +357,8 @@ def cdd(
     kappa_scale : float, optional
         Length (surface units) over which ``zeta`` is smoothed before the isophote curvature in
         ``g(|kappa|)`` is taken: one implicit heat step ``(I - s^2/2 Delta_M) zeta_s = zeta``
-        (the Catte-Lions-Morel-Coll regularisation of a nonlinear diffusivity). 0 (default):
-        ``kappa`` of ``zeta`` itself.
+        (the Catte-Lions-Morel-Coll regularisation of a nonlinear diffusivity), with a width
+        of at least ``KAPPA_MIN_CELLS`` cells. 0 (default): ``kappa`` of ``zeta`` itself.
 
     Returns
     -------
@@ -406,7 +406,7 @@ def cdd(
         new = [zk.copy() for zk in z]
         for pc in pieces:
             q = z[pc.k][pc.sl]
-            step = _implicit_step(q, pc.chart.lam, _weights(q, pc, p, eps), pc.system, dt)
+            step = _implicit_step(q, pc.chart.lam, _conductances(q, pc, p, eps), pc.system, dt)
             new[pc.k][pc.sl] = np.where(pc.region, step, new[pc.k][pc.sl])
         if need_exchange:
             new = [
