@@ -152,6 +152,18 @@ def test_cdd_on_surface_and_cli(tmp_path):
     assert np.array_equal(h[~region], values[~region])
     with pytest.raises(ValueError, match="empty"):
         cdd_on_surface(V, F, values, np.zeros_like(region))
+    # isolated vertices (no region neighbour) keep the harmonic fill; CDD runs on the rest
+    isolated = np.zeros_like(region)
+    isolated[[0, np.argmin(V[:, 0])]] = True
+    ri = cdd_on_surface(V, F, values, isolated, max_num_iter=50)
+    np.testing.assert_array_equal(ri.values, mesh_harmonic_fill(V, F, values, isolated))
+    assert ri.grid.n_iter == 0 and ri.grid.info["n_cdd_vertices"] == 0
+    both = region | isolated
+    rb = cdd_on_surface(V, F, values, both, max_num_iter=50)
+    hb = mesh_harmonic_fill(V, F, values, both)
+    assert rb.grid.info["n_cdd_vertices"] == int(region.sum())
+    np.testing.assert_array_equal(rb.values[isolated], hb[isolated])
+    assert not np.allclose(rb.values[region], hb[region])
 
     surf = tmp_path / "s.surf.gii"
     save_surface(surf, Surface(V, F))

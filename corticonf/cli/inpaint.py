@@ -97,6 +97,7 @@ def run(args) -> None:
         harm = res.grid.info["harmonic_start"]
         metrics.update(
             {
+                "n_cdd_vertices": res.grid.info["n_cdd_vertices"],
                 "iterations": res.grid.n_iter,
                 "converged": res.grid.converged,
                 "max_change_outside_region": float(

@@ -207,6 +207,7 @@ def cdd_on_surface(
     atlas=None,
     transfer=None,
     kappa_scale: float | None = None,
+    harmonic_isolated: bool = True,
     **kw,
 ) -> SurfaceModelResult:
     """CDD inpainting (eq. 25-31) of a per-vertex map inside a vertex region.
@@ -224,6 +225,10 @@ def cdd_on_surface(
     length, the scale below which the mesh says nothing about the map); the flux itself uses the
     unsmoothed map.
 
+    A region vertex with no region neighbour (an isolated spike, the common case of the
+    workflow's untrusted vertices) leaves a hole with no isophotes to join; it keeps the
+    harmonic fill, which is the better interpolant there (``reports/cdd_scattered.md``).
+
     Parameters
     ----------
     V, F, values, param, atlas, transfer
@@ -235,6 +240,8 @@ def cdd_on_surface(
         Smoothing length for the curvature in ``g(|kappa|)`` (mesh units; see
         :func:`corticonf.models.cdd`). ``None``: ``KAPPA_SCALE_EDGES`` x the median edge length;
         0: the curvature of the piecewise-linear map itself.
+    harmonic_isolated : bool, optional
+        Fill isolated region vertices harmonically and run CDD on the rest only (default).
     **kw
         Passed to :func:`corticonf.models.cdd` (``p``, ``dt``, ``eps``, ``tol``,
         ``max_num_iter``).
@@ -266,10 +273,26 @@ def cdd_on_surface(
     if kappa_scale is None:
         kappa_scale = KAPPA_SCALE_EDGES * median_edge_length(V, F)
     start = mesh_harmonic_fill(V, F, values, region)
-    grid_region = [g > 1e-12 for g in transfer.to_grids(region.astype(np.float64))]
+    evolve = region
+    if harmonic_isolated:
+        from corticonf.meshops import vertex_adjacency
+
+        region_neighbours = vertex_adjacency(np.asarray(F), len(values)) @ region.astype(float)
+        evolve = region & (region_neighbours > 0)
+    if not evolve.any():
+        grid = ModelResult(
+            fields=transfer.to_grids(start),
+            energy=[],
+            n_iter=0,
+            converged=True,
+            info={"kappa_scale": kappa_scale, "harmonic_start": start, "n_cdd_vertices": 0},
+        )
+        return SurfaceModelResult(values=start, grid=grid)
+    grid_region = [g > 1e-12 for g in transfer.to_grids(evolve.astype(np.float64))]
     res = cdd(
         atlas, transfer.to_grids(start), grid_region, init="keep", kappa_scale=kappa_scale, **kw
     )
     res.info["harmonic_start"] = start
+    res.info["n_cdd_vertices"] = int(evolve.sum())
     filled = _back(transfer, res.fields, values)
-    return SurfaceModelResult(values=np.where(region, filled, values), grid=res)
+    return SurfaceModelResult(values=np.where(evolve, filled, start), grid=res)
