@@ -43,17 +43,32 @@ def main() -> None:
     rng = np.random.default_rng(0)
     region = np.zeros(len(V), dtype=bool)
     region[rng.choice(len(V), args.vertices, replace=False)] = True
-    t0 = time.perf_counter()
-    atlas, transfer = build_atlas(V, F, param, cell_fraction=CDD_CELL_FRACTION)
-    res = cdd_on_surface(
-        V, F, sulc, region, atlas=atlas, transfer=transfer, p=1.0, dt=5.0, max_num_iter=300
-    )
-    seconds = time.perf_counter() - t0
     harmonic = mesh_harmonic_fill(V, F, sulc, region)
 
     def rmse(x):
         return float(np.sqrt(np.mean((x - sulc)[region] ** 2)))
 
+    rows = []
+    for label, isolated in (("CDD everywhere", False), ("default: isolated -> harmonic", True)):
+        t0 = time.perf_counter()
+        atlas, transfer = build_atlas(V, F, param, cell_fraction=CDD_CELL_FRACTION)
+        res = cdd_on_surface(
+            V,
+            F,
+            sulc,
+            region,
+            atlas=atlas,
+            transfer=transfer,
+            harmonic_isolated=isolated,
+            p=1.0,
+            dt=5.0,
+            max_num_iter=300,
+        )
+        seconds = time.perf_counter() - t0
+        rows.append(
+            f"| {label} | {args.vertices} random isolated vertices (seed 0) | "
+            f"{rmse(harmonic):.4f} | {rmse(res.values):.4f} | {res.grid.n_iter} | {seconds:.1f} |"
+        )
     text = [
         "# CDD on scattered single vertices",
         "",
@@ -62,14 +77,16 @@ def main() -> None:
         f"Machine: {platform.platform()}, Python {platform.python_version()}, "
         f"{os.cpu_count()} CPUs, load average at the end {os.getloadavg()[0]:.2f}.",
         "",
-        "| surface | map | region | RMSE harmonic (mesh) | RMSE CDD | CDD iterations | "
-        "CDD seconds (with its atlas) |",
-        "|---|---|---|---|---|---|---|",
-        f"| fsaverage5 lh white | sulc | {args.vertices} random isolated vertices (seed 0) | "
-        f"{rmse(harmonic):.4f} | {rmse(res.values):.4f} | {res.grid.n_iter} | {seconds:.1f} |",
+        "fsaverage5 lh white, sulc map.",
+        "",
+        "| cdd_on_surface | region | RMSE harmonic (mesh) | RMSE cdd_on_surface | CDD "
+        "iterations | seconds (with its atlas) |",
+        "|---|---|---|---|---|---|",
+        *rows,
         "",
         "A one-vertex hole has no isophotes to join: there the harmonic fill is the better "
-        "interpolant, and CDD's per-part overhead dominates its cost.",
+        "interpolant, and CDD's per-part overhead dominates its cost; so `cdd_on_surface` (and "
+        "`corticonf inpaint`) keep the harmonic fill at isolated vertices by default.",
         "",
     ]
     Path(args.out).write_text("\n".join(text))
