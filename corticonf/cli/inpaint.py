@@ -53,7 +53,7 @@ def run(args) -> None:
     from corticonf.cli._models import build, grid_summary, load_model_inputs
     from corticonf.io import guess_hemi, load_mask, save_map, write_json
     from corticonf.models import cdd_on_surface
-    from corticonf.models.surface import KAPPA_SCALE_EDGES, median_edge_length
+    from corticonf.models.surface import default_kappa_scale
 
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
@@ -69,7 +69,7 @@ def run(args) -> None:
     energy: list[float] = []
     kappa_scale = args.kappa_scale
     if kappa_scale is None:
-        kappa_scale = KAPPA_SCALE_EDGES * median_edge_length(surface.vertices, surface.faces)
+        kappa_scale = default_kappa_scale(surface.vertices, surface.faces)
     start = time.perf_counter()
     if not region.any():
         # nothing untrusted: the map passes through unchanged (a valid, common case)

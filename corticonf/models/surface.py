@@ -183,6 +183,11 @@ def median_edge_length(V: np.ndarray, F: np.ndarray) -> float:
     return float(np.median(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
 
 
+def default_kappa_scale(V: np.ndarray, F: np.ndarray) -> float:
+    """CDD's default curvature smoothing length: ``KAPPA_SCALE_EDGES`` median edge lengths."""
+    return KAPPA_SCALE_EDGES * median_edge_length(V, F)
+
+
 def mesh_harmonic_fill(V: np.ndarray, F: np.ndarray, values: np.ndarray, region: np.ndarray):
     """Harmonic (Laplace) fill of ``region`` on the mesh: cotangent ``L u = 0`` on the region's
     vertices, ``u = values`` elsewhere (the baseline CDD is compared with, and its start)."""
@@ -271,7 +276,7 @@ def cdd_on_surface(
     if "init" in kw:
         raise ValueError("cdd_on_surface starts from the mesh harmonic fill; do not pass init")
     if kappa_scale is None:
-        kappa_scale = KAPPA_SCALE_EDGES * median_edge_length(V, F)
+        kappa_scale = default_kappa_scale(V, F)
     start = mesh_harmonic_fill(V, F, values, region)
     evolve = region
     if harmonic_isolated:
