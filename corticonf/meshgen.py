@@ -1,0 +1,183 @@
+"""Meshes for validation at native resolution: irregular spheres and native-like cortex.
+
+Everything here is built in code or read from an installed package (no download), so tests and
+benchmarks can use it on a machine without network:
+
+- :func:`jittered_icosphere`, :func:`uv_sphere`, :func:`marching_cubes_sphere`: a *round* unit
+  sphere meshed irregularly (moved vertices, thin pole triangles, marching-cubes slivers). Every
+  vertex lies exactly on the unit sphere, so a conformal map onto the sphere must be a rotation
+  (up to a Moebius map, which area balancing removes) and the chart factor is the stereographic
+  ``4 / (1 + |z|^2)^2``: an exact answer on irregular triangles.
+- :func:`loop_fsaverage5`: the bundled fsaverage5 white surface refined by Loop subdivision (a
+  smooth surface at the vertex count of a native subject, 163,842 after two levels), with its
+  FreeSurfer maps carried along by the same (linear) subdivision.
+- :func:`tvb_cortex`: the native-resolution cortical hemisphere that the PyPI package
+  ``tvb-data`` ships (131,342 vertices, a third of the faces obtuse; anisotropically scaled
+  coordinates, so use it for mesh quality and speed, not for curvature in mm).
+- :func:`voxelised_cortex`: fsaverage5 white voxelised at ``pitch`` mm, re-meshed by marching
+  cubes and lightly smoothed: the staircase-and-sliver triangles of volume-based pipelines.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = [
+    "jittered_icosphere",
+    "loop_fsaverage5",
+    "marching_cubes_sphere",
+    "tvb_cortex",
+    "uv_sphere",
+    "voxelised_cortex",
+]
+
+
+def _largest_component(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    mesh = trimesh.Trimesh(V, F, process=True)
+    parts = mesh.split(only_watertight=False)
+    if len(parts) > 1:
+        mesh = max(parts, key=lambda m: len(m.faces))
+    mesh.fix_normals()
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def jittered_icosphere(
+    subdivisions: int = 4, jitter: float = 0.1, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unit icosphere whose vertices moved tangentially by up to ``jitter`` times the mean edge
+    length (uniformly random direction and size), then projected back onto the sphere."""
+    import trimesh
+
+    if not 0 <= jitter < 0.5:
+        raise ValueError(f"jitter must be in [0, 0.5) (a fraction of an edge), got {jitter}")
+    s = trimesh.creation.icosphere(subdivisions=subdivisions)
+    V = np.asarray(s.vertices, dtype=np.float64)
+    F = np.asarray(s.faces, dtype=np.int64)
+    edge = float(np.mean(s.edges_unique_length))
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=V.shape)
+    d -= np.einsum("ij,ij->i", d, V)[:, None] * V
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    V = V + d * (jitter * edge * rng.uniform(size=(len(V), 1)))
+    return V / np.linalg.norm(V, axis=1, keepdims=True), F
+
+
+def uv_sphere(n_lat: int = 48, n_lon: int = 96) -> tuple[np.ndarray, np.ndarray]:
+    """Unit sphere as latitude rings (``n_lat - 1`` rings of ``n_lon`` vertices) and two poles:
+    long thin triangles near the poles, near-right ones at the equator (a "UV sphere")."""
+    if n_lat < 3 or n_lon < 3:
+        raise ValueError(f"need n_lat >= 3 and n_lon >= 3, got {n_lat}, {n_lon}")
+    theta = np.pi * np.arange(1, n_lat) / n_lat
+    phi = 2.0 * np.pi * np.arange(n_lon) / n_lon
+    T, P = np.meshgrid(theta, phi, indexing="ij")
+    ring = np.column_stack([(np.sin(T) * np.cos(P)).ravel(), (np.sin(T) * np.sin(P)).ravel(),
+                            np.cos(T).ravel()])
+    V = np.vstack([[0.0, 0.0, 1.0], ring, [0.0, 0.0, -1.0]])
+    south = len(V) - 1
+
+    def idx(i, j):
+        return 1 + i * n_lon + (j % n_lon)
+
+    faces = []
+    j = np.arange(n_lon)
+    faces.append(np.column_stack([np.zeros(n_lon, int), idx(0, j), idx(0, j + 1)]))
+    for i in range(n_lat - 2):
+        a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+        faces.append(np.column_stack([a, b, c]))
+        faces.append(np.column_stack([a, c, d]))
+    last = n_lat - 2
+    faces.append(np.column_stack([np.full(n_lon, south), idx(last, j + 1), idx(last, j)]))
+    F = np.vstack(faces).astype(np.int64)
+    return V, F
+
+
+def marching_cubes_sphere(cells_per_radius: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Unit sphere from marching cubes of its distance field on a grid with
+    ``cells_per_radius`` voxels per radius (slivers and valence-3..9 vertices), vertices
+    projected onto the sphere."""
+    from skimage.measure import marching_cubes
+
+    if cells_per_radius < 4:
+        raise ValueError(f"cells_per_radius must be >= 4, got {cells_per_radius}")
+    h = 1.0 / cells_per_radius
+    # an offset grid, so no vertex falls exactly on a grid point of symmetry
+    x = np.arange(-1.3, 1.3 + h, h) + 0.37 * h
+    X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
+    verts, faces, _, _ = marching_cubes(np.sqrt(X**2 + Y**2 + Z**2) - 1.0, 0.0,
+                                        spacing=(h, h, h))
+    V = verts + x[0]
+    V, F = _largest_component(V, faces)
+    return V / np.linalg.norm(V, axis=1, keepdims=True), F
+
+
+def loop_fsaverage5(hemi: str = "lh", levels: int = 2) -> dict:
+    """fsaverage5 white refined by ``levels`` Loop subdivisions (10,242 -> 40,962 -> 163,842
+    vertices), with ``curv``, ``sulc`` and ``thickness`` subdivided by the same linear rule.
+
+    Returns ``{"white": (V, F), "curv": ..., "sulc": ..., "thickness": ...}``.
+    """
+    import trimesh
+
+    from corticonf.sample import fsaverage5
+
+    if hemi not in ("lh", "rh"):
+        raise ValueError(f"hemi must be 'lh' or 'rh', got {hemi!r}")
+    data = fsaverage5()[hemi]
+    V, F = data["white"]
+    out = {}
+    if levels == 0:
+        out["white"] = (V, F)
+        out.update({k: data[k] for k in ("curv", "sulc", "thickness")})
+        return out
+    V2, F2 = trimesh.remesh.subdivide_loop(V, F, iterations=levels)
+    # Loop weights depend only on connectivity: subdividing the maps as if they were
+    # coordinates gives the values of the same limit-surface rule, in the same vertex order
+    maps = np.column_stack([data["curv"], data["sulc"], data["thickness"]])
+    M2, F3 = trimesh.remesh.subdivide_loop(maps, F, iterations=levels)
+    if not np.array_equal(F2, F3):  # pragma: no cover - guards a change in trimesh
+        raise RuntimeError("trimesh's Loop subdivision gave different faces for the maps")
+    out["white"] = (np.asarray(V2, dtype=np.float64), np.asarray(F2, dtype=np.int64))
+    out["curv"], out["sulc"], out["thickness"] = (np.asarray(M2[:, k]) for k in range(3))
+    return out
+
+
+def tvb_cortex() -> tuple[np.ndarray, np.ndarray]:
+    """The native cortical mesh of ``tvb-data`` (``tvb_data/gifti/sample.cortex.gii``)."""
+    try:
+        import tvb_data
+    except ImportError as exc:
+        raise ImportError(
+            "tvb_cortex needs the PyPI package tvb-data (pip install 'corticonf[test]')"
+        ) from exc
+    import nibabel as nib
+
+    path = os.path.join(os.path.dirname(tvb_data.__file__), "gifti", "sample.cortex.gii")
+    img = nib.load(path)
+    V = np.asarray(img.darrays[0].data, dtype=np.float64)
+    F = np.asarray(img.darrays[1].data, dtype=np.int64)
+    return V, F
+
+
+def voxelised_cortex(
+    hemi: str = "lh", pitch: float = 1.0, smoothing_iterations: int = 10
+) -> tuple[np.ndarray, np.ndarray]:
+    """fsaverage5 white filled on a ``pitch``-mm voxel grid, marching cubes, Taubin smoothing;
+    the largest component, outward oriented. May have handles where folds touch: check the
+    genus before using it as a sphere-type surface."""
+    import trimesh
+    from skimage.measure import marching_cubes
+
+    from corticonf.sample import fsaverage5
+
+    V, F = fsaverage5()[hemi]["white"]
+    vox = trimesh.Trimesh(V, F, process=False).voxelized(pitch).fill()
+    grid = np.pad(vox.matrix.astype(np.float32), 2)
+    verts, faces, _, _ = marching_cubes(grid, 0.5)
+    verts = (verts - 2) * pitch + vox.translation
+    mesh = trimesh.Trimesh(verts, faces, process=True)
+    trimesh.smoothing.filter_taubin(mesh, iterations=smoothing_iterations)
+    return _largest_component(np.asarray(mesh.vertices), np.asarray(mesh.faces))
