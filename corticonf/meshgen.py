@@ -74,8 +74,9 @@ def uv_sphere(n_lat: int = 48, n_lon: int = 96) -> tuple[np.ndarray, np.ndarray]
     theta = np.pi * np.arange(1, n_lat) / n_lat
     phi = 2.0 * np.pi * np.arange(n_lon) / n_lon
     T, P = np.meshgrid(theta, phi, indexing="ij")
-    ring = np.column_stack([(np.sin(T) * np.cos(P)).ravel(), (np.sin(T) * np.sin(P)).ravel(),
-                            np.cos(T).ravel()])
+    ring = np.column_stack(
+        [(np.sin(T) * np.cos(P)).ravel(), (np.sin(T) * np.sin(P)).ravel(), np.cos(T).ravel()]
+    )
     V = np.vstack([[0.0, 0.0, 1.0], ring, [0.0, 0.0, -1.0]])
     south = len(V) - 1
 
@@ -107,8 +108,7 @@ def marching_cubes_sphere(cells_per_radius: int = 20) -> tuple[np.ndarray, np.nd
     # an offset grid, so no vertex falls exactly on a grid point of symmetry
     x = np.arange(-1.3, 1.3 + h, h) + 0.37 * h
     X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
-    verts, faces, _, _ = marching_cubes(np.sqrt(X**2 + Y**2 + Z**2) - 1.0, 0.0,
-                                        spacing=(h, h, h))
+    verts, faces, _, _ = marching_cubes(np.sqrt(X**2 + Y**2 + Z**2) - 1.0, 0.0, spacing=(h, h, h))
     V = verts + x[0]
     V, F = _largest_component(V, faces)
     return V / np.linalg.norm(V, axis=1, keepdims=True), F
