@@ -80,10 +80,13 @@ def dirichlet_solve(
     fixed: np.ndarray,
     values: np.ndarray,
     iterative_above: int = ITERATIVE_ABOVE,
+    source: np.ndarray | None = None,
 ) -> np.ndarray:
     """Harmonic extension: ``L x = 0`` on free vertices, ``x = values`` on ``fixed``.
 
     ``values`` is (k,) or (k, d), real or complex; the result has the same trailing shape.
+    ``source`` (n,) or (n, d), optional: solve the Poisson problem ``(L x)_i = source_i`` on
+    the free vertices instead (entries at fixed vertices are ignored).
     Systems with more than ``iterative_above`` free vertices are solved by :func:`amg_solve`
     (falling back to the factorisation if it does not converge).
     """
@@ -92,12 +95,21 @@ def dirichlet_solve(
     is_fixed[fixed] = True
     free = np.flatnonzero(~is_fixed)
     values = np.asarray(values)
-    cplx = np.iscomplexobj(values)
-    vals = np.column_stack([values.real, values.imag]) if cplx else values.reshape(len(fixed), -1)
+    cplx = np.iscomplexobj(values) or np.iscomplexobj(source)
+    if cplx:
+        values = values.astype(np.complex128)
+        vals = np.column_stack([values.real, values.imag])
+    else:
+        vals = values.reshape(len(fixed), -1)
     L = L.tocsr()
-    Lff = L[free][:, free]
-    Lfb = L[free][:, fixed]
+    Lf = L[free]
+    Lff = Lf[:, free]
+    Lfb = Lf[:, fixed]
     rhs = -(Lfb @ vals)
+    if source is not None:
+        src = np.asarray(source)[free]
+        src = np.column_stack([src.real, src.imag]) if cplx else src.reshape(len(free), -1)
+        rhs = rhs + src
     x_free = amg_solve(Lff, rhs) if len(free) > iterative_above else None
     if x_free is None:
         x_free = SPDSolver(Lff).solve(rhs)

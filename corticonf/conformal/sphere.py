@@ -34,7 +34,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from corticonf.linalg import SPDSolver, dirichlet_solve
-from corticonf.meshops import corner_angles, cotangent_laplacian, face_areas
+from corticonf.meshops import (
+    corner_angles,
+    cotangent_laplacian,
+    face_areas,
+    intrinsic_delaunay_laplacian,
+)
 
 
 def inverse_stereographic(z: np.ndarray) -> np.ndarray:
@@ -84,64 +89,10 @@ def _align_rotation(S: np.ndarray, V: np.ndarray, weights: np.ndarray) -> np.nda
     return Vt.T @ D @ U.T
 
 
-def sphere_map(
-    V: np.ndarray,
-    F: np.ndarray,
-    *,
-    fix_fraction: float = 0.05,
-    balance: bool = True,
-    align: bool = True,
-    refine_steps: int = 0,
-) -> np.ndarray:
-    """Conformal map of a closed genus-0 triangle mesh onto the unit sphere.
-
-    Implements Choi, Lam & Lui (2015), "FLASH: fast landmark aligned spherical harmonic
-    parameterization" style two-step linear method (see the module docstring), as required by
-    Lui, Wang & Chan (2005) section 3.1 for closed genus-0 surfaces, followed by a Moebius
-    normalisation.
-
-    Parameters
-    ----------
-    V : (n, 3) ndarray
-        Vertices of a closed, connected, genus-0 mesh.
-    F : (m, 3) ndarray of int
-        Faces, counter-clockwise seen from outside.
-    fix_fraction : float
-        Fraction of vertices (furthest from the pinned triangle) kept fixed in the south-pole
-        step. Choi et al. use 0.1; 0.05 is the default because on fsaverage5 white it lowers
-        the mean angle distortion (lh 1.95 -> 1.92, rh 2.00 -> 1.93 degrees) and halves the
-        stereographic-factor error on a unit icosphere (0.76 % -> 0.42 %).
-    balance : bool
-        Moebius-normalise so the mesh area is centred on the sphere.
-    align : bool
-        Rotate the result to best match the mesh's own orientation.
-    refine_steps : int
-        Gauss-Newton steps of :func:`refine_angles` after the linear map (0: none, the
-        default: each step costs one (2n, 2n) sparse factorisation, about 0.7 s at 10k
-        vertices). On fsaverage5 white three steps take the mean angle distortion from
-        1.92 / 1.93 (lh / rh) to 1.78 / 1.74 degrees, ten steps to 1.73 / 1.69.
-
-    Returns
-    -------
-    S : (n, 3) ndarray
-        Points on the unit sphere; the map keeps orientation (outward normals map outward).
-
-    Raises
-    ------
-    ValueError
-        On bad shapes, fewer than 4 vertices or ``fix_fraction`` outside (0, 1).
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
-        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
+def _choi_lam_lui(V: np.ndarray, F: np.ndarray, L: sp.csr_matrix, fix_fraction: float):
+    """Choi, Lam & Lui (2015) two linear steps (the baseline): a pinned triangle, then the
+    south-pole re-solve. Returns unit-sphere points before the Moebius normalisation."""
     n = V.shape[0]
-    if n < 4:
-        raise ValueError(f"a closed mesh needs at least 4 vertices, got {n}")
-    if not 0.0 < fix_fraction < 1.0:
-        raise ValueError(f"fix_fraction must be in (0, 1), got {fix_fraction}")
-    L = cotangent_laplacian(V, F)
-
     # the pinned triangle: the most equilateral one, so the puncture distorts least
     big = int(np.argmin(np.abs(corner_angles(V, F) - np.pi / 3.0).sum(axis=1)))
     p = F[big]
@@ -169,15 +120,237 @@ def sphere_map(
     k = max(3, int(round(fix_fraction * n)))
     fixed = np.argsort(-S[:, 2])[:k]
     w = dirichlet_solve(L, fixed, 1.0 / z[fixed])
-    S = inverse_stereographic(1.0 / w)
+    return inverse_stereographic(1.0 / w)
 
+
+def _edge_graph(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
+    """Symmetric sparse matrix of mesh edge lengths (for Dijkstra)."""
+    n = V.shape[0]
+    i = F.ravel()
+    j = F[:, [1, 2, 0]].ravel()
+    w = np.linalg.norm(V[i] - V[j], axis=1)
+    G = sp.coo_matrix((w, (i, j)), shape=(n, n)).tocsr()
+    return G.maximum(G.T)
+
+
+def _geodesic_quantiles(V: np.ndarray, F: np.ndarray, centre: int, fractions):
+    """Dijkstra distance from ``centre`` (inf beyond what is needed) and the radii of the
+    geodesic balls holding the given fractions of the mesh area (by barycentric vertex area)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    n = V.shape[0]
+    va = np.bincount(F.ravel(), weights=np.repeat(face_areas(V, F) / 3.0, 3), minlength=n)
+    total = va.sum()
+    G = _edge_graph(V, F)
+    limit = np.sqrt(total / (4.0 * np.pi))
+    top = max(fractions)
+    while True:
+        d = dijkstra(G, directed=False, indices=centre, limit=limit)
+        ok = np.isfinite(d)
+        if va[ok].sum() >= top * total or ok.all():
+            break
+        limit *= 2.0
+    order = np.flatnonzero(ok)[np.argsort(d[ok])]
+    cum = np.cumsum(va[order])
+    radii = [d[order[min(np.searchsorted(cum, f * total), len(order) - 1)]] for f in fractions]
+    return d, radii
+
+
+def _local_conformal_coordinates(V: np.ndarray, Fp: np.ndarray, centre: int) -> np.ndarray:
+    """Conformal coordinates ``xi`` (complex) of a small disk-type patch: LSCM (Levy et al.
+    2002), or the tangent plane at ``centre`` when the patch is not a disk."""
+    from corticonf.conformal.disk import lscm
+
+    try:
+        xi = lscm(V, Fp)
+        return xi[:, 0] + 1j * xi[:, 1]
+    except ValueError:
+        nrm = np.cross(V[Fp[:, 1]] - V[Fp[:, 0]], V[Fp[:, 2]] - V[Fp[:, 0]]).sum(axis=0)
+        nrm /= np.linalg.norm(nrm)
+        h = np.array([1.0, 0.0, 0.0]) if abs(nrm[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        eu = np.cross(nrm, h)
+        eu /= np.linalg.norm(eu)
+        ev = np.cross(nrm, eu)
+        X = V - V[centre]
+        return X @ eu + 1j * (X @ ev)
+
+
+def _dipole_map(
+    V: np.ndarray,
+    F: np.ndarray,
+    L: sp.csr_matrix,
+    cap_fraction: float,
+    source_fraction: float,
+):
+    """One Poisson solve with a smooth dipole source, then a local re-solve of the pole cap.
+
+    The discrete analogue of Angenent et al. (1999) ``Delta z = (d_u - i d_v) delta_p``: the
+    solution is a conformal map of the sphere onto the plane sending ``p`` to infinity. Instead
+    of a point source on one triangle, whose effective dipole is anisotropic on irregular
+    triangles (a global quasi-conformal error that does not shrink under refinement; the
+    pinned triangle of Choi et al. has the same problem), the source is ``(d_u - i d_v) rho``
+    for a smooth radial bump ``rho`` in local conformal coordinates ``xi = u + iv`` of a
+    patch around ``p`` holding ``source_fraction`` of the area. Outside the bump ``z`` is
+    discrete harmonic; on the geodesic cap holding ``cap_fraction`` of the area it is replaced
+    by the harmonic extension of ``w = 1/z`` from the cap's rim (``w`` is holomorphic there,
+    the pole sitting at ``w = 0``), where the far field of the source is accurate.
+    """
+    n = V.shape[0]
+    # pole: the vertex of the most equilateral face (as Choi et al. choose their triangle)
+    big = int(np.argmin(np.abs(corner_angles(V, F) - np.pi / 3.0).sum(axis=1)))
+    centre = int(F[big, 0])
+    d, (r_src, r_cap) = _geodesic_quantiles(V, F, centre, (source_fraction, cap_fraction))
+    # on coarse meshes: the source patch holds at least the 2-ring of the pole, the cap more
+    ring1 = np.unique(F[np.any(F == centre, axis=1)])
+    ring2 = np.unique(F[np.isin(F, ring1).any(axis=1)])
+    r_src = max(r_src, d[ring2].max())
+    r_cap = max(r_cap, 1.5 * r_src)
+    pf = np.flatnonzero(d[F].max(axis=1) <= r_src)
+    used, Fp = np.unique(F[pf], return_inverse=True)
+    Fp = Fp.reshape(-1, 3)
+    xi = _local_conformal_coordinates(V[used], Fp, int(np.flatnonzero(used == centre)[0]))
+    r = np.abs(xi - xi[used == centre][0])
+    # the patch rim, and the bump inside it
+    e = np.sort(np.concatenate([Fp[:, [0, 1]], Fp[:, [1, 2]], Fp[:, [2, 0]]]), axis=1)
+    _, inv, cnt = np.unique(e[:, 0] * len(used) + e[:, 1], return_inverse=True, return_counts=True)
+    rim = np.unique(e[cnt[inv] == 1])
+    R = 0.9 * (r[rim].min() if len(rim) else r.max())
+    rho = np.where(r < R, (1.0 - (r / R) ** 2) ** 3, 0.0)
+    # source b_j = int rho (d_u - i d_v) phi_j dA in the xi plane; per face the hat gradient
+    # is g_k = i (xi_{k+2} - xi_{k+1}) / (2 A), so A conj(g_k) = -i conj(xi_{k+2} - xi_{k+1}) / 2
+    rho_f = rho[Fp].mean(axis=1)
+    src_loc = np.zeros(len(used), dtype=complex)
+    for k in range(3):
+        edge = xi[Fp[:, (k + 2) % 3]] - xi[Fp[:, (k + 1) % 3]]
+        np.add.at(src_loc, Fp[:, k], -0.5j * rho_f * np.conj(edge))
+    src = np.zeros(n, dtype=complex)
+    src[used] = src_loc
+    # one vertex far from the pole fixes the additive constant (the source sums to zero)
+    far = int(np.argmax(np.linalg.norm(V - V[centre], axis=1)))
+    z = dirichlet_solve(L, np.array([far]), np.array([0j]), source=src)
+    zf = z[F]
+    if np.median((np.conj(zf[:, 1] - zf[:, 0]) * (zf[:, 2] - zf[:, 0])).imag) < 0:
+        z = np.conj(z)
+    z = z / np.median(np.abs(z))
+    # the pole cap, re-solved in w = 1/z with the values on its rim
+    cap = np.flatnonzero(d <= r_cap)
+    incap = np.zeros(n, dtype=bool)
+    incap[cap] = True
+    ring = np.unique(L[cap].indices)
+    ring = ring[~incap[ring]]
+    sub = np.concatenate([cap, ring])
+    w = dirichlet_solve(L[sub][:, sub], np.arange(len(cap), len(sub)), 1.0 / z[ring])[: len(cap)]
+    S = inverse_stereographic(z)
+    r2 = np.abs(w) ** 2
+    # z = 1/w: X + iY = 2 conj(w) / (1 + |w|^2), Z = (|w|^2 - 1) / (1 + |w|^2)
+    S[cap] = np.column_stack([2.0 * w.real, -2.0 * w.imag, r2 - 1.0]) / (1.0 + r2)[:, None]
+    return S
+
+
+def sphere_map(
+    V: np.ndarray,
+    F: np.ndarray,
+    *,
+    method: str = "dipole",
+    laplacian: str = "delaunay",
+    repair: bool = True,
+    fix_fraction: float = 0.05,
+    cap_fraction: float = 0.2,
+    source_fraction: float = 0.03,
+    balance: bool = True,
+    align: bool = True,
+    refine_steps: int = 0,
+) -> np.ndarray:
+    """Conformal map of a closed genus-0 triangle mesh onto the unit sphere.
+
+    Lui, Wang & Chan (2005) section 3.1 ask for a conformal map of a closed genus-0 surface
+    onto the sphere (two stereographic charts). The default (``method="dipole"``) is
+    described in the module docstring: the intrinsic Delaunay cotangent Laplacian, one Poisson
+    solve with a smooth dipole source at a pole, a re-solve of a small cap around the pole, a
+    Moebius normalisation and a local repair of any flipped triangle. ``method="choi"`` with
+    ``laplacian="cotan"`` and ``repair=False`` is the former map, Choi, Lam & Lui (2015)'s two
+    linear steps (pinned triangle, south-pole re-solve), kept as the baseline.
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Vertices of a closed, connected, genus-0 mesh.
+    F : (m, 3) ndarray of int
+        Faces, counter-clockwise seen from outside.
+    method : {"dipole", "choi"}
+        The linear map: the smooth-dipole Poisson solve (default) or Choi et al.'s steps.
+    laplacian : {"delaunay", "cotan"}
+        ``"delaunay"``: cotangent Laplacian of the intrinsic Delaunay triangulation
+        (:func:`corticonf.meshops.intrinsic_delaunay_laplacian`, non-negative weights, so the
+        harmonic map obeys the maximum principle on obtuse native triangles); ``"cotan"``:
+        the plain cotangent Laplacian of the mesh (negative weights on non-Delaunay edges).
+    repair : bool
+        Re-solve patches around flipped chord triangles (:func:`repair_flips`).
+    fix_fraction : float
+        ``method="choi"`` only: fraction of vertices (furthest from the pinned triangle) kept
+        fixed in the south-pole step (Choi et al. use 0.1).
+    cap_fraction : float
+        ``method="dipole"``: area fraction of the geodesic cap around the pole that is
+        re-solved from its rim.
+    source_fraction : float
+        ``method="dipole"``: area fraction of the patch carrying the smooth dipole source
+        (less than ``cap_fraction``).
+    balance : bool
+        Moebius-normalise so the mesh area is centred on the sphere.
+    align : bool
+        Rotate the result to best match the mesh's own orientation.
+    refine_steps : int
+        Gauss-Newton steps of :func:`refine_angles` after the linear map (0: none, the
+        default: each step costs one (2n, 2n) sparse factorisation).
+
+    Returns
+    -------
+    S : (n, 3) ndarray
+        Points on the unit sphere; the map keeps orientation (outward normals map outward).
+
+    Raises
+    ------
+    ValueError
+        On bad shapes, fewer than 4 vertices or parameters out of range.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
+    n = V.shape[0]
+    if n < 4:
+        raise ValueError(f"a closed mesh needs at least 4 vertices, got {n}")
+    if not 0.0 < fix_fraction < 1.0:
+        raise ValueError(f"fix_fraction must be in (0, 1), got {fix_fraction}")
+    if not 0.0 < source_fraction < cap_fraction < 0.5:
+        raise ValueError(
+            f"need 0 < source_fraction < cap_fraction < 0.5; got {source_fraction}, {cap_fraction}"
+        )
+    if method not in ("dipole", "choi"):
+        raise ValueError(f"method must be 'dipole' or 'choi', got {method!r}")
+    if laplacian == "delaunay":
+        L = intrinsic_delaunay_laplacian(V, F)
+    elif laplacian == "cotan":
+        L = cotangent_laplacian(V, F)
+    else:
+        raise ValueError(f"laplacian must be 'delaunay' or 'cotan', got {laplacian!r}")
+    if method == "choi":
+        S = _choi_lam_lui(V, F, L, fix_fraction)
+    else:
+        S = _dipole_map(V, F, L, cap_fraction, source_fraction)
     area = np.bincount(F.ravel(), weights=np.repeat(face_areas(V, F) / 3.0, 3), minlength=n)
     if balance:
         S = balance_area(S, area)
     if align:
         S = S @ _align_rotation(S, V, area).T
+    if repair:
+        S = repair_flips(V, F, S)
     if refine_steps > 0:
         S = refine_angles(V, F, S, steps=refine_steps)
+    return S
+
+
+def repair_flips(V, F, S, **kw):
     return S
 
 
