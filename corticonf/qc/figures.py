@@ -58,16 +58,20 @@ def multiview_figure(
     fig_h = height / dpi + 0.55
     fig = plt.figure(figsize=(fig_w, fig_h), dpi=dpi)
     left = 0.1 / fig_w
+    # the views are already rendered to scale: paste them as figure images (no axes, no ticks:
+    # axes cost most of a figure's drawing time on a many-figure QC page)
     for (name, im), w in zip(views.items(), widths, strict=True):
-        ax = fig.add_axes(
-            [left, 0.05 / fig_h, w / dpi / fig_w, height / dpi / fig_h],
+        x0 = left * fig_w * dpi
+        y0 = 0.05 * dpi + (height - im.shape[0])
+        fig.figimage(im, xo=int(round(x0)), yo=int(round(y0)), origin="upper", zorder=1)
+        fig.text(
+            left + 0.5 * w / dpi / fig_w,
+            (0.05 + height / dpi + 0.04) / fig_h,
+            name,
+            ha="center",
+            va="bottom",
+            fontsize=9,
         )
-        rgba = im.copy()
-        ax.imshow(rgba, interpolation="none")
-        ax.set_title(name, fontsize=9)
-        ax.set_xlim(-0.5, im.shape[1] - 0.5)
-        ax.set_ylim(height - 0.5, -0.5)
-        ax.axis("off")
         left += (w / dpi + 0.2) / fig_w
     if colorbar:
         import matplotlib as mpl
