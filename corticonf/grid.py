@@ -97,6 +97,8 @@ class ChartAtlas:
     kind: str
     charts: list[ChartGrid]
     _exchange_plan: list | None = field(default=None, repr=False)
+    #: grid specification of an atlas built from a mesh (:func:`corticonf.transfer.build_atlas`)
+    spec: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.kind not in ("disk", "sphere", "torus", "flat"):

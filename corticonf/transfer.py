@@ -3,32 +3,123 @@
 :func:`build_atlas` turns a parametrization into a :class:`~corticonf.grid.ChartAtlas` in the
 exact conventions of :mod:`corticonf.grid` (paper section 3: the PDE is solved on regular grids
 of the conformal charts, with metric ``lam (du^2 + dv^2)``) and returns a
-:class:`MeshGridTransfer` that moves piecewise-linear vertex fields onto the grids (barycentric
-rasterisation at cell centres) and back (bilinear interpolation at each vertex's ``(u, v)`` in
-its own chart).
+:class:`MeshGridTransfer` that moves per-vertex fields onto the grids and back (bilinear
+interpolation at each vertex's ``(u, v)`` in its own chart). The grid is described by a JSON-able
+*grid specification* (:func:`grid_spec`), which ``corticonf parametrize`` stores with the
+parametrization and every later stage rebuilds the same atlas from.
 
 Grid resolution rule
 --------------------
 The cell size is ``h = cell_fraction * q``, with ``q`` the ``edge_percentile``-th percentile
 (default the 1st) of the mesh edge lengths *in the parameter domain* (each face's edges in its
-own chart). Edges that are short in the chart are where ``lam`` is large relative to the mesh
-edge length, i.e. where the map squeezes the surface most; taking a low percentile makes even
-those regions get about one cell per edge (``cell_fraction = 1``). The number of cells is then
-``span / h`` (sphere: across the unit disk ``|z| <= 1``; disk: across the longer side of the
-chart's bounding box; torus: along the first period), clipped to ``[min_resolution,
-max_resolution]`` (32 and 512 by default) to keep grids fast. ``resolution`` overrides the rule.
+own chart). Edges that are short in the chart are where the map squeezes the surface most; the
+low percentile gives even those regions about one cell per mesh edge (native density). The
+number of cells ``n`` is ``span / h`` (sphere: across the unit disk ``|z| <= 1``; disk: across
+the longer side of the chart's bounding box; torus: along the first period), at least
+``min_resolution`` (32), and then capped by a **memory budget**: the largest ``n`` whose atlas
+(all charts, whole arrays) has at most ``max_cells`` cells, ``DEFAULT_MAX_CELLS = 2**20`` by
+default (8 MiB per float64 field; a model keeps about ten such fields, so ~100 MB). Why that
+number: the models cost about 100 ns per cell per iteration on one core
+(``reports/models.md``: ROF 13 ms and Chan-Vese 16 ms per iteration on 2 x 278^2 cells;
+``reports/grids_native.md`` measures it again against the cell count), and ROF (~185 iterations)
+plus Chan-Vese (~70) then take about 25 s at the cap, which with the 163k-vertex parametrization
+(~7 s) keeps a hemisphere inside the 60 s pipeline budget. When the cap binds, the squeezed part of
+the map gets cells larger than its edges and the restriction below averages over them (no
+aliasing); the spec records the uncapped rule, the cap and the fraction of parameter edges at
+least one cell long. ``resolution`` overrides the rule (still at most ``max_cells``).
+
+Mesh -> grid
+------------
+``to_grids(values, mode)``:
+
+``"average"`` (the restriction)
+    ``R f (c) = int phi_c f dS / int phi_c dS``: the average of the piecewise-linear field over the
+    bilinear tent ``phi_c`` of cell ``c`` (its own cell and half of each neighbour), weighted by the
+    surface area ``dS = lam du dv``. Up to normalisation this is the ``L^2(M)`` adjoint of the
+    grid -> mesh bilinear interpolation. The integral is a ``(2k - 1)^2``-point tent quadrature with
+    ``k = ceil(h / q_1)`` (``q_1``: the 1st percentile of parameter edge lengths, ``k <= 4``), so
+    cells larger than the edges they cover average them instead of sampling one; ``k = 1`` (the
+    grid at least as fine as the mesh everywhere) is sampling at cell centres.
+``"smooth"`` (default)
+    The restriction followed by a smoothing projection that removes the piecewise-linear kinks, so
+    that first and second derivatives of the grid field converge as the grid is refined:
+    ``g = (3 S^2 - 2 S^3) R f`` with ``S = (I - l^2 Delta_M)^{-1}`` (Neumann at the mask's edge,
+    periodic on a torus), ``l = smooth_edges x`` the median mesh edge length (surface units).
+    On an eigenmode ``Delta_M Y = -k^2 Y`` the gain is ``1 - 3 a^2 + O(a^3)`` with
+    ``a = l^2 k^2``: a fourth-order bias at scales the mesh resolves, and a gain ``~ 3 / a^2`` at
+    the mesh's own scale, where the kinks live. ``S`` is one sparse SPD solve per application on
+    the inside cells (a factorisation reused for the three).
+``"linear"``
+    The old cheap path: the piecewise-linear field at cell centres (barycentric rasterisation).
+
+Conformal factor on cells
+-------------------------
+Interpolated from vertex values, not constant per face: sphere, ``lam = rho(u, v) 4 / (1 +
+|z|^2)^2`` with ``rho`` the chart-free per-vertex ratio (one-ring mesh area / one-ring area on the
+unit sphere) interpolated linearly and the stereographic factor exact at the cell centre (exact on
+a round sphere); disk and torus, ``exp`` of the linearly interpolated ``log`` of the per-vertex
+factor.
+
+Torus lattices
+--------------
+An axis-aligned periodic grid needs a rectangular lattice ``p1 = (P1, 0)``, ``p2 = (a, P2)``. A
+lattice skewed by discretisation error only (``|a| / P2 <= skew_tol``, default 0.05; a jittered
+64 x 32 ring torus has ``a / P2 ~ 0.008``) is accepted: the chart is sheared,
+``u' = u - (a / P2) v``, which makes the lattice rectangular and leaves a metric off-diagonal term
+of relative size ``a / P2`` (recorded as ``torus_shear`` in the spec).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from scipy import ndimage
 
 from corticonf.conformal.param import Parametrization
 from corticonf.conformal.sphere import stereographic
 from corticonf.grid import ChartAtlas, ChartGrid, fill_outside, sphere_grid_layout
+
+__all__ = [
+    "DEFAULT_MAX_CELLS",
+    "GRID_SPEC_VERSION",
+    "MeshGridTransfer",
+    "build_atlas",
+    "grid_spec",
+]
+
+#: memory budget of an automatic atlas: cells in all charts together (see the module docstring)
+DEFAULT_MAX_CELLS = 1 << 20
+
+#: version of the grid specification written by :func:`grid_spec`
+GRID_SPEC_VERSION = 1
+
+#: transfer modes of :meth:`MeshGridTransfer.to_grids`
+MODES = ("smooth", "average", "linear")
+
+#: options of :func:`build_atlas` that a grid specification carries
+_SPEC_OPTIONS = (
+    "overlap",
+    "edge_percentile",
+    "min_resolution",
+    "max_cells",
+    "skew_tol",
+    "transfer",
+    "smooth_edges",
+    "smooth_corrections",
+)
+
+_DEFAULTS = {
+    "overlap": 1.25,
+    "edge_percentile": 1.0,
+    "min_resolution": 32,
+    "max_cells": DEFAULT_MAX_CELLS,
+    "skew_tol": 0.05,
+    "transfer": "smooth",
+    "smooth_edges": 1.0,
+    "smooth_corrections": 1,
+}
 
 
 @dataclass
@@ -38,6 +129,13 @@ class _Raster:
     weights: np.ndarray  # (k, 3) barycentric weights of the cell centre
     faces: np.ndarray  # (k,) face index (into Parametrization.F)
     fill_index: np.ndarray  # (ny*nx,) flat index of the nearest covered cell, for every cell
+
+
+@dataclass
+class _ChartTransfer:
+    restrict: sp.csr_matrix  # (cells, n) row-normalised tent average
+    fill: np.ndarray  # (cells,) nearest cell with a restriction row, for every cell
+    smoother: object = None  # factorised (lam - l^2 L) on the inside cells, built lazily
 
 
 @dataclass
@@ -51,30 +149,92 @@ class MeshGridTransfer:
         Chart of each vertex (-1 outside the mask).
     vertex_uv : (n, 2) ndarray
         Each vertex's coordinates in its own chart.
+    spec : dict
+        The grid specification the atlas was built from (:func:`grid_spec`).
     """
 
     atlas: ChartAtlas
     vertex_chart: np.ndarray
     vertex_uv: np.ndarray
     _rasters: list[_Raster]
+    spec: dict = field(default_factory=dict)
+    _charts: list[_ChartTransfer] = field(default_factory=list, repr=False)
+    smooth_length: float = 0.0
+    mode: str = "smooth"
+    corrections: int = 1
 
     @property
     def n_vertices(self) -> int:
         return int(self.vertex_chart.shape[0])
 
-    def to_grids(self, values: np.ndarray) -> list[np.ndarray]:
-        """Rasterise a piecewise-linear vertex field: each covered cell centre gets the
-        barycentric interpolation of its face's vertex values; uncovered cells (outside the
-        mesh's image) copy the nearest covered cell so grid stencils stay finite."""
+    def to_grids(self, values: np.ndarray, mode: str | None = None) -> list[np.ndarray]:
+        """Move a per-vertex field onto every chart grid.
+
+        ``mode`` (default: the atlas's ``transfer`` option, ``"smooth"`` unless set otherwise):
+        ``"smooth"`` (restriction + smoothing projection, converging derivatives),
+        ``"average"`` (area-weighted tent average over each cell) or ``"linear"``
+        (piecewise-linear value at cell centres); see the module docstring. Cells the mesh does
+        not cover copy the nearest covered cell so grid stencils stay finite.
+        """
+        mode = self.mode if mode is None else mode
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         values = np.asarray(values, dtype=np.float64)
         if values.shape != (self.n_vertices,):
             raise ValueError(f"values must have shape ({self.n_vertices},), got {values.shape}")
         out = []
-        for chart, r in zip(self.atlas.charts, self._rasters, strict=True):
-            g = np.zeros(chart.lam.size)
-            g[r.cells] = np.einsum("ij,ij->i", values[r.verts], r.weights)
-            out.append(g[r.fill_index].reshape(chart.shape))
+        for chart, r, ct in zip(self.atlas.charts, self._rasters, self._charts, strict=True):
+            if mode == "linear":
+                g = np.zeros(chart.lam.size)
+                g[r.cells] = np.einsum("ij,ij->i", values[r.verts], r.weights)
+                out.append(g[r.fill_index].reshape(chart.shape))
+                continue
+            out.append((ct.restrict @ values)[ct.fill].reshape(chart.shape))
+        if mode == "smooth" and self.smooth_length > 0:
+            out = self._smooth(out)
+            for _ in range(self.corrections):
+                # defect correction: restore what the smoothing took from the vertex values
+                defect = values - self.to_mesh(out)
+                defect = np.where(np.isfinite(defect), defect, 0.0)
+                fix = self._smooth(
+                    [
+                        (ct.restrict @ defect)[ct.fill].reshape(c.shape)
+                        for c, ct in zip(self.atlas.charts, self._charts, strict=True)
+                    ]
+                )
+                out = [a + b for a, b in zip(out, fix, strict=True)]
         return out
+
+    def _smooth(self, fields: list[np.ndarray]) -> list[np.ndarray]:
+        """``(3 S^2 - 2 S^3)`` of per-chart fields; on a sphere each application of ``S`` is one
+        alternating Schwarz pass north -> south -> north (Dirichlet ghosts from the other chart,
+        cubic-spline interpolated; the overlap is many smoothing lengths wide, so one pass
+        leaves the two charts consistent to round-off in practice)."""
+        charts = self.atlas.charts
+        for k, ct in enumerate(self._charts):
+            if ct.smoother is None:
+                other = charts[1 - k] if self.atlas.kind == "sphere" else None
+                ct.smoother = _screened(charts[k], self.smooth_length, other)
+
+        def apply(y: list[np.ndarray]) -> list[np.ndarray]:
+            if self.atlas.kind != "sphere":
+                return [
+                    ct.smoother.solve(c, f, None)
+                    for c, f, ct in zip(charts, y, self._charts, strict=True)
+                ]
+            x = list(y)
+            for k in (0, 1, 0):
+                sm = self._charts[k].smoother
+                ghost = ndimage.map_coordinates(
+                    x[1 - k], sm.ghost_index, order=3, mode="nearest", prefilter=True
+                )
+                x[k] = sm.solve(charts[k], y[k], ghost)
+            return x
+
+        s1 = apply(fields)
+        s2 = apply(s1)
+        s3 = apply(s2)
+        return [3.0 * a - 2.0 * b for a, b in zip(s2, s3, strict=True)]
 
     def to_mesh(self, fields: list[np.ndarray]) -> np.ndarray:
         """Bilinear interpolation of grid fields at every vertex's ``(u, v)`` in its own chart
@@ -91,6 +251,114 @@ class MeshGridTransfer:
             f = fill_outside(f, chart.inside)
             out[sel] = chart.sample(f, self.vertex_uv[sel, 0], self.vertex_uv[sel, 1])
         return out
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    # einsum, not BLAS ddot: a threaded ddot on a loaded 2-core machine was measured 30x slower
+    return float(np.einsum("i,i->", a, b))
+
+
+def _cg(A: sp.csr_matrix, dinv: np.ndarray, b: np.ndarray, x: np.ndarray, tol: float = 1e-8):
+    """Jacobi-preconditioned conjugate gradients for SPD ``A x = b`` from the guess ``x``."""
+    r = b - A @ x
+    bn2 = _dot(b, b) or 1.0
+    z = dinv * r
+    p = z.copy()
+    rz = _dot(r, z)
+    for _ in range(2000):
+        if _dot(r, r) <= tol**2 * bn2:
+            break
+        Ap = A @ p
+        alpha = rz / _dot(p, Ap)
+        x += alpha * p
+        r -= alpha * Ap
+        np.multiply(dinv, r, out=z)
+        rz_new = _dot(r, z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    return x
+
+
+@dataclass
+class _Screened:
+    """``(lam - l^2 L)`` on one chart's inside cells: zero flux through faces to outside cells
+    (disk), periodic (torus), or Dirichlet at the ring of cells just outside ``inside`` with
+    values read from the other chart (sphere; ``ghost_*``)."""
+
+    A: sp.csr_matrix
+    dinv: np.ndarray
+    idx: np.ndarray  # flat indices of the unknowns (inside cells)
+    ghost_B: sp.csr_matrix | None = None  # (unknowns, ghosts) Dirichlet coupling
+    ghost_index: np.ndarray | None = None  # (2, ghosts) fractional index in the other chart
+
+    def solve(self, chart: ChartGrid, y: np.ndarray, ghost: np.ndarray | None) -> np.ndarray:
+        lam = chart.lam.ravel()[self.idx]
+        yi = y.ravel()[self.idx]
+        rhs = lam * yi
+        if ghost is not None:
+            rhs = rhs + self.ghost_B @ ghost
+        x = _cg(self.A, self.dinv, rhs, yi.copy())
+        out = y.ravel().copy()
+        out[self.idx] = x
+        return fill_outside(out.reshape(chart.shape), chart.inside)
+
+
+def _screened(chart: ChartGrid, length: float, other: ChartGrid | None) -> _Screened:
+    ny, nx = chart.shape
+    inside = chart.inside.ravel()
+    idx = np.flatnonzero(inside)
+    pos = np.full(ny * nx, -1, dtype=np.int64)
+    pos[idx] = np.arange(len(idx))
+    grid_idx = np.arange(ny * nx).reshape(ny, nx)
+    m = len(idx)
+    rows, cols, vals = [], [], []
+    diag = chart.lam.ravel()[idx].copy()
+    g_rows, g_cells, g_vals = [], [], []
+    for axis, h in ((1, chart.hx), (0, chart.hy)):
+        if chart.periodic:
+            a = grid_idx.ravel()
+            b = np.roll(grid_idx, -1, axis=axis).ravel()
+        else:
+            sl = [slice(None), slice(None)]
+            sl[axis] = slice(0, -1)
+            a = grid_idx[tuple(sl)].ravel()
+            sl[axis] = slice(1, None)
+            b = grid_idx[tuple(sl)].ravel()
+        w = length**2 / h**2
+        ok = inside[a] & inside[b]
+        pa, pb = pos[a[ok]], pos[b[ok]]
+        rows += [pa, pb]
+        cols += [pb, pa]
+        vals += [np.full(len(pa), -w)] * 2
+        np.add.at(diag, pa, w)
+        np.add.at(diag, pb, w)
+        if other is not None:
+            for i, o in ((a, b), (b, a)):
+                sel = inside[i] & ~inside[o]
+                np.add.at(diag, pos[i[sel]], w)
+                g_rows.append(pos[i[sel]])
+                g_cells.append(o[sel])
+                g_vals.append(np.full(int(sel.sum()), w))
+    A = sp.coo_matrix(
+        (
+            np.concatenate(vals + [diag]),
+            (np.concatenate(rows + [np.arange(m)]), np.concatenate(cols + [np.arange(m)])),
+        ),
+        shape=(m, m),
+    ).tocsr()
+    out = _Screened(A, 1.0 / A.diagonal(), idx)
+    if other is not None:
+        cells = np.concatenate(g_cells)
+        ghosts, inv = np.unique(cells, return_inverse=True)
+        out.ghost_B = sp.coo_matrix(
+            (np.concatenate(g_vals), (np.concatenate(g_rows), inv)), shape=(m, len(ghosts))
+        ).tocsr()
+        iy, ix = np.divmod(ghosts, nx)
+        z = (chart.u0 + ix * chart.hx) + 1j * (chart.v0 + iy * chart.hy)
+        w_ = 1.0 / z
+        out.ghost_index = other.fractional_index(w_.real, w_.imag)
+    return out
 
 
 def _rasterise(
@@ -151,13 +419,6 @@ def _nearest_fill(covered: np.ndarray) -> np.ndarray:
     return (iy * covered.shape[1] + ix).ravel()
 
 
-def _auto_cells(
-    lengths: np.ndarray, span: float, percentile: float, fraction: float, lo: int, hi: int
-) -> int:
-    q = float(np.percentile(lengths[lengths > 0], percentile))
-    return int(np.clip(np.ceil(span / (fraction * q)), lo, hi))
-
-
 def _corner_coords(param: Parametrization) -> tuple[np.ndarray, list[np.ndarray]]:
     """Per-face corner coordinates in each chart (sphere: both charts)."""
     F = param.F
@@ -169,8 +430,77 @@ def _corner_coords(param: Parametrization) -> tuple[np.ndarray, list[np.ndarray]
             out.append(np.stack([z.real, z.imag], axis=2))
         return F, out
     if param.method == "torus":
-        return F, [param.face_uv]
+        return F, [np.asarray(param.face_uv, dtype=np.float64)]
     return F, [param.uv[F]]
+
+
+def _ring_ratio(F: np.ndarray, n: int, num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    a = np.bincount(F.ravel(), weights=np.repeat(num, 3), minlength=n)
+    b = np.bincount(F.ravel(), weights=np.repeat(den, 3), minlength=n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return a / b
+
+
+def _tri_area(P: np.ndarray) -> np.ndarray:
+    e1, e2 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
+    if P.shape[2] == 2:
+        return 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+
+
+def _vertex_log_factor(V: np.ndarray, param: Parametrization, corners: np.ndarray) -> np.ndarray:
+    """Per-vertex log of the chart-free factor (sphere: one-ring mesh area / one-ring area on
+    the unit sphere) or of the chart factor (disk, torus: one-ring mesh area / one-ring
+    parameter area, from the per-face ``corners``); NaN outside the mask."""
+    F = param.F
+    den = _tri_area(param.sphere[F]) if param.method == "sphere" else _tri_area(corners)
+    rho = _ring_ratio(F, V.shape[0], _tri_area(V[F]), den)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.log(rho)
+
+
+def _cells_of(kind: str, n: int, overlap: float, box: tuple[float, float], ratio: float) -> int:
+    """Cells of an atlas with resolution ``n`` (all charts, whole arrays)."""
+    if kind == "sphere":
+        return 2 * sphere_grid_layout(n, overlap)[2] ** 2
+    if kind == "disk":
+        h = max(box) / n
+        return (int(np.ceil(box[1] / h)) + 3) * (int(np.ceil(box[0] / h)) + 3)
+    return n * max(4, int(round(ratio * n)))
+
+
+def _max_resolution(kind, overlap, box, ratio, max_cells: int) -> int:
+    lo, hi = 4, 4
+    while _cells_of(kind, hi, overlap, box, ratio) <= max_cells and hi < 1 << 20:
+        lo, hi = hi, hi * 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if _cells_of(kind, mid, overlap, box, ratio) <= max_cells:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def grid_spec(atlas_or_transfer) -> dict:
+    """The grid specification of an atlas built by :func:`build_atlas` (a JSON-able dict):
+    ``build_atlas(V, F, param, spec=grid_spec(transfer))`` rebuilds the same atlas."""
+    tr = atlas_or_transfer
+    if not isinstance(tr, MeshGridTransfer):
+        raise ValueError("grid_spec needs the MeshGridTransfer returned by build_atlas")
+    return dict(tr.spec)
+
+
+def _spec_options(spec: dict) -> dict:
+    if not isinstance(spec, dict):
+        raise ValueError(f"a grid spec must be a dict, got {type(spec).__name__}")
+    version = spec.get("version")
+    if version != GRID_SPEC_VERSION:
+        raise ValueError(
+            f"grid spec version {version!r} is not supported (this corticonf writes "
+            f"{GRID_SPEC_VERSION}); run `corticonf parametrize` again"
+        )
+    return {k: spec[k] for k in _SPEC_OPTIONS if k in spec}
 
 
 def build_atlas(
@@ -179,12 +509,17 @@ def build_atlas(
     param: Parametrization,
     resolution: int | None = None,
     *,
-    overlap: float = 1.25,
-    edge_percentile: float = 1.0,
+    spec: dict | None = None,
+    overlap: float | None = None,
+    edge_percentile: float | None = None,
     cell_fraction: float = 1.0,
-    min_resolution: int = 32,
-    max_resolution: int = 512,
-    skew_tol: float = 1e-2,
+    min_resolution: int | None = None,
+    max_cells: int | None = None,
+    max_resolution: int | None = None,
+    skew_tol: float | None = None,
+    transfer: str | None = None,
+    smooth_edges: float | None = None,
+    smooth_corrections: int | None = None,
 ) -> tuple[ChartAtlas, MeshGridTransfer]:
     """Chart grids of a parametrization and the transfer between them and the mesh.
 
@@ -197,29 +532,66 @@ def build_atlas(
     param : Parametrization
     resolution : int, optional
         Cells across the unit disk (sphere), across the longer side of the chart (disk) or along
-        the first period (torus). Default: the rule in the module docstring.
+        the first period (torus). Default: the rule in the module docstring. Divided by
+        ``cell_fraction`` when both are given (a finer grid for one stage).
+    spec : dict, optional
+        A grid specification (:func:`grid_spec`, stored by ``corticonf parametrize``): its
+        resolution and options are used; ``cell_fraction`` here still refines it.
     overlap : float
         Sphere charts cover ``|z| <= overlap`` and own ``|z| <= 1`` (grid convention).
     edge_percentile, cell_fraction : float
         The resolution rule: ``h = cell_fraction * percentile(parameter edge lengths)``.
-    min_resolution, max_resolution : int
-        Clip of the automatic resolution.
+    min_resolution : int
+        Smallest automatic resolution.
+    max_cells : int
+        Memory budget: cells of all charts together (``DEFAULT_MAX_CELLS``); caps any resolution.
+    max_resolution : int, optional
+        An extra cap on the resolution.
     skew_tol : float
-        Largest ``|Re(p2/p1)|`` of a torus lattice accepted for an axis-aligned periodic grid.
+        Largest ``|a| / P2`` of a torus lattice ``p2 = (a, P2)`` accepted (by shearing the chart).
+    transfer : {"smooth", "average", "linear"}
+        Default mode of :meth:`MeshGridTransfer.to_grids`.
+    smooth_edges : float
+        Smoothing length of the ``"smooth"`` transfer in median mesh edge lengths.
 
     Returns
     -------
     atlas : ChartAtlas
-        ``lam`` on cells from the mesh's per-face factor (sphere: ``mesh area / sphere area``
-        of the face times the exact stereographic factor ``4 / (1 + |z|^2)^2``), filled outside
-        with :func:`corticonf.grid.fill_outside`.
+        ``lam`` on cells interpolated from vertex values (module docstring), filled outside with
+        :func:`corticonf.grid.fill_outside`.
     transfer : MeshGridTransfer
+        With ``transfer.spec`` the grid specification.
 
     Raises
     ------
     ValueError
         When ``param`` does not match ``(V, F)``, on a skewed torus lattice, or bad options.
     """
+    # explicit arguments win over the spec, the spec over the defaults
+    opts = dict(_DEFAULTS)
+    if spec is not None:
+        opts.update(_spec_options(spec))
+        if resolution is None:
+            resolution = int(spec["resolution"])
+    given = {
+        "overlap": overlap,
+        "edge_percentile": edge_percentile,
+        "min_resolution": min_resolution,
+        "max_cells": max_cells,
+        "skew_tol": skew_tol,
+        "transfer": transfer,
+        "smooth_edges": smooth_edges,
+        "smooth_corrections": smooth_corrections,
+    }
+    opts.update({k: v for k, v in given.items() if v is not None})
+    overlap = float(opts["overlap"])
+    edge_percentile = float(opts["edge_percentile"])
+    min_resolution = int(opts["min_resolution"])
+    max_cells = int(opts["max_cells"])
+    skew_tol = float(opts["skew_tol"])
+    transfer = str(opts["transfer"])
+    smooth_edges = float(opts["smooth_edges"])
+    smooth_corrections = int(opts["smooth_corrections"])
     V = np.asarray(V, dtype=np.float64)
     n = V.shape[0]
     if param.n_vertices != n:
@@ -230,95 +602,215 @@ def build_atlas(
         raise ValueError(f"resolution must be >= 4, got {resolution}")
     if not 0 < edge_percentile <= 100 or cell_fraction <= 0:
         raise ValueError("edge_percentile must be in (0, 100] and cell_fraction > 0")
+    if transfer not in MODES:
+        raise ValueError(f"transfer must be one of {MODES}, got {transfer!r}")
+    if smooth_edges < 0 or max_cells < 64 or smooth_corrections < 0:
+        raise ValueError("smooth_edges and smooth_corrections must be >= 0, max_cells >= 64")
     Fp, corners = _corner_coords(param)
+    uv = np.asarray(param.uv, dtype=np.float64)
 
     def edge_lengths(P: np.ndarray) -> np.ndarray:
         return np.linalg.norm(P - np.roll(P, -1, axis=1), axis=2).ravel()
 
+    shear = 0.0
+    kind = param.method
+    if kind == "sphere":
+        fchart = (param.sphere[Fp, 2].mean(axis=1) < 0).astype(int)
+        lengths = np.concatenate([edge_lengths(corners[c][fchart == c]) for c in (0, 1)])
+        span, box, ratio = 2.0, (2.0, 2.0), 1.0
+    elif kind == "disk":
+        P = corners[0]
+        lo = P.reshape(-1, 2).min(axis=0)
+        hi = P.reshape(-1, 2).max(axis=0)
+        box = (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
+        span, ratio = max(box), 1.0
+        lengths = edge_lengths(P)
+    elif kind == "torus":
+        p = np.asarray(param.periods, dtype=np.float64)
+        P1, P2 = float(p[0, 0]), float(p[1, 1])
+        shear = float(p[1, 0]) / P2
+        if abs(shear) > skew_tol or abs(p[0, 1]) > 1e-9 * abs(P1):
+            raise ValueError(
+                f"the torus lattice is skewed (Re(p2/p1) = {p[1, 0] / P1:.3g}, shear "
+                f"{shear:.3g} > skew_tol {skew_tol}); an axis-aligned periodic grid needs a "
+                "(nearly) rectangular lattice"
+            )
+        if shear:
+            fu = corners[0].copy()
+            fu[..., 0] -= shear * fu[..., 1]
+            corners = [fu]
+            uv = uv.copy()
+            uv[:, 0] = np.mod(uv[:, 0] - shear * uv[:, 1], P1)
+        lengths = edge_lengths(corners[0])
+        span, box, ratio = P1, (P1, P2), P2 / P1
+    else:
+        raise ValueError(f"unknown parametrization method {kind!r}")
+
+    pos = lengths[lengths > 0]
+    q = float(np.percentile(pos, edge_percentile))
+    q1 = float(np.percentile(pos, 1.0))
+    cap = _max_resolution(kind, overlap, box, ratio, int(max_cells))
+    if max_resolution is not None:
+        cap = min(cap, int(max_resolution))
+    rule = int(max(np.ceil(span / (cell_fraction * q)), min_resolution))
+    if resolution is not None:
+        requested = int(np.ceil(resolution / cell_fraction - 1e-9))
+        nres = min(requested, cap)
+    else:
+        requested = None
+        nres = min(rule, cap)
+    nres = max(nres, 4)
+
+    logrho = _vertex_log_factor(V, param, corners[0])
     charts: list[ChartGrid] = []
     rasters: list[_Raster] = []
-    if param.method == "sphere":
-        fchart = (param.sphere[Fp, 2].mean(axis=1) < 0).astype(int)
-        own = np.concatenate([edge_lengths(corners[c][fchart == c]) for c in (0, 1)])
-        nres = resolution or _auto_cells(
-            own, 2.0, edge_percentile, cell_fraction, min_resolution, max_resolution
-        )
+    cts: list[_ChartTransfer] = []
+
+    if kind == "sphere":
         h, origin, size = sphere_grid_layout(nres, overlap)
+        hx = hy = h
         for c, name in enumerate(("north", "south")):
             P = corners[c]
             # faces near the other pole have huge coordinates and are not on this grid
             near = np.all(np.sum(P**2, axis=2) <= (2.0 * overlap) ** 2, axis=1)
             idx = np.flatnonzero(near)
-            cells, fl, w = _rasterise(P[idx], origin, origin, (h, h), (size, size))
-            faces = idx[fl]
-            u = origin + h * np.arange(size)
-            U, Vv = np.meshgrid(u, u)
+            shape = (size, size)
+            U, Vv = np.meshgrid(origin + h * np.arange(size), origin + h * np.arange(size))
             r2 = U**2 + Vv**2
             inside = r2 <= overlap**2
             owned = r2 <= 1.0
-            covered = np.zeros(size * size, dtype=bool)
-            covered[cells] = True
-            fill = _nearest_fill(covered.reshape(size, size))
-            base = np.zeros(size * size)
-            base[cells] = param.sphere_lambda[faces]
-            lam = base[fill].reshape(size, size) * 4.0 / (1.0 + r2) ** 2
+            lam, raster = _chart_lambda(
+                P[idx], Fp[idx], idx, logrho, origin, origin, (h, h), shape, False
+            )
+            lam = lam * 4.0 / (1.0 + r2) ** 2
             charts.append(ChartGrid(name, lam, inside, owned, h, h, origin, origin))
-            rasters.append(_Raster(cells, Fp[faces], w, faces, fill))
-        kind = "sphere"
-    elif param.method == "disk":
+            rasters.append(raster)
+            cts.append((P[idx], Fp[idx], origin, origin, shape, False, "sphere"))
+    elif kind == "disk":
         P = corners[0]
         lo = P.reshape(-1, 2).min(axis=0)
-        hi = P.reshape(-1, 2).max(axis=0)
-        span = float((hi - lo).max())
-        nres = resolution or _auto_cells(
-            edge_lengths(P), span, edge_percentile, cell_fraction, min_resolution, max_resolution
-        )
         h = span / nres
-        shape = (int(np.ceil((hi[1] - lo[1]) / h)) + 3, int(np.ceil((hi[0] - lo[0]) / h)) + 3)
+        hx = hy = h
+        shape = (int(np.ceil(box[1] / h)) + 3, int(np.ceil(box[0] / h)) + 3)
         u0, v0 = lo[0] - h, lo[1] - h  # one cell of margin keeps the boundary stencil inside
-        cells, faces, w = _rasterise(P, u0, v0, (h, h), shape)
+        idx = np.arange(len(Fp))
+        lam, raster = _chart_lambda(P, Fp, idx, logrho, u0, v0, (h, h), shape, False)
         inside = np.zeros(shape[0] * shape[1], dtype=bool)
-        inside[cells] = True
+        inside[raster.cells] = True
         inside = inside.reshape(shape)
-        fill = _nearest_fill(inside)
-        base = np.zeros(inside.size)
-        base[cells] = param.face_lambda[faces]
-        lam = base[fill].reshape(shape)
         charts.append(ChartGrid("disk", lam, inside, inside.copy(), h, h, u0, v0))
-        rasters.append(_Raster(cells, Fp[faces], w, faces, fill))
-        kind = "disk"
-    elif param.method == "torus":
-        p = param.periods
-        if abs(p[1, 0] / p[0, 0]) > skew_tol or abs(p[0, 1]) > 1e-9 * abs(p[0, 0]):
-            raise ValueError(
-                f"the torus lattice is skewed (Re(p2/p1) = {p[1, 0] / p[0, 0]:.3g}); an "
-                "axis-aligned periodic grid needs a rectangular lattice"
-            )
-        P1, P2 = float(p[0, 0]), float(p[1, 1])
-        nx = resolution or _auto_cells(
-            edge_lengths(corners[0]),
-            P1,
-            edge_percentile,
-            cell_fraction,
-            min_resolution,
-            max_resolution,
-        )
-        hx = P1 / nx
+        rasters.append(raster)
+        cts.append((P, Fp, u0, v0, shape, False, "disk"))
+    else:
+        hx = P1 / nres
         ny = max(4, int(round(P2 / hx)))
         hy = P2 / ny
         u0, v0 = hx / 2, hy / 2
-        cells, faces, w = _rasterise(corners[0], u0, v0, (hx, hy), (ny, nx), periodic=True)
-        covered = np.zeros(ny * nx, dtype=bool)
-        covered[cells] = True
-        fill = _nearest_fill(covered.reshape(ny, nx))
-        base = np.zeros(ny * nx)
-        base[cells] = param.face_lambda[faces]
-        lam = base[fill].reshape(ny, nx)
-        ones = np.ones((ny, nx), dtype=bool)
+        shape = (ny, nres)
+        idx = np.arange(len(Fp))
+        lam, raster = _chart_lambda(corners[0], Fp, idx, logrho, u0, v0, (hx, hy), shape, True)
+        ones = np.ones(shape, dtype=bool)
         charts.append(ChartGrid("torus", lam, ones, ones.copy(), hx, hy, u0, v0, periodic=True))
-        rasters.append(_Raster(cells, Fp[faces], w, faces, fill))
-        kind = "torus"
-    else:
-        raise ValueError(f"unknown parametrization method {param.method!r}")
+        rasters.append(raster)
+        cts.append((corners[0], Fp, u0, v0, shape, True, "torus"))
+
+    # restriction: tent quadrature with k points per cell and axis
+    k = int(np.clip(np.ceil(max(hx, hy) / q1 - 1e-9), 1, 4))
+    chart_transfers = []
+    for chart, (P, Fc, u0, v0, shape, periodic, tag) in zip(charts, cts, strict=True):
+        R = _restriction(
+            P, Fc, logrho, u0, v0, (chart.hx, chart.hy), shape, periodic, k, tag == "sphere", n
+        )
+        has = np.asarray(R.sum(axis=1)).ravel() > 0
+        chart_transfers.append(_ChartTransfer(R, _nearest_fill(has.reshape(shape))))
+
     atlas = ChartAtlas(kind, charts)
-    return atlas, MeshGridTransfer(atlas, param.chart.astype(np.int64), param.uv, rasters)
+    edge_mm = float(np.median(np.linalg.norm(V[Fp] - V[np.roll(Fp, -1, axis=1)], axis=2)))
+    h_native = max(hx, hy)
+    spec_out = {
+        "version": GRID_SPEC_VERSION,
+        "kind": kind,
+        "resolution": int(nres),
+        "rule_resolution": int(rule),
+        "requested_resolution": requested,
+        "cap_resolution": int(cap),
+        "capped": bool((requested if requested is not None else rule) > cap),
+        "overlap": float(overlap),
+        "edge_percentile": float(edge_percentile),
+        "cell_fraction": float(cell_fraction),
+        "min_resolution": int(min_resolution),
+        "max_cells": int(max_cells),
+        "skew_tol": float(skew_tol),
+        "transfer": transfer,
+        "smooth_edges": float(smooth_edges),
+        "smooth_corrections": int(smooth_corrections),
+        "smooth_length": float(smooth_edges * edge_mm),
+        "quadrature_points_per_axis": int(2 * k - 1),
+        "n_cells": int(sum(c.lam.size for c in charts)),
+        "n_cells_inside": int(sum(int(c.inside.sum()) for c in charts)),
+        "shapes": [list(c.shape) for c in charts],
+        "h": [[float(c.hx), float(c.hy)] for c in charts],
+        "fraction_of_edges_at_least_one_cell": float(np.mean(pos >= h_native)),
+        "torus_shear": float(shear),
+    }
+    tr = MeshGridTransfer(
+        atlas,
+        param.chart.astype(np.int64),
+        uv,
+        rasters,
+        spec=spec_out,
+        _charts=chart_transfers,
+        smooth_length=float(smooth_edges * edge_mm),
+        mode=transfer,
+        corrections=smooth_corrections,
+    )
+    atlas.spec = spec_out
+    return atlas, tr
+
+
+def _chart_lambda(P, Fc, idx, logrho, u0, v0, h, shape, periodic):
+    """Centre raster of one chart and ``exp`` of the interpolated per-vertex log factor."""
+    cells, fl, w = _rasterise(P, u0, v0, h, shape, periodic=periodic)
+    verts = Fc[fl]
+    covered = np.zeros(shape[0] * shape[1], dtype=bool)
+    covered[cells] = True
+    fill = _nearest_fill(covered.reshape(shape))
+    base = np.zeros(shape[0] * shape[1])
+    lv = logrho[verts]
+    # a NaN vertex factor (degenerate ring) falls back to the mean of the others
+    ok = np.isfinite(lv)
+    lv = np.where(ok, lv, np.nanmean(np.where(ok, lv, np.nan), axis=1, keepdims=True))
+    base[cells] = np.exp(np.einsum("ij,ij->i", lv, w))
+    return base[fill].reshape(shape), _Raster(cells, verts, w, idx[fl], fill)
+
+
+def _restriction(P, Fc, logrho, u0, v0, h, shape, periodic, k, stereo, n) -> sp.csr_matrix:
+    """Row-normalised ``(cells, n)`` matrix of the tent-weighted, area-weighted cell average."""
+    hx, hy = h
+    ny, nx = shape
+    rows, cols, vals = [], [], []
+    for a in range(-(k - 1), k):
+        for b in range(-(k - 1), k):
+            t = (1.0 - abs(a) / k) * (1.0 - abs(b) / k)
+            du, dv = a * hx / k, b * hy / k
+            cells, fl, w = _rasterise(P, u0 + du, v0 + dv, h, shape, periodic=periodic)
+            if len(cells) == 0:
+                continue
+            verts = Fc[fl]
+            lv = logrho[verts]
+            lv = np.where(np.isfinite(lv), lv, 0.0)
+            area = np.exp(np.einsum("ij,ij->i", lv, w))
+            if stereo:
+                iy, ix = np.divmod(cells, nx)
+                r2 = (u0 + du + ix * hx) ** 2 + (v0 + dv + iy * hy) ** 2
+                area = area * 4.0 / (1.0 + r2) ** 2
+            rows.append(np.repeat(cells, 3))
+            cols.append(verts.ravel())
+            vals.append((w * (t * area)[:, None]).ravel())
+    R = sp.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(ny * nx, n),
+    ).tocsr()
+    s = np.asarray(R.sum(axis=1)).ravel()
+    inv = np.divide(1.0, s, out=np.zeros_like(s), where=s > 0)
+    return (sp.diags(inv) @ R).tocsr()

@@ -47,11 +47,13 @@ def test_sphere_atlas_conventions(fs5):
 def test_round_trip_fsaverage5_per_chart(fs5):
     V, F, p, atlas, tr = fs5
     S = p.sphere
-    for f in (V[:, 0], S[:, 0] * S[:, 1] + S[:, 2]):
-        back = tr.to_mesh(atlas.exchange(tr.to_grids(f)))
+    # the cheap paths keep mesh-scale detail of a 10k mesh; the default smooth transfer is
+    # built for derivatives and removes detail at the scale of one edge (4 mm here)
+    for f, mode in ((V[:, 0], "average"), (V[:, 0], "linear"), (S[:, 0] * S[:, 1] + S[:, 2], None)):
+        back = tr.to_mesh(atlas.exchange(tr.to_grids(f, mode=mode)))
         for c in (0, 1):
             sel = p.chart == c
-            assert rel_err(back[sel], f[sel]) < 0.01
+            assert rel_err(back[sel], f[sel]) < 0.01, mode
 
 
 def test_unit_sphere_lambda_on_cells():
@@ -84,13 +86,20 @@ def test_disk_grid_reproduces_linear_fields():
     # inside = rasterised faces: about the unit disk's area in cells
     assert abs(c.inside.sum() * c.hx * c.hy / np.pi - 1) < 0.05
     f = 2.0 * p.uv[:, 0] - p.uv[:, 1] + 0.5
-    g = tr.to_grids(f)[0]
     U, W = c.centres()
-    assert np.allclose(g[c.inside], (2.0 * U - W + 0.5)[c.inside], atol=1e-9)
-    # interior vertices come back exactly (bilinear is exact on linear fields)
-    back = tr.to_mesh([g])
+    exact = 2.0 * U - W + 0.5
     r = np.linalg.norm(pts, axis=1)
-    assert np.allclose(back[r < 0.8], f[r < 0.8], atol=1e-9)
+    for mode in ("linear", "average"):  # the tent quadrature is one point on this fine grid
+        g = tr.to_grids(f, mode=mode)[0]
+        assert np.allclose(g[c.inside], exact[c.inside], atol=1e-9)
+        # interior vertices come back exactly (bilinear is exact on linear fields)
+        back = tr.to_mesh([g])
+        assert np.allclose(back[r < 0.8], f[r < 0.8], atol=1e-9)
+    # the smoothing projection has Neumann ends at the boundary: linear fields are kept away
+    # from it (a few smoothing lengths)
+    g = tr.to_grids(f)[0]
+    deep = c.inside & (U**2 + W**2 < 0.6**2)
+    assert np.abs(g - exact)[deep].max() < 5e-3  # field amplitude ~2
 
 
 def test_torus_grid_is_periodic_and_round_trips():
@@ -116,6 +125,10 @@ def test_resolution_rule_and_errors(fs5):
     assert coarse.charts[0].hx > atlas.charts[0].hx
     capped, _ = build_atlas(V, F, p, max_resolution=40)
     assert np.isclose(capped.charts[0].hx, 2.0 / 40)
+    # the memory budget caps every resolution, asked for or automatic
+    small, tr_small = build_atlas(V, F, p, resolution=400, max_cells=50_000)
+    assert sum(c.lam.size for c in small.charts) <= 50_000
+    assert tr_small.spec["capped"] and tr_small.spec["resolution"] < 400
     with pytest.raises(ValueError, match="resolution"):
         build_atlas(V, F, p, resolution=2)
     with pytest.raises(ValueError, match="values must have shape"):

@@ -25,21 +25,41 @@ def load_model_inputs(args, need_map: bool = True):
     return surface, vmap, param, values
 
 
+def stored_grid_spec(param) -> dict | None:
+    """The grid specification ``corticonf parametrize`` stored with ``param`` (None for files
+    written before it did)."""
+    grid = param.metrics.get("grid") or {}
+    return grid.get("spec")
+
+
 def build(surface, param, path, **atlas_options):
     """Atlas and transfer of a stage's parametrization (bad files become SurfaceInputError);
-    ``atlas_options`` go to :func:`corticonf.transfer.build_atlas`."""
+    ``atlas_options`` go to :func:`corticonf.transfer.build_atlas`.
+
+    The grid is the one stored with the parametrization by ``corticonf parametrize``
+    (``metrics["grid"]["spec"]``, so ``parametrize --resolution`` takes effect here);
+    ``cell_fraction`` refines it for one stage (inpaint). A file without a stored spec gets
+    the automatic rule."""
     from corticonf.errors import SurfaceInputError
     from corticonf.transfer import build_atlas
 
+    spec = stored_grid_spec(param)
+    if spec is not None and "spec" not in atlas_options:
+        atlas_options["spec"] = spec
     try:
         return build_atlas(surface.vertices, surface.faces, param, **atlas_options)
     except ValueError as exc:
         raise SurfaceInputError(path, str(exc)) from exc
 
 
-def grid_summary(atlas) -> dict:
-    return {
+def grid_summary(atlas, transfer=None) -> dict:
+    """Sidecar entries describing a stage's grid (with ``transfer``: its grid specification)."""
+    out = {
         "atlas_kind": atlas.kind,
         "grid_shapes": [list(c.shape) for c in atlas.charts],
         "grid_cells_inside": int(sum(int(c.inside.sum()) for c in atlas.charts)),
     }
+    spec = transfer.spec if transfer is not None else getattr(atlas, "spec", None)
+    if spec:
+        out["grid_spec"] = spec
+    return out

@@ -78,7 +78,11 @@ def run(args) -> None:
     elif region.all():
         raise ValueError(f"{args.region}: the region covers every vertex; nothing to inpaint from")
     else:
-        atlas, transfer = build(surface, param, args.param, cell_fraction=args.cell_fraction)
+        # the stored grid, refined by --cell-fraction; CDD's region and start stay piecewise
+        # linear on cells (the cheap transfer: the region indicator must not be smoothed)
+        atlas, transfer = build(
+            surface, param, args.param, cell_fraction=args.cell_fraction, transfer="linear"
+        )
         res = cdd_on_surface(
             surface.vertices,
             surface.faces,

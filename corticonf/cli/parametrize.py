@@ -32,7 +32,9 @@ def add_parser(sub):
         "--resolution",
         type=int,
         help="chart-grid cells across the unit disk / chart / first period "
-        "(default: chosen from lambda, see corticonf.transfer)",
+        "(default: native density where the map squeezes most, within the memory budget "
+        "corticonf.transfer.DEFAULT_MAX_CELLS); stored in the .npz and used by every later "
+        "stage",
     )
     p.set_defaults(func=run)
     return p
@@ -60,11 +62,19 @@ def run(args) -> None:
         raise
     except ValueError as exc:
         raise SurfaceInputError(args.surface, str(exc)) from exc
-    atlas, _ = build_atlas(surface.vertices, surface.faces, param, args.resolution)
+    import time
+
+    t0 = time.perf_counter()
+    atlas, transfer = build_atlas(surface.vertices, surface.faces, param, args.resolution)
+    build_seconds = time.perf_counter() - t0
     param.metrics["grid"] = {
         "kind": atlas.kind,
-        # what later stages pass to build_atlas (None = the automatic rule, deterministic)
-        "resolution": args.resolution,
+        # the grid specification every later stage (sulci, denoise, inpaint) rebuilds its atlas
+        # from (corticonf.cli._models.build): the resolution is stored resolved, not None
+        "spec": transfer.spec,
+        "resolution": transfer.spec["resolution"],
+        "requested_resolution": args.resolution,
+        "build_seconds": build_seconds,
         "charts": [
             {
                 "name": c.name,
