@@ -499,7 +499,7 @@ def test_fsaverage5_grid_laplacian_matches_cotangent_reference():
     }
     for name, f in fields.items():
         ref = -(L @ f) / M.diagonal()
-        grids = op.exchange(atlas, transfer.to_grids(f))
+        grids = op.exchange(atlas, transfer.to_grids(f, mode="linear"))  # the PL field itself
         lap = [op.laplace_beltrami(g, c) for g, c in zip(grids, atlas.charts, strict=True)]
         # Galerkin comparison: hat-function averages of the grid's Delta_M f
         weak = (P @ np.concatenate([x.ravel() for x in lap])) / mass
