@@ -191,6 +191,23 @@ def _corner_cot(ell: np.ndarray) -> np.ndarray:
     return num / np.maximum(4.0 * area, 1e-300)[:, None]
 
 
+def _lengths_and_cot(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Side lengths ``ell[f, k]`` (opposite corner k) and corner cotangents (m, 3) of 3D
+    triangles, with one cross product per face."""
+    P0, P1, P2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    e = (P2 - P1, P0 - P2, P1 - P0)  # e[k] is the side opposite corner k
+    l2 = np.column_stack([np.einsum("ij,ij->i", x, x) for x in e])
+    dbl = np.linalg.norm(np.cross(e[2], -e[1]), axis=1)  # twice the area
+    num = np.column_stack(
+        [
+            l2[:, 1] + l2[:, 2] - l2[:, 0],
+            l2[:, 2] + l2[:, 0] - l2[:, 1],
+            l2[:, 0] + l2[:, 1] - l2[:, 2],
+        ]
+    )
+    return np.sqrt(l2), num / np.maximum(2.0 * dbl, 1e-300)[:, None]
+
+
 def intrinsic_delaunay(
     V: np.ndarray, F: np.ndarray, max_rounds: int = 10_000
 ) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -222,11 +239,9 @@ def intrinsic_delaunay(
     """
     Fi = np.array(F, dtype=np.int64, copy=True)
     m = len(Fi)
-    ell = np.column_stack(
-        [np.linalg.norm(V[Fi[:, (k + 2) % 3]] - V[Fi[:, (k + 1) % 3]], axis=1) for k in range(3)]
-    )
+    ell, cot = _lengths_and_cot(V, Fi)
     twin = _side_twins(Fi).ravel()
-    cot = cotangent_weights(V, Fi).ravel()
+    cot = cot.ravel()
     sides = np.arange(3 * m)
     n_flips = 0
     rounds = 0

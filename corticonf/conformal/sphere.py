@@ -69,13 +69,24 @@ def _ball_mobius(S: np.ndarray, c: np.ndarray) -> np.ndarray:
 def balance_area(
     S: np.ndarray, weights: np.ndarray, tol: float = 1e-9, max_iter: int = 100
 ) -> np.ndarray:
-    """Moebius-normalise sphere points so the ``weights``-weighted centroid is the origin."""
+    """Moebius-normalise sphere points so the ``weights``-weighted centroid is the origin.
+
+    Applies ball automorphisms ``T_c`` (sending ``c`` to 0) with ``c = m / k``, ``m`` the
+    current centroid and ``k`` a secant estimate of how much the centroid moves per unit of
+    ``c`` (``k = 1`` is the plain fixed-point iteration; the secant cuts the number of passes
+    over the points about threefold)."""
     w = weights / weights.sum()
+    k = 1.0
+    m = w @ S
     for _ in range(max_iter):
-        c = w @ S
-        if np.linalg.norm(c) < tol:
+        if np.linalg.norm(m) < tol:
             break
+        c = m / k
         S = _ball_mobius(S, c)
+        m_new = w @ S
+        k_est = float((m - m_new) @ c) / float(c @ c)
+        k = min(max(k_est, 0.5), 3.0) if np.isfinite(k_est) else 1.0
+        m = m_new
     return S
 
 
@@ -196,9 +207,15 @@ def _dipole_map(
     the pole sitting at ``w = 0``), where the far field of the source is accurate.
     """
     n = V.shape[0]
-    # pole: the vertex of the most equilateral face (as Choi et al. choose their triangle)
-    big = int(np.argmin(np.abs(corner_angles(V, F) - np.pi / 3.0).sum(axis=1)))
-    centre = int(F[big, 0])
+    # pole: a corner of the roundest face, 4 sqrt(3) A / sum l^2 closest to 1 (cheaper than
+    # Choi et al.'s sum of corner-angle errors, same idea)
+    P = V[F]
+    l2 = sum(
+        np.einsum("ij,ij->i", x, x)
+        for x in (P[:, 1] - P[:, 0], P[:, 2] - P[:, 1], P[:, 0] - P[:, 2])
+    )
+    dbl = np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
+    centre = int(F[int(np.argmax(dbl / np.maximum(l2, 1e-300))), 0])
     d, (r_src, r_cap) = _geodesic_quantiles(V, F, centre, (source_fraction, cap_fraction))
     # on coarse meshes: the source patch holds at least the 2-ring of the pole, the cap more
     ring1 = np.unique(F[np.any(F == centre, axis=1)])
@@ -227,7 +244,9 @@ def _dipole_map(
     src[used] = src_loc
     # one vertex far from the pole fixes the additive constant (the source sums to zero)
     far = int(np.argmax(np.linalg.norm(V - V[centre], axis=1)))
-    z = dirichlet_solve(L, np.array([far]), np.array([0j]), source=src)
+    # a sparse Cholesky factorisation: multigrid-preconditioned CG converges slowly on this
+    # Neumann-like system (one pinned vertex), e.g. 20 s against 5.6 s on tvb_cortex()
+    z = dirichlet_solve(L, np.array([far]), np.array([0j]), iterative_above=n, source=src)
     zf = z[F]
     if np.median((np.conj(zf[:, 1] - zf[:, 0]) * (zf[:, 2] - zf[:, 0])).imag) < 0:
         z = np.conj(z)
@@ -350,7 +369,142 @@ def sphere_map(
     return S
 
 
-def repair_flips(V, F, S, **kw):
+def _mean_value_weights(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
+    """Floater's (2003) mean value weights ``w_ij = (tan(a/2) + tan(b/2)) / |v_i - v_j|`` on
+    the mesh edges (a, b the angles at ``v_i`` beside edge ij): strictly positive, so a
+    harmonic map with them and a convex boundary is an embedding (Tutte; Floater 2003)."""
+    n = V.shape[0]
+    ang = corner_angles(V, F)
+    t = np.tan(0.5 * ang)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i = F[:, k]
+        for j in (F[:, (k + 1) % 3], F[:, (k + 2) % 3]):
+            rows.append(i)
+            cols.append(j)
+            vals.append(t[:, k] / np.maximum(np.linalg.norm(V[i] - V[j], axis=1), 1e-300))
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+
+
+def _bad_faces(V: np.ndarray, F: np.ndarray, S: np.ndarray, mu_max: float) -> np.ndarray:
+    """Faces whose chord triangle is flipped or nearly degenerate (Beltrami ``|mu| > mu_max``)."""
+    from corticonf.conformal.metrics import _flatten, beltrami_coefficient
+
+    T = S[F]
+    cr = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    signed = np.linalg.norm(cr, axis=1) * np.sign(np.einsum("ij,ij->i", cr, T.sum(axis=1)))
+    mu = np.abs(beltrami_coefficient(_flatten(V[F]), _flatten(T, signed)))
+    return (signed <= 0) | ~(mu <= mu_max)
+
+
+def repair_flips(
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    *,
+    mu_max: float = 0.95,
+    rings: int = 2,
+    max_rounds: int = 12,
+) -> np.ndarray:
+    """Remove flipped (and nearly degenerate) chord triangles of a sphere map by local re-solves.
+
+    Around the bad faces (flipped, or Beltrami ``|mu| > mu_max``: the image nearly collinear,
+    which makes a spike in ``lambda``) take the ``rings``-ring patch of their vertices, keep
+    the vertices just outside it fixed, and re-solve the patch as a harmonic map with Floater's
+    mean value weights (strictly positive, close to conformal; with a convex rim the result is
+    an embedding) in the stereographic chart centred on the patch. Patches that still hold a
+    bad face are grown (twice the rings) and solved again, up to ``max_rounds`` times. Faces
+    far from the bad ones keep their (conformal) positions exactly.
+
+    Parameters
+    ----------
+    V : (n, 3) ndarray
+        Mesh vertices.
+    F : (m, 3) ndarray of int
+        Faces.
+    S : (n, 3) ndarray
+        Map onto the unit sphere.
+    mu_max : float
+        Faces with ``|mu|`` above this count as bad (1 is a degenerate image).
+    rings : int
+        Initial patch size, in rings of vertices around the bad faces.
+    max_rounds : int
+        Limit on the number of re-solve rounds.
+
+    Returns
+    -------
+    S : (n, 3) ndarray
+        The repaired map (``S`` itself when nothing was bad).
+    """
+    from scipy.sparse.csgraph import connected_components
+    from scipy.sparse.linalg import splu
+
+    from corticonf.meshops import vertex_adjacency
+
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    bad = _bad_faces(V, F, S, mu_max)
+    if not bad.any():
+        return S
+    S = S.copy()
+    n = V.shape[0]
+    A = vertex_adjacency(F, n)
+    # faces around each vertex, to build the weights and re-check only where S moved
+    vf = sp.csr_matrix(
+        (np.ones(3 * len(F)), (F.ravel(), np.repeat(np.arange(len(F)), 3))), shape=(n, len(F))
+    )
+    k = np.zeros(n, dtype=np.int64)  # rings to use around each vertex of a bad face
+    for _ in range(max_rounds):
+        seeds = np.unique(F[bad])
+        k[seeds] = np.maximum(k[seeds] * 2, rings)
+        patch = np.zeros(n, dtype=bool)
+        for kk in np.unique(k[seeds]):
+            grow = np.zeros(n, dtype=bool)
+            grow[seeds[k[seeds] == kk]] = True
+            for _r in range(int(kk)):
+                grow |= (A @ grow.astype(np.float64)) > 0
+            patch |= grow
+        idx = np.flatnonzero(patch)
+        ncomp, lab = connected_components(A[idx][:, idx], directed=False)
+        for c in range(ncomp):
+            free = idx[lab == c]
+            inside = np.zeros(n, dtype=bool)
+            inside[free] = True
+            rim = np.unique(A[free].indices)
+            rim = rim[~inside[rim]]
+            if len(rim) < 3:
+                continue
+            # chart centred on the patch: rotate its mean direction to the north pole
+            m = S[free].mean(axis=0)
+            m /= np.linalg.norm(m)
+            axis = np.cross(m, [0.0, 0.0, 1.0])
+            sa, ca = np.linalg.norm(axis), m[2]
+            if sa > 1e-12:
+                K = np.cross(np.eye(3), axis / sa)
+                Rm = np.eye(3) + sa * K + (1.0 - ca) * (K @ K)
+            else:
+                Rm = np.eye(3) if ca > 0 else np.diag([1.0, -1.0, -1.0])
+            sub = np.concatenate([free, rim])
+            Z = stereographic(S[sub] @ Rm.T, 0)
+            Fl = F[np.unique(vf[free].indices)]
+            loc = np.full(n, -1, dtype=np.int64)
+            used = np.unique(Fl)
+            loc[used] = np.arange(len(used))
+            Wl = _mean_value_weights(V[used], loc[Fl])
+            Wf = Wl[loc[free]][:, loc[sub]]
+            deg = np.asarray(Wf.sum(axis=1)).ravel()
+            nf = len(free)
+            M = (sp.diags(deg) - Wf[:, :nf]).tocsc()
+            rhs = Wf[:, nf:] @ Z[nf:]
+            zf = splu(M).solve(np.column_stack([rhs.real, rhs.imag]))
+            S[free] = inverse_stereographic(zf[:, 0] + 1j * zf[:, 1]) @ Rm
+        near = np.unique(vf[idx].indices)
+        bad = np.zeros(len(F), dtype=bool)
+        bad[near] = _bad_faces(V, F[near], S, mu_max)
+        if not bad.any():
+            break
     return S
 
 
