@@ -120,17 +120,19 @@ def discover_bids(
                 white=path,
                 curv=_existing(folder / f"{stem}curv.shape.gii"),
                 sulc=_existing(folder / f"{stem}sulc.shape.gii"),
+                cortex_label=_existing(folder / f"{stem}desc-cortex_mask.label.gii"),
             )
         )
     return found
 
 
-def validate_input(item: HemisphereInput) -> dict:
+def validate_input(item: HemisphereInput, require_cortex_label: bool = False) -> dict:
     """Load and check one hemisphere's inputs; never raises for bad data.
 
     Returns ``{"key", "ok", "error", "topology"}``: ``ok`` is False with a one-line ``error``
     naming the file and the problem when a surface or map is unreadable or inconsistent, or the
-    surface has a topology the pipeline cannot parametrize (genus >= 2).
+    surface has a topology the pipeline cannot parametrize (genus >= 2), or when
+    ``require_cortex_label`` is set and the hemisphere has no cortex label.
     """
     from corticonf.io import load_map, load_mask, load_surface
     from corticonf.surface import topology
@@ -144,7 +146,15 @@ def validate_input(item: HemisphereInput) -> dict:
             if path:
                 load_map(path, surface.n_vertices)
         if item.cortex_label:
-            load_mask(item.cortex_label, surface.n_vertices)
+            cortex = load_mask(item.cortex_label, surface.n_vertices)
+            if not cortex.any():
+                raise SurfaceInputError(item.cortex_label, "the cortex label selects no vertex")
+        elif require_cortex_label:
+            raise SurfaceInputError(
+                item.white,
+                "parametrize.cortex_mask is true but this hemisphere has no cortex label "
+                "(FreeSurfer: label/?h.cortex.label; BIDS: *_hemi-?_desc-cortex_mask.label.gii)",
+            )
         genus = topo["genus"]
         if isinstance(genus, (int, float)) and genus >= 2:
             raise SurfaceInputError(

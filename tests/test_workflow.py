@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from corticonf.io import load_map, load_mask, load_surface, save_map, save_surface
+from corticonf.io import load_map, load_mask, load_surface, save_map, save_mask, save_surface
 from corticonf.sample import fsaverage5
 from corticonf.surface import Surface
 
@@ -115,3 +115,43 @@ def test_bids_batch_keeps_going_past_bad_subjects(tmp_path):
     assert "sub-bad" in summary and "sub-bad_hemi-L_white.surf.gii" in summary
     assert "sub-split" in summary and "component" in summary
     assert not os.path.exists(out / "sub-bad")
+
+
+def test_cortex_mask_switch_parametrizes_the_cortex_as_a_disk(tmp_path):
+    """``parametrize: {cortex_mask: true}``: a hemisphere with a cortex label is parametrized
+    as a disk (one chart, medial wall left out); one without a label fails validation with
+    that reason, and the batch goes on."""
+    data = fsaverage5()["lh"]
+    V, F = data["white"]
+    S = data["sphere"][0] / np.linalg.norm(data["sphere"][0], axis=1, keepdims=True)
+    cortex = S[:, 0] < 0.8  # a cap on FreeSurfer's sphere: one boundary loop on the white
+    bids = tmp_path / "fmriprep"
+    for sub in ("ctx", "nolabel"):
+        anat = bids / f"sub-{sub}" / "anat"
+        anat.mkdir(parents=True)
+        save_surface(anat / f"sub-{sub}_hemi-L_white.surf.gii", Surface(V, F), hemi="L")
+    label = bids / "sub-ctx" / "anat" / "sub-ctx_hemi-L_desc-cortex_mask.label.gii"
+    save_mask(label, cortex, hemi="L")
+    extra = tmp_path / "cortex.yaml"
+    extra.write_text("parametrize:\n  cortex_mask: true\n")
+    out, reports = tmp_path / "out", tmp_path / "reports"
+    proc = _run(
+        tmp_path,
+        "--configfile",
+        str(extra),
+        "--config",
+        f"bids_dir={bids}",
+        f"output_dir={out}",
+        f"report_dir={reports}",
+        "hemispheres=[L]",
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    stem = out / "sub-ctx" / "anat" / "sub-ctx_hemi-L"
+    side = json.loads(Path(f"{stem}_desc-conformal_param.json").read_text())
+    assert side["parameters"]["method"] == "disk"
+    assert side["metrics"]["n_masked_out_vertices"] == int((~cortex).sum())
+    assert str(label) in side["Sources"]
+    assert load_mask(f"{stem}_desc-sulci_mask.label.gii", len(V)).any()
+    error = (out / "failures" / "sub-nolabel_hemi-L.validate.error.txt").read_text()
+    assert "cortex_mask" in error and "sub-nolabel_hemi-L_white.surf.gii" in error
+    assert "sub-nolabel" in (reports / "summary.html").read_text()

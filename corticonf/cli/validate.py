@@ -19,6 +19,12 @@ def add_parser(sub):
     p.add_argument("--hemispheres", nargs="*", choices=["L", "R"])
     p.add_argument("-o", "--output", required=True, help="JSON table of inputs")
     p.add_argument("--failures", required=True, help="folder for per-hemisphere error files")
+    p.add_argument(
+        "--require-cortex-label",
+        action="store_true",
+        help="fail hemispheres without a cortex label (when the workflow parametrizes the "
+        "cortex only, with the medial wall removed)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -43,7 +49,7 @@ def run(args) -> None:
     failures.mkdir(parents=True, exist_ok=True)
     table = []
     for item in items:
-        result = validate_input(item)
+        result = validate_input(item, require_cortex_label=args.require_cortex_label)
         entry = {**item.as_dict(), **result}
         table.append(entry)
         error_file = failures / f"{item.key}.validate.error.txt"

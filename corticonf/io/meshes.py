@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import trimesh
 
 from corticonf.errors import SurfaceInputError
 from corticonf.io.atomic import atomic_path
@@ -14,6 +13,9 @@ EXTENSIONS = (".ply", ".obj", ".stl", ".off")
 
 
 def read_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
+    # imported here: trimesh costs most of a stage's start-up and GIFTI/FreeSurfer need none
+    import trimesh
+
     try:
         # process=False keeps the file's vertex order and duplicates: cleaning is our job
         mesh = trimesh.load(path, force="mesh", process=False, maintain_order=True)
@@ -29,6 +31,8 @@ def read_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
 
 
 def write_mesh(path, V: np.ndarray, F: np.ndarray) -> None:
+    import trimesh
+
     ext = os.path.splitext(os.fspath(path))[1].lstrip(".").lower()
     mesh = trimesh.Trimesh(V, F, process=False)
     with atomic_path(path) as tmp:

@@ -15,5 +15,16 @@ curvature:
   smoothing_steps: 2
 parametrize:
   method: auto
+  # true: parametrize the cortex only (medial wall removed through label/?h.cortex.label, or
+  # *_hemi-?_desc-cortex_mask.label.gii in a BIDS tree): a disk-type surface, one chart.
+  # Hemispheres without a cortex label then fail validation with that reason.
+  cortex_mask: false
 untrusted:
   z_threshold: 6.0
+# CDD inpainting of the untrusted region (paper eq. 25-31)
+inpaint:
+  p: 1.0              # exponent of g(s) = s^p
+  dt: 5.0             # pseudo-time step of the linearly implicit scheme
+  tol: 1.0e-4         # stop when the relative max change per step is below this
+  max_num_iter: 300
+  kappa_scale: null   # mm; null: half the median edge length; 0: no smoothing

@@ -124,7 +124,32 @@ def validate_filters(wildcards):
     if config["subjects"]:
         parts.append("--subjects " + " ".join(config["subjects"]))
     parts.append("--hemispheres " + " ".join(config["hemispheres"]))
+    if config["parametrize"]["cortex_mask"]:
+        parts.append("--require-cortex-label")
     return " ".join(parts)
+
+
+def cdd_flags(wildcards):
+    """Command-line options of the inpaint stage from the config's ``inpaint`` block."""
+    c = config["inpaint"]
+    flags = f"--p {c['p']} --dt {c['dt']} --tol {c['tol']} --max-num-iter {c['max_num_iter']}"
+    if c["kappa_scale"] is not None:
+        flags += f" --kappa-scale {c['kappa_scale']}"
+    return flags
+
+
+def cortex_mask_input(wildcards):
+    """The hemisphere's cortex label when the config parametrizes the cortex only."""
+    if not config["parametrize"]["cortex_mask"]:
+        return []
+    return [entry(wildcards)["cortex_label"]]
+
+
+def cortex_mask_flag(wildcards, input):
+    """``--mask`` options of the parametrize stage (disk-type surface: the cortex)."""
+    if not config["parametrize"]["cortex_mask"]:
+        return ""
+    return f"--mask '{input.mask[0]}' --vertex-map '{input.vertex_map}'"
 
 
 def subject_inputs(wildcards):

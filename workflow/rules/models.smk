@@ -41,6 +41,7 @@ rule inpaint:
         report=deriv("desc-inpainted_curv.json"),
     params:
         cli=stage_cli,
+        cdd=cdd_flags,
     conda:
         ENV
     log:
@@ -56,7 +57,7 @@ rule inpaint:
     shell:
         "{params.cli} inpaint {input.surface} {input.curv} --param {input.param} "
         "--region {input.region} -o {output.curv} --report {output.report} "
-        "--vertex-map {input.vertex_map} > {log} 2>&1"
+        "--vertex-map {input.vertex_map} {params.cdd} > {log} 2>&1"
 
 
 rule denoise:

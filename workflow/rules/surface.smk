@@ -63,12 +63,15 @@ rule curvature:
 rule parametrize:
     input:
         surface=rules.clean.output.surface,
+        vertex_map=rules.clean.output.vertex_map,
+        mask=cortex_mask_input,
     output:
         param=deriv("desc-conformal_param.npz"),
         report=deriv("desc-conformal_param.json"),
     params:
         cli=stage_cli,
         method=config["parametrize"]["method"],
+        mask=cortex_mask_flag,
     conda:
         ENV
     log:
@@ -83,4 +86,4 @@ rule parametrize:
         runtime=30,
     shell:
         "{params.cli} parametrize {input.surface} -o {output.param} --report {output.report} "
-        "--method {params.method} > {log} 2>&1"
+        "--method {params.method} {params.mask} > {log} 2>&1"

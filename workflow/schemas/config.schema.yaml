@@ -46,9 +46,27 @@ properties:
     additionalProperties: false
     properties:
       method: {type: string, enum: [auto, sphere, disk, torus], default: auto}
+      cortex_mask:
+        type: boolean
+        default: false
+        description: parametrize the cortex only (cortex label required); the disk path
   untrusted:
     type: object
     default: {}
     additionalProperties: false
     properties:
       z_threshold: {type: number, exclusiveMinimum: 0, default: 6.0}
+  inpaint:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      p: {type: number, minimum: 1, default: 1.0, description: exponent of g(s) = s^p}
+      dt: {type: number, exclusiveMinimum: 0, default: 5.0}
+      tol: {type: number, exclusiveMinimum: 0, default: 1.0e-4}
+      max_num_iter: {type: integer, minimum: 0, default: 300}
+      kappa_scale:
+        type: [number, "null"]
+        minimum: 0
+        default: null
+        description: smoothing length (mm) before the isophote curvature; null = half the median edge
