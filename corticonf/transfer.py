@@ -105,7 +105,7 @@ _SPEC_OPTIONS = (
     "min_resolution",
     "max_cells",
     "skew_tol",
-    "transfer",
+    "transfer_mode",
     "smooth_edges",
     "smooth_corrections",
 )
@@ -116,7 +116,7 @@ _DEFAULTS = {
     "min_resolution": 32,
     "max_cells": DEFAULT_MAX_CELLS,
     "skew_tol": 0.05,
-    "transfer": "smooth",
+    "transfer_mode": "smooth",
     "smooth_edges": 1.0,
     "smooth_corrections": 1,
 }
@@ -170,7 +170,7 @@ class MeshGridTransfer:
     def to_grids(self, values: np.ndarray, mode: str | None = None) -> list[np.ndarray]:
         """Move a per-vertex field onto every chart grid.
 
-        ``mode`` (default: the atlas's ``transfer`` option, ``"smooth"`` unless set otherwise):
+        ``mode`` (default: the atlas's ``transfer_mode`` option, ``"smooth"`` unless set otherwise):
         ``"smooth"`` (restriction + smoothing projection, converging derivatives),
         ``"average"`` (area-weighted tent average over each cell) or ``"linear"``
         (piecewise-linear value at cell centres); see the module docstring. Cells the mesh does
@@ -482,13 +482,13 @@ def _max_resolution(kind, overlap, box, ratio, max_cells: int) -> int:
     return lo
 
 
-def grid_spec(atlas_or_transfer) -> dict:
-    """The grid specification of an atlas built by :func:`build_atlas` (a JSON-able dict):
-    ``build_atlas(V, F, param, spec=grid_spec(transfer))`` rebuilds the same atlas."""
-    tr = atlas_or_transfer
-    if not isinstance(tr, MeshGridTransfer):
-        raise ValueError("grid_spec needs the MeshGridTransfer returned by build_atlas")
-    return dict(tr.spec)
+def grid_spec(built) -> dict:
+    """The grid specification (a JSON-able dict) of an atlas or transfer from
+    :func:`build_atlas`: ``build_atlas(V, F, param, spec=grid_spec(transfer))`` rebuilds it."""
+    spec = getattr(built, "spec", None)
+    if not spec:
+        raise ValueError("grid_spec needs an atlas or transfer returned by build_atlas")
+    return dict(spec)
 
 
 def _spec_options(spec: dict) -> dict:
@@ -517,7 +517,7 @@ def build_atlas(
     max_cells: int | None = None,
     max_resolution: int | None = None,
     skew_tol: float | None = None,
-    transfer: str | None = None,
+    transfer_mode: str | None = None,
     smooth_edges: float | None = None,
     smooth_corrections: int | None = None,
 ) -> tuple[ChartAtlas, MeshGridTransfer]:
@@ -549,7 +549,7 @@ def build_atlas(
         An extra cap on the resolution.
     skew_tol : float
         Largest ``|a| / P2`` of a torus lattice ``p2 = (a, P2)`` accepted (by shearing the chart).
-    transfer : {"smooth", "average", "linear"}
+    transfer_mode : {"smooth", "average", "linear"}
         Default mode of :meth:`MeshGridTransfer.to_grids`.
     smooth_edges : float
         Smoothing length of the ``"smooth"`` transfer in median mesh edge lengths.
@@ -579,7 +579,7 @@ def build_atlas(
         "min_resolution": min_resolution,
         "max_cells": max_cells,
         "skew_tol": skew_tol,
-        "transfer": transfer,
+        "transfer_mode": transfer_mode,
         "smooth_edges": smooth_edges,
         "smooth_corrections": smooth_corrections,
     }
@@ -589,7 +589,7 @@ def build_atlas(
     min_resolution = int(opts["min_resolution"])
     max_cells = int(opts["max_cells"])
     skew_tol = float(opts["skew_tol"])
-    transfer = str(opts["transfer"])
+    transfer_mode = str(opts["transfer_mode"])
     smooth_edges = float(opts["smooth_edges"])
     smooth_corrections = int(opts["smooth_corrections"])
     V = np.asarray(V, dtype=np.float64)
@@ -602,8 +602,8 @@ def build_atlas(
         raise ValueError(f"resolution must be >= 4, got {resolution}")
     if not 0 < edge_percentile <= 100 or cell_fraction <= 0:
         raise ValueError("edge_percentile must be in (0, 100] and cell_fraction > 0")
-    if transfer not in MODES:
-        raise ValueError(f"transfer must be one of {MODES}, got {transfer!r}")
+    if transfer_mode not in MODES:
+        raise ValueError(f"transfer_mode must be one of {MODES}, got {transfer_mode!r}")
     if smooth_edges < 0 or max_cells < 64 or smooth_corrections < 0:
         raise ValueError("smooth_edges and smooth_corrections must be >= 0, max_cells >= 64")
     Fp, corners = _corner_coords(param)
@@ -741,7 +741,7 @@ def build_atlas(
         "min_resolution": int(min_resolution),
         "max_cells": int(max_cells),
         "skew_tol": float(skew_tol),
-        "transfer": transfer,
+        "transfer_mode": transfer_mode,
         "smooth_edges": float(smooth_edges),
         "smooth_corrections": int(smooth_corrections),
         "smooth_length": float(smooth_edges * edge_mm),
@@ -761,7 +761,7 @@ def build_atlas(
         spec=spec_out,
         _charts=chart_transfers,
         smooth_length=float(smooth_edges * edge_mm),
-        mode=transfer,
+        mode=transfer_mode,
         corrections=smooth_corrections,
     )
     atlas.spec = spec_out

@@ -81,7 +81,7 @@ def run(args) -> None:
         # the stored grid, refined by --cell-fraction; CDD's region and start stay piecewise
         # linear on cells (the cheap transfer: the region indicator must not be smoothed)
         atlas, transfer = build(
-            surface, param, args.param, cell_fraction=args.cell_fraction, transfer="linear"
+            surface, param, args.param, cell_fraction=args.cell_fraction, transfer_mode="linear"
         )
         res = cdd_on_surface(
             surface.vertices,

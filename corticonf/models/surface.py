@@ -271,7 +271,11 @@ def cdd_on_surface(
         param,
         atlas,
         transfer,
-        **({} if atlas is not None else {"cell_fraction": CDD_CELL_FRACTION, "transfer": "linear"}),
+        **(
+            {}
+            if atlas is not None
+            else {"cell_fraction": CDD_CELL_FRACTION, "transfer_mode": "linear"}
+        ),
     )
     if "init" in kw:
         raise ValueError("cdd_on_surface starts from the mesh harmonic fill; do not pass init")
