@@ -11,17 +11,17 @@ import numpy as np
 
 
 def _corner_angles(P: np.ndarray) -> np.ndarray:
-    """Interior angles (m, 3) of triangles given by corner coordinates ``P`` (m, 3, d)."""
+    """Interior angles (m, 3) of triangles given by corner coordinates ``P`` (m, 3, d):
+    ``atan2(2 A, a . b)`` at each corner, with one cross product per triangle."""
+    e = [P[:, (k + 2) % 3] - P[:, (k + 1) % 3] for k in range(3)]  # side opposite corner k
+    if P.shape[2] == 2:
+        dbl = np.abs(e[2][:, 0] * e[1][:, 1] - e[2][:, 1] * e[1][:, 0])
+    else:
+        dbl = np.linalg.norm(np.cross(e[2], e[1]), axis=1)
     out = np.empty(P.shape[:2])
     for k in range(3):
-        a = P[:, (k + 1) % 3] - P[:, k]
-        b = P[:, (k + 2) % 3] - P[:, k]
-        cos = np.einsum("ij,ij->i", a, b)
-        if P.shape[2] == 2:
-            sin = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-        else:
-            sin = np.linalg.norm(np.cross(a, b), axis=1)
-        out[:, k] = np.arctan2(sin, cos)
+        # the sides at corner k are -e[k+2] (to corner k+1) and e[k+1] (to corner k+2)
+        out[:, k] = np.arctan2(dbl, -np.einsum("ij,ij->i", e[(k + 2) % 3], e[(k + 1) % 3]))
     return out
 
 

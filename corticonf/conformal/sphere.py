@@ -135,13 +135,13 @@ def _choi_lam_lui(V: np.ndarray, F: np.ndarray, L: sp.csr_matrix, fix_fraction: 
 
 
 def _edge_graph(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
-    """Symmetric sparse matrix of mesh edge lengths (for Dijkstra)."""
+    """Sparse matrix of half-edge lengths (each edge once per direction on a closed mesh; use
+    it undirected, as Dijkstra with ``directed=False`` does)."""
     n = V.shape[0]
     i = F.ravel()
     j = F[:, [1, 2, 0]].ravel()
     w = np.linalg.norm(V[i] - V[j], axis=1)
-    G = sp.coo_matrix((w, (i, j)), shape=(n, n)).tocsr()
-    return G.maximum(G.T)
+    return sp.csr_matrix((w, (i, j)), shape=(n, n))
 
 
 def _geodesic_quantiles(V: np.ndarray, F: np.ndarray, centre: int, fractions):
@@ -274,7 +274,7 @@ def sphere_map(
     laplacian: str = "delaunay",
     repair: bool = True,
     fix_fraction: float = 0.05,
-    cap_fraction: float = 0.2,
+    cap_fraction: float = 0.15,
     source_fraction: float = 0.03,
     balance: bool = True,
     align: bool = True,
@@ -388,15 +388,30 @@ def _mean_value_weights(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     )
 
 
-def _bad_faces(V: np.ndarray, F: np.ndarray, S: np.ndarray, mu_max: float) -> np.ndarray:
-    """Faces whose chord triangle is flipped or nearly degenerate (Beltrami ``|mu| > mu_max``)."""
-    from corticonf.conformal.metrics import _flatten, beltrami_coefficient
+def _shape(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Twice the area and ``2 A / sum l^2`` (1 / (2 sqrt 3) for an equilateral triangle) of
+    3D triangles ``P`` (m, 3, 3); the cross products are returned for orientation tests."""
+    a = P[:, 1] - P[:, 0]
+    b = P[:, 2] - P[:, 0]
+    c = P[:, 2] - P[:, 1]
+    cr = np.cross(a, b)
+    dbl = np.sqrt(np.einsum("ij,ij->i", cr, cr))
+    l2 = np.einsum("ij,ij->i", a, a) + np.einsum("ij,ij->i", b, b) + np.einsum("ij,ij->i", c, c)
+    return cr, dbl / np.maximum(l2, 1e-300)
 
+
+def _bad_faces(V: np.ndarray, F: np.ndarray, S: np.ndarray, min_shape_ratio: float) -> np.ndarray:
+    """Faces whose chord triangle is flipped or nearly degenerate: its shape quality
+    ``2 A / sum l^2`` below ``min_shape_ratio`` times the mesh triangle's (an affine map with
+    Beltrami coefficient ``|mu| = k`` keeps at least ``(1 - k) / (1 + k)`` of it)."""
     T = S[F]
-    cr = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-    signed = np.linalg.norm(cr, axis=1) * np.sign(np.einsum("ij,ij->i", cr, T.sum(axis=1)))
-    mu = np.abs(beltrami_coefficient(_flatten(V[F]), _flatten(T, signed)))
-    return (signed <= 0) | ~(mu <= mu_max)
+    cr, q = _shape(T)
+    bad = np.einsum("ij,ij->i", cr, T.sum(axis=1)) <= 0
+    # the mesh quality is at most that of an equilateral triangle: test only the candidates
+    cand = np.flatnonzero(~bad & ~(q >= min_shape_ratio / (2.0 * np.sqrt(3.0))))
+    if len(cand):
+        bad[cand] = ~(q[cand] >= min_shape_ratio * _shape(V[F[cand]])[1])
+    return bad
 
 
 def repair_flips(
@@ -404,19 +419,20 @@ def repair_flips(
     F: np.ndarray,
     S: np.ndarray,
     *,
-    mu_max: float = 0.95,
+    min_shape_ratio: float = 0.025,
     rings: int = 2,
     max_rounds: int = 12,
 ) -> np.ndarray:
     """Remove flipped (and nearly degenerate) chord triangles of a sphere map by local re-solves.
 
-    Around the bad faces (flipped, or Beltrami ``|mu| > mu_max``: the image nearly collinear,
-    which makes a spike in ``lambda``) take the ``rings``-ring patch of their vertices, keep
-    the vertices just outside it fixed, and re-solve the patch as a harmonic map with Floater's
-    mean value weights (strictly positive, close to conformal; with a convex rim the result is
-    an embedding) in the stereographic chart centred on the patch. Patches that still hold a
-    bad face are grown (twice the rings) and solved again, up to ``max_rounds`` times. Faces
-    far from the bad ones keep their (conformal) positions exactly.
+    Around the bad faces (flipped, or with an image nearly collinear, which makes a spike in
+    ``lambda``: shape quality ``2 A / sum l^2`` under ``min_shape_ratio`` times the mesh
+    triangle's, i.e. about Beltrami ``|mu| > 0.95``) take the ``rings``-ring patch of their
+    vertices, keep the vertices just outside it fixed, and re-solve the patch as a harmonic
+    map with Floater's mean value weights (strictly positive, close to conformal; with a
+    convex rim the result is an embedding) in the stereographic chart centred on the patch.
+    Patches that still hold a bad face are grown (twice the rings) and solved again, up to
+    ``max_rounds`` times. Faces far from the bad ones keep their (conformal) positions.
 
     Parameters
     ----------
@@ -426,8 +442,8 @@ def repair_flips(
         Faces.
     S : (n, 3) ndarray
         Map onto the unit sphere.
-    mu_max : float
-        Faces with ``|mu|`` above this count as bad (1 is a degenerate image).
+    min_shape_ratio : float
+        Faces whose image keeps less of the mesh triangle's shape quality count as bad.
     rings : int
         Initial patch size, in rings of vertices around the bad faces.
     max_rounds : int
@@ -445,7 +461,7 @@ def repair_flips(
 
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
-    bad = _bad_faces(V, F, S, mu_max)
+    bad = _bad_faces(V, F, S, min_shape_ratio)
     if not bad.any():
         return S
     S = S.copy()
@@ -502,7 +518,7 @@ def repair_flips(
             S[free] = inverse_stereographic(zf[:, 0] + 1j * zf[:, 1]) @ Rm
         near = np.unique(vf[idx].indices)
         bad = np.zeros(len(F), dtype=bool)
-        bad[near] = _bad_faces(V, F[near], S, mu_max)
+        bad[near] = _bad_faces(V, F[near], S, min_shape_ratio)
         if not bad.any():
             break
     return S
