@@ -135,7 +135,7 @@ def test_choi_baseline_is_far_off_on_a_uv_sphere():
     # the pinned triangle's anisotropic discrete dipole: a global error refinement keeps
     V, F = meshgen.uv_sphere(48, 96)
     assert round_sphere_errors(V, parametrize((V, F)))[1] < 0.5
-    S = sphere_map(V, F, method="choi", laplacian="cotan", repair=False)
+    S = sphere_map(V, F, algorithm="choi", laplacian="cotan", repair=False)
     U, _, Wt = np.linalg.svd(S.T @ V)
     R = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Wt))]) @ Wt
     err = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", V @ R.T, S), -1, 1))).max()
@@ -147,7 +147,7 @@ def test_choi_baseline_is_far_off_on_a_uv_sphere():
 
 def test_no_flips_on_a_sliver_ellipsoid_without_repair():
     V, F = sliver_ellipsoid(15, [3.0, 1.0, 0.5])
-    old = distortion(V, F, sphere_map(V, F, method="choi", laplacian="cotan", repair=False))
+    old = distortion(V, F, sphere_map(V, F, algorithm="choi", laplacian="cotan", repair=False))
     new = distortion(V, F, sphere_map(V, F, repair=False))
     assert old["n_flipped_faces"] > 0  # negative cotangent weights fold the old map
     assert new["n_flipped_faces"] == 0
@@ -190,7 +190,7 @@ def test_bad_parameters():
     s = trimesh.creation.icosphere(1)
     with pytest.raises(ValueError, match="cap_fraction"):
         sphere_map(s.vertices, s.faces, cap_fraction=0.01, source_fraction=0.03)
-    with pytest.raises(ValueError, match="method"):
-        sphere_map(s.vertices, s.faces, method="lscm")
+    with pytest.raises(ValueError, match="algorithm"):
+        sphere_map(s.vertices, s.faces, algorithm="lscm")
     with pytest.raises(ValueError, match="laplacian"):
         sphere_map(s.vertices, s.faces, laplacian="uniform")

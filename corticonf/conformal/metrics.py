@@ -89,9 +89,11 @@ def distortion(
     Returns
     -------
     dict
-        ``angle_distortion_deg_mean`` / ``_sd`` (|map corner angle - mesh corner angle| over
-        all ``3 m`` corners), ``beltrami_abs_mean`` / ``_max``, ``log_area_ratio_abs_mean`` /
-        ``_sd`` (``log(map area / mesh area)`` after scaling both to unit total),
+        ``angle_distortion_deg_mean`` / ``_sd`` / ``_p99`` / ``_max`` (|map corner angle - mesh
+        corner angle| over all ``3 m`` corners), ``angle_distortion_face_deg_max`` (the worst
+        face's mean over its corners), ``beltrami_abs_mean`` / ``_max``,
+        ``log_area_ratio_abs_mean`` / ``_sd`` (``log(map area / mesh area)`` after scaling both
+        to unit total),
         ``n_flipped_faces``, ``lambda_min`` / ``_p01`` / ``_p99`` / ``_max``.
 
     Raises
@@ -139,6 +141,9 @@ def distortion(
         "n_faces": int(F.shape[0]),
         "angle_distortion_deg_mean": float(ang.mean()),
         "angle_distortion_deg_sd": float(ang.std()),
+        "angle_distortion_deg_p99": float(np.percentile(ang, 99)),
+        "angle_distortion_deg_max": float(ang.max()),
+        "angle_distortion_face_deg_max": float(ang.mean(axis=1).max()),
         "beltrami_abs_mean": float(mu.mean()),
         "beltrami_abs_max": float(mu.max()),
         "log_area_ratio_abs_mean": float(np.abs(lar).mean()),

@@ -270,7 +270,7 @@ def sphere_map(
     V: np.ndarray,
     F: np.ndarray,
     *,
-    method: str = "dipole",
+    algorithm: str = "dipole",
     laplacian: str = "delaunay",
     repair: bool = True,
     fix_fraction: float = 0.05,
@@ -283,10 +283,11 @@ def sphere_map(
     """Conformal map of a closed genus-0 triangle mesh onto the unit sphere.
 
     Lui, Wang & Chan (2005) section 3.1 ask for a conformal map of a closed genus-0 surface
-    onto the sphere (two stereographic charts). The default (``method="dipole"``) is
+    onto the sphere (two stereographic charts). The default (``algorithm="dipole"``) is
     described in the module docstring: the intrinsic Delaunay cotangent Laplacian, one Poisson
     solve with a smooth dipole source at a pole, a re-solve of a small cap around the pole, a
-    Moebius normalisation and a local repair of any flipped triangle. ``method="choi"`` with
+    Moebius normalisation and a local repair of any flipped triangle. ``algorithm="choi"``
+    with
     ``laplacian="cotan"`` and ``repair=False`` is the former map, Choi, Lam & Lui (2015)'s two
     linear steps (pinned triangle, south-pole re-solve), kept as the baseline.
 
@@ -296,7 +297,7 @@ def sphere_map(
         Vertices of a closed, connected, genus-0 mesh.
     F : (m, 3) ndarray of int
         Faces, counter-clockwise seen from outside.
-    method : {"dipole", "choi"}
+    algorithm : {"dipole", "choi"}
         The linear map: the smooth-dipole Poisson solve (default) or Choi et al.'s steps.
     laplacian : {"delaunay", "cotan"}
         ``"delaunay"``: cotangent Laplacian of the intrinsic Delaunay triangulation
@@ -306,13 +307,13 @@ def sphere_map(
     repair : bool
         Re-solve patches around flipped chord triangles (:func:`repair_flips`).
     fix_fraction : float
-        ``method="choi"`` only: fraction of vertices (furthest from the pinned triangle) kept
+        ``algorithm="choi"`` only: fraction of vertices (furthest from the pinned triangle) kept
         fixed in the south-pole step (Choi et al. use 0.1).
     cap_fraction : float
-        ``method="dipole"``: area fraction of the geodesic cap around the pole that is
+        ``algorithm="dipole"``: area fraction of the geodesic cap around the pole that is
         re-solved from its rim.
     source_fraction : float
-        ``method="dipole"``: area fraction of the patch carrying the smooth dipole source
+        ``algorithm="dipole"``: area fraction of the patch carrying the smooth dipole source
         (less than ``cap_fraction``).
     balance : bool
         Moebius-normalise so the mesh area is centred on the sphere.
@@ -345,15 +346,15 @@ def sphere_map(
         raise ValueError(
             f"need 0 < source_fraction < cap_fraction < 0.5; got {source_fraction}, {cap_fraction}"
         )
-    if method not in ("dipole", "choi"):
-        raise ValueError(f"method must be 'dipole' or 'choi', got {method!r}")
+    if algorithm not in ("dipole", "choi"):
+        raise ValueError(f"algorithm must be 'dipole' or 'choi', got {algorithm!r}")
     if laplacian == "delaunay":
         L = intrinsic_delaunay_laplacian(V, F)
     elif laplacian == "cotan":
         L = cotangent_laplacian(V, F)
     else:
         raise ValueError(f"laplacian must be 'delaunay' or 'cotan', got {laplacian!r}")
-    if method == "choi":
+    if algorithm == "choi":
         S = _choi_lam_lui(V, F, L, fix_fraction)
     else:
         S = _dipole_map(V, F, L, cap_fraction, source_fraction)
