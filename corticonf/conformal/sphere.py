@@ -1,31 +1,52 @@
-"""Spherical conformal map of a closed genus-0 mesh (Choi, Lam & Lui 2015) and its two charts.
+"""Spherical conformal map of a closed genus-0 mesh and its two stereographic charts.
 
-The map (paper section 3.1: a closed genus-0 surface needs two charts) is computed in three
-linear steps and one cheap normalisation:
+Lui, Wang & Chan (2005) section 3.1: a closed genus-0 surface needs two charts, the north and
+south stereographic disks of a conformal map onto the unit sphere. The default map
+(:func:`sphere_map`, ``algorithm="dipole"``) is built to survive native FreeSurfer meshes
+(120-170k vertices, a third of the triangles obtuse, slivers):
 
-1. *North-pole step.* Pin the most regular triangle to its own shape in the plane and solve the
-   cotangent Laplace equation ``L z = 0`` for the other vertices (one complex solve). The punctured
-   surface goes conformally onto the plane; the pinned triangle plays the point at infinity.
-2. Rescale ``z`` so the pinned (northernmost) and the southernmost triangle have equal size
-   after inverse stereographic projection (Choi's balancing of the two poles).
-3. *South-pole step.* The first map is poor near the pinned triangle. In the chart ``w = 1/z``
-   (centred on it) keep the southernmost ``fix_fraction`` of the vertices where the first map
-   is accurate, and re-solve the cotangent Laplace equation for all others (the harmonic,
-   i.e. discrete conformal, extension of those values; Choi et al. do the same with a linear
-   Beltrami solver).
+1. *Intrinsic Delaunay Laplacian.* The plain cotangent Laplacian has negative weights on
+   non-Delaunay edges, so its harmonic maps break the maximum principle and fold obtuse
+   triangles. We flip edges of the intrinsic (piecewise-flat) metric until it is Delaunay
+   (Bobenko & Springborn 2007; :func:`corticonf.meshops.intrinsic_delaunay_laplacian`, which
+   equals ``robust_laplacian.mesh_laplacian(V, F, mollify_factor=0)`` of Sharp & Crane 2020 on
+   closed manifold meshes): same vertices, same surface, non-negative weights.
+2. *Smooth-dipole Poisson solve* (the discrete form of Angenent, Haker, Tannenbaum & Kikinis
+   1999, ``Delta z = (d_u - i d_v) delta_p``): one sparse Cholesky solve ``L z = b`` with one
+   vertex pinned, whose solution maps the sphere conformally onto the plane with the pole ``p``
+   at infinity. The source ``b`` is the derivative of a smooth bump in local conformal (LSCM)
+   coordinates of a patch around ``p`` rather than a single triangle: a point source on one
+   irregular triangle (and likewise Choi et al.'s pinned triangle) has an anisotropic discrete
+   dipole, which shows as a *global* quasi-conformal error that refinement does not remove
+   (on ``meshgen.uv_sphere`` points end up 14-17 degrees from the best rotation).
+3. *Pole-cap re-solve.* Near the source ``z`` is not conformal: the geodesic cap holding
+   ``cap_fraction`` of the area is re-solved as the harmonic extension of ``w = 1/z`` from its
+   rim (a small system), in the chart where the pole is ``w = 0`` (the role of Choi et al.'s
+   south-pole step).
 4. *Moebius normalisation.* Conformal maps of the sphere are unique up to Moebius
    transformations; apply the ball automorphisms ``x -> T_c(x)`` until the mesh-area-weighted
    centroid of the image is the origin (the area is balanced over the sphere), then the rotation
    that best aligns the image with the centred mesh (so the ``north`` chart looks at +Z).
-5. *Optional angle refinement* (``refine_steps``): iteratively reweighted Gauss-Newton on a
-   smoothed L1 norm of the chord-triangle corner-angle error itself (:func:`refine_angles`),
-   i.e. the reported angle distortion; the linear steps minimise a Dirichlet energy instead.
+5. *Local flip repair* (:func:`repair_flips`). The non-negative weights make the map an
+   embedding of the intrinsic triangulation, not of the mesh's own triangles; any chord
+   triangle still flipped or collapsed is re-solved in a small patch with Floater's mean value
+   weights (strictly positive), growing the patch until none is left. Untouched faces keep
+   their conformal positions.
+6. *Optional angle refinement* (``refine_steps``): iteratively reweighted Gauss-Newton on a
+   smoothed L1 norm of the chord-triangle corner-angle error itself (:func:`refine_angles`).
 
-On fsaverage5 white (10,242 vertices) the linear map gives a mean angle distortion of 1.92 (lh)
-/ 1.93 (rh) degrees; the refinement run to convergence (60 steps) stops at 1.708 / 1.672
-degrees, a local optimum of the exact L1 objective, above the 1.42 degree LP bound that ignores
-realisability by vertex positions. Each refinement step costs about 0.7 s there (one (2n, 2n)
-sparse factorisation), so it is off by default to keep the map within its time budget.
+On irregular round spheres (``corticonf.meshgen``) the map is within 1 % of the stereographic
+factor and 0.2 degrees of a rotation, improving under refinement; see
+``reports/conformal_native.md`` for the native cortex meshes and the timings.
+
+The former map, Choi, Lam & Lui (2015)'s two linear steps (a pinned most-regular triangle,
+then a south-pole re-solve with ``fix_fraction`` of the vertices fixed) on the plain cotangent
+Laplacian, is ``sphere_map(V, F, algorithm="choi", laplacian="cotan", repair=False)``: the
+baseline of the benchmarks. On fsaverage5 white (10,242 vertices) it gives a mean angle
+distortion of 1.92 (lh) / 1.93 (rh) degrees (the default: 1.90 / 1.86); the refinement run to
+convergence (60 steps) stops at 1.708 / 1.672 degrees, above the 1.42 degree LP bound that
+ignores realisability by vertex positions. Each refinement step costs about 0.7 s there (one
+(2n, 2n) sparse factorisation), so it is off by default.
 """
 
 from __future__ import annotations
