@@ -38,6 +38,49 @@ from bench_conformal import cholesky_baseline  # noqa: E402
 BASELINE = {"algorithm": "choi", "laplacian": "cotan", "repair": False}
 
 
+NOTES = """
+## Notes
+
+- **Method** (`corticonf.conformal.sphere`, Lui, Wang & Chan 2005 section 3.1 for the two
+  charts): (1) cotangent Laplacian of the *intrinsic Delaunay* triangulation (edge flips of the
+  piecewise-flat metric, Bobenko & Springborn 2007; vectorised in
+  `corticonf.meshops.intrinsic_delaunay`), non-negative weights; (2) one Poisson solve
+  `L z = b` (cholespy, one vertex pinned) with a *smooth dipole* source `b`, the derivative of a
+  bump in local LSCM coordinates of a patch holding 3 % of the area (the discrete
+  `Delta z = (d_u - i d_v) delta_p` of Angenent et al. 1999); (3) the geodesic cap holding 15 % of
+  the area around the pole re-solved as the harmonic extension of `w = 1/z` from its rim;
+  (4) Moebius area balancing (secant-accelerated) and Procrustes alignment; (5) local repair:
+  flipped or collapsed chord triangles (shape quality below 2.5 % of the mesh triangle's,
+  about `|mu| > 0.95`) re-solved in a 2-ring patch with Floater's mean value weights (strictly
+  positive), the patch doubled while a bad face remains.
+- **Where the old errors came from.** (a) The pinned triangle of Choi et al. (and any
+  single-triangle point source) acts as a discrete dipole whose strength depends on the
+  stencil around it; on anisotropic triangles it is not isotropic, which is a *global*
+  quasi-conformal error that refinement does not remove (uv_sphere: 14-17 deg at every size).
+  A smooth source in local conformal coordinates removes it. (b) Negative cotangent weights
+  on non-Delaunay edges break the maximum principle: the old map folds sliver meshes (a
+  marching-cubes ellipsoid, `tests/test_conformal_native.py`: 11 and 195 flipped faces); the
+  intrinsic Delaunay weights cannot. (c) The one-ring area ratio is a difference quotient of
+  the map (its error is the position error over the ring size): vertex lambda now uses the
+  faces within two rings, the second ring weighted 1/2 (marching_cubes_sphere(20) with the new
+  map: 1.27 % one-ring, 0.67 % this estimate). The baseline rows of the round-sphere table use
+  the same (new) vertex-lambda estimator, so they show the map's error alone.
+- **Intrinsic Delaunay vs robust-laplacian.** `robust_laplacian.mesh_laplacian(V, F,
+  mollify_factor=0)` (1.1.0, Sharp & Crane 2020) has the same conventions as
+  `cotangent_laplacian` (positive semi-definite, rows sum to zero, barycentric mass) and on
+  the closed manifold meshes here its tufted cover is the double cover: it equals our
+  intrinsic Delaunay Laplacian to 1e-12 relative (tvb_cortex(), marching-cubes sphere; a test
+  checks it). Ours took 2.2 s against 5.8 s on tvb_cortex() in the same run (load ~4), so the
+  package does not depend on robust-laplacian (the default mollification, 1e-5, also changes
+  the metric slightly).
+- **Speed.** The dipole map needs one factorisation of the full Laplacian (the size of the
+  Cholesky column) plus a 15 % cap system and a 3 % LSCM patch; the former map ran AMG-PCG
+  Dirichlet solves. AMG is not used for the single-pinned-vertex (Neumann-like) system: on
+  tvb_cortex() it took 20 s against 5.6 s for cholespy. The ratio column divides the whole
+  `parametrize` (topology check, map, metrics, lambda) by one factor + solve.
+"""
+
+
 def _load() -> str:
     return "/".join(f"{x:.1f}" for x in os.getloadavg())
 
@@ -230,6 +273,7 @@ def main() -> None:
         )
         print(lines[-1], flush=True)
     lines += ["", f"Load average at the end: {_load()}.", ""]
+    lines += NOTES.strip("\n").splitlines()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")

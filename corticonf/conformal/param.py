@@ -156,7 +156,7 @@ def _submesh(V: np.ndarray, F: np.ndarray, mask: np.ndarray | None):
         F = F[np.all(mask[F], axis=1)]
         if len(F) == 0:
             raise ValueError("the mask leaves no faces")
-    used = np.unique(F)
+    used = np.flatnonzero(np.bincount(F.ravel(), minlength=V.shape[0]))  # sorted, = unique
     new = np.full(V.shape[0], -1, dtype=np.int64)
     new[used] = np.arange(len(used))
     return used, new[F]
@@ -222,7 +222,9 @@ def parametrize(
     method : {"auto", "sphere", "disk", "torus"}
         ``"auto"`` chooses by topology; an explicit method must match the topology.
     **options
-        Passed to the map (e.g. ``fix_fraction`` for the sphere).
+        Passed to the map, e.g. for the sphere ``algorithm`` (``"dipole"``, the default, or
+        ``"choi"``), ``laplacian`` (``"delaunay"`` or ``"cotan"``), ``repair``,
+        ``cap_fraction`` (see :func:`~corticonf.conformal.sphere.sphere_map`).
 
     Returns
     -------
