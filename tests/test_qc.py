@@ -331,6 +331,18 @@ def test_subject_page(deriv, tmp_path):
     assert "angle_distortion_mean_deg" in text
 
 
+def test_subject_page_parallel_hemispheres_same_page(deriv, tmp_path):
+    from corticonf.qc.subject import subject_report
+
+    pages = []
+    for jobs in (1, 2):
+        out = subject_report(deriv, "01", tmp_path / f"p{jobs}.html", size=64, jobs=jobs)
+        pages.append(re.sub(r"rendered in [0-9.]+ s on [0-9: -]+", "", out.read_text()))
+    assert pages[0] == pages[1] and pages[0].count('id="hemi-') == 2
+    with pytest.raises(ValueError, match="jobs"):
+        subject_report(deriv, "01", tmp_path / "x.html", jobs=0)
+
+
 def test_subject_page_escapes_and_missing(deriv, tmp_path):
     sc = deriv / "sub-02" / "anat" / file_name("02", "L", "clean_json")
     payload = json.loads(sc.read_text())

@@ -28,6 +28,9 @@ def add_parser(sub):
     p.add_argument(
         "--size", type=int, default=300, help="pixels across a rendered view (default 300)"
     )
+    p.add_argument(
+        "--jobs", type=int, default=1, help="hemispheres rendered in parallel (default 1)"
+    )
     p.set_defaults(func=run_qc)
 
     s = sub.add_parser(
@@ -60,6 +63,7 @@ def run_qc(args) -> None:
             figures_dir=args.figures_dir,
             size=args.size,
             hemis=args.hemi,
+            jobs=args.jobs,
         )
     )
 

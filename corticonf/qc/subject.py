@@ -357,6 +357,13 @@ def hemi_section(data: HemiData, figs: list[Figure]) -> str:
     return "".join(out)
 
 
+def _hemi_part(derivatives, label: str, hemi: str, size: int) -> tuple[str, list[Figure]]:
+    """One hemisphere's page section and figures (a top-level function: runs in a worker)."""
+    data = load_hemi(derivatives, label, hemi)
+    figs = hemi_figures(data, size=size)
+    return hemi_section(data, figs), figs
+
+
 def subject_report(
     derivatives: str | os.PathLike,
     subject: str,
@@ -364,6 +371,7 @@ def subject_report(
     figures_dir: str | os.PathLike | None = None,
     size: int = 300,
     hemis: list[str] | None = None,
+    jobs: int = 1,
 ) -> Path:
     """Write the QC page of one subject.
 
@@ -381,6 +389,8 @@ def subject_report(
         Pixels across the largest extent of the surface in each rendered view.
     hemis : list of {'L', 'R'}, optional
         Default: every hemisphere with at least one derivative file.
+    jobs : int
+        Hemispheres rendered in parallel processes (the page is the same for any value).
 
     Returns
     -------
@@ -399,17 +409,25 @@ def subject_report(
     anat = Path(derivatives) / f"sub-{label}" / "anat"
     if not hemis:
         raise SurfaceInputError(anat, f"no derivatives for subject sub-{label}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
     start = time.perf_counter()
     sections, nav = [], []
-    for h in hemis:
-        data = load_hemi(derivatives, label, h)
-        figs = hemi_figures(data, size=size)
+    if jobs > 1 and len(hemis) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(jobs, len(hemis))) as pool:
+            n = len(hemis)
+            parts = list(pool.map(_hemi_part, [derivatives] * n, [label] * n, hemis, [size] * n))
+    else:
+        parts = [_hemi_part(derivatives, label, h, size) for h in hemis]
+    for h, (section, figs) in zip(hemis, parts, strict=True):
         if figures_dir is not None:
             Path(figures_dir).mkdir(parents=True, exist_ok=True)
             for f in figs:
                 with atomic_path(Path(figures_dir) / f"sub-{label}_hemi-{h}_{f.key}.png") as tmp:
                     Path(tmp).write_bytes(f.png)
-        sections.append(hemi_section(data, figs))
+        sections.append(section)
         nav.append((f"hemi-{h}", HEMI_NAMES[h]))
     elapsed = time.perf_counter() - start
     about = (

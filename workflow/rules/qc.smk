@@ -27,13 +27,13 @@ rule qc:
         f"{OUT}/benchmarks/qc/sub-{{subject}}.tsv"
     conda:
         ENV
-    threads: 1
+    threads: 2
     resources:
         mem_mb=3000,
         runtime=10,
     shell:
         "{params.cli} qc --derivatives {params.derivatives} --subject {wildcards.subject} "
-        "-o {output.page} --figures-dir {output.figures} > {log} 2>&1"
+        "-o {output.page} --figures-dir {output.figures} --jobs {threads} > {log} 2>&1"
 
 
 rule summary:
