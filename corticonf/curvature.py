@@ -33,7 +33,14 @@ import numpy as np
 
 from corticonf import meshops
 
-__all__ = ["gaussian_curvature", "mean_curvature", "mixed_voronoi_area"]
+__all__ = [
+    "DEFAULT_SIGMA",
+    "HEAT_SUBSTEPS",
+    "gaussian_curvature",
+    "heat_smooth",
+    "mean_curvature",
+    "mixed_voronoi_area",
+]
 
 
 def _check_mesh(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,14 +156,133 @@ def mixed_voronoi_area(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return np.bincount(F.ravel(), weights=share.ravel(), minlength=V.shape[0])
 
 
-def mean_curvature(V: np.ndarray, F: np.ndarray, smoothing_steps: int = 2) -> np.ndarray:
+#: implicit Euler sub-steps of :func:`heat_smooth`: ``(1 + lambda t / n)^-n`` is within 3 % of
+#: ``exp(-lambda t)`` for ``lambda t <= 1`` and falls off as fast as a Gaussian past it
+HEAT_SUBSTEPS = 8
+
+
+def _check_sigma(sigma) -> float:
+    if isinstance(sigma, bool) or not isinstance(sigma, int | float | np.integer | np.floating):
+        raise ValueError(f"sigma must be a length in mm (a number >= 0), got {sigma!r}")
+    sigma = float(sigma)
+    if not (np.isfinite(sigma) and sigma >= 0):
+        raise ValueError(f"sigma must be a finite length in mm >= 0, got {sigma}")
+    return sigma
+
+
+def heat_smooth(
+    V: np.ndarray,
+    F: np.ndarray,
+    values: np.ndarray,
+    sigma: float,
+    substeps: int = HEAT_SUBSTEPS,
+    area: np.ndarray | None = None,
+) -> np.ndarray:
+    """Heat diffusion of a per-vertex map for time ``t = sigma^2 / 2``: smoothing by a length.
+
+    Solves ``du/dt = Delta_M u`` (the Laplace-Beltrami operator, the mesh twin of the paper's
+    ``Delta_M f = (1/lam)(f_xx + f_yy)``, section 3) from ``u(0) = values`` with ``substeps``
+    implicit Euler steps ``(M + (t/n) L) u_{k+1} = M u_k`` (``L`` the cotangent stiffness,
+    ``M`` the mixed Voronoi areas; one sparse Cholesky factorisation, ``n`` solves). In the
+    plane the heat kernel at time ``t`` is the Gaussian of standard deviation
+    ``sigma = sqrt(2 t)`` per axis, so ``sigma`` is a length in mm on the surface and the same
+    ``sigma`` smooths a 10k and a 160k mesh of the same surface alike (unlike one-ring
+    averaging, whose length is the edge length). A Laplace-Beltrami
+    eigenfunction with eigenvalue ``-lambda`` is multiplied by ``(1 + lambda t / n)^-n``, which
+    tends to ``exp(-lambda t)`` (on a sphere of radius ``R``, ``lambda = l (l + 1) / R^2``).
+    Constants are kept exactly and the area integral of the map is conserved.
+
+    Parameters
+    ----------
+    V : (n, 3) array_like of float
+        Vertex coordinates in mm.
+    F : (m, 3) array_like of int
+        Triangles.
+    values : (n,) array_like of float
+        The map to smooth.
+    sigma : float
+        Smoothing length in mm (``t = sigma^2 / 2``); 0 returns a copy.
+    substeps : int, optional
+        Implicit Euler steps ``n`` (each one solve with the same Cholesky factor).
+    area : (n,) ndarray, optional
+        Vertex areas (default: :func:`mixed_voronoi_area`), to reuse across calls.
+
+    Returns
+    -------
+    (n,) ndarray of float64
+
+    Raises
+    ------
+    ValueError
+        On malformed input, a negative or non-finite ``sigma`` or ``substeps < 1``.
+    """
+    import scipy.sparse as sp
+
+    from corticonf.linalg import SPDSolver
+
+    sigma = _check_sigma(sigma)
+    if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    V, F = _check_mesh(V, F)
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape != (V.shape[0],):
+        raise ValueError(f"values must have shape ({V.shape[0]},), got {values.shape}")
+    if not np.isfinite(values).all():
+        raise ValueError(f"values has {int((~np.isfinite(values)).sum())} non-finite entries")
+    if sigma == 0:
+        return values.copy()
+    if area is None:
+        area = _vertex_areas(V, F)
+    dt = 0.5 * sigma**2 / substeps
+    # one sparse Cholesky factor (cholespy), reused by every sub-step
+    solver = SPDSolver((sp.diags(area) + dt * meshops.cotangent_laplacian(V, F)).tocsr())
+    u = values.copy()
+    for _ in range(int(substeps)):
+        u = solver.solve(area * u)
+    return u
+
+
+#: default curvature scales, mm: the pipeline's intensity is the scale-normalised blend of the
+#: mean curvature smoothed over 4, 8 and 12 mm (reports/sulci_scale.md: tuned on one fsaverage5
+#: hemisphere, held-out Dice vs sulc > 0 and the same figure on the 163,842-vertex mesh)
+DEFAULT_SIGMA = (4.0, 8.0, 12.0)
+
+
+def _check_sigmas(sigma) -> tuple[float, ...]:
+    if sigma is None:
+        return ()
+    if isinstance(sigma, list | tuple | np.ndarray):
+        sigmas = tuple(_check_sigma(s) for s in np.asarray(sigma, dtype=object).ravel())
+        if not sigmas:
+            raise ValueError("sigma must hold at least one length (or be a number, or None)")
+        return sigmas
+    return (_check_sigma(sigma),)
+
+
+def mean_curvature(
+    V: np.ndarray,
+    F: np.ndarray,
+    smoothing_steps: int = 0,
+    sigma: float | tuple[float, ...] | None = DEFAULT_SIGMA,
+) -> np.ndarray:
     """Per-vertex mean curvature in 1/mm with FreeSurfer's sign (positive in sulci).
 
     ``H = <Delta X, n> / 2`` with ``Delta X = -M^{-1} L X`` the cotangent Laplace-Beltrami of
     the coordinates (``L`` the cotangent stiffness matrix, ``M`` the mixed Voronoi areas) and
     ``n`` the outward area-weighted vertex normal; then ``smoothing_steps`` rounds of one-ring
-    averaging. This is the curvature intensity ``u0`` that the paper's Chan-Vese model
-    (Lui, Wang & Chan 2005, eq. 15-18) segments into sulci (``u0 > 0``) and gyri.
+    averaging and smoothing over the length(s) ``sigma`` in mm (:func:`heat_smooth`). This is
+    the curvature intensity ``u0`` that the paper's Chan-Vese model (Lui, Wang & Chan 2005,
+    eq. 15-18) segments into sulci (``u0 > 0``) and gyri.
+
+    Scale: the raw discrete curvature measures the surface at the scale of its edges, so on a
+    native mesh (0.7 mm edges) it sees wiggles, on fsaverage5 (2.8 mm) folds. Smoothing by a
+    length in mm makes the intensity a property of the surface, not of its mesh. With several
+    ``sigma`` the result is the *scale-normalised blend* ``sum_k sigma_k H_k / sum_k sigma_k``
+    (``H_k`` smoothed over ``sigma_k``): a weighted mean of curvatures, so still 1/mm, in which
+    each scale contributes about equally (the spread of ``H_k`` falls roughly as
+    ``1 / sigma_k`` on cortex). The default 4, 8, 12 mm blend is the fold scale of a human
+    cortex: it agrees with FreeSurfer's ``sulc > 0`` better than any single scale
+    (``reports/sulci_scale.md``).
 
     Sign convention: ``H = -(k1 + k2) / 2`` with principal curvatures positive where the surface
     bends away from the outward normal (convex). Hence a sphere of radius ``r`` with outward
@@ -172,9 +298,12 @@ def mean_curvature(V: np.ndarray, F: np.ndarray, smoothing_steps: int = 2) -> np
     F : (m, 3) array_like of int
         Triangles, counter-clockwise seen from outside (outward normals).
     smoothing_steps : int, optional
-        Rounds of FreeSurfer-style neighbour averaging (``curvature_avgs``); 0 gives the raw
-        discrete curvature. On fsaverage5, one or two steps agree best with FreeSurfer's
-        ``curv`` (r = 0.95; 0 steps gives 0.90, 4 steps 0.91).
+        Rounds of FreeSurfer-style one-ring averaging (``curvature_avgs``) before the heat
+        smoothing; a length that shrinks with the mesh, kept for comparison with FreeSurfer's
+        ``curv`` (on fsaverage5, 2 steps and ``sigma=None`` give r = 0.95 with it).
+    sigma : float or sequence of float or None, optional
+        Smoothing length(s) in mm (heat diffusion for ``t = sigma^2 / 2``); a sequence gives the
+        scale-normalised blend above; ``None`` or 0: no heat smoothing.
 
     Returns
     -------
@@ -185,20 +314,28 @@ def mean_curvature(V: np.ndarray, F: np.ndarray, smoothing_steps: int = 2) -> np
     Raises
     ------
     ValueError
-        On malformed ``V`` / ``F``, a negative or non-integer ``smoothing_steps``, or vertices
-        with zero area (unreferenced, or only in degenerate faces).
+        On malformed ``V`` / ``F``, a negative or non-integer ``smoothing_steps``, a negative or
+        non-numeric ``sigma``, or vertices with zero area (unreferenced, or only in degenerate
+        faces).
     """
     if isinstance(smoothing_steps, bool) or not isinstance(smoothing_steps, int | np.integer):
         raise ValueError(f"smoothing_steps must be an integer, got {smoothing_steps!r}")
     if smoothing_steps < 0:
         raise ValueError(f"smoothing_steps must be >= 0, got {smoothing_steps}")
+    sigmas = _check_sigmas(sigma)
     V, F = _check_mesh(V, F)
     area = _vertex_areas(V, F)
     L = meshops.cotangent_laplacian(V, F)
     laplace_X = -(L @ V) / area[:, None]
     H = 0.5 * np.einsum("ij,ij->i", laplace_X, meshops.vertex_normals(V, F))
     H = _fill_boundary(H, F, _boundary_vertices(F, V.shape[0]))
-    return meshops.smooth_vertex_values(H, F, int(smoothing_steps))
+    H = meshops.smooth_vertex_values(H, F, int(smoothing_steps))
+    if not sigmas or max(sigmas) == 0:
+        return H
+    if len(sigmas) == 1:
+        return heat_smooth(V, F, H, sigmas[0], area=area)
+    total = sum(sigmas)
+    return sum(s * heat_smooth(V, F, H, s, area=area) for s in sigmas) / total
 
 
 def gaussian_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:

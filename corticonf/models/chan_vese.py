@@ -164,7 +164,9 @@ def chan_vese(
     max_num_iter: int = 500,
     dt: float = 0.5,
     init_level_set: str | list[np.ndarray] = "checkerboard",
-    rescale: bool = True,
+    rescale: bool | str = True,
+    energy_tol: float | None = None,
+    energy_window: int = 10,
 ) -> ModelResult:
     """Chan-Vese segmentation of a surface image on its conformal charts (eq. 15-18).
 
@@ -186,7 +188,9 @@ def chan_vese(
         Weights of the fit inside (``psi > 0``) and outside.
     tol : float, optional
         Stop when the area-weighted RMS change of ``psi`` over owned cells is ``<= tol``
-        (scikit-image's criterion; on a flat chart the plain RMS).
+        (scikit-image's criterion; on a flat chart the plain RMS). Not used when ``energy_tol``
+        is given: a per-step change of ``psi`` is small whenever the flow is slow, which on a
+        fine grid happens long before the segmentation stops moving.
     max_num_iter : int, optional
         Iteration limit.
     dt : float, optional
@@ -196,16 +200,32 @@ def chan_vese(
         ``'image'``: the rescaled intensity minus its surface mean, scaled to amplitude 1
         (a threshold at the mean);
         or one initial level set per chart.
-    rescale : bool, optional
-        Rescale the intensity to [0, 1] over the inside cells first, as scikit-image does
-        (``mu`` is then relative to a unit intensity range).
+    rescale : {True, 'range', 'std', False}, optional
+        ``True`` / ``'range'``: rescale the intensity to [0, 1] over the inside cells first, as
+        scikit-image does (``mu`` is then relative to a unit intensity range, which depends on
+        the image's two most extreme cells). ``'std'``: standardise it, ``(u - mean) / sd`` with
+        the surface (``lam``-weighted) mean and standard deviation; the data terms are then
+        dimensionless per unit area, so ``mu`` is a length in the surface's unit (mm on a
+        cortex): a boundary of length ``L`` costs as much as misfitting an area ``mu L`` by one
+        standard deviation, whatever the mesh or grid resolution. ``False``: use it as given.
+    energy_tol : float, optional
+        When given, stop (``converged = True``) once the energy changed by at most
+        ``energy_tol`` of its current value per iteration on average over the last
+        ``energy_window`` iterations: ``|E[k - w] - E[k]| <= w energy_tol |E[k]|``. A window,
+        because Getreuer's scheme is not monotone in the sharp energy (a few cells can flip
+        back and forth once the flow has settled).
+    energy_window : int, optional
+        The window ``w`` of ``energy_tol`` (iterations, >= 1).
 
     Returns
     -------
     ModelResult
         ``fields``: the final level set per chart (the segmentation is ``psi > 0``);
         ``energy``: :func:`chan_vese_energy` of the initial and every iterate;
-        ``info``: ``c1``, ``c2`` (region means, in input units), ``rms_change`` history.
+        ``info``: ``c1``, ``c2`` (region means, in input units), ``rms_change`` history,
+        ``criterion`` (``'rms'`` or ``'energy'``), ``relative_energy_change`` (per iteration,
+        averaged over the last ``energy_window`` iterations, or fewer if fewer were run),
+        ``intensity_shift`` and ``intensity_scale`` (the rescaling, ``u' = (u - shift) / scale``).
 
     Notes
     -----
@@ -219,17 +239,35 @@ def chan_vese(
     check_nonnegative(mu=mu, nu=nu, lambda1=lambda1, lambda2=lambda2, tol=tol)
     check_positive(dt=dt)
     max_num_iter = check_iter(max_num_iter)
+    if energy_tol is not None:
+        check_nonnegative(energy_tol=energy_tol)
+    if (
+        isinstance(energy_window, bool)
+        or not isinstance(energy_window, int | np.integer)
+        or energy_window < 1
+    ):
+        raise ValueError(f"energy_window must be an integer >= 1, got {energy_window!r}")
+    if rescale is True:
+        rescale = "range"
+    if rescale not in (False, "range", "std"):
+        raise ValueError(f"rescale must be True, False, 'range' or 'std', got {rescale!r}")
     charts = atlas.charts
     inside_vals = np.concatenate([u[c.inside] for u, c in zip(image, charts, strict=True)])
     if inside_vals.size == 0:
         raise ValueError("the atlas has no inside cells")
+    areas = [cell_area(c) for c in charts]
     lo, span = 0.0, 1.0
-    if rescale:
+    if rescale == "range":
         lo = float(inside_vals.min())
         hi = float(inside_vals.max())
         span = hi - lo if hi > lo else 1.0
+    elif rescale == "std":
+        a_all = sum(float(a.sum()) for a in areas)
+        lo = atlas_sum(atlas, image, areas) / a_all
+        var = atlas_sum(atlas, [(u - lo) ** 2 for u in image], areas) / a_all
+        span = float(np.sqrt(var)) if var > 0 else 1.0
+    if rescale:
         image = [(u - lo) / span for u in image]
-    areas = [cell_area(c) for c in charts]
 
     if isinstance(init_level_set, str):
         if init_level_set == "checkerboard":
@@ -298,7 +336,11 @@ def chan_vese(
         rms.append(float(change))
         c1, c2 = _region_means(atlas, image, psi, areas)
         energy.append(_energy(atlas, image, psi, areas, c1, c2, mu, nu, lambda1, lambda2))
-        if change <= tol:
+        if energy_tol is None:
+            if change <= tol:
+                converged = True
+                break
+        elif n_iter >= energy_window and _relative_change(energy, energy_window) <= energy_tol:
             converged = True
             break
     return ModelResult(
@@ -306,5 +348,25 @@ def chan_vese(
         energy=energy,
         n_iter=n_iter,
         converged=converged,
-        info={"c1": c1 * span + lo, "c2": c2 * span + lo, "rms_change": rms},
+        info={
+            "c1": c1 * span + lo,
+            "c2": c2 * span + lo,
+            "rms_change": rms,
+            "criterion": "rms" if energy_tol is None else "energy",
+            "relative_energy_change": _relative_change(energy, energy_window),
+            "intensity_shift": lo,
+            "intensity_scale": span,
+        },
     )
+
+
+def _relative_change(energy: list[float], window: int) -> float:
+    """``|E[k - w] - E[k]| / (w |E[k]|)`` over the last ``w <= window`` iterations (0 if none)."""
+    w = min(window, len(energy) - 1)
+    if w < 1:
+        return 0.0
+    ref = abs(energy[-1])
+    diff = abs(energy[-1 - w] - energy[-1])
+    if ref == 0:
+        return 0.0 if diff == 0 else float("inf")
+    return float(diff / (w * ref))
