@@ -33,13 +33,15 @@ Mesh -> grid
 ``to_grids(values, mode)``:
 
 ``"average"`` (the restriction)
-    ``R f (c) = int phi_c f dS / int phi_c dS``: the average of the piecewise-linear field over the
-    bilinear tent ``phi_c`` of cell ``c`` (its own cell and half of each neighbour), weighted by the
-    surface area ``dS = lam du dv``. Up to normalisation this is the ``L^2(M)`` adjoint of the
-    grid -> mesh bilinear interpolation. The integral is a ``(2k - 1)^2``-point tent quadrature with
-    ``k = ceil(h / q_1)`` (``q_1``: the 1st percentile of parameter edge lengths, ``k <= 4``), so
-    cells larger than the edges they cover average them instead of sampling one; ``k = 1`` (the
-    grid at least as fine as the mesh everywhere) is sampling at cell centres.
+    The area-weighted average over each cell's bilinear tent ``phi_c``,
+    ``R f (c) = int phi_c f dS / int phi_c dS``, evaluated with the vertices as quadrature
+    points: ``A = P^T M`` (``P`` the grid -> mesh bilinear interpolation, ``M`` the vertex areas),
+    i.e. the normalised adjoint of the interpolation. Where a tent holds fewer than about four
+    vertices (the grid finer than the mesh, the usual case away from the squeezed regions) that
+    quadrature is poor and the field is linear across the cell, so the row blends to the
+    piecewise-linear value at the cell centre: ``theta A f / A 1 + (1 - theta) f(centre)`` with
+    ``theta = clip((N_c - 1) / 3, 0, 1)``, ``N_c = sum_v phi_c(x_v)``. Cells larger than the
+    triangles (the cap binds) average them instead of sampling one (no aliasing).
 ``"smooth"`` (default)
     The restriction followed by a smoothing projection that removes the piecewise-linear kinks, so
     that first and second derivatives of the grid field converge as the grid is refined:
@@ -51,6 +53,12 @@ Mesh -> grid
     the inside cells (a factorisation reused for the three).
 ``"linear"``
     The old cheap path: the piecewise-linear field at cell centres (barycentric rasterisation).
+
+``build_atlas`` defaults to ``"smooth"``. ``corticonf parametrize`` stores ``"average"`` in the grid
+spec for the model stages (``--transfer`` changes it): ROF, Chan-Vese and CDD take derivatives of
+their own evolving variable, not of the input map, and at 163,842 vertices (2^20 cells) the
+smoothing costs nine sparse solves per field, tens of seconds on a loaded 2-core machine
+(``reports/grids_native.md``).
 
 Conformal factor on cells
 -------------------------
@@ -118,7 +126,7 @@ _DEFAULTS = {
     "skew_tol": 0.05,
     "transfer_mode": "smooth",
     "smooth_edges": 1.0,
-    "smooth_corrections": 1,
+    "smooth_corrections": 0,
 }
 
 
@@ -161,7 +169,7 @@ class MeshGridTransfer:
     _charts: list[_ChartTransfer] = field(default_factory=list, repr=False)
     smooth_length: float = 0.0
     mode: str = "smooth"
-    corrections: int = 1
+    corrections: int = 0
 
     @property
     def n_vertices(self) -> int:
@@ -258,7 +266,7 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.einsum("i,i->", a, b))
 
 
-def _cg(A: sp.csr_matrix, dinv: np.ndarray, b: np.ndarray, x: np.ndarray, tol: float = 1e-8):
+def _cg(A: sp.csr_matrix, dinv: np.ndarray, b: np.ndarray, x: np.ndarray, tol: float = 1e-6):
     """Jacobi-preconditioned conjugate gradients for SPD ``A x = b`` from the guess ``x``."""
     r = b - A @ x
     bn2 = _dot(b, b) or 1.0
@@ -648,7 +656,6 @@ def build_atlas(
 
     pos = lengths[lengths > 0]
     q = float(np.percentile(pos, edge_percentile))
-    q1 = float(np.percentile(pos, 1.0))
     cap = _max_resolution(kind, overlap, box, ratio, int(max_cells))
     if max_resolution is not None:
         cap = min(cap, int(max_resolution))
@@ -714,15 +721,23 @@ def build_atlas(
         rasters.append(raster)
         cts.append((corners[0], Fp, u0, v0, shape, True, "torus"))
 
-    # restriction: tent quadrature with k points per cell and axis
-    k = int(np.clip(np.ceil(max(hx, hy) / q1 - 1e-9), 1, 4))
+    # restriction: vertex quadrature of the tent average where the tent holds enough vertices,
+    # the piecewise-linear value at the centre where it does not
+    varea = np.bincount(Fp.ravel(), weights=np.repeat(_tri_area(V[Fp]) / 3.0, 3), minlength=n)
     chart_transfers = []
-    for chart, (P, Fc, u0, v0, shape, periodic, tag) in zip(charts, cts, strict=True):
-        R = _restriction(
-            P, Fc, logrho, u0, v0, (chart.hx, chart.hy), shape, periodic, k, tag == "sphere", n
-        )
-        has = np.asarray(R.sum(axis=1)).ravel() > 0
-        chart_transfers.append(_ChartTransfer(R, _nearest_fill(has.reshape(shape))))
+    averaged = 0.0
+    for c, (chart, raster) in enumerate(zip(charts, rasters, strict=True)):
+        if kind == "sphere":
+            ok = np.isfinite(param.sphere[:, 0])
+            zc = stereographic(np.where(ok[:, None], param.sphere, 0.0), c)
+            ok &= np.abs(zc) <= overlap + 4 * hx
+            pts = np.column_stack([zc.real, zc.imag])
+        else:
+            ok = np.isfinite(uv[:, 0])
+            pts = uv
+        R, theta = _restriction(chart, raster, pts, ok, varea, n)
+        chart_transfers.append(_ChartTransfer(R, raster.fill_index))
+        averaged += float(np.sum(theta.reshape(chart.shape)[chart.inside]))
 
     atlas = ChartAtlas(kind, charts)
     edge_mm = float(np.median(np.linalg.norm(V[Fp] - V[np.roll(Fp, -1, axis=1)], axis=2)))
@@ -745,7 +760,8 @@ def build_atlas(
         "smooth_edges": float(smooth_edges),
         "smooth_corrections": int(smooth_corrections),
         "smooth_length": float(smooth_edges * edge_mm),
-        "quadrature_points_per_axis": int(2 * k - 1),
+        # inside cells weighted by how much their restriction is a tent average (theta)
+        "averaged_cell_fraction": averaged / max(1, sum(int(c.inside.sum()) for c in charts)),
         "n_cells": int(sum(c.lam.size for c in charts)),
         "n_cells_inside": int(sum(int(c.inside.sum()) for c in charts)),
         "shapes": [list(c.shape) for c in charts],
@@ -784,33 +800,50 @@ def _chart_lambda(P, Fc, idx, logrho, u0, v0, h, shape, periodic):
     return base[fill].reshape(shape), _Raster(cells, verts, w, idx[fl], fill)
 
 
-def _restriction(P, Fc, logrho, u0, v0, h, shape, periodic, k, stereo, n) -> sp.csr_matrix:
-    """Row-normalised ``(cells, n)`` matrix of the tent-weighted, area-weighted cell average."""
-    hx, hy = h
-    ny, nx = shape
+def _restriction(
+    chart: ChartGrid, raster: _Raster, pts: np.ndarray, ok: np.ndarray, varea: np.ndarray, n: int
+) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Row-normalised ``(cells, n)`` restriction of one chart (see the module docstring).
+
+    ``A = P^T M`` is the adjoint of bilinear interpolation ``P`` (vertex areas ``M``): row ``c``
+    is the vertex quadrature of ``int phi_c f dS``. Its count ``N_c = sum_v phi_c(x_v)`` says how
+    many vertices the tent holds; with ``theta = clip((N_c - 1) / 3, 0, 1)`` the row is
+    ``theta A f / A 1 + (1 - theta)`` (barycentric value at the centre), i.e. the area-weighted
+    tent average where the cell is larger than the mesh's triangles and the piecewise-linear
+    value where it is smaller (there the field is linear across the cell and the two agree)."""
+    ny, nx = chart.shape
+    idx = np.flatnonzero(ok)
+    fi = chart.fractional_index(pts[idx, 0], pts[idx, 1])
+    i0 = np.floor(fi).astype(np.int64)
+    t = fi - i0
     rows, cols, vals = [], [], []
-    for a in range(-(k - 1), k):
-        for b in range(-(k - 1), k):
-            t = (1.0 - abs(a) / k) * (1.0 - abs(b) / k)
-            du, dv = a * hx / k, b * hy / k
-            cells, fl, w = _rasterise(P, u0 + du, v0 + dv, h, shape, periodic=periodic)
-            if len(cells) == 0:
-                continue
-            verts = Fc[fl]
-            lv = logrho[verts]
-            lv = np.where(np.isfinite(lv), lv, 0.0)
-            area = np.exp(np.einsum("ij,ij->i", lv, w))
-            if stereo:
-                iy, ix = np.divmod(cells, nx)
-                r2 = (u0 + du + ix * hx) ** 2 + (v0 + dv + iy * hy) ** 2
-                area = area * 4.0 / (1.0 + r2) ** 2
-            rows.append(np.repeat(cells, 3))
-            cols.append(verts.ravel())
-            vals.append((w * (t * area)[:, None]).ravel())
+    for dy in (0, 1):
+        for dx in (0, 1):
+            iy, ix = i0[0] + dy, i0[1] + dx
+            w = (t[0] if dy else 1 - t[0]) * (t[1] if dx else 1 - t[1])
+            if chart.periodic:
+                iy, ix = iy % ny, ix % nx
+                keep = w > 0
+            else:
+                keep = (w > 0) & (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
+            rows.append(iy[keep] * nx + ix[keep])
+            cols.append(idx[keep])
+            vals.append(w[keep])
+    rows_, cols_, phi = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    count = np.bincount(rows_, weights=phi, minlength=ny * nx)
+    mass = np.bincount(rows_, weights=phi * varea[cols_], minlength=ny * nx)
+    theta = np.clip((count - 1.0) / 3.0, 0.0, 1.0)
+    theta[mass <= 0] = 0.0
+    a_vals = (
+        phi * varea[cols_] * np.divide(theta, mass, out=np.zeros_like(mass), where=mass > 0)[rows_]
+    )
+    b_rows = np.repeat(raster.cells, 3)
+    b_vals = (raster.weights * (1.0 - theta[raster.cells])[:, None]).ravel()
     R = sp.coo_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        (
+            np.concatenate([a_vals, b_vals]),
+            (np.concatenate([rows_, b_rows]), np.concatenate([cols_, raster.verts.ravel()])),
+        ),
         shape=(ny * nx, n),
     ).tocsr()
-    s = np.asarray(R.sum(axis=1)).ravel()
-    inv = np.divide(1.0, s, out=np.zeros_like(s), where=s > 0)
-    return (sp.diags(inv) @ R).tocsr()
+    return R, theta

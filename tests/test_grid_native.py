@@ -110,7 +110,7 @@ def test_lambda_is_interpolated_and_smooth(icosphere):
 def test_restriction_averages_over_cells(icosphere):
     V, F, p, m = icosphere
     atlas, tr = build_atlas(V, F, p, resolution=24)  # cells much larger than edges
-    assert tr.spec["quadrature_points_per_axis"] > 1
+    assert tr.spec["averaged_cell_fraction"] > 0.9
     ones = tr.to_grids(np.ones(len(V)), mode="average")
     assert all(np.allclose(g[c.inside], 1.0) for g, c in zip(ones, atlas.charts, strict=True))
     noise = np.random.default_rng(1).standard_normal(len(V))
@@ -173,6 +173,7 @@ def test_parametrize_resolution_reaches_the_model_stages(tmp_path):
     assert main(args) == 0
     spec = Parametrization.load(out).metrics["grid"]["spec"]
     assert spec["resolution"] == 40 != auto["resolution"]
+    assert spec["transfer_mode"] == "average"  # what the model stages get by default
     dn = tmp_path / "dn.shape.gii"
     dj = tmp_path / "dn.json"
     cmd = ["denoise", str(surf), str(values), "--param", str(out), "-o", str(dn)]

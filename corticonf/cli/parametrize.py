@@ -36,6 +36,16 @@ def add_parser(sub):
         "corticonf.transfer.DEFAULT_MAX_CELLS); stored in the .npz and used by every later "
         "stage",
     )
+    p.add_argument(
+        "--transfer",
+        default="average",
+        choices=["average", "smooth", "linear"],
+        help="mesh -> grid transfer the model stages use (stored in the grid spec): average "
+        "(default: area-weighted cell average, the adjoint of grid -> mesh interpolation; the "
+        "models take no derivatives of their input map), smooth (adds a smoothing projection "
+        "whose derivatives converge; several solves per field, ~10x the cost of a model "
+        "iteration at 163k vertices), linear (the value at cell centres)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -65,7 +75,13 @@ def run(args) -> None:
     import time
 
     t0 = time.perf_counter()
-    atlas, transfer = build_atlas(surface.vertices, surface.faces, param, args.resolution)
+    atlas, transfer = build_atlas(
+        surface.vertices,
+        surface.faces,
+        param,
+        args.resolution,
+        transfer_mode=getattr(args, "transfer", "average"),
+    )
     build_seconds = time.perf_counter() - t0
     param.metrics["grid"] = {
         "kind": atlas.kind,
@@ -96,6 +112,7 @@ def run(args) -> None:
                 "method": param.method,
                 "requested_method": args.method,
                 "resolution": args.resolution,
+                "transfer": transfer.spec["transfer_mode"],
                 "maps": {
                     "sphere": "Choi, Lam & Lui 2015 two-step linear spherical conformal map, "
                     "Moebius area balancing; charts z=(X+iY)/(1+Z) (north), "
