@@ -49,8 +49,13 @@ Mesh -> grid
     periodic on a torus), ``l = smooth_edges x`` the median mesh edge length (surface units).
     On an eigenmode ``Delta_M Y = -k^2 Y`` the gain is ``1 - 3 a^2 + O(a^3)`` with
     ``a = l^2 k^2``: a fourth-order bias at scales the mesh resolves, and a gain ``~ 3 / a^2`` at
-    the mesh's own scale, where the kinks live. ``S`` is one sparse SPD solve per application on
-    the inside cells (a factorisation reused for the three).
+    the mesh's own scale, where the kinks live. Each ``S`` is a sparse SPD solve
+    ``(lam - l^2 L) x = lam y`` on the inside cells (``L`` the 5-point Laplacian; Jacobi-CG to a
+    relative residual of 1e-6, started from ``y``). On a sphere the two charts are coupled: one
+    alternating Schwarz pass north -> south -> north per ``S`` with Dirichlet values at the ring
+    of cells just outside ``inside`` read (cubic splines) from the other chart, so each chart's
+    result is valid on its whole inside, overlap included. A disk chart has Neumann ends at its
+    boundary: within a few ``l`` of it a field's normal slope is flattened.
 ``"linear"``
     The old cheap path: the piecewise-linear field at cell centres (barycentric rasterisation).
 
