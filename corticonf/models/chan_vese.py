@@ -184,6 +184,10 @@ def chan_vese(
         (rescaled intensity)^2 x surface length: larger gives smoother, rounder regions.
     nu : float, optional
         Weight of the area of ``{psi > 0}`` (Getreuer's ``nu``; scikit-image fixes it to 0).
+        Negative values reward that area; the energy stays bounded below (by ``nu`` times the
+        surface area), so any finite value is allowed. With equal ``lambda1 = lambda2`` the
+        boundary sits where ``u = (c1 + c2) / 2 + nu / (2 (c1 - c2))``: ``nu`` shifts the
+        threshold (in intensity^2 units; dimensionless with ``rescale='std'``).
     lambda1, lambda2 : float, optional
         Weights of the fit inside (``psi > 0``) and outside.
     tol : float, optional
@@ -236,7 +240,9 @@ def chan_vese(
     """
     atlas = check_atlas(atlas)
     image = check_fields(atlas, image_fields, "image_fields")
-    check_nonnegative(mu=mu, nu=nu, lambda1=lambda1, lambda2=lambda2, tol=tol)
+    check_nonnegative(mu=mu, lambda1=lambda1, lambda2=lambda2, tol=tol)
+    if not np.isfinite(nu):
+        raise ValueError(f"nu must be a finite number, got {nu}")
     check_positive(dt=dt)
     max_num_iter = check_iter(max_num_iter)
     if energy_tol is not None:

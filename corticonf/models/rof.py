@@ -43,7 +43,6 @@ from corticonf.models._common import (
     check_fields,
     check_iter,
     check_nonnegative,
-    check_positive,
     face_masks,
     forward,
 )
@@ -116,7 +115,11 @@ def rof(
         The noisy map ``f`` per chart.
     weight : float, optional
         TV weight ``1 / (2 nu)`` of eq. 20 (scikit-image's ``weight``): larger removes more; in
-        units of the map's values times surface length (mm on a cortex).
+        units of the map's values times surface length (mm on a cortex). Resolution
+        independent: the chart metric ``lam`` carries mm^2, so ``TV_M`` is in (map units) x mm
+        and ``||.||^2_M`` in (map units)^2 x mm^2 on any grid; roughly, a region of radius
+        ``r`` mm whose contrast is below ``2 weight / r`` is flattened. 0: no denoising (the
+        map is returned as is).
     eps : float, optional
         Stop when the energy changed by less than ``eps`` times its initial value in one
         iteration (scikit-image's criterion, applied to the primal energy).
@@ -131,10 +134,20 @@ def rof(
     """
     atlas = check_atlas(atlas)
     f = check_fields(atlas, f_fields, "f_fields")
-    check_positive(weight=weight)
-    check_nonnegative(eps=eps)
+    check_nonnegative(weight=weight, eps=eps)
     max_num_iter = check_iter(max_num_iter)
     charts = atlas.charts
+    if weight == 0:
+        # the minimiser of ||zeta - f||^2 / 2 alone is f: a pass-through, no iteration
+        masks = [face_masks(c) for c in charts]
+        e0 = _energy(atlas, f, f, 0.0, masks)
+        return ModelResult(
+            fields=[g.copy() for g in f],
+            energy=[e0],
+            n_iter=0,
+            converged=True,
+            info={"tau": None, "weight": 0.0},
+        )
     masks = [face_masks(c) for c in charts]
     ratio = 1.0
     for c, (mx, my) in zip(charts, masks, strict=True):

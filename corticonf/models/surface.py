@@ -18,6 +18,7 @@ from corticonf.models.chan_vese import chan_vese
 from corticonf.models.rof import rof
 
 __all__ = [
+    "CHAN_VESE_DEFAULTS",
     "SurfaceModelResult",
     "cdd_on_surface",
     "chan_vese_on_surface",
@@ -84,6 +85,22 @@ def _back(transfer, fields, fallback: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(out), out, fallback)
 
 
+#: Chan-Vese settings of the mesh-level wrapper and of ``corticonf sulci``
+#: (reports/sulci_scale.md, tuned on lh fsaverage5): on the standardised intensity, mu is a
+#: length in mm, nu (dimensionless, negative: sulci favoured) shifts the threshold below the
+#: midpoint of the two means; the energy criterion is per iteration over a 10-iteration window
+CHAN_VESE_DEFAULTS = {
+    "mu": 2.0,
+    "nu": -0.6,
+    "rescale": "std",
+    "energy_tol": 1e-4,
+    "energy_window": 10,
+    "max_num_iter": 2000,
+    "dt": 0.5,
+    "init_level_set": "image",
+}
+
+
 def chan_vese_on_surface(
     V: np.ndarray,
     F: np.ndarray,
@@ -111,7 +128,12 @@ def chan_vese_on_surface(
         curvature: the sulci); scikit-image leaves the orientation to the initialisation.
     **kw
         Passed to :func:`corticonf.models.chan_vese` (``mu``, ``nu``, ``lambda1``, ``lambda2``,
-        ``tol``, ``max_num_iter``, ``dt``, ``init_level_set``: a string or a per-vertex array).
+        ``tol``, ``max_num_iter``, ``dt``, ``init_level_set``: a string or a per-vertex array,
+        ``rescale``, ``energy_tol``, ``energy_window``). Defaults here are
+        :data:`CHAN_VESE_DEFAULTS`: the intensity is standardised on the surface
+        (``rescale='std'``) so that ``mu`` is a length in mm and ``nu`` a dimensionless
+        threshold shift, both independent of the mesh and grid resolution, and the flow stops on
+        the energy (``energy_tol``), not on the per-step change of ``psi``.
 
     Returns
     -------
@@ -120,6 +142,7 @@ def chan_vese_on_surface(
     """
     values = _check_values(V, values, "values")
     atlas, transfer = prepare_atlas(V, F, param, atlas, transfer)
+    kw = {**CHAN_VESE_DEFAULTS, **kw}
     init = kw.pop("init_level_set", "image")
     if not isinstance(init, str):
         init = transfer.to_grids(_check_values(V, init, "init_level_set"))
