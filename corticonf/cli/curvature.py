@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+#: ``corticonf.curvature.DEFAULT_SIGMA``, repeated so building the parser stays import-light
+#: (tests/test_curvature.py checks that the two agree)
+DEFAULT_SIGMA = (4.0, 8.0, 12.0)
+
 
 def add_parser(sub):
     p = sub.add_parser(
         "curvature",
         help="mean curvature intensity (1/mm, > 0 in sulci) of a cleaned surface",
-        description="Cotangent mean curvature with mixed Voronoi areas, then N rounds of "
-        "FreeSurfer-style one-ring averaging. Written in the INPUT surface's vertex order when "
-        "--vertex-map is given; the JSON report holds Sources, parameters and metrics (and the "
-        "Pearson correlation with --reference-curv, a map in input vertex order).",
+        description="Cotangent mean curvature with mixed Voronoi areas, optionally N rounds of "
+        "FreeSurfer-style one-ring averaging, then heat smoothing over --sigma mm (several "
+        "lengths: their scale-normalised blend sum(s_k H_k) / sum(s_k)). Written in the INPUT "
+        "surface's vertex order when --vertex-map is given; the JSON report holds Sources, "
+        "parameters and metrics (and the Pearson correlation with --reference-curv, a map in "
+        "input vertex order).",
     )
     p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
     p.add_argument("-o", "--output", required=True, help="curvature map (*.shape.gii)")
@@ -20,8 +26,18 @@ def add_parser(sub):
     p.add_argument(
         "--smoothing-steps",
         type=int,
-        default=2,
-        help="rounds of one-ring neighbour averaging (default 2)",
+        default=0,
+        help="rounds of one-ring neighbour averaging before the heat smoothing (default 0; a "
+        "length that shrinks with the mesh)",
+    )
+    p.add_argument(
+        "--sigma",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_SIGMA),
+        metavar="MM",
+        help="heat-smoothing length(s) in mm; several: their scale-normalised blend; 0: none "
+        f"(default {' '.join(f'{s:g}' for s in DEFAULT_SIGMA)})",
     )
     p.set_defaults(func=run)
     return p
@@ -52,6 +68,10 @@ def run(args) -> None:
 
     if args.smoothing_steps < 0:
         raise ValueError(f"--smoothing-steps must be >= 0, got {args.smoothing_steps}")
+    bad = [s for s in args.sigma if not (np.isfinite(s) and s >= 0)]
+    if bad:
+        raise ValueError(f"--sigma must be lengths in mm >= 0, got {bad}")
+    sigma = [float(s) for s in args.sigma if s > 0]
     surface = load_surface(args.surface)
     vmap = VertexMap.for_surface(args.vertex_map, surface)
     reference = None
@@ -61,7 +81,10 @@ def run(args) -> None:
     start = time.perf_counter()
     try:
         curv_clean = mean_curvature(
-            surface.vertices, surface.faces, smoothing_steps=args.smoothing_steps
+            surface.vertices,
+            surface.faces,
+            smoothing_steps=args.smoothing_steps,
+            sigma=sigma or None,
         )
     except ValueError as exc:
         raise SurfaceInputError(args.surface, str(exc)) from exc
@@ -94,6 +117,12 @@ def run(args) -> None:
                 "method": "cotangent mean-curvature normal, mixed Voronoi area "
                 "(Meyer et al. 2003), FreeSurfer sign (> 0 in sulci)",
                 "smoothing_steps": args.smoothing_steps,
+                "sigma_mm": sigma,
+                "smoothing": "heat diffusion t = sigma^2 / 2, cotangent Laplacian and mixed "
+                "Voronoi mass, implicit (corticonf.curvature.heat_smooth); several sigma: "
+                "sum(sigma_k H_k) / sum(sigma_k)"
+                if sigma
+                else "none",
                 "units": "1/mm",
             },
             "metrics": metrics,

@@ -21,8 +21,10 @@ def add_parser(sub):
     p.add_argument(
         "--weight",
         type=float,
-        default=0.2,
-        help="TV weight 1/(2 nu) (default 0.2, tuned for mean curvature in 1/mm)",
+        default=0.0,
+        help="TV weight 1/(2 nu) in map units x mm (resolution independent); 0: pass the map "
+        "through (default: on the mm-smoothed curvature every weight tried lowered the sulci's "
+        "Dice, reports/sulci_scale.md)",
     )
     p.add_argument("--eps", type=float, default=2e-4, help="relative energy change to stop")
     p.add_argument("--max-num-iter", type=int, default=300, help="iteration limit (default 300)")
@@ -40,8 +42,8 @@ def run(args) -> None:
     from corticonf.io import guess_hemi, save_map, write_json
     from corticonf.models import rof_on_surface
 
-    if not args.weight > 0:
-        raise ValueError(f"--weight must be > 0, got {args.weight}")
+    if not (np.isfinite(args.weight) and args.weight >= 0):
+        raise ValueError(f"--weight must be >= 0, got {args.weight}")
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
     surface, vmap, param, values = load_model_inputs(args)
@@ -81,7 +83,8 @@ def run(args) -> None:
                 "model": "ROF on conformal charts (Lui, Wang & Chan 2005, eq. 20-24), "
                 "Chambolle dual projection",
                 "weight": args.weight,
-                "nu_eq20": 1.0 / (2.0 * args.weight),
+                "weight_units": "map units x mm",
+                "nu_eq20": 1.0 / (2.0 * args.weight) if args.weight > 0 else None,
                 "eps": args.eps,
                 "max_num_iter": args.max_num_iter,
             },

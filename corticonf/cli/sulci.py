@@ -25,14 +25,45 @@ def add_parser(sub):
     p.add_argument(
         "--mu",
         type=float,
-        default=1.0,
-        help="length weight per mm (default 1.0, tuned on fsaverage5)",
+        default=2.0,
+        help="boundary-length weight, mm (on the standardised intensity; default 2.0, tuned on "
+        "lh fsaverage5, reports/sulci_scale.md)",
     )
-    p.add_argument("--nu", type=float, default=0.0, help="area weight (default 0)")
+    p.add_argument(
+        "--nu",
+        type=float,
+        default=-0.6,
+        help="area weight of the sulci, dimensionless; negative favours sulci, shifting the "
+        "threshold below the midpoint of the two means (default -0.6, tuned likewise)",
+    )
     p.add_argument("--lambda1", type=float, default=1.0, help="fit weight, sulci (default 1)")
     p.add_argument("--lambda2", type=float, default=1.0, help="fit weight, gyri (default 1)")
-    p.add_argument("--tol", type=float, default=1e-3, help="RMS level-set change to stop")
-    p.add_argument("--max-num-iter", type=int, default=500, help="iteration limit (default 500)")
+    p.add_argument(
+        "--rescale",
+        choices=("std", "range"),
+        default="std",
+        help="intensity normalisation: 'std' (surface z-score: mu in mm, resolution "
+        "independent; default) or 'range' (scikit-image's [0, 1])",
+    )
+    p.add_argument(
+        "--criterion",
+        choices=("energy", "rms"),
+        default="energy",
+        help="stop on the relative energy change (default) or on scikit-image's RMS change of "
+        "the level set (--tol)",
+    )
+    p.add_argument(
+        "--energy-tol",
+        type=float,
+        default=1e-4,
+        help="stop when the energy changes by at most this fraction per iteration, averaged "
+        "over --energy-window iterations (default 1e-4)",
+    )
+    p.add_argument(
+        "--energy-window", type=int, default=10, help="iterations of that average (default 10)"
+    )
+    p.add_argument("--tol", type=float, default=1e-3, help="RMS level-set change (--criterion rms)")
+    p.add_argument("--max-num-iter", type=int, default=2000, help="iteration limit (default 2000)")
     p.add_argument("--dt", type=float, default=0.5, help="time step (default 0.5)")
     p.add_argument(
         "--init",
@@ -57,6 +88,14 @@ def run(args) -> None:
 
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+    if not (np.isfinite(args.mu) and args.mu >= 0):
+        raise ValueError(f"--mu must be a length in mm >= 0, got {args.mu}")
+    if not np.isfinite(args.nu):
+        raise ValueError(f"--nu must be a finite number, got {args.nu}")
+    if not (np.isfinite(args.energy_tol) and args.energy_tol >= 0):
+        raise ValueError(f"--energy-tol must be >= 0, got {args.energy_tol}")
+    if args.energy_window < 1:
+        raise ValueError(f"--energy-window must be >= 1, got {args.energy_window}")
     surface, vmap, param, values = load_model_inputs(args)
     reference = None
     if args.reference_sulc:
@@ -77,6 +116,9 @@ def run(args) -> None:
         max_num_iter=args.max_num_iter,
         dt=args.dt,
         init_level_set=args.init,
+        rescale=args.rescale,
+        energy_tol=args.energy_tol if args.criterion == "energy" else None,
+        energy_window=args.energy_window,
     )
     seconds = time.perf_counter() - start
     mask = vmap.to_input(res.mask)
@@ -91,6 +133,8 @@ def run(args) -> None:
         "sulcal_fraction_vertices": float(mask.mean()),
         "iterations": res.grid.n_iter,
         "converged": res.grid.converged,
+        "stopping_criterion": res.grid.info["criterion"],
+        "final_relative_energy_change_per_iteration": res.grid.info["relative_energy_change"],
         "c1_sulci": res.grid.info["c1"],
         "c2_gyri": res.grid.info["c2"],
         "seconds": seconds,
@@ -112,15 +156,18 @@ def run(args) -> None:
             "parameters": {
                 "model": "Chan-Vese on conformal charts (Lui, Wang & Chan 2005, eq. 15-18), "
                 "Getreuer semi-implicit scheme",
-                "mu": args.mu,
+                "mu_mm": args.mu,
                 "nu": args.nu,
                 "lambda1": args.lambda1,
                 "lambda2": args.lambda2,
+                "criterion": args.criterion,
+                "energy_tol": args.energy_tol,
+                "energy_window": args.energy_window,
                 "tol": args.tol,
                 "max_num_iter": args.max_num_iter,
                 "dt": args.dt,
                 "init_level_set": args.init,
-                "intensity_rescaled_to_unit_range": True,
+                "rescale": args.rescale,
                 "labels": {"0": "gyri / other", "1": "sulci"},
             },
             "metrics": metrics,

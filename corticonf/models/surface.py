@@ -172,7 +172,7 @@ def rof_on_surface(
         As in :func:`chan_vese_on_surface`.
     **kw
         Passed to :func:`corticonf.models.rof` (``weight`` = ``1 / (2 nu)`` in map units x mm,
-        ``eps``, ``max_num_iter``).
+        resolution independent; 0 returns the map unchanged; ``eps``, ``max_num_iter``).
 
     Returns
     -------
@@ -182,6 +182,9 @@ def rof_on_surface(
     values = _check_values(V, values, "values")
     atlas, transfer = prepare_atlas(V, F, param, atlas, transfer)
     res = rof(atlas, transfer.to_grids(values), **kw)
+    if res.info["weight"] == 0:
+        # a pass-through: keep the vertex values exactly (no mesh -> grid -> mesh round trip)
+        return SurfaceModelResult(values=values.copy(), grid=res)
     return SurfaceModelResult(values=_back(transfer, res.fields, values), grid=res)
 
 

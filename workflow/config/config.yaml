@@ -12,7 +12,15 @@ clean:
   max_hole_edges: 30
   min_component_fraction: 0.01
 curvature:
-  smoothing_steps: 2
+  smoothing_steps: 0          # one-ring averaging rounds (a length that shrinks with the mesh)
+  sigma_mm: [4.0, 8.0, 12.0]  # heat-smoothing lengths, mm; several = scale-normalised blend
+denoise:
+  weight: 0.0                 # ROF weight, curvature units x mm; 0 = pass-through
+sulci:
+  mu_mm: 2.0                  # Chan-Vese boundary-length weight, mm (standardised intensity)
+  nu: -0.6                    # area weight (dimensionless; negative favours sulci)
+  energy_tol: 1.0e-4          # stop: relative energy change per iteration over 10 iterations
+  max_num_iter: 2000
 parametrize:
   method: auto
   # true: parametrize the cortex only (medial wall removed through label/?h.cortex.label, or

@@ -71,6 +71,7 @@ rule denoise:
         report=deriv("desc-rof_curv.json"),
     params:
         cli=stage_cli,
+        weight=config["denoise"]["weight"],
     conda:
         ENV
     log:
@@ -85,7 +86,8 @@ rule denoise:
         runtime=15,
     shell:
         "{params.cli} denoise {input.surface} {input.curv} --param {input.param} "
-        "-o {output.curv} --report {output.report} --vertex-map {input.vertex_map} > {log} 2>&1"
+        "-o {output.curv} --report {output.report} --vertex-map {input.vertex_map} "
+        "--weight {params.weight} > {log} 2>&1"
 
 
 rule sulci:
@@ -102,6 +104,10 @@ rule sulci:
     params:
         cli=stage_cli,
         reference=reference_flag("--reference-sulc", "sulc"),
+        mu=config["sulci"]["mu_mm"],
+        nu=config["sulci"]["nu"],
+        energy_tol=config["sulci"]["energy_tol"],
+        iters=config["sulci"]["max_num_iter"],
     conda:
         ENV
     log:
@@ -117,4 +123,6 @@ rule sulci:
     shell:
         "{params.cli} sulci {input.surface} {input.curv} --param {input.param} "
         "-o {output.mask} --levelset {output.levelset} --report {output.report} "
-        "--vertex-map {input.vertex_map} {params.reference} > {log} 2>&1"
+        "--vertex-map {input.vertex_map} --mu {params.mu} --nu {params.nu} "
+        "--energy-tol {params.energy_tol} --max-num-iter {params.iters} "
+        "{params.reference} > {log} 2>&1"

@@ -41,6 +41,7 @@ rule curvature:
     params:
         cli=stage_cli,
         steps=config["curvature"]["smoothing_steps"],
+        sigma=" ".join(str(s) for s in config["curvature"]["sigma_mm"]),
         reference=reference_flag("--reference-curv", "curv"),
     conda:
         ENV
@@ -56,7 +57,7 @@ rule curvature:
         runtime=10,
     shell:
         "{params.cli} curvature {input.surface} -o {output.curv} --report {output.report} "
-        "--vertex-map {input.vertex_map} --smoothing-steps {params.steps} "
+        "--vertex-map {input.vertex_map} --smoothing-steps {params.steps} --sigma {params.sigma} "
         "{params.reference} > {log} 2>&1"
 
 

@@ -39,7 +39,28 @@ properties:
     default: {}
     additionalProperties: false
     properties:
-      smoothing_steps: {type: integer, minimum: 0, default: 2}
+      smoothing_steps: {type: integer, minimum: 0, default: 0}
+      sigma_mm:
+        type: array
+        items: {type: number, minimum: 0}
+        minItems: 1
+        default: [4.0, 8.0, 12.0]
+        description: heat-smoothing lengths of the mean curvature, mm (several = blend)
+  denoise:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      weight: {type: number, minimum: 0, default: 0.0, description: ROF weight (map units x mm; 0 = pass-through)}
+  sulci:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      mu_mm: {type: number, minimum: 0, default: 2.0, description: Chan-Vese length weight in mm}
+      nu: {type: number, default: -0.6, description: Chan-Vese area weight (dimensionless)}
+      energy_tol: {type: number, minimum: 0, default: 1.0e-4}
+      max_num_iter: {type: integer, minimum: 0, default: 2000}
   parametrize:
     type: object
     default: {}
