@@ -219,6 +219,8 @@ def test_sulci_cli(tmp_path):
             str(tmp_path / "sulc.shape.gii"),
             "--mu",
             "0.5",
+            "--nu",
+            "-0.25",
         ]
     )
     assert rc == 0
@@ -232,6 +234,14 @@ def test_sulci_cli(tmp_path):
     rep = json.loads((tmp_path / "r.json").read_text())
     assert rep["metrics"]["dice_vs_reference_sulc"] > 0.9
     assert {"Sources", "parameters", "metrics", "energy"} <= set(rep)
+    # the resolution-independent parameters and the convergence are recorded
+    par, met = rep["parameters"], rep["metrics"]
+    assert par["mu_mm"] == 0.5 and par["nu"] == -0.25 and par["rescale"] == "std"
+    assert par["criterion"] == "energy" and par["energy_tol"] == 1e-4
+    assert par["energy_window"] == 10 and par["max_num_iter"] == 2000
+    assert met["converged"] is True and met["stopping_criterion"] == "energy"
+    assert met["iterations"] < 2000
+    assert 0 <= met["final_relative_energy_change_per_iteration"] <= 1e-4
     assert len(rep["energy"]) == rep["metrics"]["iterations"] + 1
     # a map of the wrong length is a one-line input error
     save_map(tmp_path / "short.shape.gii", values[:10])
@@ -251,3 +261,90 @@ def test_sulci_cli(tmp_path):
         ]
     )
     assert rc == 2
+
+
+# ---- resolution-independent parameters and the energy stopping criterion
+
+
+def _two_caps(atlas, radius):
+    """A large cap (x > R/2) and a small one (12 degrees around (0, -0.8, 0.6)) on each chart."""
+    d = np.array([0.0, -0.8, 0.6])
+    out = []
+    for X, Y, Z in sphere_xyz(atlas):
+        small = X * d[0] + Y * d[1] + Z * d[2] > np.cos(np.radians(12.0))
+        out.append(((X > 0.5) | small).astype(float))
+    return out
+
+
+def _sulcal_area_fraction(atlas, psi):
+    area = [c.lam * c.hx * c.hy for c in atlas.charts]
+    num = sum(
+        float(a[c.owned & (p > 0)].sum()) for a, c, p in zip(area, atlas.charts, psi, strict=True)
+    )
+    return num / sum(float(a[c.owned].sum()) for a, c in zip(area, atlas.charts, strict=True))
+
+
+@pytest.mark.parametrize("mu", [0.2, 5.0, 20.0])
+def test_mu_in_mm_gives_the_same_segmentation_at_two_grid_resolutions(mu):
+    # a sphere of radius 30 mm with a large cap and a small one (radius 6.2 mm, 1.1 % of the
+    # area): with mu in mm on the standardised image, a 2 x 60^2 and a 2 x 120^2 grid agree
+    R = 30.0
+    fractions = []
+    for n in (48, 96):
+        atlas = analytic_sphere_atlas(n, radius=R)
+        img = _two_caps(atlas, R)
+        r = chan_vese(atlas, img, mu=mu, rescale="std", energy_tol=1e-5, init_level_set="image",
+                      max_num_iter=3000)  # fmt: skip
+        assert r.converged and r.n_iter < 3000
+        fractions.append(_sulcal_area_fraction(atlas, r.fields))
+    assert abs(fractions[0] - fractions[1]) < 0.005
+    if mu < 1:
+        expected = 0.25 + (1 - np.cos(np.radians(12.0))) / 2
+        for f in fractions:
+            assert f == pytest.approx(expected, abs=0.005)
+
+
+def test_std_rescale_makes_the_flow_independent_of_intensity_units():
+    atlas = analytic_sphere_atlas(40, radius=20.0)
+    rng = np.random.default_rng(4)
+    img = [f + 0.3 * rng.standard_normal(f.shape) for f in _two_caps(atlas, 20.0)]
+    a = chan_vese(atlas, img, mu=1.0, rescale="std", init_level_set="image", energy_tol=1e-4)
+    b = chan_vese(atlas, [7.0 * f - 3.0 for f in img], mu=1.0, rescale="std",
+                  init_level_set="image", energy_tol=1e-4)  # fmt: skip
+    assert a.n_iter == b.n_iter
+    for x, y in zip(a.fields, b.fields, strict=True):
+        np.testing.assert_allclose(x, y, atol=1e-9)
+    assert b.info["c1"] == pytest.approx(7.0 * a.info["c1"] - 3.0)
+    assert b.info["intensity_scale"] == pytest.approx(7.0 * a.info["intensity_scale"])
+
+
+def test_energy_criterion_is_met_and_reported():
+    truth, img = _noisy_disk()
+    r = chan_vese(flat_atlas(*img.shape), [img], mu=0.25, energy_tol=1e-4, energy_window=5,
+                  init_level_set="image", max_num_iter=1000)  # fmt: skip
+    assert r.converged and r.info["criterion"] == "energy"
+    assert r.n_iter >= 5 and r.n_iter < 1000
+    e = r.energy
+    assert abs(e[-6] - e[-1]) <= 5 * 1e-4 * abs(e[-1])
+    assert r.info["relative_energy_change"] <= 1e-4
+    # not met within the cap: converged is False and the change is reported
+    capped = chan_vese(flat_atlas(*img.shape), [img], mu=0.25, energy_tol=1e-12,
+                       init_level_set="checkerboard", max_num_iter=3)  # fmt: skip
+    assert not capped.converged and capped.n_iter == 3
+    assert capped.info["relative_energy_change"] > 1e-12
+
+
+def test_new_parameter_validation():
+    a = flat_atlas(10, 10)
+    img = np.zeros((10, 10))
+    with pytest.raises(ValueError, match="rescale"):
+        chan_vese(a, [img], rescale="minmax")
+    with pytest.raises(ValueError, match="energy_window"):
+        chan_vese(a, [img], energy_tol=1e-3, energy_window=0)
+    with pytest.raises(ValueError, match="energy_tol"):
+        chan_vese(a, [img], energy_tol=-1.0)
+    with pytest.raises(ValueError, match="nu"):
+        chan_vese(a, [img], nu=float("nan"))
+    # a negative area weight is allowed (it favours the psi > 0 phase)
+    r = chan_vese(a, [np.eye(10)], nu=-0.1, max_num_iter=2)
+    assert r.n_iter == 2

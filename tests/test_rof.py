@@ -102,7 +102,9 @@ def test_disk_mask_neumann():
 def test_validation():
     a = flat_atlas(8, 8)
     with pytest.raises(ValueError, match="weight"):
-        rof(a, [np.zeros((8, 8))], weight=0)
+        rof(a, [np.zeros((8, 8))], weight=-0.1)
+    with pytest.raises(ValueError, match="weight"):
+        rof(a, [np.zeros((8, 8))], weight=float("nan"))
     with pytest.raises(ValueError, match="shape"):
         rof(a, [np.zeros((4, 8))])
     with pytest.raises(ValueError, match="max_num_iter"):
@@ -142,4 +144,40 @@ def test_rof_on_surface_and_cli(tmp_path):
     rep = json.loads((tmp_path / "o.json").read_text())
     assert rep["parameters"]["nu_eq20"] == pytest.approx(0.25)
     assert rep["energy"][-1] < rep["energy"][0]
-    assert main(args + ["--weight", "0"]) == 2
+    assert main(args + ["--weight", "-1"]) == 2
+    # weight 0 (the default) passes the map through unchanged and says so
+    assert main(args) == 0
+    np.testing.assert_allclose(load_map(tmp_path / "o.shape.gii"), noisy, rtol=1e-6, atol=1e-7)
+    rep = json.loads((tmp_path / "o.json").read_text())
+    assert rep["parameters"]["weight"] == 0.0 and rep["parameters"]["nu_eq20"] is None
+    assert rep["metrics"]["iterations"] == 0 and rep["metrics"]["converged"] is True
+
+
+def test_weight_zero_is_a_pass_through():
+    rng = np.random.default_rng(5)
+    f = rng.standard_normal((8, 9))
+    r = rof(flat_atlas(8, 9), [f], weight=0.0)
+    assert r.converged and r.n_iter == 0
+    np.testing.assert_array_equal(r.fields[0], f)
+
+
+def test_weight_is_grid_resolution_independent_on_a_sphere():
+    # the same map on the exact sphere of radius 20 mm at two grid resolutions: the weight is in
+    # map units x mm (lam carries mm^2), so the denoised maps agree
+    out = []
+    for n in (40, 80):
+        atlas = analytic_sphere_atlas(n, radius=20.0)
+        f = [np.tanh(4 * X) + 0.5 * (Z > 0.7) for X, Y, Z in sphere_xyz(atlas)]
+        r = rof(atlas, f, weight=1.0, eps=1e-7, max_num_iter=20000)
+        # sample on the coarse grid's owned cells: the fine grid's cell centres nearest to them
+        out.append((atlas, r.fields))
+    (ca, cf), (fa, ff) = out
+    diffs = []
+    for c, z, c2, z2 in zip(ca.charts, cf, fa.charts, ff, strict=True):
+        U, V = c.centres()
+        sel = c.owned & (U**2 + V**2 < 0.8)
+        ix = np.rint((U[sel] - c2.u0) / c2.hx).astype(int)
+        iy = np.rint((V[sel] - c2.v0) / c2.hy).astype(int)
+        diffs.append(np.abs(z[sel] - z2[iy, ix]))
+    d = np.concatenate(diffs)
+    assert np.median(d) < 0.02 and np.percentile(d, 95) < 0.1
