@@ -295,11 +295,14 @@ def torus_skew():
     m = np.asarray(mass_matrix(V, F).diagonal())
     f = np.cos(np.arctan2(V[:, 1], V[:, 0])) + 0.5 * V[:, 2]
     e = rel_l2(tr.to_mesh(tr.to_grids(f)), f, m, centred=True)
+    ea = rel_l2(tr.to_mesh(tr.to_grids(f, mode="average")), f, m, centred=True)
     out(
         f"Ring torus R = 3, r = 1, 64 x 32 sections, vertices jittered by 0.02 (seed 0): "
         f"Re(p2/p1) = {p.metrics['lattice_skew']:.4f} (refused before: tolerance 0.01), "
         f"shear a/P2 = {tr.spec['torus_shear']:.4f} (accepted up to skew_tol = 0.05), grid "
-        f"{tr.spec['shapes']}, round trip of cos(phi) + 0.5 z (smooth transfer): {e:.3%}."
+        f"{tr.spec['shapes']}, round trip of cos(phi) + 0.5 z: {ea:.3%} (average transfer), "
+        f"{e:.3%} (smooth transfer; {len(V):,} vertices, so the smoothing length of one edge "
+        "is coarse)."
     )
     out()
 
