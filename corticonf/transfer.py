@@ -19,14 +19,15 @@ the longer side of the chart's bounding box; torus: along the first period), at 
 ``min_resolution`` (32), and then capped by a **memory budget**: the largest ``n`` whose atlas
 (all charts, whole arrays) has at most ``max_cells`` cells, ``DEFAULT_MAX_CELLS = 2**20`` by
 default (8 MiB per float64 field; a model keeps about ten such fields, so ~100 MB). Why that
-number: the models cost about 100 ns per cell per iteration on one core
-(``reports/models.md``: ROF 13 ms and Chan-Vese 16 ms per iteration on 2 x 278^2 cells;
-``reports/grids_native.md`` measures it again against the cell count), and ROF (~185 iterations)
-plus Chan-Vese (~70) then take about 25 s at the cap, which with the 163k-vertex parametrization
-(~7 s) keeps a hemisphere inside the 60 s pipeline budget. When the cap binds, the squeezed part of
-the map gets cells larger than its edges and the restriction below averages over them (no
-aliasing); the spec records the uncapped rule, the cap and the fraction of parameter edges at
-least one cell long. ``resolution`` overrides the rule (still at most ``max_cells``).
+number: a model iteration costs 200-350 ns per cell at the cap on the shared 2-core machine
+(``reports/grids_native.md``: ROF 208 ms and Chan-Vese 359 ms per iteration on 2 x 724^2 cells,
+load 2.5; ``reports/models.md`` measured 84 ns per cell for ROF unloaded), so ROF (~185
+iterations) plus Chan-Vese (~70) take 30-60 s at the cap: a larger atlas would not fit the 60 s
+per-hemisphere pipeline budget next to the 163k-vertex parametrization (~7 s). When the cap
+binds, the squeezed part of the map gets cells larger than its edges and the restriction below
+averages over them (no aliasing); the spec records the uncapped rule, the cap and the fraction
+of parameter edges at least one cell long. ``resolution`` overrides the rule (still at most
+``max_cells``).
 
 Mesh -> grid
 ------------
