@@ -22,9 +22,20 @@ Mean curvature uses the cotangent mean-curvature normal of Meyer, Desbrun, Schro
   averaging steps (see ``reports/curvature_vs_freesurfer.md``).
 
 The mean-curvature normal is projected on the area-weighted vertex normal, which fixes the sign
-from the face orientation (outward normals, as the cleaning stage guarantees). Optional smoothing
-is FreeSurfer's ``curvature_avgs``: each step replaces a vertex value by the mean of itself and
-its one-ring neighbours (:func:`corticonf.meshops.smooth_vertex_values`).
+from the face orientation (outward normals, as the cleaning stage guarantees).
+
+Scale
+-----
+Smoothing is defined by a length in mm, not by mesh steps: :func:`heat_smooth` diffuses the map
+for ``t = sigma^2 / 2`` with the cotangent Laplace-Beltrami operator (the mesh form of the
+paper's ``Delta_M``, section 3), so a 10k and a 160k mesh of one surface give the same smoothed
+map (``tests/test_curvature.py``). FreeSurfer's ``curvature_avgs`` (one-ring averaging,
+:func:`corticonf.meshops.smooth_vertex_values`) is still available as ``smoothing_steps``; its
+length is the edge length, which is why, on a native mesh, it measures wiggles rather than
+folds. The pipeline's intensity is the blend of the curvature at 4, 8 and 12 mm
+(:data:`DEFAULT_SIGMA`): thresholded at its mean it matches FreeSurfer's ``sulc > 0`` at Dice
+0.91 on fsaverage5, against 0.80 for the raw curvature and at most 0.90 for any single scale
+(``reports/sulci_scale.md``).
 """
 
 from __future__ import annotations

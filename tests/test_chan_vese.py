@@ -348,3 +348,19 @@ def test_new_parameter_validation():
     # a negative area weight is allowed (it favours the psi > 0 phase)
     r = chan_vese(a, [np.eye(10)], nu=-0.1, max_num_iter=2)
     assert r.n_iter == 2
+
+
+def test_sulci_cli_defaults_are_the_library_defaults():
+    import argparse
+
+    from corticonf.cli import sulci
+    from corticonf.models.surface import CHAN_VESE_DEFAULTS as D
+
+    parser = argparse.ArgumentParser()
+    sulci.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["sulci", "s", "m", "--param", "p", "-o", "o", "--levelset", "l",
+                              "--report", "r"])  # fmt: skip
+    assert (args.mu, args.nu, args.rescale) == (D["mu"], D["nu"], D["rescale"])
+    assert (args.energy_tol, args.energy_window) == (D["energy_tol"], D["energy_window"])
+    assert (args.max_num_iter, args.dt, args.init) == (D["max_num_iter"], D["dt"], "image")
+    assert args.criterion == "energy"

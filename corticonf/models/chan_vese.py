@@ -38,6 +38,25 @@ the derivative of its ``H``: a constant rescaling of time). With ``lam == 1`` an
 this is scikit-image's update bit for bit. Neighbours outside ``inside`` take the centre value
 (Neumann, :func:`corticonf.operators.neighbours`); a sphere atlas exchanges its overlap after
 every step, so the two charts carry one level set with no seam.
+
+Units and resolution
+--------------------
+On a chart ``lam`` carries mm^2 (cell areas ``lam hx hy`` in mm^2, lengths ``sqrt(lam) |grad|``
+in mm), so eq. 15 is a continuum energy whatever the grid. With ``rescale='std'`` the intensity
+is a surface z-score, the data terms are dimensionless per mm^2, ``mu`` is a length in mm and
+``nu`` is dimensionless: the same numbers give the same segmentation on a coarse or fine grid
+(``tests/test_chan_vese.py``) and on a 10k or a 160k mesh (``reports/sulci_scale.md``).
+scikit-image's ``[0, 1]`` rescaling instead ties ``mu`` to the two most extreme cells.
+
+Stopping
+--------
+scikit-image stops when the RMS change of ``psi`` in one step is below ``tol``. On a fine grid
+each step is small because it moves the front by about a cell, not because the segmentation has
+settled (a native-resolution run stopped after 36 steps with its energy still falling
+linearly). ``energy_tol`` stops on the energy instead: its mean relative change per iteration
+over a window. The flow can still freeze without reaching the energy minimum: without
+reinitialisation ``|psi|`` grows where the data agree and ``delta(psi)`` then slows the front
+(a small region that a large ``mu`` should remove can survive).
 """
 
 from __future__ import annotations

@@ -86,9 +86,10 @@ def _back(transfer, fields, fallback: np.ndarray) -> np.ndarray:
 
 
 #: Chan-Vese settings of the mesh-level wrapper and of ``corticonf sulci``
-#: (reports/sulci_scale.md, tuned on lh fsaverage5): on the standardised intensity, mu is a
-#: length in mm, nu (dimensionless, negative: sulci favoured) shifts the threshold below the
-#: midpoint of the two means; the energy criterion is per iteration over a 10-iteration window
+#: (reports/sulci_scale.md, tuned on lh fsaverage5 only; held-out rh and both 163k meshes there):
+#: on the standardised intensity mu is a length in mm and nu (dimensionless; negative favours the
+#: sulci) moves the threshold below the midpoint of the two region means; the energy criterion is
+#: the mean relative change per iteration over a 10-iteration window
 CHAN_VESE_DEFAULTS = {
     "mu": 2.0,
     "nu": -0.6,
