@@ -46,7 +46,7 @@ Mesh -> grid
 ``"smooth"`` (default)
     The restriction followed by a smoothing projection that removes the piecewise-linear kinks, so
     that first and second derivatives of the grid field converge as the grid is refined:
-    ``g = (3 S^2 - 2 S^3) R f`` with ``S = (I - l^2 Delta_M)^{-1}`` (Neumann at the mask's edge,
+    ``g = (3 S^2 - 2 S^3) R f`` with ``S = (I - l^2 Delta_M)^{-1}`` (boundary conditions below,
     periodic on a torus), ``l = smooth_edges x`` the median mesh edge length (surface units).
     On an eigenmode ``Delta_M Y = -k^2 Y`` the gain is ``1 - 3 a^2 + O(a^3)`` with
     ``a = l^2 k^2``: a fourth-order bias at scales the mesh resolves, and a gain ``~ 3 / a^2`` at
@@ -55,8 +55,10 @@ Mesh -> grid
     relative residual of 1e-6, started from ``y``). On a sphere the two charts are coupled: one
     alternating Schwarz pass north -> south -> north per ``S`` with Dirichlet values at the ring
     of cells just outside ``inside`` read (cubic splines) from the other chart, so each chart's
-    result is valid on its whole inside, overlap included. A disk chart has Neumann ends at its
-    boundary: within a few ``l`` of it a field's normal slope is flattened.
+    result is valid on its whole inside, overlap included. A disk chart has Dirichlet ghosts
+    extrapolated linearly from the field across each boundary face, so linear fields pass
+    unchanged up to the mask's edge (a zero-flux end would flatten the normal slope within a
+    few ``l``).
 ``"linear"``
     The old cheap path: the piecewise-linear field at cell centres (barycentric rasterisation).
 
@@ -296,15 +298,17 @@ def _cg(A: sp.csr_matrix, dinv: np.ndarray, b: np.ndarray, x: np.ndarray, tol: f
 
 @dataclass
 class _Screened:
-    """``(lam - l^2 L)`` on one chart's inside cells: zero flux through faces to outside cells
-    (disk), periodic (torus), or Dirichlet at the ring of cells just outside ``inside`` with
-    values read from the other chart (sphere; ``ghost_*``)."""
+    """``(lam - l^2 L)`` on one chart's inside cells: periodic (torus), or Dirichlet at the ring
+    of cells just outside ``inside``, with values read from the other chart (sphere;
+    ``ghost_*``) or extrapolated linearly from the field being smoothed (disk; ``extrap_B``:
+    ghost = 2 y_i - y_i2 across each boundary face, so linear fields pass unchanged)."""
 
     A: sp.csr_matrix
     dinv: np.ndarray
     idx: np.ndarray  # flat indices of the unknowns (inside cells)
     ghost_B: sp.csr_matrix | None = None  # (unknowns, ghosts) Dirichlet coupling
     ghost_index: np.ndarray | None = None  # (2, ghosts) fractional index in the other chart
+    extrap_B: sp.csr_matrix | None = None  # (unknowns, cells) ghosts extrapolated from y (disk)
 
     def solve(self, chart: ChartGrid, y: np.ndarray, ghost: np.ndarray | None) -> np.ndarray:
         lam = chart.lam.ravel()[self.idx]
@@ -312,6 +316,8 @@ class _Screened:
         rhs = lam * yi
         if ghost is not None:
             rhs = rhs + self.ghost_B @ ghost
+        if self.extrap_B is not None:
+            rhs = rhs + self.extrap_B @ y.ravel()
         x = _cg(self.A, self.dinv, rhs, yi.copy())
         out = y.ravel().copy()
         out[self.idx] = x
@@ -329,6 +335,7 @@ def _screened(chart: ChartGrid, length: float, other: ChartGrid | None) -> _Scre
     rows, cols, vals = [], [], []
     diag = chart.lam.ravel()[idx].copy()
     g_rows, g_cells, g_vals = [], [], []
+    e_rows, e_cols, e_vals = [], [], []
     for axis, h in ((1, chart.hx), (0, chart.hy)):
         if chart.periodic:
             a = grid_idx.ravel()
@@ -347,13 +354,25 @@ def _screened(chart: ChartGrid, length: float, other: ChartGrid | None) -> _Scre
         vals += [np.full(len(pa), -w)] * 2
         np.add.at(diag, pa, w)
         np.add.at(diag, pb, w)
-        if other is not None:
-            for i, o in ((a, b), (b, a)):
+        if not chart.periodic:
+            for i, o, step in ((a, b, b - a), (b, a, a - b)):
                 sel = inside[i] & ~inside[o]
                 np.add.at(diag, pos[i[sel]], w)
-                g_rows.append(pos[i[sel]])
-                g_cells.append(o[sel])
-                g_vals.append(np.full(int(sel.sum()), w))
+                if other is not None:
+                    g_rows.append(pos[i[sel]])
+                    g_cells.append(o[sel])
+                    g_vals.append(np.full(int(sel.sum()), w))
+                    continue
+                # the cell behind i (away from the boundary face), when inside and in the array
+                ii = i[sel]
+                i2 = ii - step[sel]
+                ok2 = (i2 >= 0) & (i2 < ny * nx)
+                ok2[ok2] &= inside[i2[ok2]]
+                if axis == 1:  # stay on the same row
+                    ok2 &= (i2 // nx) == (ii // nx)
+                e_rows += [pos[ii], pos[ii[ok2]]]
+                e_cols += [ii, i2[ok2]]
+                e_vals += [np.where(ok2, 2.0 * w, w), np.full(int(ok2.sum()), -w)]
     A = sp.coo_matrix(
         (
             np.concatenate(vals + [diag]),
@@ -362,6 +381,11 @@ def _screened(chart: ChartGrid, length: float, other: ChartGrid | None) -> _Scre
         shape=(m, m),
     ).tocsr()
     out = _Screened(A, 1.0 / A.diagonal(), idx)
+    if e_rows:
+        out.extrap_B = sp.coo_matrix(
+            (np.concatenate(e_vals), (np.concatenate(e_rows), np.concatenate(e_cols))),
+            shape=(m, ny * nx),
+        ).tocsr()
     if other is not None:
         cells = np.concatenate(g_cells)
         ghosts, inv = np.unique(cells, return_inverse=True)

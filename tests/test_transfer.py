@@ -95,11 +95,10 @@ def test_disk_grid_reproduces_linear_fields():
         # interior vertices come back exactly (bilinear is exact on linear fields)
         back = tr.to_mesh([g])
         assert np.allclose(back[r < 0.8], f[r < 0.8], atol=1e-9)
-    # the smoothing projection has Neumann ends at the boundary: linear fields are kept away
-    # from it (a few smoothing lengths)
+    # the smoothing projection's boundary ghosts extrapolate linearly: linear fields pass as
+    # they are, up to the mask's edge
     g = tr.to_grids(f)[0]
-    deep = c.inside & (U**2 + W**2 < 0.6**2)
-    assert np.abs(g - exact)[deep].max() < 5e-3  # field amplitude ~2
+    assert np.allclose(g[c.inside], exact[c.inside], atol=1e-9)
 
 
 def test_torus_grid_is_periodic_and_round_trips():
