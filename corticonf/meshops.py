@@ -311,8 +311,11 @@ def intrinsic_delaunay(
         cot = c.ravel()
         n_flips += len(s)
         # only edges of the faces just rebuilt can have become non-Delaunay
+        mark = np.zeros(3 * m, dtype=bool)
         sides = (3 * touched[:, None] + np.arange(3)).ravel()
-        sides = np.unique(np.concatenate([sides, twin[sides]]))
+        mark[sides] = True
+        mark[twin[sides][twin[sides] >= 0]] = True
+        sides = np.flatnonzero(mark)
     return Fi, ell, {"n_flips": int(n_flips), "n_rounds": int(rounds)}
 
 
@@ -336,9 +339,15 @@ def intrinsic_delaunay_laplacian(
     j = np.concatenate([Fi[:, 2], Fi[:, 0], Fi[:, 1]])
     w = 0.5 * np.concatenate([cot[:, 0], cot[:, 1], cot[:, 2]])
     keep = i != j
-    W = sp.coo_matrix((w[keep], (i[keep], j[keep])), shape=(n, n)).tocsr()
-    W = W + W.T
-    L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+    i, j, w = i[keep], j[keep], w[keep]
+    diag = np.bincount(i, weights=w, minlength=n) + np.bincount(j, weights=w, minlength=n)
+    L = sp.csr_matrix(
+        (
+            np.concatenate([-w, -w, diag]),
+            (np.concatenate([i, j, np.arange(n)]), np.concatenate([j, i, np.arange(n)])),
+        ),
+        shape=(n, n),
+    )
     if return_info:
         return L, info
     return L

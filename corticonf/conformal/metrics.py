@@ -25,6 +25,16 @@ def _corner_angles(P: np.ndarray) -> np.ndarray:
     return out
 
 
+def _complex_corner_angles(Z: np.ndarray) -> np.ndarray:
+    """Unsigned interior angles (m, 3) of plane triangles with complex corners ``Z`` (m, 3)."""
+    out = np.empty(Z.shape)
+    for k in range(3):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = (Z[:, (k + 2) % 3] - Z[:, k]) * np.conj(Z[:, (k + 1) % 3] - Z[:, k])
+        out[:, k] = np.abs(np.angle(r))
+    return out
+
+
 def _flatten(P: np.ndarray, sign: np.ndarray | None = None) -> np.ndarray:
     """Isometric complex coordinates (m, 3) of 3D triangles: corner 0 at 0, corner 1 on the real
     axis; ``sign`` < 0 mirrors a triangle (a flipped face keeps its negative orientation)."""
@@ -115,21 +125,22 @@ def distortion(
         raise ValueError(f"face_uv must be (m, 3, 2) with m={len(F)}; got {np.shape(face_uv)}")
     P = V[F]
     T = _corners(mapped, F, face_uv)
-    ang = np.degrees(np.abs(_corner_angles(T) - _corner_angles(P)))
-    e1 = P[:, 1] - P[:, 0]
-    e2 = P[:, 2] - P[:, 0]
-    area_mesh = 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
-    a = T[:, 1] - T[:, 0]
-    b = T[:, 2] - T[:, 0]
+    # isometric complex layouts of the mesh triangles and of the image triangles
+    Q = _flatten(P)
+    area_mesh = 0.5 * Q[:, 1].real * Q[:, 2].imag
     if T.shape[2] == 2:
-        signed = 0.5 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
         W = T[..., 0] + 1j * T[..., 1]
+        d1, d2 = W[:, 1] - W[:, 0], W[:, 2] - W[:, 0]
+        signed = 0.5 * (np.conj(d1) * d2).imag
     else:
+        a = T[:, 1] - T[:, 0]
+        b = T[:, 2] - T[:, 0]
         cr = np.cross(a, b)
         # a chord triangle is flipped when its normal points into the sphere
         signed = 0.5 * np.linalg.norm(cr, axis=1) * np.sign(np.einsum("ij,ij->i", cr, T.sum(1)))
         W = _flatten(T, signed)
-    mu = np.abs(beltrami_coefficient(_flatten(P), W))
+    ang = np.degrees(np.abs(_complex_corner_angles(W) - _complex_corner_angles(Q)))
+    mu = np.abs(beltrami_coefficient(Q, W))
     area_map = np.abs(signed)
     ok = (area_map > 0) & (area_mesh > 0)
     lar = np.log((area_map[ok] / area_map[ok].sum()) / (area_mesh[ok] / area_mesh[ok].sum()))

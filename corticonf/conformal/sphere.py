@@ -165,13 +165,11 @@ def _edge_graph(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     return sp.csr_matrix((w, (i, j)), shape=(n, n))
 
 
-def _geodesic_quantiles(V: np.ndarray, F: np.ndarray, centre: int, fractions):
+def _geodesic_quantiles(V: np.ndarray, F: np.ndarray, va: np.ndarray, centre: int, fractions):
     """Dijkstra distance from ``centre`` (inf beyond what is needed) and the radii of the
-    geodesic balls holding the given fractions of the mesh area (by barycentric vertex area)."""
+    geodesic balls holding the given fractions of the mesh area (``va``: vertex areas)."""
     from scipy.sparse.csgraph import dijkstra
 
-    n = V.shape[0]
-    va = np.bincount(F.ravel(), weights=np.repeat(face_areas(V, F) / 3.0, 3), minlength=n)
     total = va.sum()
     G = _edge_graph(V, F)
     limit = np.sqrt(total / (4.0 * np.pi))
@@ -213,6 +211,7 @@ def _dipole_map(
     L: sp.csr_matrix,
     cap_fraction: float,
     source_fraction: float,
+    fa: np.ndarray,
 ):
     """One Poisson solve with a smooth dipole source, then a local re-solve of the pole cap.
 
@@ -235,9 +234,9 @@ def _dipole_map(
         np.einsum("ij,ij->i", x, x)
         for x in (P[:, 1] - P[:, 0], P[:, 2] - P[:, 1], P[:, 0] - P[:, 2])
     )
-    dbl = np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
-    centre = int(F[int(np.argmax(dbl / np.maximum(l2, 1e-300))), 0])
-    d, (r_src, r_cap) = _geodesic_quantiles(V, F, centre, (source_fraction, cap_fraction))
+    centre = int(F[int(np.argmax(fa / np.maximum(l2, 1e-300))), 0])
+    va = np.bincount(F.ravel(), weights=np.repeat(fa / 3.0, 3), minlength=n)
+    d, (r_src, r_cap) = _geodesic_quantiles(V, F, va, centre, (source_fraction, cap_fraction))
     # on coarse meshes: the source patch holds at least the 2-ring of the pole, the cap more
     ring1 = np.unique(F[np.any(F == centre, axis=1)])
     ring2 = np.unique(F[np.isin(F, ring1).any(axis=1)])
@@ -375,11 +374,12 @@ def sphere_map(
         L = cotangent_laplacian(V, F)
     else:
         raise ValueError(f"laplacian must be 'delaunay' or 'cotan', got {laplacian!r}")
+    fa = face_areas(V, F)
     if algorithm == "choi":
         S = _choi_lam_lui(V, F, L, fix_fraction)
     else:
-        S = _dipole_map(V, F, L, cap_fraction, source_fraction)
-    area = np.bincount(F.ravel(), weights=np.repeat(face_areas(V, F) / 3.0, 3), minlength=n)
+        S = _dipole_map(V, F, L, cap_fraction, source_fraction, fa)
+    area = np.bincount(F.ravel(), weights=np.repeat(fa / 3.0, 3), minlength=n)
     if balance:
         S = balance_area(S, area)
     if align:
