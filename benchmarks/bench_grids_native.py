@@ -104,11 +104,10 @@ def lb_convergence():
         "per vertex, moved with `to_grids` (mode as listed), `operators.laplace_beltrami` per "
         "chart, sampled back at the vertices with `to_mesh` and compared with the analytic "
         "Delta_M: relative L2 error weighted by vertex areas. `n0` is the default resolution. "
-        "Observed order = log2(err(n) / err(2n)). `smooth` fields are consistent across the "
-        "two sphere charts on each chart's whole inside (the smoothing couples them), so Delta_M "
-        "is taken per chart; the `+ exchange` rows first refresh the overlap ring from the other "
-        "chart (`operators.on_atlas`), which reintroduces the charts' small disagreement "
-        "divided by h^2 at the seam."
+        "Observed order = log2(err(n) / err(2n)). Rows `+ exchange` use `operators.on_atlas` "
+        "(overlap ring refreshed from the other chart by cubic splines, then Delta_M per "
+        "chart); the others apply `operators.laplace_beltrami` to each chart's own field. The "
+        "smooth transfer couples the two charts and blends them across the seam, so both agree."
     )
     out()
     s = trimesh.creation.icosphere(subdivisions=5)

@@ -250,7 +250,10 @@ class MeshGridTransfer:
         s1 = apply(fields)
         s2 = apply(s1)
         s3 = apply(s2)
-        return [3.0 * a - 2.0 * b for a, b in zip(s2, s3, strict=True)]
+        out = [3.0 * a - 2.0 * b for a, b in zip(s2, s3, strict=True)]
+        if self.atlas.kind == "sphere":
+            out = _blend_charts(self.atlas, out)
+        return out
 
     def to_mesh(self, fields: list[np.ndarray]) -> np.ndarray:
         """Bilinear interpolation of grid fields at every vertex's ``(u, v)`` in its own chart
@@ -267,6 +270,32 @@ class MeshGridTransfer:
             f = fill_outside(f, chart.inside)
             out[sel] = chart.sample(f, self.vertex_uv[sel, 0], self.vertex_uv[sel, 1])
         return out
+
+
+def _blend_charts(atlas: ChartAtlas, fields: list[np.ndarray], width: float = 0.15):
+    """One field on the sphere from two chart fields: ``G = w_N f_N + w_S f_S`` with a smooth
+    partition of unity in ``s = log|z|`` (quintic smoothstep from 1 at ``s = -width`` to 0 at
+    ``s = width``; ``w(z) + w(1/z) = 1``), written back into each chart (the other chart's part by
+    cubic splines). The charts then agree in the overlap up to interpolation error, so an exchange
+    of the overlap ring does not open a jump at the seam; what the two smoothings disagreed by
+    (~1e-5 of the field) is spread over the blend band instead of one cell."""
+    out = []
+    for me in (0, 1):
+        c, o = atlas.charts[me], atlas.charts[1 - me]
+        U, V = c.centres()
+        r = np.hypot(U, V)
+        band = c.inside & (r > np.exp(-width))
+        with np.errstate(divide="ignore"):
+            t = np.clip((np.log(r[band]) + width) / (2.0 * width), 0.0, 1.0)
+        w_other = t**3 * (10.0 - 15.0 * t + 6.0 * t**2)
+        z = 1.0 / (U[band] + 1j * V[band])
+        other = ndimage.map_coordinates(
+            fields[1 - me], o.fractional_index(z.real, z.imag), order=3, mode="nearest"
+        )
+        f = fields[me].copy()
+        f[band] = (1.0 - w_other) * f[band] + w_other * other
+        out.append(f)
+    return out
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:

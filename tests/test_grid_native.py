@@ -25,12 +25,11 @@ def _rel(a, b, m):
 
 
 def _lb_error(V, F, p, m, f, exact, resolution=None):
-    """Relative L2 (vertex areas) error of the grid Delta_M of ``f`` moved to the grid, sampled
-    at the vertices. Each chart's smoothed field is valid on its whole inside (the smoothing
-    couples the charts), so Delta_M is taken per chart, without a further exchange."""
+    """Relative L2 (vertex areas) error of the grid Delta_M of ``f`` moved to the grid
+    (``operators.on_atlas``: overlap refreshed from the other chart, then Delta_M per chart),
+    sampled at the vertices."""
     atlas, tr = build_atlas(V, F, p, resolution=resolution)
-    g = tr.to_grids(f)
-    lap = [op.laplace_beltrami(x, c) for x, c in zip(g, atlas.charts, strict=True)]
+    lap = op.on_atlas(op.laplace_beltrami, atlas, tr.to_grids(f))
     return _rel(tr.to_mesh(lap), exact, m), tr.spec["resolution"]
 
 
@@ -54,8 +53,7 @@ def test_sphere_laplace_beltrami_of_harmonics_converges(icosphere):
     assert _lb_error(V, F, p, m, y21, -6.0 * y21)[0] <= 0.02
     # the old path (piecewise linear at cell centres) has no second derivative: it fails
     atlas, tr = build_atlas(V, F, p)
-    lin = tr.to_grids(y32, mode="linear")
-    lap = [op.laplace_beltrami(a, c) for a, c in zip(lin, atlas.charts, strict=True)]
+    lap = op.on_atlas(op.laplace_beltrami, atlas, tr.to_grids(y32, mode="linear"))
     assert _rel(tr.to_mesh(lap), -12.0 * y32, m) > 0.1
 
 
@@ -82,7 +80,7 @@ def test_lambda_is_interpolated_and_smooth(icosphere):
     atlas, _ = build_atlas(V, F, p)
     for c in atlas.charts:
         U, W = c.centres()
-        assert np.abs(c.lam / stereographic_factor(U, W) - 1)[c.inside].max() < 0.006
+        assert np.abs(c.lam / stereographic_factor(U, W) - 1)[c.inside].max() < 0.003
     # ring torus: lam = (R + r cos theta)^2 up to the map's scale, no per-face floor
     R, r = 3.0, 1.0
     t = trimesh.creation.torus(
@@ -154,8 +152,9 @@ def test_torus_skewed_by_discretisation_is_accepted():
     m = np.asarray(mass_matrix(V, F).diagonal())
     phi = np.arctan2(V[:, 1], V[:, 0])
     f = np.cos(phi) + 0.5 * V[:, 2]
-    back = tr.to_mesh(tr.to_grids(f))
-    assert _rel(back, f, m) < 0.01
+    assert _rel(tr.to_mesh(tr.to_grids(f, mode="average")), f, m) < 0.01
+    # the smooth transfer on 2,048 vertices smooths over one (coarse) edge
+    assert _rel(tr.to_mesh(tr.to_grids(f)), f, m) < 0.02
     with pytest.raises(ValueError, match="skewed"):
         build_atlas(V, F, p, skew_tol=1e-4)
 
