@@ -39,13 +39,16 @@ def build(surface, param, path, **atlas_options):
     The grid is the one stored with the parametrization by ``corticonf parametrize``
     (``metrics["grid"]["spec"]``, so ``parametrize --resolution`` takes effect here);
     ``cell_fraction`` refines it for one stage (inpaint). A file without a stored spec gets
-    the automatic rule."""
+    the automatic rule and the ``"average"`` transfer (the parametrize default)."""
     from corticonf.errors import SurfaceInputError
     from corticonf.transfer import build_atlas
 
     spec = stored_grid_spec(param)
     if spec is not None and "spec" not in atlas_options:
         atlas_options["spec"] = spec
+    elif spec is None:
+        # an older file: the automatic rule, with what `corticonf parametrize` stores by default
+        atlas_options.setdefault("transfer_mode", "average")
     try:
         return build_atlas(surface.vertices, surface.faces, param, **atlas_options)
     except ValueError as exc:
