@@ -136,6 +136,14 @@ def tune(m: Mesh, quick: bool) -> tuple[dict, list[str]]:
     for sig in SCALES:
         scores[sig] = m.mean_threshold_dice(m.intensity(sig))
         rows.append(f"| {', '.join(f'{s:g}' for s in sig)} | {scores[sig]:.4f} |")
+    for label, u in (
+        ("raw (no smoothing), not a candidate", m.H0),
+        (
+            "2 one-ring steps (the old default), not a candidate",
+            mean_curvature(m.V, m.F, smoothing_steps=2, sigma=None),
+        ),
+    ):
+        rows.append(f"| {label} | {m.mean_threshold_dice(u):.4f} |")
     best_sig = max(scores, key=scores.get)
     rows += [
         "",
@@ -204,6 +212,42 @@ def _evaluate(m: Mesh, p: dict) -> dict:
         "t_cv": t_cv,
         "mask": cv.mask,
         "grid": [list(c.shape) for c in m.atlas.charts],
+    }
+
+
+def old_pipeline(m: Mesh) -> dict:
+    """The previous defaults: 2 one-ring steps, ROF 0.2, Chan-Vese mu 1 on the [0, 1]-rescaled
+    intensity, stopping on the RMS change of psi (tol 1e-3, at most 500 iterations)."""
+    u = mean_curvature(m.V, m.F, smoothing_steps=2, sigma=None)
+    t0 = time.perf_counter()
+    rof = rof_on_surface(m.V, m.F, u, atlas=m.atlas, transfer=m.tr, weight=0.2, max_num_iter=300)
+    t1 = time.perf_counter()
+    cv = chan_vese_on_surface(
+        m.V,
+        m.F,
+        rof.values,
+        atlas=m.atlas,
+        transfer=m.tr,
+        mu=1.0,
+        nu=0.0,
+        rescale="range",
+        energy_tol=None,
+        tol=1e-3,
+        max_num_iter=500,
+    )
+    t2 = time.perf_counter()
+    e = cv.grid.energy
+    n_all, n_big = components(m.F, cv.mask)
+    return {
+        "dice": dice(cv.mask, m.ref),
+        "iterations": cv.grid.n_iter,
+        "converged": cv.grid.converged,
+        "rel_dE_last": abs(e[-2] - e[-1]) / abs(e[-1]),
+        "components": n_all,
+        "components_1pct": n_big,
+        "t_rof": t1 - t0,
+        "t_cv": t2 - t1,
+        "rof_iterations": rof.grid.n_iter,
     }
 
 
@@ -336,6 +380,20 @@ def main() -> None:
             f"{t['curvature']:.1f} | {t['denoise (ROF)']:.1f} | {t['sulci (Chan-Vese)']:.1f} |"
         )
         print(speed[-1], flush=True)
+    before = [
+        "| mesh | Dice | CV iterations (stopped by RMS tol) | relative energy change of the "
+        "last iteration | components (all; >= 1 %) | ROF iterations | ROF + CV seconds |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key in (("lh", "10k"), ("lh", "163k")):
+        m = meshes[key]
+        o = old_pipeline(m)
+        before.append(
+            f"| {m.name} | {o['dice']:.4f} | {o['iterations']} ({o['converged']}) | "
+            f"{o['rel_dE_last']:.1e} | {o['components']}; {o['components_1pct']} | "
+            f"{o['rof_iterations']} | {o['t_rof'] + o['t_cv']:.1f} |"
+        )
+        print(before[-1], flush=True)
     png = Path(args.output).with_name("sulci_scale_163k.png")
     picture(meshes[("lh", "163k")], pic_mask, "L", png)
     total = time.perf_counter() - start
@@ -383,9 +441,55 @@ def main() -> None:
         "",
         f"![163k sulci]({png.name})",
         "",
+        "## Before: the previous defaults on lh (for comparison)",
+        "",
+        "2 one-ring averaging steps, ROF weight 0.2, Chan-Vese mu 1 on the [0, 1]-rescaled "
+        "intensity, stopping when the RMS change of psi in one step is below 1e-3 (the "
+        "`converged` flag of that criterion is what the old sidecar recorded).",
+        "",
+        *before,
+        "",
         "## Time per stage (seconds)",
         "",
         *speed,
+        "",
+        "## Reading",
+        "",
+        "- Scale. The raw discrete curvature and FreeSurfer-style one-ring averaging measure the "
+        "surface at the scale of its edges. Heat smoothing by a length in mm makes the intensity "
+        "a property of the surface: every sigma gives nearly the same threshold Dice on the 10k "
+        "and the 163k mesh. sulc (inflation displacement) integrates curvature over a range of "
+        "scales; a single scale peaks near 8 mm, and the scale-normalised blend of 4, 8 and "
+        "12 mm beats every single scale on both hemispheres (tuning tables): the fine scale "
+        "places sulcal banks, the coarse one keeps a fold's floor and walls in one piece. "
+        "Chosen on each tuning hemisphere independently, the blend was the same.",
+        "- Chan-Vese parameters are resolution independent: mu is a length in mm on the "
+        "standardised intensity (tests/test_chan_vese.py checks two grid resolutions of one "
+        "sphere), nu (negative) moves the boundary below the midpoint of the two region means, "
+        "which the skewed curvature distribution (narrow deep sulci, broad crowns) needs. The "
+        "two tuning hemispheres chose different (mu, nu) with nearly equal Dice: the optimum is "
+        "flat.",
+        "- ROF in front of Chan-Vese lowered Dice at every weight tried on the mm-smoothed "
+        "intensity (the smoothing already removed what ROF removed before), so the pipeline's "
+        "default ROF weight is 0 (a pass-through). The weight is in map units x mm and "
+        "resolution independent (tests/test_rof.py).",
+        "- Convergence. Chan-Vese now stops when the energy's mean relative change per "
+        "iteration over 10 iterations is below 1e-4, and meets it on every mesh here; the "
+        "163k runs need more iterations (finer grid: the semi-implicit step moves the front by "
+        "about a cell). The sidecar records `converged`, `stopping_criterion` and "
+        "`final_relative_energy_change_per_iteration`. Caveat: without reinitialisation "
+        "|psi| grows where the data agree and delta(psi) slows the front, so the flow can "
+        "freeze short of the energy minimum (seen with a large mu on a synthetic small cap).",
+        "- Fragmentation: our sulci have fewer connected components than `sulc > 0` itself, "
+        "and only 2-3 more at 163k than at 10k.",
+        "- The 163k Dice is higher than the 10k one: the Loop surface and its linearly "
+        "subdivided sulc are smoother than the fsaverage5 originals, so this mesh is easier "
+        "than a native subject of the same size. It shows that resolution alone no longer "
+        "costs Dice; it is not a native-subject validation.",
+        "- Our sulci include the medial wall's central blob (corpus callosum / thalamic area, "
+        "concave there) that `sulc > 0` leaves out; a cortex mask would remove it.",
+        "- Time at 163k is Chan-Vese on the 2 x 724^2 grids that build_atlas chooses for this "
+        "mesh (about 0.4 s per iteration under load).",
         "",
         "## Tuning tables",
         "",
