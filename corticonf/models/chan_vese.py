@@ -200,7 +200,8 @@ def chan_vese(
         The intensity ``u0`` on each chart (values outside ``inside`` are ignored).
     mu : float, optional
         Weight of the boundary length (eq. 15's ``nu`` in the paper's notation), in units of
-        (rescaled intensity)^2 x surface length: larger gives smoother, rounder regions.
+        (rescaled intensity)^2 x surface length: larger gives smoother, rounder regions. With
+        ``rescale='std'`` it is a length in mm (see "Units and resolution" above).
     nu : float, optional
         Weight of the area of ``{psi > 0}`` (Getreuer's ``nu``; scikit-image fixes it to 0).
         Negative values reward that area; the energy stays bounded below (by ``nu`` times the
