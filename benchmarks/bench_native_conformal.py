@@ -63,14 +63,14 @@ NOTES = """
   intrinsic Delaunay weights cannot. (c) The one-ring area ratio is a difference quotient of
   the map (its error is the position error over the ring size): vertex lambda now uses the
   faces within two rings, the second ring weighted 1/2 (marching_cubes_sphere(20) with the new
-  map: 1.27 % one-ring, 0.67 % this estimate). The baseline rows of the round-sphere table use
+  map: 1.66 % one-ring, 0.82 % this estimate). The baseline rows of the round-sphere table use
   the same (new) vertex-lambda estimator, so they show the map's error alone.
 - **Intrinsic Delaunay vs robust-laplacian.** `robust_laplacian.mesh_laplacian(V, F,
   mollify_factor=0)` (1.1.0, Sharp & Crane 2020) has the same conventions as
   `cotangent_laplacian` (positive semi-definite, rows sum to zero, barycentric mass) and on
   the closed manifold meshes here its tufted cover is the double cover: it equals our
   intrinsic Delaunay Laplacian to 1e-12 relative (tvb_cortex(), marching-cubes sphere; a test
-  checks it). Ours took 2.2 s against 5.8 s on tvb_cortex() in the same run (load ~4), so the
+  checks it). Ours took 1.4-2.2 s against 3.1-5.8 s on tvb_cortex() in the same runs, so the
   package does not depend on robust-laplacian (the default mollification, 1e-5, also changes
   the metric slightly).
 - **Speed.** The dipole map needs one factorisation of the full Laplacian (the size of the
