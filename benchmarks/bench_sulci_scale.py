@@ -299,6 +299,10 @@ def main() -> None:
     args = parser.parse_args()
     start = time.perf_counter()
     load0 = os.getloadavg()
+    # the commit whose code this process imports (others may commit while it runs)
+    rev = subprocess.run(
+        ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
     fs = fsaverage5()
     meshes = {}
     for h in ("lh", "rh"):
@@ -398,9 +402,6 @@ def main() -> None:
     picture(meshes[("lh", "163k")], pic_mask, "L", png)
     total = time.perf_counter() - start
     load1 = os.getloadavg()
-    rev = subprocess.run(
-        ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-    ).stdout.strip()
     cmd = (
         "benchmarks/bench_sulci_scale.py"
         + (f" --repeats {args.repeats}")
