@@ -458,8 +458,9 @@ def main() -> None:
         "",
         "- Scale. The raw discrete curvature and FreeSurfer-style one-ring averaging measure the "
         "surface at the scale of its edges. Heat smoothing by a length in mm makes the intensity "
-        "a property of the surface: every sigma gives nearly the same threshold Dice on the 10k "
-        "and the 163k mesh. sulc (inflation displacement) integrates curvature over a range of "
+        "a property of the surface (threshold-at-mean Dice on lh 10k / 163k, measured while "
+        "exploring, not in this run: sigma 6 mm 0.889 / 0.889, 8 mm 0.897 / 0.896, 10 mm "
+        "0.880 / 0.877). sulc (inflation displacement) integrates curvature over a range of "
         "scales; a single scale peaks near 8 mm, and the scale-normalised blend of 4, 8 and "
         "12 mm beats every single scale on both hemispheres (tuning tables): the fine scale "
         "places sulcal banks, the coarse one keeps a fold's floor and walls in one piece. "
@@ -490,7 +491,10 @@ def main() -> None:
         "- Our sulci include the medial wall's central blob (corpus callosum / thalamic area, "
         "concave there) that `sulc > 0` leaves out; a cortex mask would remove it.",
         "- Time at 163k is Chan-Vese on the 2 x 724^2 grids that build_atlas chooses for this "
-        "mesh (about 0.4 s per iteration under load).",
+        "mesh (about 0.3 s per iteration under load).",
+        "- Before/after on lh: the previous defaults lose 0.035 Dice from 10k to 163k, stop "
+        "after 8 iterations with the energy still changing by 2e-3 per iteration, and break "
+        "the sulci into 3x more pieces; the new defaults gain 0.019 and converge.",
         "",
         "## Tuning tables",
         "",

@@ -34,8 +34,8 @@ map (``tests/test_curvature.py``). FreeSurfer's ``curvature_avgs`` (one-ring ave
 length is the edge length, which is why, on a native mesh, it measures wiggles rather than
 folds. The pipeline's intensity is the blend of the curvature at 4, 8 and 12 mm
 (:data:`DEFAULT_SIGMA`): thresholded at its mean it matches FreeSurfer's ``sulc > 0`` at Dice
-0.91 on fsaverage5, against 0.80 for the raw curvature and at most 0.90 for any single scale
-(``reports/sulci_scale.md``).
+0.908 / 0.906 on fsaverage5 lh / rh, against 0.76 for the raw curvature, 0.82 after two
+one-ring steps and at most 0.90 for any single scale (``reports/sulci_scale.md``).
 """
 
 from __future__ import annotations
