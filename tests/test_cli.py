@@ -150,12 +150,13 @@ def test_every_stage_reports_a_garbage_input_in_one_line(generic, stage):
 def test_curvature_writes_input_order_and_report(sphere_files, tmp_path):
     d, surf = sphere_files
     ref = tmp_path / "lh.curv"
-    expected = mean_curvature(surf.vertices, surf.faces, smoothing_steps=1)
+    expected = mean_curvature(surf.vertices, surf.faces, smoothing_steps=1, sigma=None)
     save_map(ref, expected + 0.01 * np.random.default_rng(4).standard_normal(len(expected)))
     out, report = tmp_path / "curv.shape.gii", tmp_path / "curv.json"
     proc = cli(
         "curvature", d / "clean.surf.gii", "-o", out, "--report", report,
         "--vertex-map", d / "vmap.npz", "--reference-curv", ref, "--smoothing-steps", 1,
+        "--sigma", 0,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     curv = load_map(out, surf.n_vertices)
@@ -182,7 +183,8 @@ def test_curvature_without_vertex_map_keeps_surface_order(sphere_files, tmp_path
         load_map(out, surf.n_vertices), mean_curvature(surf.vertices, surf.faces), atol=1e-6
     )
     rep = json.loads(report.read_text())
-    assert rep["parameters"]["smoothing_steps"] == 2
+    assert rep["parameters"]["smoothing_steps"] == 0
+    assert rep["parameters"]["sigma_mm"] == [4.0, 8.0, 12.0]
     assert "pearson_r" not in rep["metrics"]
 
 
