@@ -364,3 +364,48 @@ def test_sulci_cli_defaults_are_the_library_defaults():
     assert (args.energy_tol, args.energy_window) == (D["energy_tol"], D["energy_window"])
     assert (args.max_num_iter, args.dt, args.init) == (D["max_num_iter"], D["dt"], "image")
     assert args.criterion == "energy"
+
+
+def test_coarsening_for_cell_mm_follows_the_edge_length():
+    from corticonf.models.surface import coarsening_for_cell_mm, median_edge_length
+
+    V, F = _icosphere(subdivisions=3, radius=50.0)
+    edge = median_edge_length(V, F)
+    assert coarsening_for_cell_mm(V, F, 0.0) == 1.0
+    assert coarsening_for_cell_mm(V, F, 0.5 * edge) == 1.0  # never refines
+    assert coarsening_for_cell_mm(V, F, 3.0 * edge) == pytest.approx(3.0)
+    # the same surface at 1/10 the size has 10x shorter edges: 10x the coarsening
+    assert coarsening_for_cell_mm(V / 10, F, 3.0 * edge) == pytest.approx(30.0)
+    with pytest.raises(ValueError, match="cell_mm"):
+        coarsening_for_cell_mm(V, F, -1.0)
+
+
+def test_sulci_cli_cell_mm_coarsens_the_stored_grid(tmp_path):
+    import json
+
+    from corticonf.cli import main
+    from corticonf.conformal import parametrize
+    from corticonf.io import save_map, save_surface
+    from corticonf.models.surface import median_edge_length
+    from corticonf.surface import Surface
+
+    V, F = _icosphere(subdivisions=4)  # its automatic grid is above the 32-cell minimum
+    values = np.where(V[:, 2] > 10.0, 0.2, -0.2)
+    surf = tmp_path / "s.surf.gii"
+    save_surface(surf, Surface(V, F))
+    save_map(tmp_path / "curv.shape.gii", values)
+    parametrize((V, F)).save(tmp_path / "p.npz")
+    shapes = {}
+    for cell in (0.0, 2.0 * median_edge_length(V, F)):
+        rep = tmp_path / f"r{cell}.json"
+        base = ["sulci", str(surf), str(tmp_path / "curv.shape.gii"),
+                "--param", str(tmp_path / "p.npz"), "-o", str(tmp_path / f"m{cell}.label.gii"),
+                "--levelset", str(tmp_path / f"l{cell}.shape.gii"),
+                "--report", str(rep)]  # fmt: skip
+        assert main([*base, "--cell-mm", str(cell)]) == 0
+        side = json.loads(rep.read_text())
+        assert side["parameters"]["cell_mm"] == cell
+        shapes[cell] = side["metrics"]["grid_shapes"][0][0]
+    fine, coarse = shapes.values()
+    assert coarse < 0.7 * fine
+    assert main([*base, "--cell-mm", "-1"]) == 2

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+#: default Chan-Vese cell size where the map squeezes most, mm (reports/native_pipeline.md)
+SULCI_CELL_MM = 2.5
+
 
 def add_parser(sub):
     p = sub.add_parser(
@@ -66,6 +69,15 @@ def add_parser(sub):
     p.add_argument("--max-num-iter", type=int, default=2000, help="iteration limit (default 2000)")
     p.add_argument("--dt", type=float, default=0.5, help="time step (default 0.5)")
     p.add_argument(
+        "--cell-mm",
+        type=float,
+        default=SULCI_CELL_MM,
+        help="grid cell size (mm) to run on where the map squeezes the surface most: the "
+        "stored grid is coarsened until its cells there are about this long (never refined; "
+        f"0 keeps the stored grid). Default {SULCI_CELL_MM} mm: the intensity's finest scale is "
+        "4 mm, and the segmentation then costs the same at any mesh resolution",
+    )
+    p.add_argument(
         "--init",
         choices=("image", "checkerboard"),
         default="image",
@@ -85,6 +97,7 @@ def run(args) -> None:
     from corticonf.io import guess_hemi, load_map, save_map, save_mask, write_json
     from corticonf.meshops import mass_matrix
     from corticonf.models import chan_vese_on_surface
+    from corticonf.models.surface import coarsening_for_cell_mm
 
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
@@ -96,12 +109,15 @@ def run(args) -> None:
         raise ValueError(f"--energy-tol must be >= 0, got {args.energy_tol}")
     if args.energy_window < 1:
         raise ValueError(f"--energy-window must be >= 1, got {args.energy_window}")
+    if not (np.isfinite(args.cell_mm) and args.cell_mm >= 0):
+        raise ValueError(f"--cell-mm must be a length in mm >= 0, got {args.cell_mm}")
     surface, vmap, param, values = load_model_inputs(args)
     reference = None
     if args.reference_sulc:
         reference = load_map(args.reference_sulc, n_vertices=vmap.n_input)
     start = time.perf_counter()
-    atlas, transfer = build(surface, param, args.param)
+    coarsen = coarsening_for_cell_mm(surface.vertices, surface.faces, args.cell_mm)
+    atlas, transfer = build(surface, param, args.param, cell_fraction=coarsen)
     res = chan_vese_on_surface(
         surface.vertices,
         surface.faces,
@@ -138,6 +154,7 @@ def run(args) -> None:
         "c1_sulci": res.grid.info["c1"],
         "c2_gyri": res.grid.info["c2"],
         "seconds": seconds,
+        "grid_coarsening": coarsen,
         **grid_summary(atlas),
     }
     if reference is not None:
@@ -166,6 +183,7 @@ def run(args) -> None:
                 "tol": args.tol,
                 "max_num_iter": args.max_num_iter,
                 "dt": args.dt,
+                "cell_mm": args.cell_mm,
                 "init_level_set": args.init,
                 "rescale": args.rescale,
                 "labels": {"0": "gyri / other", "1": "sulci"},

@@ -210,6 +210,24 @@ def median_edge_length(V: np.ndarray, F: np.ndarray) -> float:
     return float(np.median(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
 
 
+def coarsening_for_cell_mm(V: np.ndarray, F: np.ndarray, cell_mm: float) -> float:
+    """Factor (>= 1) by which to coarsen a mesh's automatic grid so that its cells, where the
+    conformal map squeezes the surface most, are about ``cell_mm`` long on the surface.
+
+    The automatic rule of :func:`corticonf.transfer.build_atlas` gives those regions about one
+    cell per mesh edge, i.e. cells about one median edge long; a model whose input is smooth at
+    a scale in mm (Chan-Vese on the curvature smoothed over 4-12 mm) needs no finer cells than
+    a fraction of that scale, whatever the mesh resolution. Returns
+    ``max(1, cell_mm / median edge)`` (1 for ``cell_mm = 0``: keep the grid), to pass as
+    ``cell_fraction``.
+    """
+    if not (np.isfinite(cell_mm) and cell_mm >= 0):
+        raise ValueError(f"cell_mm must be a length in mm >= 0, got {cell_mm}")
+    if cell_mm == 0:
+        return 1.0
+    return max(1.0, float(cell_mm) / median_edge_length(V, F))
+
+
 def default_kappa_scale(V: np.ndarray, F: np.ndarray) -> float:
     """CDD's default curvature smoothing length: ``KAPPA_SCALE_EDGES`` median edge lengths."""
     return KAPPA_SCALE_EDGES * median_edge_length(V, F)

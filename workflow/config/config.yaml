@@ -21,6 +21,7 @@ sulci:
   nu: -0.6                    # area weight (dimensionless; negative favours sulci)
   energy_tol: 1.0e-4          # stop: relative energy change per iteration over 10 iterations
   max_num_iter: 2000
+  cell_mm: 2.5                # grid cells about this long where the map squeezes most (0: stored grid)
 parametrize:
   method: auto
   # true: parametrize the cortex only (medial wall removed through label/?h.cortex.label, or

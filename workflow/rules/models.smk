@@ -108,6 +108,7 @@ rule sulci:
         nu=config["sulci"]["nu"],
         energy_tol=config["sulci"]["energy_tol"],
         iters=config["sulci"]["max_num_iter"],
+        cell_mm=config["sulci"]["cell_mm"],
     conda:
         ENV
     log:
@@ -125,4 +126,4 @@ rule sulci:
         "-o {output.mask} --levelset {output.levelset} --report {output.report} "
         "--vertex-map {input.vertex_map} --mu {params.mu} --nu {params.nu} "
         "--energy-tol {params.energy_tol} --max-num-iter {params.iters} "
-        "{params.reference} > {log} 2>&1"
+        "--cell-mm {params.cell_mm} {params.reference} > {log} 2>&1"

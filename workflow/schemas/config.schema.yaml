@@ -61,6 +61,11 @@ properties:
       nu: {type: number, default: -0.6, description: Chan-Vese area weight (dimensionless)}
       energy_tol: {type: number, minimum: 0, default: 1.0e-4}
       max_num_iter: {type: integer, minimum: 0, default: 2000}
+      cell_mm:
+        type: number
+        minimum: 0
+        default: 2.5
+        description: Chan-Vese grid cell size (mm) where the map squeezes most; 0 keeps the stored grid
   parametrize:
     type: object
     default: {}
