@@ -13,6 +13,15 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.1.0"
 
 from corticonf.errors import SurfaceInputError  # noqa: E402
-from corticonf.surface import Surface, topology  # noqa: E402
 
 __all__ = ["Surface", "SurfaceInputError", "__version__", "topology"]
+
+
+def __getattr__(name: str):
+    # Surface and topology load SciPy; importing them on first use keeps every command-line
+    # stage's start-up (and `corticonf --help`) free of it
+    if name in ("Surface", "topology"):
+        from corticonf import surface
+
+        return getattr(surface, name)
+    raise AttributeError(f"module 'corticonf' has no attribute {name!r}")

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 
 def add_parser(sub):
-    from corticonf.models.surface import CDD_CELL_FRACTION
-
     p = sub.add_parser(
         "inpaint",
         help="CDD (curvature-driven diffusion) inpainting of a map inside a region",
@@ -35,10 +33,10 @@ def add_parser(sub):
     p.add_argument(
         "--cell-fraction",
         type=float,
-        default=CDD_CELL_FRACTION,
-        help="grid cell size as a fraction of the 1st-percentile parameter edge length "
-        f"(default {CDD_CELL_FRACTION}: CDD's isophote curvature needs a finer grid than the "
-        "other models)",
+        default=None,
+        help="grid cell size as a fraction of the stored grid's (default: "
+        "corticonf.models.surface.CDD_CELL_FRACTION, a finer grid: CDD's isophote curvature "
+        "needs one)",
     )
     p.set_defaults(func=run)
     return p
@@ -53,8 +51,10 @@ def run(args) -> None:
     from corticonf.cli._models import build, grid_summary, load_model_inputs
     from corticonf.io import guess_hemi, load_mask, save_map, write_json
     from corticonf.models import cdd_on_surface
-    from corticonf.models.surface import default_kappa_scale
+    from corticonf.models.surface import CDD_CELL_FRACTION, default_kappa_scale
 
+    if args.cell_fraction is None:
+        args.cell_fraction = CDD_CELL_FRACTION
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
     if not args.cell_fraction > 0:
