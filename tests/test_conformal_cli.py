@@ -70,3 +70,21 @@ def test_parametrize_wrong_method_exits_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("corticonf parametrize: error:") and "needs 'sphere'" in err
     assert not (tmp_path / "P.npz").exists()
+
+
+def test_parametrize_max_cells_caps_the_stored_grid(tmp_path):
+    s = trimesh.creation.icosphere(subdivisions=3)
+    surf = tmp_path / "s.surf.gii"
+    save_surface(surf, Surface(s.vertices, s.faces), hemi="L")
+    cells = {}
+    for cap in (None, 2048):
+        out, rep = tmp_path / f"P{cap}.npz", tmp_path / f"P{cap}.json"
+        extra = [] if cap is None else ["--max-cells", str(cap)]
+        argv = ["parametrize", str(surf), "-o", str(out), "--report", str(rep), *extra]
+        assert main([*argv, "--resolution", "64"]) == 0
+        report = json.loads(rep.read_text())
+        charts = report["metrics"]["grid"]["charts"]
+        cells[cap] = sum(c["shape"][0] * c["shape"][1] for c in charts)
+        assert report["parameters"]["max_cells"] == (cap or report["parameters"]["max_cells"])
+    assert cells[2048] <= 2048 < cells[None]
+    assert main([*argv[:-2], "--max-cells", "10"]) == 2

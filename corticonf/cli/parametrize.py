@@ -37,6 +37,13 @@ def add_parser(sub):
         "stage",
     )
     p.add_argument(
+        "--max-cells",
+        type=int,
+        default=None,
+        help="memory budget of the chart grids: cells of all charts together (default "
+        "corticonf.transfer.DEFAULT_MAX_CELLS = 2^20, 8 MiB per float64 field)",
+    )
+    p.add_argument(
         "--transfer",
         default="average",
         choices=["average", "smooth", "linear"],
@@ -61,6 +68,8 @@ def run(args) -> None:
 
     if args.resolution is not None and args.resolution < 4:
         raise ValueError(f"--resolution must be >= 4, got {args.resolution}")
+    if args.max_cells is not None and args.max_cells < 1024:
+        raise ValueError(f"--max-cells must be >= 1024, got {args.max_cells}")
     surface = load_surface(args.surface)
     mask = None
     if args.mask:
@@ -81,6 +90,7 @@ def run(args) -> None:
         param,
         args.resolution,
         transfer_mode=getattr(args, "transfer", "average"),
+        max_cells=args.max_cells,
     )
     build_seconds = time.perf_counter() - t0
     param.metrics["grid"] = {
@@ -113,10 +123,13 @@ def run(args) -> None:
                 "requested_method": args.method,
                 "resolution": args.resolution,
                 "transfer": transfer.spec["transfer_mode"],
+                "max_cells": transfer.spec.get("max_cells", args.max_cells),
                 "maps": {
-                    "sphere": "Choi, Lam & Lui 2015 two-step linear spherical conformal map, "
-                    "Moebius area balancing; charts z=(X+iY)/(1+Z) (north), "
-                    "w=(X-iY)/(1-Z) (south)",
+                    "sphere": "spherical conformal map on the intrinsic Delaunay cotangent "
+                    "Laplacian: smooth-dipole Poisson solve and pole-cap re-solve (after "
+                    "Angenent et al. 1999 and Choi, Lam & Lui 2015), Moebius area balancing, "
+                    "local mean-value re-solve of any flipped face; charts z=(X+iY)/(1+Z) "
+                    "(north), w=(X-iY)/(1-Z) (south)",
                     "disk": "LSCM, then the Riemann map to the unit disk through the Green's "
                     "function (Dirichlet + Neumann cotangent solves), Moebius area balancing",
                     "torus": "holomorphic 1-form (Gu & Yau 2003)",

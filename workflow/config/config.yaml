@@ -28,6 +28,12 @@ parametrize:
   # *_hemi-?_desc-cortex_mask.label.gii in a BIDS tree): a disk-type surface, one chart.
   # Hemispheres without a cortex label then fail validation with that reason.
   cortex_mask: false
+# chart grids (corticonf.transfer): about one cell per mesh edge where the map squeezes most,
+# within a memory budget; stored with the parametrization and reused by every model stage
+grid:
+  resolution: null    # cells across the unit disk / chart; null: the automatic rule
+  max_cells: 1048576  # all charts together (2^20: 8 MiB per float64 field)
+  transfer: average   # mesh -> grid: average (cell average), smooth (+ smoothing projection), linear
 untrusted:
   z_threshold: 6.0
 # CDD inpainting of the untrusted region (paper eq. 25-31)

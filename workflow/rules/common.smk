@@ -129,6 +129,15 @@ def validate_filters(wildcards):
     return " ".join(parts)
 
 
+def grid_flags(wildcards):
+    """Grid options of the parametrize stage from the config's ``grid`` block."""
+    g = config["grid"]
+    flags = f"--max-cells {g['max_cells']} --transfer {g['transfer']}"
+    if g["resolution"] is not None:
+        flags += f" --resolution {g['resolution']}"
+    return flags
+
+
 def cdd_flags(wildcards):
     """Command-line options of the inpaint stage from the config's ``inpaint`` block."""
     c = config["inpaint"]

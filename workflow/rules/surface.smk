@@ -73,6 +73,7 @@ rule parametrize:
         cli=stage_cli,
         method=config["parametrize"]["method"],
         mask=cortex_mask_flag,
+        grid=grid_flags,
     conda:
         ENV
     log:
@@ -87,4 +88,4 @@ rule parametrize:
         runtime=30,
     shell:
         "{params.cli} parametrize {input.surface} -o {output.param} --report {output.report} "
-        "--method {params.method} {params.mask} > {log} 2>&1"
+        "--method {params.method} {params.mask} {params.grid} > {log} 2>&1"

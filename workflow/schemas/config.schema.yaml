@@ -76,6 +76,18 @@ properties:
         type: boolean
         default: false
         description: parametrize the cortex only (cortex label required); the disk path
+  grid:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      resolution:
+        type: [integer, "null"]
+        minimum: 4
+        default: null
+        description: chart-grid cells across the unit disk / chart; null = the automatic rule
+      max_cells: {type: integer, minimum: 1024, default: 1048576, description: memory budget in cells, all charts}
+      transfer: {type: string, enum: [average, smooth, linear], default: average}
   untrusted:
     type: object
     default: {}
