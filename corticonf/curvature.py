@@ -49,6 +49,7 @@ __all__ = [
     "HEAT_SUBSTEPS",
     "gaussian_curvature",
     "heat_smooth",
+    "heat_smooth_scales",
     "mean_curvature",
     "mixed_voronoi_area",
 ]
@@ -227,11 +228,40 @@ def heat_smooth(
     ValueError
         On malformed input, a negative or non-finite ``sigma`` or ``substeps < 1``.
     """
+    sigma = _check_sigma(sigma)
+    return heat_smooth_scales(V, F, values, (sigma,), substeps=substeps, area=area)[0]
+
+
+def heat_smooth_scales(
+    V: np.ndarray,
+    F: np.ndarray,
+    values: np.ndarray,
+    sigmas,
+    substeps: int = HEAT_SUBSTEPS,
+    area: np.ndarray | None = None,
+) -> list[np.ndarray]:
+    """:func:`heat_smooth` at several lengths with one sparse factorisation.
+
+    The heat flow is a semigroup, so the smallest length's result is marched on to the next:
+    every scale uses the step ``dt = t_min / substeps`` of the smallest ``t_k = sigma_k^2 / 2``
+    (one Cholesky factor of ``M + dt L``), and scale ``k`` is reached after
+    ``round(t_k / dt)`` steps (exact when ``t_k / t_min`` is a whole number, as for the default
+    4, 8, 12 mm: 8, 32 and 72 steps; otherwise ``t_k`` is off by at most ``dt / 2``). The larger
+    scales then take more, smaller steps than :func:`heat_smooth` alone would, i.e. they are
+    closer to the exact heat kernel ``exp(-lambda t)``. At 163,842 vertices one factorisation
+    costs about 4.7 s and one solve 0.04 s, so three scales cost one factorisation instead of
+    three.
+
+    Returns
+    -------
+    list of (n,) ndarray
+        The smoothed maps, in the order of ``sigmas`` (a copy of ``values`` for ``sigma = 0``).
+    """
     import scipy.sparse as sp
 
     from corticonf.linalg import SPDSolver
 
-    sigma = _check_sigma(sigma)
+    sigmas = [_check_sigma(s) for s in sigmas]
     if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
     V, F = _check_mesh(V, F)
@@ -240,17 +270,23 @@ def heat_smooth(
         raise ValueError(f"values must have shape ({V.shape[0]},), got {values.shape}")
     if not np.isfinite(values).all():
         raise ValueError(f"values has {int((~np.isfinite(values)).sum())} non-finite entries")
-    if sigma == 0:
-        return values.copy()
+    out: list[np.ndarray] = [values.copy() for _ in sigmas]
+    positive = sorted({s for s in sigmas if s > 0})
+    if not positive:
+        return out
     if area is None:
         area = _vertex_areas(V, F)
-    dt = 0.5 * sigma**2 / substeps
-    # one sparse Cholesky factor (cholespy), reused by every sub-step
+    dt = 0.5 * positive[0] ** 2 / substeps
+    # one sparse Cholesky factor (cholespy), reused by every step of every scale
     solver = SPDSolver((sp.diags(area) + dt * meshops.cotangent_laplacian(V, F)).tocsr())
-    u = values.copy()
-    for _ in range(int(substeps)):
-        u = solver.solve(area * u)
-    return u
+    u, done, reached = values.copy(), 0, {}
+    for s in positive:
+        steps = max(int(substeps), int(round(0.5 * s**2 / dt)))
+        for _ in range(steps - done):
+            u = solver.solve(area * u)
+        done = steps
+        reached[s] = u
+    return [reached[s] if s > 0 else out[k] for k, s in enumerate(sigmas)]
 
 
 #: default curvature scales, mm: the pipeline's intensity is the scale-normalised blend of the
@@ -343,10 +379,10 @@ def mean_curvature(
     H = meshops.smooth_vertex_values(H, F, int(smoothing_steps))
     if not sigmas or max(sigmas) == 0:
         return H
+    smoothed = heat_smooth_scales(V, F, H, sigmas, area=area)
     if len(sigmas) == 1:
-        return heat_smooth(V, F, H, sigmas[0], area=area)
-    total = sum(sigmas)
-    return sum(s * heat_smooth(V, F, H, s, area=area) for s in sigmas) / total
+        return smoothed[0]
+    return sum(s * h for s, h in zip(sigmas, smoothed, strict=True)) / sum(sigmas)
 
 
 def gaussian_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:

@@ -235,7 +235,9 @@ def test_mean_curvature_sigma_blend_is_the_scale_normalised_mean():
     rng = np.random.default_rng(2)
     V = V * (1 + 0.01 * rng.standard_normal(len(V)))[:, None]
     raw = mean_curvature(V, F, sigma=None)
-    expected = (2 * heat_smooth(V, F, raw, 2.0) + 6 * heat_smooth(V, F, raw, 6.0)) / 8
+    # one factorisation for both scales: 6 mm takes 9x the time of 2 mm in 9 x 8 equal steps
+    six = heat_smooth(V, F, raw, 6.0, substeps=72)
+    expected = (2 * heat_smooth(V, F, raw, 2.0) + 6 * six) / 8
     np.testing.assert_allclose(mean_curvature(V, F, sigma=(2.0, 6.0)), expected, rtol=1e-10)
     np.testing.assert_allclose(mean_curvature(V, F, sigma=6.0), heat_smooth(V, F, raw, 6.0))
     np.testing.assert_array_equal(mean_curvature(V, F, sigma=0.0), raw)
@@ -304,3 +306,22 @@ def test_curvature_cli_passes_and_records_sigma(tmp_path):
     assert params["smoothing_steps"] == 0
     proc = subprocess.run(cmd[:-2] + ["-1"], capture_output=True, text=True)
     assert proc.returncode != 0 and "--sigma" in proc.stderr
+
+
+def test_heat_smooth_scales_matches_single_scale_smoothing_and_the_semigroup():
+    from corticonf.curvature import heat_smooth, heat_smooth_scales
+
+    V, F = icosphere(3, 1.0)
+    f = V[:, 0] * V[:, 1] + 0.3 * V[:, 2]  # degree 2 + degree 1 harmonics
+    s4, s8, zero = heat_smooth_scales(V, F, f, (0.1, 0.2, 0.0))
+    # the smallest scale is exactly heat_smooth's (same step, same number of steps)
+    np.testing.assert_allclose(s4, heat_smooth(V, F, f, 0.1), rtol=1e-10, atol=1e-12)
+    np.testing.assert_array_equal(zero, f)
+    # the larger one: 4x the time in 4x the steps of the same dt = heat_smooth with 32 steps
+    np.testing.assert_allclose(s8, heat_smooth(V, F, f, 0.2, substeps=32), rtol=1e-9, atol=1e-12)
+    # order of the scales does not matter
+    b8, b4 = heat_smooth_scales(V, F, f, (0.2, 0.1))
+    np.testing.assert_allclose(b8, s8, rtol=1e-12)
+    np.testing.assert_allclose(b4, s4, rtol=1e-12)
+    with pytest.raises(ValueError, match="substeps"):
+        heat_smooth_scales(V, F, f, (0.1,), substeps=0)
