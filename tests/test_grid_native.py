@@ -176,7 +176,8 @@ def test_parametrize_resolution_reaches_the_model_stages(tmp_path):
     dn = tmp_path / "dn.shape.gii"
     dj = tmp_path / "dn.json"
     cmd = ["denoise", str(surf), str(values), "--param", str(out), "-o", str(dn)]
-    assert main(cmd + ["--report", str(dj), "--max-num-iter", "5"]) == 0
+    # a positive weight: weight 0 (the default) passes the map through without a grid
+    assert main(cmd + ["--report", str(dj), "--max-num-iter", "5", "--weight", "0.05"]) == 0
     sidecar = json.loads(dj.read_text())["metrics"]
     assert sidecar["grid_spec"]["resolution"] == 40
     assert sidecar["grid_shapes"] == spec["shapes"]

@@ -151,6 +151,7 @@ def test_rof_on_surface_and_cli(tmp_path):
     rep = json.loads((tmp_path / "o.json").read_text())
     assert rep["parameters"]["weight"] == 0.0 and rep["parameters"]["nu_eq20"] is None
     assert rep["metrics"]["iterations"] == 0 and rep["metrics"]["converged"] is True
+    assert rep["metrics"]["pass_through"] is True and "grid_shapes" not in rep["metrics"]
 
 
 def test_weight_zero_is_a_pass_through():

@@ -48,30 +48,39 @@ def run(args) -> None:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
     surface, vmap, param, values = load_model_inputs(args)
     start = time.perf_counter()
-    atlas, transfer = build(surface, param, args.param)
-    res = rof_on_surface(
-        surface.vertices,
-        surface.faces,
-        values,
-        atlas=atlas,
-        transfer=transfer,
-        weight=args.weight,
-        eps=args.eps,
-        max_num_iter=args.max_num_iter,
-    )
+    pass_through = args.weight == 0
+    if pass_through:
+        # weight 0: the ROF minimiser is the map itself; no grid is needed (the stage keeps its
+        # place in the workflow so a configured weight needs no other change)
+        denoised, grid_info, energy, n_iter = values.copy(), {}, [], 0
+    else:
+        atlas, transfer = build(surface, param, args.param)
+        res = rof_on_surface(
+            surface.vertices,
+            surface.faces,
+            values,
+            atlas=atlas,
+            transfer=transfer,
+            weight=args.weight,
+            eps=args.eps,
+            max_num_iter=args.max_num_iter,
+        )
+        denoised, grid_info = res.values, grid_summary(atlas, transfer)
+        energy, n_iter = res.grid.energy, res.grid.n_iter
     seconds = time.perf_counter() - start
-    out = vmap.to_input(res.values)
+    out = vmap.to_input(denoised)
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
     save_map(args.output, out, hemi=hemi)
     norm = float(np.linalg.norm(values))
     metrics = {
-        "iterations": res.grid.n_iter,
-        "converged": res.grid.converged,
-        "relative_change": float(np.linalg.norm(res.values - values) / norm) if norm else 0.0,
+        "pass_through": pass_through,
+        "iterations": n_iter,
+        "converged": True if pass_through else res.grid.converged,
+        "relative_change": float(np.linalg.norm(denoised - values) / norm) if norm else 0.0,
         "std_in": float(np.std(values)),
-        "std_out": float(np.std(res.values)),
+        "std_out": float(np.std(denoised)),
         "seconds": seconds,
-        **grid_summary(atlas),
+        **grid_info,
     }
     sources = [args.surface, args.map, args.param] + ([args.vertex_map] if args.vertex_map else [])
     write_json(
@@ -89,6 +98,6 @@ def run(args) -> None:
                 "max_num_iter": args.max_num_iter,
             },
             "metrics": metrics,
-            "energy": res.grid.energy,
+            "energy": energy,
         },
     )

@@ -129,13 +129,17 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
             )
         )
     if "rof" in maps:
+        rof_metrics = (data.sidecars.get("rof_json") or {}).get("metrics") or {}
         scalar(
             "rof",
             "ROF-cleaned curvature",
             maps["rof"],
             "RdBu_r",
             "H (1/mm)",
-            "Mean curvature after ROF total-variation denoising on the charts (eq. 21-24).",
+            "ROF weight 0 (the default): the map passed through unchanged (on the mm-smoothed "
+            "curvature every weight tried lowered the sulci's agreement with sulc)."
+            if rof_metrics.get("pass_through")
+            else "Mean curvature after ROF total-variation denoising on the charts (eq. 21-24).",
         )
     if "inpainted" in maps:
         scalar(
