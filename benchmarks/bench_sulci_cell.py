@@ -66,6 +66,18 @@ def main() -> None:
                  res.grid.converged, seconds)
             )  # fmt: skip
             print(rows[-1], flush=True)
+            if hemi == "lh" and levels == 2:
+                from corticonf.qc import figures, render
+
+                col = render.mask_color(F, m, data["sulc"])
+                views = render.render_views(V, F, "L", col, size=300)
+                png = figures.multiview_figure(
+                    views,
+                    "lh fsaverage5 Loop-subdivided (163,842 vertices): Chan-Vese sulci on "
+                    f"{args.cell_mm} mm cells (red), shaded by sulc",
+                    legend=[("sulci", (0.86, 0.2, 0.12)), ("gyri", (0.7, 0.7, 0.7))],
+                )
+                (REPO / "reports" / "sulci_cell_163k.png").write_bytes(png)
     load1 = os.getloadavg()
     lines = [
         "# Sulci on a Chan-Vese grid sized in mm, 10k and 163k vertices",
@@ -94,6 +106,7 @@ def main() -> None:
         d10, d163 = (r[4] for r in rows if r[0] == hemi)
         lines.append("")
         lines.append(f"{hemi}: Dice 163k - 10k = {d163 - d10:+.4f}.")
+    lines += ["", "![163k sulci on the mm-sized grid](sulci_cell_163k.png)"]
     text = "\n".join(lines) + "\n"
     (REPO / "reports" / "sulci_cell.md").write_text(text)
     print(text)
