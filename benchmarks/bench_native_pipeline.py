@@ -180,8 +180,11 @@ def main() -> None:
         f"`benchmark:` records, the median of {args.repeats} fresh runs. Times include each "
         "job's Python start-up and file I/O.",
         "",
-        "| stage | " + " | ".join(f"{m} ({counts[m]:,} v) s" for m in args.meshes) + " | "
-        + " | ".join(f"{m} MB" for m in args.meshes) + " |",
+        "| stage | "
+        + " | ".join(f"{m} ({counts[m]:,} v) s" for m in args.meshes)
+        + " | "
+        + " | ".join(f"{m} MB" for m in args.meshes)
+        + " |",
         "|---|" + "---|" * (2 * len(args.meshes)),
     ]
     for stage in STAGES:
