@@ -174,6 +174,20 @@ def test_curvature_writes_input_order_and_report(sphere_files, tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp files left
 
 
+def test_curvature_checks_itself_at_freesurfer_scale_when_smoothed_in_mm(sphere_files, tmp_path):
+    d, surf = sphere_files
+    ref = tmp_path / "lh.curv"
+    fs_scale = mean_curvature(surf.vertices, surf.faces, smoothing_steps=2, sigma=None)
+    save_map(ref, fs_scale)
+    out, report = tmp_path / "c.shape.gii", tmp_path / "c.json"
+    proc = cli("curvature", d / "sub-01_hemi-L_white.surf.gii", "-o", out, "--report", report,
+               "--reference-curv", ref)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(report.read_text())["metrics"]
+    assert m["pearson_r_freesurfer_scale"] == pytest.approx(1.0)
+    assert m["pearson_r"] < m["pearson_r_freesurfer_scale"]
+
+
 def test_curvature_without_vertex_map_keeps_surface_order(sphere_files, tmp_path):
     d, surf = sphere_files
     out, report = tmp_path / "c.shape.gii", tmp_path / "c.json"

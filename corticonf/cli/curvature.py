@@ -107,6 +107,18 @@ def run(args) -> None:
         metrics["pearson_r"] = float(np.corrcoef(curv, reference)[0, 1]) if ok else None
         metrics["sign_agreement"] = float(np.mean(np.sign(curv) == np.sign(reference)))
         metrics["reference"] = _stats(reference)
+        if sigma:
+            # the mm-smoothed intensity is meant to differ from FreeSurfer's curv (a mesh-scale
+            # quadric fit, 10 one-ring averages); the check of the curvature itself compares
+            # the same discrete curvature at FreeSurfer's scale (2 one-ring rounds, r = 0.95
+            # on fsaverage5, reports/curvature_vs_freesurfer.md)
+            fs_scale = vmap.to_input(
+                mean_curvature(surface.vertices, surface.faces, smoothing_steps=2, sigma=None)
+            )
+            ok = np.std(reference) > 0 and np.std(fs_scale) > 0
+            metrics["pearson_r_freesurfer_scale"] = (
+                float(np.corrcoef(fs_scale, reference)[0, 1]) if ok else None
+            )
     sources = [args.surface] + [p for p in (args.vertex_map, args.reference_curv) if p]
     write_json(
         args.report,

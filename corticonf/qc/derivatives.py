@@ -393,7 +393,8 @@ def _metrics(data: HemiData) -> None:
             f"Dice of the sulci mask vs FreeSurfer sulc > 0 is {m['dice_vs_sulc']:.3f} "
             f"(target >= {DICE_TARGET})"
         )
-    r = lookup(data.sidecars.get("curv_json", {}), "pearson_r")
+    # the curvature check: at FreeSurfer's scale when the stage smoothed in mm
+    r = lookup(data.sidecars.get("curv_json", {}), "pearson_r_freesurfer_scale", "pearson_r")
     if isinstance(r, int | float):
         m["curv_pearson_r"] = float(r)
         if r < CURV_R_TARGET:
