@@ -66,30 +66,28 @@ def write_subjects(root: Path, meshes: list[str]) -> dict[str, int]:
     return counts
 
 
-def run_workflow(subjects_dir: Path, out: Path, cores: int, subjects: list[str]) -> float:
-    cmd = [
-        sys.executable,
-        "-m",
-        "snakemake",
-        "-s",
-        str(REPO / "Snakefile"),
-        "--directory",
-        str(out),
-        "--cores",
-        str(cores),
-        "--config",
-        f"freesurfer_dir={subjects_dir}",
-        f"output_dir={out}/results",
-        f"report_dir={out}/reports",
-        "hemispheres=[L]",
-        f"subjects={json.dumps(subjects)}",
-    ]
+def _snakemake(workdir: Path, cores: int, *config: str) -> float:
+    """Wall seconds of one ``snakemake`` run of this repository's workflow (exits on failure)."""
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
+    cmd += ["--directory", str(workdir), "--cores", str(cores), "--config", *config]
     start = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         sys.exit(proc.stderr[-4000:])
     return wall
+
+
+def run_workflow(subjects_dir: Path, out: Path, cores: int, subjects: list[str]) -> float:
+    return _snakemake(
+        out,
+        cores,
+        f"freesurfer_dir={subjects_dir}",
+        f"output_dir={out}/results",
+        f"report_dir={out}/reports",
+        "hemispheres=[L]",
+        f"subjects={json.dumps(subjects)}",
+    )
 
 
 def read_benchmarks(results: Path, subject: str) -> dict[str, tuple[float, float]]:
@@ -119,25 +117,9 @@ def cholesky_ratio(results: Path, subject: str) -> tuple[float, float]:
 
 def sample_wall(cores: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [
-            sys.executable,
-            "-m",
-            "snakemake",
-            "-s",
-            str(REPO / "Snakefile"),
-            "--directory",
-            tmp,
-            "--cores",
-            str(cores),
-            "--config",
-            f"output_dir={tmp}/results",
-            f"report_dir={tmp}/reports",
-        ]
-        start = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            sys.exit(proc.stderr[-4000:])
-        return time.perf_counter() - start
+        return _snakemake(
+            Path(tmp), cores, f"output_dir={tmp}/results", f"report_dir={tmp}/reports"
+        )
 
 
 def main() -> None:
