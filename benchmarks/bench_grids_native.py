@@ -19,7 +19,7 @@ import trimesh
 from corticonf import operators as op
 from corticonf.conformal import parametrize
 from corticonf.grid import analytic_sphere_atlas
-from corticonf.meshgen import loop_fsaverage5, tvb_cortex
+from corticonf.meshgen import loop_fsaverage5, ring_torus_test_field, tvb_cortex
 from corticonf.meshops import mass_matrix
 from corticonf.transfer import DEFAULT_MAX_CELLS, build_atlas
 
@@ -140,18 +140,10 @@ def lb_convergence():
                 + f" | {orders(errs)} | {tcol} |"
             )
     out()
-    R, r = 3.0, 1.0
-    t = trimesh.creation.torus(
-        major_radius=R, minor_radius=r, major_sections=192, minor_sections=64
-    )
-    V, F = np.asarray(t.vertices), np.asarray(t.faces)
+    V, F, f, exact = ring_torus_test_field()
+    rho = np.hypot(V[:, 0], V[:, 1])  # R + r cos(theta): the distance from the axis
     p = parametrize((V, F))
     m = np.asarray(mass_matrix(V, F).diagonal())
-    phi = np.arctan2(V[:, 1], V[:, 0])
-    th = np.arctan2(V[:, 2], np.hypot(V[:, 0], V[:, 1]) - R)
-    f = np.cos(th) + 0.5 * np.cos(2 * phi)
-    rho = R + r * np.cos(th)
-    exact = (-np.cos(th) + r * np.sin(th) ** 2 / rho) / r**2 - 2.0 * np.cos(2 * phi) / rho**2
     n0 = build_atlas(V, F, p)[1].spec["resolution"]
     res = (n0, 2 * n0, 4 * n0)
     out(

@@ -117,18 +117,6 @@ def round_meshes(quick: bool):
     return out
 
 
-def round_sphere_errors(V: np.ndarray, p) -> tuple[float, float]:
-    """Max relative vertex-lambda error (%) against the stereographic factor, max angle (deg)
-    between the map and the Procrustes-best rotation of the mesh."""
-    S = p.sphere
-    U, _, Wt = np.linalg.svd(S.T @ V)
-    R = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Wt))]) @ Wt
-    cos = np.clip(np.einsum("ij,ij->i", V @ R.T, S), -1.0, 1.0)
-    r2 = np.sum(p.uv**2, axis=1)
-    ratio = p.vertex_lambda / (4.0 / (1.0 + r2) ** 2)
-    return 100.0 * float(np.abs(ratio - 1.0).max()), float(np.degrees(np.arccos(cos)).max())
-
-
 def bench_cortex(name, V, F, reps):
     from corticonf.conformal import parametrize
 
@@ -190,6 +178,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from corticonf.conformal import parametrize
+    from corticonf.conformal.metrics import round_sphere_errors
     from corticonf.surface import topology
 
     load0 = _load()

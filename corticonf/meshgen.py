@@ -28,6 +28,7 @@ __all__ = [
     "jittered_icosphere",
     "loop_fsaverage5",
     "marching_cubes_sphere",
+    "ring_torus_test_field",
     "tvb_cortex",
     "uv_sphere",
     "voxelised_cortex",
@@ -181,3 +182,28 @@ def voxelised_cortex(
     mesh = trimesh.Trimesh(verts, faces, process=True)
     trimesh.smoothing.filter_taubin(mesh, iterations=smoothing_iterations)
     return _largest_component(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+
+
+def ring_torus_test_field(
+    R: float = 3.0, r: float = 1.0, major_sections: int = 192, minor_sections: int = 64
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A ring torus mesh with a smooth field and its exact Laplace-Beltrami.
+
+    ``f = cos(theta) + cos(2 phi) / 2`` (``phi`` around the axis, ``theta`` around the tube),
+    ``Delta f = (-cos(theta) + r sin(theta)^2 / rho) / r^2 - 2 cos(2 phi) / rho^2`` with
+    ``rho = R + r cos(theta)``. Returns ``(V, F, f, exact)``.
+    """
+    import trimesh
+
+    if not R > r > 0:
+        raise ValueError(f"a ring torus needs R > r > 0, got R={R}, r={r}")
+    t = trimesh.creation.torus(
+        major_radius=R, minor_radius=r, major_sections=major_sections, minor_sections=minor_sections
+    )
+    V, F = np.asarray(t.vertices, dtype=np.float64), np.asarray(t.faces, dtype=np.int64)
+    phi = np.arctan2(V[:, 1], V[:, 0])
+    th = np.arctan2(V[:, 2], np.hypot(V[:, 0], V[:, 1]) - R)
+    f = np.cos(th) + 0.5 * np.cos(2 * phi)
+    rho = R + r * np.cos(th)
+    exact = (-np.cos(th) + r * np.sin(th) ** 2 / rho) / r**2 - 2.0 * np.cos(2 * phi) / rho**2
+    return V, F, f, exact

@@ -13,7 +13,7 @@ import trimesh
 
 from corticonf import meshgen
 from corticonf.conformal import parametrize
-from corticonf.conformal.metrics import distortion
+from corticonf.conformal.metrics import distortion, round_sphere_errors
 from corticonf.conformal.sphere import repair_flips, sphere_map
 from corticonf.linalg import dirichlet_solve
 from corticonf.meshops import (
@@ -25,18 +25,6 @@ from corticonf.meshops import (
     intrinsic_delaunay,
     intrinsic_delaunay_laplacian,
 )
-
-
-def round_sphere_errors(V: np.ndarray, p) -> tuple[float, float]:
-    """Max relative error (%) of vertex lambda against the stereographic factor, and max
-    angle (deg) between the map and the best rotation of the mesh (Procrustes)."""
-    S = p.sphere
-    U, _, Wt = np.linalg.svd(S.T @ V)
-    R = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Wt))]) @ Wt
-    cos = np.clip(np.einsum("ij,ij->i", V @ R.T, S), -1.0, 1.0)
-    r2 = np.sum(p.uv**2, axis=1)
-    ratio = p.vertex_lambda / (4.0 / (1.0 + r2) ** 2)
-    return 100.0 * float(np.abs(ratio - 1.0).max()), float(np.degrees(np.arccos(cos)).max())
 
 
 def sliver_ellipsoid(cells: int, axes) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from corticonf import meshgen
 from corticonf import operators as op
 from corticonf.cli import main
 from corticonf.conformal import Parametrization, parametrize
@@ -58,18 +59,9 @@ def test_sphere_laplace_beltrami_of_harmonics_converges(icosphere):
 
 
 def test_torus_laplace_beltrami_converges():
-    R, r = 3.0, 1.0
-    t = trimesh.creation.torus(
-        major_radius=R, minor_radius=r, major_sections=192, minor_sections=64
-    )
-    V, F = np.asarray(t.vertices), np.asarray(t.faces)
+    V, F, f, exact = meshgen.ring_torus_test_field()
     p = parametrize((V, F))
     m = np.asarray(mass_matrix(V, F).diagonal())
-    phi = np.arctan2(V[:, 1], V[:, 0])
-    th = np.arctan2(V[:, 2], np.hypot(V[:, 0], V[:, 1]) - R)
-    f = np.cos(th) + 0.5 * np.cos(2 * phi)
-    rho = R + r * np.cos(th)
-    exact = (-np.cos(th) + r * np.sin(th) ** 2 / rho) / r**2 - 2.0 * np.cos(2 * phi) / rho**2
     err, n0 = _lb_error(V, F, p, m, f, exact)
     assert err <= 0.02
     assert _lb_error(V, F, p, m, f, exact, resolution=2 * n0)[0] < err

@@ -171,3 +171,20 @@ def distortion(
         out["vertex_lambda_min"] = float(vl.min())
         out["vertex_lambda_max"] = float(vl.max())
     return out
+
+
+def round_sphere_errors(V: np.ndarray, param) -> tuple[float, float]:
+    """Errors of a sphere parametrization of a mesh whose vertices lie on the unit sphere.
+
+    There the exact conformal map is a rotation and the chart factor the stereographic
+    ``4 / (1 + |z|^2)^2``. Returns the largest relative vertex-lambda error against that factor
+    (percent) and the largest angle (degrees) between a mapped vertex and the mesh vertex under
+    the best rotation (Procrustes fit).
+    """
+    S = param.sphere
+    U, _, Wt = np.linalg.svd(S.T @ V)
+    R = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Wt))]) @ Wt
+    cos = np.clip(np.einsum("ij,ij->i", V @ R.T, S), -1.0, 1.0)
+    r2 = np.sum(param.uv**2, axis=1)
+    ratio = param.vertex_lambda / (4.0 / (1.0 + r2) ** 2)
+    return 100.0 * float(np.abs(ratio - 1.0).max()), float(np.degrees(np.arccos(cos)).max())

@@ -428,7 +428,7 @@ def _bad_faces(V: np.ndarray, F: np.ndarray, S: np.ndarray, min_shape_ratio: flo
     Beltrami coefficient ``|mu| = k`` keeps at least ``(1 - k) / (1 + k)`` of it)."""
     T = S[F]
     cr, q = _shape(T)
-    bad = np.einsum("ij,ij->i", cr, T.sum(axis=1)) <= 0
+    bad = _flipped(T, cr)
     # the mesh quality is at most that of an equilateral triangle: test only the candidates
     cand = np.flatnonzero(~bad & ~(q >= min_shape_ratio / (2.0 * np.sqrt(3.0))))
     if len(cand):
@@ -579,9 +579,14 @@ def _angle_jacobian(S: np.ndarray, F: np.ndarray, target: np.ndarray):
     return r.ravel(), J, t1, t2
 
 
+def _flipped(T: np.ndarray, cr: np.ndarray) -> np.ndarray:
+    """Chord triangles ``T`` (m, 3, 3) on the unit sphere whose normal ``cr`` points inward."""
+    return np.einsum("ij,ij->i", cr, T.sum(axis=1)) <= 0
+
+
 def _n_flipped(S: np.ndarray, F: np.ndarray) -> int:
-    cr = np.cross(S[F[:, 1]] - S[F[:, 0]], S[F[:, 2]] - S[F[:, 0]])
-    return int((np.einsum("ij,ij->i", cr, S[F].sum(axis=1)) <= 0).sum())
+    T = S[F]
+    return int(_flipped(T, np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])).sum())
 
 
 def refine_angles(
