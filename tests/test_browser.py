@@ -14,9 +14,9 @@ import os
 from pathlib import Path
 
 import pytest
+from browser import CHROMIUM, IMAGES_JS, DevTools, console_errors
 
 from corticonf.cli import main
-from corticonf.qc.browser import CHROMIUM, IMAGES_JS, DevTools, console_errors
 
 pytestmark = [
     pytest.mark.slow,
