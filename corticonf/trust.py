@@ -4,15 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from corticonf.stats import robust_z
 
-def robust_z(values: np.ndarray) -> np.ndarray:
-    """``(x - median) / (1.4826 MAD)``: a z-score that a few wild values cannot inflate."""
-    values = np.asarray(values, dtype=np.float64)
-    med = np.median(values)
-    mad = 1.4826 * np.median(np.abs(values - med))
-    if mad == 0:
-        return np.zeros_like(values)
-    return (values - med) / mad
+__all__ = ["robust_z", "untrusted_vertices"]
 
 
 def untrusted_vertices(

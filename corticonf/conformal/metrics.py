@@ -70,6 +70,62 @@ def _corners(mapped: np.ndarray, F: np.ndarray, face_uv: np.ndarray | None) -> n
     return np.asarray(mapped, dtype=np.float64)[F]
 
 
+def _layouts(V, F, mapped, face_uv):
+    """Complex corner layouts ``Q`` of the mesh triangles and ``W`` of their images (m, 3), and
+    the signed image areas (m,) (a chord triangle's sign: outward normal > 0)."""
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
+    if face_uv is None:
+        if mapped is None:
+            raise ValueError("give either mapped (per-vertex) or face_uv (per-corner)")
+        mapped = np.asarray(mapped)
+        if mapped.ndim != 2 or mapped.shape[0] != V.shape[0] or mapped.shape[1] not in (2, 3):
+            raise ValueError(f"mapped must be (n, 2) or (n, 3) with n={len(V)}; got {mapped.shape}")
+    elif np.shape(face_uv) != (len(F), 3, 2):
+        raise ValueError(f"face_uv must be (m, 3, 2) with m={len(F)}; got {np.shape(face_uv)}")
+    P = V[F]
+    T = _corners(mapped, F, face_uv)
+    # isometric complex layouts of the mesh triangles and of the image triangles
+    Q = _flatten(P)
+    if T.shape[2] == 2:
+        W = T[..., 0] + 1j * T[..., 1]
+        d1, d2 = W[:, 1] - W[:, 0], W[:, 2] - W[:, 0]
+        signed = 0.5 * (np.conj(d1) * d2).imag
+    else:
+        a = T[:, 1] - T[:, 0]
+        b = T[:, 2] - T[:, 0]
+        cr = np.cross(a, b)
+        # a chord triangle is flipped when its normal points into the sphere
+        signed = 0.5 * np.linalg.norm(cr, axis=1) * np.sign(np.einsum("ij,ij->i", cr, T.sum(1)))
+        W = _flatten(T, signed)
+    return Q, W, signed
+
+
+def _angle_errors(Q: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """|image corner angle - mesh corner angle| (m, 3) in degrees."""
+    return np.degrees(np.abs(_complex_corner_angles(W) - _complex_corner_angles(Q)))
+
+
+def corner_angle_distortion(
+    V: np.ndarray,
+    F: np.ndarray,
+    mapped: np.ndarray | None,
+    *,
+    face_uv: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-corner angle distortion of a parametrization, the numbers :func:`distortion` sums up.
+
+    Parameters are those of :func:`distortion`. Returns ``|map corner angle - mesh corner
+    angle|`` in degrees (m, 3) and the flipped faces (m,) bool (image area <= 0; on the
+    sphere: a chord triangle whose normal points inwards).
+    """
+    Q, W, signed = _layouts(V, F, mapped, face_uv)
+    ang = _angle_errors(Q, W)
+    return ang, signed <= 0
+
+
 def distortion(
     V: np.ndarray,
     F: np.ndarray,
@@ -111,35 +167,9 @@ def distortion(
     ValueError
         On inconsistent shapes.
     """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
-    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
-        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
-    if face_uv is None:
-        if mapped is None:
-            raise ValueError("give either mapped (per-vertex) or face_uv (per-corner)")
-        mapped = np.asarray(mapped)
-        if mapped.ndim != 2 or mapped.shape[0] != V.shape[0] or mapped.shape[1] not in (2, 3):
-            raise ValueError(f"mapped must be (n, 2) or (n, 3) with n={len(V)}; got {mapped.shape}")
-    elif np.shape(face_uv) != (len(F), 3, 2):
-        raise ValueError(f"face_uv must be (m, 3, 2) with m={len(F)}; got {np.shape(face_uv)}")
-    P = V[F]
-    T = _corners(mapped, F, face_uv)
-    # isometric complex layouts of the mesh triangles and of the image triangles
-    Q = _flatten(P)
+    Q, W, signed = _layouts(V, F, mapped, face_uv)
+    ang = _angle_errors(Q, W)
     area_mesh = 0.5 * Q[:, 1].real * Q[:, 2].imag
-    if T.shape[2] == 2:
-        W = T[..., 0] + 1j * T[..., 1]
-        d1, d2 = W[:, 1] - W[:, 0], W[:, 2] - W[:, 0]
-        signed = 0.5 * (np.conj(d1) * d2).imag
-    else:
-        a = T[:, 1] - T[:, 0]
-        b = T[:, 2] - T[:, 0]
-        cr = np.cross(a, b)
-        # a chord triangle is flipped when its normal points into the sphere
-        signed = 0.5 * np.linalg.norm(cr, axis=1) * np.sign(np.einsum("ij,ij->i", cr, T.sum(1)))
-        W = _flatten(T, signed)
-    ang = np.degrees(np.abs(_complex_corner_angles(W) - _complex_corner_angles(Q)))
     mu = np.abs(beltrami_coefficient(Q, W))
     area_map = np.abs(signed)
     ok = (area_map > 0) & (area_mesh > 0)

@@ -10,7 +10,7 @@ import numpy as np
 
 from corticonf.conformal.disk import disk_map
 from corticonf.conformal.metrics import distortion
-from corticonf.conformal.sphere import sphere_charts, sphere_map, stereographic
+from corticonf.conformal.sphere import sphere_charts, sphere_face_charts, sphere_map
 from corticonf.conformal.torus import torus_map
 from corticonf.errors import SurfaceInputError
 from corticonf.surface import Surface, topology
@@ -263,7 +263,6 @@ def parametrize(
             f"(it needs {auto!r})"
         )
     t0 = time.perf_counter()
-    ms = len(Fs)
     area = 0.5 * np.linalg.norm(
         np.cross(Vs[Fs[:, 1]] - Vs[Fs[:, 0]], Vs[Fs[:, 2]] - Vs[Fs[:, 0]]), axis=1
     )
@@ -276,8 +275,7 @@ def parametrize(
             np.cross(S[Fs[:, 1]] - S[Fs[:, 0]], S[Fs[:, 2]] - S[Fs[:, 0]]), axis=1
         )
         sphere_lambda = area / sph_area
-        fchart = (S[Fs, 2].mean(axis=1) < 0).astype(np.int8)
-        zf = stereographic(S[Fs.ravel()], np.repeat(fchart, 3)).reshape(ms, 3)
+        _, zf = sphere_face_charts(S, Fs)
         par = 0.5 * np.abs((np.conj(zf[:, 1] - zf[:, 0]) * (zf[:, 2] - zf[:, 0])).imag)
         face_lambda = area / par
         r2 = np.sum(uv_s**2, axis=1)

@@ -684,3 +684,16 @@ def sphere_charts(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     chart = (S[:, 2] < 0).astype(np.int8)
     zeta = stereographic(S, chart)
     return chart, np.column_stack([zeta.real, zeta.imag])
+
+
+def sphere_face_charts(S: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chart of each face and its corners' chart coordinates, all three in the face's chart.
+
+    A face lies in chart 0 (north) when the mean ``Z`` of its corners is ``>= 0``, else in
+    chart 1 (south); projecting every corner in the face's own chart keeps the faces at the
+    seam whole. Returns the chart (m,) int8 and the coordinates (m, 3) complex.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    chart = (S[F, 2].mean(axis=1) < 0).astype(np.int8)
+    z = stereographic(S[F.ravel()], np.repeat(chart, 3)).reshape(len(F), 3)
+    return chart, z
