@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from corticonf import meshops
+from corticonf.errors import InputError
 
 __all__ = [
     "DEFAULT_SIGMA",
@@ -81,8 +82,9 @@ def _vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     area = mixed_voronoi_area(V, F)
     empty = ~(area > 0)
     if empty.any():
-        # an unreferenced vertex or one only in zero-area faces has no curvature to speak of
-        raise ValueError(
+        # an unreferenced vertex or one only in zero-area faces has no curvature to speak of:
+        # the mesh is at fault, not the call
+        raise InputError(
             f"{int(empty.sum())} vertices have zero area (unreferenced, or only in degenerate "
             f"faces; first at index {int(np.flatnonzero(empty)[0])}): clean the surface first"
         )

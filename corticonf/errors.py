@@ -1,18 +1,95 @@
-"""The one error type for bad user input."""
+"""Whose fault a failure is: the user's input, or corticonf.
+
+The rule
+--------
+:class:`InputError` (a ``ValueError``)
+    The user's input is wrong: a file that is missing, unreadable or malformed, a mesh whose
+    topology the asked-for step cannot handle, two files that do not belong together, a bad
+    command-line or configuration value. Raise it where the input is rejected, naming the file
+    and the problem (:class:`SurfaceInputError` takes the path first). The command line prints
+    one line, ``corticonf <stage>: error: <file>: <problem>``, and exits with status 2; no
+    traceback, since there is nothing in corticonf to debug. ``FileNotFoundError``,
+    ``PermissionError`` and other ``OSError`` on a path the user gave are treated the same.
+:class:`MissingExtraError` (an :class:`InputError`)
+    A command needs an optional extra that is not installed (``corticonf qc`` needs ``[qc]``):
+    one line saying what to ``pip install``, exit status 2.
+plain ``ValueError``
+    A library function's up-front check of its parameters: the *caller's* fault. In a notebook
+    the caller is the user, who gets the ``ValueError`` as usual. On the command line the
+    caller is corticonf's own stage code, which checked the user's values first, so a plain
+    ``ValueError`` escaping the library there is a bug in corticonf.
+anything else
+    A bug. The command line prints the full traceback on stderr (which the Snakemake rules
+    write to the rule's log), a line saying that this is a bug in corticonf to report, and
+    exits with status 1.
+
+``InputError`` subclasses ``ValueError``, so code and tests written against ``ValueError``
+keep working.
+"""
 
 from __future__ import annotations
 
 import os
 
+__all__ = ["InputError", "MissingExtraError", "SurfaceInputError", "require_extra"]
 
-class SurfaceInputError(ValueError):
-    """Unreadable or inconsistent input: names the file and the problem.
 
-    The CLI turns this into a one-line message on stderr and exit status 2.
+class InputError(ValueError):
+    """The user's input is wrong (see the module docstring): exit status 2, one line.
+
+    Parameters
+    ----------
+    problem : str
+        What is wrong, in a sentence fragment (``"file is empty"``).
+    path : path-like, optional
+        The file (or folder) at fault; the message then reads ``<path>: <problem>``.
+    """
+
+    def __init__(self, problem: str, path: str | os.PathLike | None = None) -> None:
+        self.path = None if path is None else os.fspath(path)
+        self.problem = problem
+        super().__init__(problem if self.path is None else f"{self.path}: {problem}")
+
+    def about(self, path: str | os.PathLike) -> InputError:
+        """This error, naming ``path`` if it names no file yet (for a caller that knows which
+        file the rejected data came from)."""
+        if self.path is not None:
+            return self
+        err = SurfaceInputError(path, self.problem)
+        err.__cause__ = self
+        return err
+
+
+class SurfaceInputError(InputError):
+    """Unreadable or inconsistent input file: ``SurfaceInputError(path, problem)``.
+
+    ``path=None`` stands for data handed over in memory (``"<in-memory input>: ..."``).
     """
 
     def __init__(self, path: str | os.PathLike | None, problem: str) -> None:
-        self.path = None if path is None else os.fspath(path)
-        self.problem = problem
-        where = self.path if self.path is not None else "<in-memory input>"
-        super().__init__(f"{where}: {problem}")
+        super().__init__(problem, "<in-memory input>" if path is None else path)
+        if path is None:
+            self.path = None
+
+
+class MissingExtraError(InputError):
+    """A command needs an optional extra that is not installed; the message is the whole line."""
+
+
+def require_extra(extra: str, *modules: str, command: str) -> None:
+    """Raise :class:`MissingExtraError` unless every one of ``modules`` can be imported.
+
+    ``require_extra("qc", "matplotlib", command="corticonf qc")`` fails with
+    ``corticonf qc needs the [qc] extra: pip install 'corticonf[qc]'``.
+    """
+    import importlib.util
+
+    for name in modules:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            raise MissingExtraError(
+                f"{command} needs the [{extra}] extra: pip install 'corticonf[{extra}]'"
+            )

@@ -95,6 +95,7 @@ from scipy import ndimage
 
 from corticonf.conformal.param import Parametrization
 from corticonf.conformal.sphere import stereographic
+from corticonf.errors import InputError
 from corticonf.grid import ChartAtlas, ChartGrid, fill_outside, sphere_grid_layout
 
 __all__ = [
@@ -563,7 +564,8 @@ def _spec_options(spec: dict) -> dict:
         raise ValueError(f"a grid spec must be a dict, got {type(spec).__name__}")
     version = spec.get("version")
     if version != GRID_SPEC_VERSION:
-        raise ValueError(
+        # a parametrization file from another corticonf: the input, not the call, is at fault
+        raise InputError(
             f"grid spec version {version!r} is not supported (this corticonf writes "
             f"{GRID_SPEC_VERSION}); run `corticonf parametrize` again"
         )
@@ -697,7 +699,7 @@ def build_atlas(
         P1, P2 = float(p[0, 0]), float(p[1, 1])
         shear = float(p[1, 0]) / P2
         if abs(shear) > skew_tol or abs(p[0, 1]) > 1e-9 * abs(P1):
-            raise ValueError(
+            raise InputError(
                 f"the torus lattice is skewed (Re(p2/p1) = {p[1, 0] / P1:.3g}, shear "
                 f"{shear:.3g} > skew_tol {skew_tol}); an axis-aligned periodic grid needs a "
                 "(nearly) rectangular lattice"

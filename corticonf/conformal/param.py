@@ -12,7 +12,7 @@ from corticonf.conformal.disk import disk_map
 from corticonf.conformal.metrics import distortion
 from corticonf.conformal.sphere import sphere_charts, sphere_face_charts, sphere_map
 from corticonf.conformal.torus import torus_map
-from corticonf.errors import SurfaceInputError
+from corticonf.errors import InputError, SurfaceInputError
 from corticonf.surface import Surface, topology
 
 METHODS = ("auto", "sphere", "disk", "torus")
@@ -155,7 +155,7 @@ def _submesh(V: np.ndarray, F: np.ndarray, mask: np.ndarray | None):
     if mask is not None:
         F = F[np.all(mask[F], axis=1)]
         if len(F) == 0:
-            raise ValueError("the mask leaves no faces")
+            raise InputError("the mask leaves no faces")
     used = np.flatnonzero(np.bincount(F.ravel(), minlength=V.shape[0]))  # sorted, = unique
     new = np.full(V.shape[0], -1, dtype=np.int64)
     new[used] = np.arange(len(used))
@@ -167,16 +167,17 @@ def choose_method(topo: dict) -> str:
 
     Raises
     ------
-    ValueError
-        For several components, non-manifold edges, several boundary loops, or genus >= 2.
+    InputError
+        (a ``ValueError``) For several components, non-manifold edges, several boundary loops,
+        or genus >= 2: the surface's topology, not the call, is at fault.
     """
     if topo["n_components"] != 1:
-        raise ValueError(
+        raise InputError(
             f"the surface has {topo['n_components']} connected components; "
             "parametrize one component (clean the surface first)"
         )
     if topo["n_nonmanifold_edges"]:
-        raise ValueError(f"the surface has {topo['n_nonmanifold_edges']} non-manifold edges")
+        raise InputError(f"the surface has {topo['n_nonmanifold_edges']} non-manifold edges")
     g, b = topo["genus"], topo["n_boundary_loops"]
     if b == 0 and g == 0:
         return "sphere"
@@ -185,11 +186,11 @@ def choose_method(topo: dict) -> str:
     if b == 1 and g == 0:
         return "disk"
     if g >= 2 or not float(g).is_integer():
-        raise ValueError(
+        raise InputError(
             f"genus {g} surfaces are not supported yet (needs holomorphic 1-forms "
             "with zeros and several rectangles); only genus 0 and 1 are"
         )
-    raise ValueError(
+    raise InputError(
         f"surfaces with genus {g} and {b} boundary loops are not supported: "
         "use one boundary loop (a disk) or a closed surface"
     )
@@ -257,7 +258,7 @@ def parametrize(
     if method == "auto":
         method = auto
     elif method != auto:
-        raise ValueError(
+        raise InputError(
             f"method {method!r} does not fit this surface: it has genus "
             f"{topo['genus']} and {topo['n_boundary_loops']} boundary loops "
             f"(it needs {auto!r})"
