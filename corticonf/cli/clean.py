@@ -40,9 +40,9 @@ def add_parser(sub):
 def run(args) -> None:
     import time
 
-    from corticonf import __version__
+    from corticonf import sidecars
     from corticonf.clean import clean_surface
-    from corticonf.io import guess_hemi, load_surface, save_surface, write_json
+    from corticonf.io import guess_hemi, load_surface, save_surface
 
     surface = load_surface(args.surface)
     start = time.perf_counter()
@@ -59,22 +59,20 @@ def run(args) -> None:
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
     save_surface(args.output, result.surface, hemi=hemi)
     result.vertex_map.save(args.vertex_map)
-    write_json(
+    sidecars.write(
         args.report,
-        {
-            "Sources": [args.surface],
-            "GeneratedBy": {"Name": "corticonf clean", "Version": __version__},
-            "parameters": report["parameters"],
-            "metrics": {
-                "unchanged": report["unchanged"],
-                "n_vertices_input": surface.n_vertices,
-                "n_vertices_clean": result.surface.n_vertices,
-                "n_faces_input": surface.n_faces,
-                "n_faces_clean": result.surface.n_faces,
-                "genus_before": before["genus"],
-                "genus_after": after["genus"],
-                "seconds": seconds,
-            },
-            **{k: v for k, v in report.items() if k != "parameters"},
+        "clean",
+        Sources=[args.surface],
+        parameters=report["parameters"],
+        metrics={
+            "unchanged": report["unchanged"],
+            "n_vertices_input": surface.n_vertices,
+            "n_vertices_clean": result.surface.n_vertices,
+            "n_faces_input": surface.n_faces,
+            "n_faces_clean": result.surface.n_faces,
+            "genus_before": before["genus"],
+            "genus_after": after["genus"],
+            "seconds": seconds,
         },
+        **{k: v for k, v in report.items() if k not in ("parameters", "unchanged")},
     )

@@ -60,10 +60,10 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import __version__
+    from corticonf import sidecars
     from corticonf.curvature import mean_curvature
     from corticonf.errors import SurfaceInputError
-    from corticonf.io import guess_hemi, load_map, load_surface, save_map, write_json
+    from corticonf.io import guess_hemi, load_map, load_surface, save_map
     from corticonf.vertexmap import VertexMap
 
     if args.smoothing_steps < 0:
@@ -120,23 +120,21 @@ def run(args) -> None:
                 float(np.corrcoef(fs_scale, reference)[0, 1]) if ok else None
             )
     sources = [args.surface] + [p for p in (args.vertex_map, args.reference_curv) if p]
-    write_json(
+    sidecars.write(
         args.report,
-        {
-            "Sources": sources,
-            "GeneratedBy": {"Name": "corticonf curvature", "Version": __version__},
-            "parameters": {
-                "method": "cotangent mean-curvature normal, mixed Voronoi area "
-                "(Meyer et al. 2003), FreeSurfer sign (> 0 in sulci)",
-                "smoothing_steps": args.smoothing_steps,
-                "sigma_mm": sigma,
-                "smoothing": "heat diffusion t = sigma^2 / 2, cotangent Laplacian and mixed "
-                "Voronoi mass, implicit (corticonf.curvature.heat_smooth); several sigma: "
-                "sum(sigma_k H_k) / sum(sigma_k)"
-                if sigma
-                else "none",
-                "units": "1/mm",
-            },
-            "metrics": metrics,
+        "curvature",
+        Sources=sources,
+        parameters={
+            "method": "cotangent mean-curvature normal, mixed Voronoi area "
+            "(Meyer et al. 2003), FreeSurfer sign (> 0 in sulci)",
+            "smoothing_steps": args.smoothing_steps,
+            "sigma_mm": sigma,
+            "smoothing": "heat diffusion t = sigma^2 / 2, cotangent Laplacian and mixed "
+            "Voronoi mass, implicit (corticonf.curvature.heat_smooth); several sigma: "
+            "sum(sigma_k H_k) / sum(sigma_k)"
+            if sigma
+            else "none",
+            "units": "1/mm",
         },
+        metrics=metrics,
     )

@@ -37,9 +37,9 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import __version__
+    from corticonf import sidecars
     from corticonf.cli._models import build, grid_summary, load_model_inputs
-    from corticonf.io import guess_hemi, save_map, write_json
+    from corticonf.io import guess_hemi, save_map
     from corticonf.models import rof_on_surface
 
     if not (np.isfinite(args.weight) and args.weight >= 0):
@@ -83,21 +83,19 @@ def run(args) -> None:
         **grid_info,
     }
     sources = [args.surface, args.map, args.param] + ([args.vertex_map] if args.vertex_map else [])
-    write_json(
+    sidecars.write(
         args.report,
-        {
-            "Sources": sources,
-            "GeneratedBy": {"Name": "corticonf denoise", "Version": __version__},
-            "parameters": {
-                "model": "ROF on conformal charts (Lui, Wang & Chan 2005, eq. 20-24), "
-                "Chambolle dual projection",
-                "weight": args.weight,
-                "weight_units": "map units x mm",
-                "nu_eq20": 1.0 / (2.0 * args.weight) if args.weight > 0 else None,
-                "eps": args.eps,
-                "max_num_iter": args.max_num_iter,
-            },
-            "metrics": metrics,
-            "energy": energy,
+        "denoise",
+        Sources=sources,
+        parameters={
+            "model": "ROF on conformal charts (Lui, Wang & Chan 2005, eq. 20-24), "
+            "Chambolle dual projection",
+            "weight": args.weight,
+            "weight_units": "map units x mm",
+            "nu_eq20": 1.0 / (2.0 * args.weight) if args.weight > 0 else None,
+            "eps": args.eps,
+            "max_num_iter": args.max_num_iter,
         },
+        metrics=metrics,
+        energy=energy,
     )

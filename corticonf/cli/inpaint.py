@@ -47,9 +47,9 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import __version__
+    from corticonf import sidecars
     from corticonf.cli._models import build, grid_summary, load_model_inputs
-    from corticonf.io import guess_hemi, load_mask, save_map, write_json
+    from corticonf.io import guess_hemi, load_mask, save_map
     from corticonf.models import cdd_on_surface
     from corticonf.models.surface import CDD_CELL_FRACTION, default_kappa_scale
 
@@ -118,23 +118,21 @@ def run(args) -> None:
     sources = [args.surface, args.map, args.param, args.region] + (
         [args.vertex_map] if args.vertex_map else []
     )
-    write_json(
+    sidecars.write(
         args.report,
-        {
-            "Sources": sources,
-            "GeneratedBy": {"Name": "corticonf inpaint", "Version": __version__},
-            "parameters": {
-                "model": "CDD on conformal charts (Lui, Wang & Chan 2005, eq. 25-31), "
-                "linearly implicit lagged-diffusivity steps from the mesh harmonic fill, "
-                "isophote curvature of the map smoothed over kappa_scale_mm",
-                "p": args.p,
-                "dt": args.dt,
-                "tol": args.tol,
-                "max_num_iter": args.max_num_iter,
-                "kappa_scale_mm": kappa_scale,
-                "cell_fraction": args.cell_fraction,
-            },
-            "metrics": metrics,
-            "energy": energy,
+        "inpaint",
+        Sources=sources,
+        parameters={
+            "model": "CDD on conformal charts (Lui, Wang & Chan 2005, eq. 25-31), "
+            "linearly implicit lagged-diffusivity steps from the mesh harmonic fill, "
+            "isophote curvature of the map smoothed over kappa_scale_mm",
+            "p": args.p,
+            "dt": args.dt,
+            "tol": args.tol,
+            "max_num_iter": args.max_num_iter,
+            "kappa_scale_mm": kappa_scale,
+            "cell_fraction": args.cell_fraction,
         },
+        metrics=metrics,
+        energy=energy,
     )

@@ -59,10 +59,10 @@ def add_parser(sub):
 
 def run(args) -> None:
 
-    from corticonf import __version__
+    from corticonf import sidecars
     from corticonf.conformal import parametrize
     from corticonf.errors import SurfaceInputError
-    from corticonf.io import load_mask, load_surface, write_json
+    from corticonf.io import load_mask, load_surface
     from corticonf.transfer import build_atlas
     from corticonf.vertexmap import VertexMap
 
@@ -113,28 +113,26 @@ def run(args) -> None:
     }
     param.save(args.output)
     sources = [args.surface] + [x for x in (args.mask, args.vertex_map) if x]
-    write_json(
+    sidecars.write(
         args.report,
-        {
-            "Sources": sources,
-            "GeneratedBy": {"Name": "corticonf parametrize", "Version": __version__},
-            "parameters": {
-                "method": param.method,
-                "requested_method": args.method,
-                "resolution": args.resolution,
-                "transfer": transfer.spec["transfer_mode"],
-                "max_cells": transfer.spec.get("max_cells", args.max_cells),
-                "maps": {
-                    "sphere": "spherical conformal map on the intrinsic Delaunay cotangent "
-                    "Laplacian: smooth-dipole Poisson solve and pole-cap re-solve (after "
-                    "Angenent et al. 1999 and Choi, Lam & Lui 2015), Moebius area balancing, "
-                    "local mean-value re-solve of any flipped face; charts z=(X+iY)/(1+Z) "
-                    "(north), w=(X-iY)/(1-Z) (south)",
-                    "disk": "LSCM, then the Riemann map to the unit disk through the Green's "
-                    "function (Dirichlet + Neumann cotangent solves), Moebius area balancing",
-                    "torus": "holomorphic 1-form (Gu & Yau 2003)",
-                }[param.method],
-            },
-            "metrics": param.metrics,
+        "parametrize",
+        Sources=sources,
+        parameters={
+            "method": param.method,
+            "requested_method": args.method,
+            "resolution": args.resolution,
+            "transfer": transfer.spec["transfer_mode"],
+            "max_cells": transfer.spec.get("max_cells", args.max_cells),
+            "maps": {
+                "sphere": "spherical conformal map on the intrinsic Delaunay cotangent "
+                "Laplacian: smooth-dipole Poisson solve and pole-cap re-solve (after "
+                "Angenent et al. 1999 and Choi, Lam & Lui 2015), Moebius area balancing, "
+                "local mean-value re-solve of any flipped face; charts z=(X+iY)/(1+Z) "
+                "(north), w=(X-iY)/(1-Z) (south)",
+                "disk": "LSCM, then the Riemann map to the unit disk through the Green's "
+                "function (Dirichlet + Neumann cotangent solves), Moebius area balancing",
+                "torus": "holomorphic 1-form (Gu & Yau 2003)",
+            }[param.method],
         },
+        metrics=param.metrics,
     )

@@ -92,12 +92,13 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import __version__
+    from corticonf import sidecars
     from corticonf.cli._models import build, grid_summary, load_model_inputs
-    from corticonf.io import guess_hemi, load_map, save_map, save_mask, write_json
+    from corticonf.io import guess_hemi, load_map, save_map, save_mask
     from corticonf.meshops import mass_matrix
     from corticonf.models import chan_vese_on_surface
     from corticonf.models.surface import coarsening_for_cell_mm
+    from corticonf.stats import dice
 
     if args.max_num_iter < 0:
         raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
@@ -159,36 +160,34 @@ def run(args) -> None:
     }
     if reference is not None:
         ref = reference > 0
-        denom = mask.sum() + ref.sum()
-        metrics["dice_vs_reference_sulc"] = float(2 * (mask & ref).sum() / denom) if denom else None
+        d = dice(mask, ref)
+        metrics["dice_vs_reference_sulc"] = d if np.isfinite(d) else None
         metrics["reference_sulcal_fraction_vertices"] = float(ref.mean())
     sources = [args.surface, args.map, args.param] + [
         p for p in (args.vertex_map, args.reference_sulc) if p
     ]
-    write_json(
+    sidecars.write(
         args.report,
-        {
-            "Sources": sources,
-            "GeneratedBy": {"Name": "corticonf sulci", "Version": __version__},
-            "parameters": {
-                "model": "Chan-Vese on conformal charts (Lui, Wang & Chan 2005, eq. 15-18), "
-                "Getreuer semi-implicit scheme",
-                "mu_mm": args.mu,
-                "nu": args.nu,
-                "lambda1": args.lambda1,
-                "lambda2": args.lambda2,
-                "criterion": args.criterion,
-                "energy_tol": args.energy_tol,
-                "energy_window": args.energy_window,
-                "tol": args.tol,
-                "max_num_iter": args.max_num_iter,
-                "dt": args.dt,
-                "cell_mm": args.cell_mm,
-                "init_level_set": args.init,
-                "rescale": args.rescale,
-                "labels": {"0": "gyri / other", "1": "sulci"},
-            },
-            "metrics": metrics,
-            "energy": res.grid.energy,
+        "sulci",
+        Sources=sources,
+        parameters={
+            "model": "Chan-Vese on conformal charts (Lui, Wang & Chan 2005, eq. 15-18), "
+            "Getreuer semi-implicit scheme",
+            "mu_mm": args.mu,
+            "nu": args.nu,
+            "lambda1": args.lambda1,
+            "lambda2": args.lambda2,
+            "criterion": args.criterion,
+            "energy_tol": args.energy_tol,
+            "energy_window": args.energy_window,
+            "tol": args.tol,
+            "max_num_iter": args.max_num_iter,
+            "dt": args.dt,
+            "cell_mm": args.cell_mm,
+            "init_level_set": args.init,
+            "rescale": args.rescale,
+            "labels": {"0": "gyri / other", "1": "sulci"},
         },
+        metrics=metrics,
+        energy=res.grid.energy,
     )

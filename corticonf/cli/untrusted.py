@@ -21,7 +21,8 @@ def add_parser(sub):
 
 
 def run(args) -> None:
-    from corticonf.io import guess_hemi, load_map, save_mask, write_json
+    from corticonf import sidecars
+    from corticonf.io import guess_hemi, load_map, save_mask
     from corticonf.trust import untrusted_vertices
     from corticonf.vertexmap import VertexMap
 
@@ -41,15 +42,14 @@ def run(args) -> None:
     mask = untrusted_vertices(values, dropped, args.z_threshold)
     save_mask(args.output, mask, name="untrusted", hemi=guess_hemi(args.map))
     if args.report:
-        write_json(
+        sidecars.write(
             args.report,
-            {
-                "Sources": [args.map] + ([args.vertex_map] if args.vertex_map else []),
-                "parameters": {"z_threshold": args.z_threshold},
-                "metrics": {
-                    "n_untrusted": int(mask.sum()),
-                    "n_dropped": int(dropped.sum()) if dropped is not None else 0,
-                    "fraction": float(mask.mean()),
-                },
+            "untrusted",
+            Sources=[args.map] + ([args.vertex_map] if args.vertex_map else []),
+            parameters={"z_threshold": args.z_threshold},
+            metrics={
+                "n_untrusted": int(mask.sum()),
+                "n_dropped": int(dropped.sum()) if dropped is not None else 0,
+                "fraction": float(mask.mean()),
             },
         )

@@ -33,9 +33,10 @@ def run(args) -> None:
     import os
     from pathlib import Path
 
+    from corticonf import sidecars
     from corticonf.dataset import discover_bids, discover_freesurfer, validate_input
     from corticonf.errors import SurfaceInputError
-    from corticonf.io import atomic_path, write_json
+    from corticonf.io import atomic_path
 
     if args.freesurfer_dir:
         items = discover_freesurfer(args.freesurfer_dir, args.subjects, args.hemispheres)
@@ -59,4 +60,4 @@ def run(args) -> None:
         else:
             with atomic_path(error_file) as tmp:
                 Path(tmp).write_text(f"corticonf validate: error: {result['error']}\n")
-    write_json(args.output, {"inputs": table})
+    sidecars.write(args.output, "validate", inputs=table)
