@@ -33,14 +33,15 @@ def stored_grid_spec(param) -> dict | None:
 
 
 def build(surface, param, path, **atlas_options):
-    """Atlas and transfer of a stage's parametrization (bad files become SurfaceInputError);
+    """Atlas and transfer of a stage's parametrization (a file it rejects, an InputError,
+    names ``path``);
     ``atlas_options`` go to :func:`corticonf.transfer.build_atlas`.
 
     The grid is the one stored with the parametrization by ``corticonf parametrize``
     (``metrics["grid"]["spec"]``, so ``parametrize --resolution`` takes effect here);
     ``cell_fraction`` refines it for one stage (inpaint). A file without a stored spec gets
     the automatic rule and the ``"average"`` transfer (the parametrize default)."""
-    from corticonf.errors import SurfaceInputError
+    from corticonf.errors import InputError
     from corticonf.transfer import build_atlas
 
     spec = stored_grid_spec(param)
@@ -51,8 +52,8 @@ def build(surface, param, path, **atlas_options):
         atlas_options.setdefault("transfer_mode", "average")
     try:
         return build_atlas(surface.vertices, surface.faces, param, **atlas_options)
-    except ValueError as exc:
-        raise SurfaceInputError(path, str(exc)) from exc
+    except InputError as exc:  # e.g. a grid spec of another version; anything else is a bug
+        raise exc.about(path) from None
 
 
 def grid_summary(atlas, transfer=None) -> dict:

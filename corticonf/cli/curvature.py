@@ -62,15 +62,15 @@ def run(args) -> None:
 
     from corticonf import sidecars
     from corticonf.curvature import mean_curvature
-    from corticonf.errors import SurfaceInputError
+    from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_map, load_surface, save_map
     from corticonf.vertexmap import VertexMap
 
     if args.smoothing_steps < 0:
-        raise ValueError(f"--smoothing-steps must be >= 0, got {args.smoothing_steps}")
+        raise InputError(f"--smoothing-steps must be >= 0, got {args.smoothing_steps}")
     bad = [s for s in args.sigma if not (np.isfinite(s) and s >= 0)]
     if bad:
-        raise ValueError(f"--sigma must be lengths in mm >= 0, got {bad}")
+        raise InputError(f"--sigma must be lengths in mm >= 0, got {bad}")
     sigma = [float(s) for s in args.sigma if s > 0]
     surface = load_surface(args.surface)
     vmap = VertexMap.for_surface(args.vertex_map, surface)
@@ -86,8 +86,8 @@ def run(args) -> None:
             smoothing_steps=args.smoothing_steps,
             sigma=sigma or None,
         )
-    except ValueError as exc:
-        raise SurfaceInputError(args.surface, str(exc)) from exc
+    except InputError as exc:  # a mesh it cannot handle; any other error is a bug
+        raise exc.about(args.surface) from None
     seconds = time.perf_counter() - start
     curv = vmap.to_input(curv_clean)
 

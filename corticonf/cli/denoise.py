@@ -39,13 +39,14 @@ def run(args) -> None:
 
     from corticonf import sidecars
     from corticonf.cli._models import build, grid_summary, load_model_inputs
+    from corticonf.errors import InputError
     from corticonf.io import guess_hemi, save_map
     from corticonf.models import rof_on_surface
 
     if not (np.isfinite(args.weight) and args.weight >= 0):
-        raise ValueError(f"--weight must be >= 0, got {args.weight}")
+        raise InputError(f"--weight must be >= 0, got {args.weight}")
     if args.max_num_iter < 0:
-        raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+        raise InputError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
     surface, vmap, param, values = load_model_inputs(args)
     start = time.perf_counter()
     pass_through = args.weight == 0

@@ -49,6 +49,7 @@ def run(args) -> None:
 
     from corticonf import sidecars
     from corticonf.cli._models import build, grid_summary, load_model_inputs
+    from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_mask, save_map
     from corticonf.models import cdd_on_surface
     from corticonf.models.surface import CDD_CELL_FRACTION, default_kappa_scale
@@ -56,11 +57,11 @@ def run(args) -> None:
     if args.cell_fraction is None:
         args.cell_fraction = CDD_CELL_FRACTION
     if args.max_num_iter < 0:
-        raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+        raise InputError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
     if not args.cell_fraction > 0:
-        raise ValueError(f"--cell-fraction must be > 0, got {args.cell_fraction}")
+        raise InputError(f"--cell-fraction must be > 0, got {args.cell_fraction}")
     if args.kappa_scale is not None and not args.kappa_scale >= 0:
-        raise ValueError(f"--kappa-scale must be >= 0, got {args.kappa_scale}")
+        raise InputError(f"--kappa-scale must be >= 0, got {args.kappa_scale}")
     surface, vmap, param, values = load_model_inputs(args)
     region_in = load_mask(args.region, vmap.n_input)
     region = vmap.to_clean(region_in)
@@ -76,7 +77,7 @@ def run(args) -> None:
         out_clean = values
         metrics.update({"iterations": 0, "converged": True})
     elif region.all():
-        raise ValueError(f"{args.region}: the region covers every vertex; nothing to inpaint from")
+        raise InputError("the region covers every vertex; nothing to inpaint from", args.region)
     else:
         # the stored grid, refined by --cell-fraction; CDD's region and start stay piecewise
         # linear on cells (the cheap transfer: the region indicator must not be smoothed)

@@ -61,15 +61,15 @@ def run(args) -> None:
 
     from corticonf import sidecars
     from corticonf.conformal import parametrize
-    from corticonf.errors import SurfaceInputError
+    from corticonf.errors import InputError
     from corticonf.io import load_mask, load_surface
     from corticonf.transfer import build_atlas
     from corticonf.vertexmap import VertexMap
 
     if args.resolution is not None and args.resolution < 4:
-        raise ValueError(f"--resolution must be >= 4, got {args.resolution}")
+        raise InputError(f"--resolution must be >= 4, got {args.resolution}")
     if args.max_cells is not None and args.max_cells < 1024:
-        raise ValueError(f"--max-cells must be >= 1024, got {args.max_cells}")
+        raise InputError(f"--max-cells must be >= 1024, got {args.max_cells}")
     surface = load_surface(args.surface)
     mask = None
     if args.mask:
@@ -77,10 +77,8 @@ def run(args) -> None:
         mask = vmap.to_clean(load_mask(args.mask, vmap.n_input))
     try:
         param = parametrize(surface, mask=mask, method=args.method)
-    except SurfaceInputError:
-        raise
-    except ValueError as exc:
-        raise SurfaceInputError(args.surface, str(exc)) from exc
+    except InputError as exc:  # the surface's topology; any other error is a bug
+        raise exc.about(args.surface) from None
     import time
 
     t0 = time.perf_counter()

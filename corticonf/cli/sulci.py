@@ -94,6 +94,7 @@ def run(args) -> None:
 
     from corticonf import sidecars
     from corticonf.cli._models import build, grid_summary, load_model_inputs
+    from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_map, save_map, save_mask
     from corticonf.meshops import mass_matrix
     from corticonf.models import chan_vese_on_surface
@@ -101,17 +102,17 @@ def run(args) -> None:
     from corticonf.stats import dice
 
     if args.max_num_iter < 0:
-        raise ValueError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+        raise InputError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
     if not (np.isfinite(args.mu) and args.mu >= 0):
-        raise ValueError(f"--mu must be a length in mm >= 0, got {args.mu}")
+        raise InputError(f"--mu must be a length in mm >= 0, got {args.mu}")
     if not np.isfinite(args.nu):
-        raise ValueError(f"--nu must be a finite number, got {args.nu}")
+        raise InputError(f"--nu must be a finite number, got {args.nu}")
     if not (np.isfinite(args.energy_tol) and args.energy_tol >= 0):
-        raise ValueError(f"--energy-tol must be >= 0, got {args.energy_tol}")
+        raise InputError(f"--energy-tol must be >= 0, got {args.energy_tol}")
     if args.energy_window < 1:
-        raise ValueError(f"--energy-window must be >= 1, got {args.energy_window}")
+        raise InputError(f"--energy-window must be >= 1, got {args.energy_window}")
     if not (np.isfinite(args.cell_mm) and args.cell_mm >= 0):
-        raise ValueError(f"--cell-mm must be a length in mm >= 0, got {args.cell_mm}")
+        raise InputError(f"--cell-mm must be a length in mm >= 0, got {args.cell_mm}")
     surface, vmap, param, values = load_model_inputs(args)
     reference = None
     if args.reference_sulc:

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from corticonf.qc import render
+from corticonf.qc import canvas, render
 
 
 def _pyplot():
@@ -49,55 +49,34 @@ def multiview_figure(
     """
     if not views:
         raise ValueError("no views to lay out")
-    plt = _pyplot()
+    gap, margin = 20, 10
+    title_h = 24 if title else 4
+    name_h = 18
     widths = [im.shape[1] for im in views.values()]
     height = max(im.shape[0] for im in views.values())
-    extra = 1.6 if legend else (0.9 if colorbar else 0.0)
-    dpi = 100
-    fig_w = sum(widths) / dpi + 0.2 * len(widths) + extra
-    fig_h = height / dpi + 0.55
-    fig = plt.figure(figsize=(fig_w, fig_h), dpi=dpi)
-    left = 0.1 / fig_w
-    # the views are already rendered to scale: paste them as figure images (no axes, no ticks:
-    # axes cost most of a figure's drawing time on a many-figure QC page)
-    for (name, im), w in zip(views.items(), widths, strict=True):
-        x0 = left * fig_w * dpi
-        y0 = 0.05 * dpi + (height - im.shape[0])
-        fig.figimage(im, xo=int(round(x0)), yo=int(round(y0)), origin="upper", zorder=1)
-        fig.text(
-            left + 0.5 * w / dpi / fig_w,
-            (0.05 + height / dpi + 0.04) / fig_h,
-            name,
-            ha="center",
-            va="bottom",
-            fontsize=9,
-        )
-        left += (w / dpi + 0.2) / fig_w
-    if colorbar:
-        import matplotlib as mpl
-
-        cmap, vmin, vmax, label = colorbar
-        cax = fig.add_axes(
-            [left + 0.05 / fig_w, 0.2 / fig_h, 0.15 / fig_w, 0.6 * height / dpi / fig_h]
-        )
-        sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(vmin, vmax), cmap=cmap)
-        cb = fig.colorbar(sm, cax=cax)
-        cb.set_label(label, fontsize=8)
-        cb.ax.tick_params(labelsize=7)
+    legend_w = 0
     if legend:
-        from matplotlib.patches import Patch
-
-        handles = [Patch(color=c, label=lab) for lab, c in legend]
-        fig.legend(
-            handles=handles,
-            loc="center left",
-            bbox_to_anchor=(left, 0.5),
-            fontsize=8,
-            frameon=False,
-        )
+        legend_w = 24 + max(canvas.text_width(lab, 11) for lab, _ in legend) + margin
+    extra = legend_w if legend else (110 if colorbar else 0)
+    width = margin + sum(widths) + gap * (len(widths) - 1) + extra + margin
+    img = canvas.new(width, title_h + name_h + height + margin)
     if title:
-        fig.suptitle(title, fontsize=10, y=1.0 - 0.05 / fig_h, va="top")
-    return to_png(fig, dpi=dpi)
+        canvas.text(img, (width / 2, title_h / 2 + 2), title, 13)
+    x = margin
+    top = title_h + name_h
+    for (name, im), w in zip(views.items(), widths, strict=True):
+        canvas.text(img, (x + w / 2, top - 4), name, 11, anchor="ms")
+        canvas.paste_rgb(img, im, (x, top + height - im.shape[0]))
+        x += w + gap
+    x += margin - gap
+    if colorbar:
+        cmap, vmin, vmax, label = colorbar
+        bar_h = int(0.7 * height)
+        canvas.colorbar(img, cmap, vmin, vmax, label, (x, top + (height - bar_h) // 2), bar_h)
+    if legend:
+        y = top + height // 2 - canvas.legend_height(len(legend)) // 2 + 8
+        canvas.legend(img, legend, (x, y))
+    return canvas.to_png(img)
 
 
 def param_domain_figure(
@@ -111,7 +90,7 @@ def param_domain_figure(
 
     Each chart's (u, v) triangulation (faces whose three corners lie in that chart) is
     rasterised with :func:`render.rasterize` and the fields interpolated linearly per pixel:
-    the picture the chart grid samples.
+    the picture the chart grid samples. Under each panel its (u, v) extent.
 
     Parameters
     ----------
@@ -124,7 +103,6 @@ def param_domain_figure(
     pixels : int
         Image size per panel.
     """
-    plt = _pyplot()
     uv = np.asarray(uv, float)
     chart = np.asarray(chart, np.int64)
     F = np.asarray(F, np.int64)
@@ -134,15 +112,15 @@ def param_domain_figure(
         raise ValueError("no fields to draw")
     charts = np.unique(chart[chart >= 0])
     nr, nc = max(len(charts), 1), len(fields)
-    fig, axes = plt.subplots(nr, nc, figsize=(3.4 * nc, 3.0 * nr), squeeze=False)
-    fig.subplots_adjust(left=0.06, right=0.95, bottom=0.08, top=0.92, wspace=0.5, hspace=0.35)
+    margin, title_h, foot_h, bar_w = 12, 22, 20, 120
+    panel_w, panel_h = pixels + bar_w, title_h + pixels + foot_h
+    img = canvas.new(margin + nc * panel_w, margin + nr * panel_h)
     P = np.column_stack([uv, np.zeros(len(uv))])
     for r, c in enumerate(charts):
+        y0 = margin + r * panel_h
         Fc = F[(chart[F] == c).all(axis=1)]
         if len(Fc) == 0:
-            for ax in axes[r]:
-                ax.text(0.5, 0.5, f"chart {c}: no faces", ha="center", transform=ax.transAxes)
-                ax.axis("off")
+            canvas.text(img, (margin + panel_w / 2, y0 + panel_h / 2), f"chart {c}: no faces")
             continue
         used = np.unique(Fc)
         bounds = render.fit_bounds(uv[used, 0], uv[used, 1], pixels, pixels)
@@ -156,8 +134,9 @@ def param_domain_figure(
             bounds=bounds,
             cull=False,
         )
+        extent = f"u {bounds[0]:.3g} .. {bounds[1]:.3g}, v {bounds[2]:.3g} .. {bounds[3]:.3g}"
         for k, (title, values, opt) in enumerate(fields):
-            ax = axes[r, k]
+            x0 = margin + k * panel_w
             v = np.asarray(values, float)
             label = opt.get("label", "")
             if opt.get("log"):
@@ -165,24 +144,15 @@ def param_domain_figure(
                 label = f"log10 {label}".strip()
             cmap = opt.get("cmap", "viridis")
             vmin, vmax = render.color_limits(v[used], cmap, opt.get("vmin"), opt.get("vmax"))
-            img = render.interpolate(ras, Fc, v)
-            im = ax.imshow(
-                img,
-                extent=bounds,
-                origin="upper",
-                cmap=cmap,
-                vmin=vmin,
-                vmax=vmax,
-                interpolation="nearest",
+            rgb = canvas.colormap_image(cmap, render.interpolate(ras, Fc, v), vmin, vmax)
+            canvas.text(img, (x0 + pixels / 2, y0 + title_h / 2), f"chart {c}: {title}", 12)
+            canvas.paste_rgb(img, rgb, (x0, y0 + title_h))
+            canvas.frame(img, (x0, y0 + title_h), pixels, pixels)
+            canvas.text(img, (x0 + pixels / 2, y0 + title_h + pixels + 10), extent, 9)
+            canvas.colorbar(
+                img, cmap, vmin, vmax, label, (x0 + pixels + 8, y0 + title_h + 20), pixels - 40
             )
-            ax.set_title(f"chart {c}: {title}", fontsize=9)
-            ax.tick_params(labelsize=7)
-            ax.set_xlabel("u", fontsize=8)
-            ax.set_ylabel("v", fontsize=8)
-            cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
-            cb.set_label(label, fontsize=8)
-            cb.ax.tick_params(labelsize=7)
-    return to_png(fig)
+    return canvas.to_png(img)
 
 
 def histogram_figure(
@@ -212,7 +182,7 @@ def histogram_figure(
     ax.set_ylim(bottom=0.8)
     ax.legend(fontsize=8)
     ax.tick_params(labelsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.16, top=0.88)
     return to_png(fig)
 
 
@@ -232,5 +202,5 @@ def energy_figure(curves: Mapping[str, np.ndarray], title: str = "energy") -> by
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1 / n, right=1 - 0.03 / n, bottom=0.16, top=0.82, wspace=0.35)
     return to_png(fig)

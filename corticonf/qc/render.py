@@ -49,6 +49,20 @@ class Raster:
     def covered(self) -> np.ndarray:
         return self.face >= 0
 
+    def hits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Flat indices of the covered pixels, their faces and barycentric rows (cached).
+
+        A QC page interpolates a dozen maps through the same raster; the gathers are the
+        same each time.
+        """
+        cached = getattr(self, "_hits", None)
+        if cached is None:
+            face = self.face.ravel()
+            hit = np.flatnonzero(face >= 0)
+            cached = (hit, face[hit], self.bary.reshape(-1, 3)[hit])
+            self._hits = cached
+        return cached
+
 
 def camera(view: str, hemi: str) -> tuple[np.ndarray, np.ndarray]:
     """Viewing direction ``d`` (camera -> scene) and up vector for a named view.
@@ -243,24 +257,29 @@ def fit_bounds(
     return cx - half_w, cx + half_w, cy - half_h, cy + half_h
 
 
+def interpolate_hits(raster: Raster, F: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """:func:`interpolate` at the covered pixels only, in :meth:`Raster.hits` order."""
+    values = np.asarray(values, dtype=np.float64)
+    _, faces, b = raster.hits()
+    fv = F[faces]
+    tail = values.shape[1:]
+    acc = 0.0
+    for k in range(3):
+        w = b[:, k].reshape(-1, *([1] * len(tail)))
+        acc = acc + w * values[fv[:, k]]
+    return np.asarray(acc, dtype=np.float64)
+
+
 def interpolate(raster: Raster, F: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Per-pixel barycentric interpolation of per-vertex ``values`` ((n,) or (n, k)).
 
     Background pixels get NaN.
     """
     values = np.asarray(values, dtype=np.float64)
-    face = raster.face.ravel()
-    hit = face >= 0
-    tail = values.shape[1:]
-    out = np.full((face.size, *tail), np.nan)
-    fv = F[face[hit]]
-    b = raster.bary.reshape(-1, 3)[hit]
-    acc = 0.0
-    for k in range(3):
-        w = b[:, k].reshape(-1, *([1] * len(tail)))
-        acc = acc + w * values[fv[:, k]]
-    out[hit] = acc
-    return out.reshape(*raster.face.shape, *tail)
+    hit = raster.hits()[0]
+    out = np.full((raster.face.size, *values.shape[1:]), np.nan)
+    out[hit] = interpolate_hits(raster, F, values)
+    return out.reshape(*raster.face.shape, *values.shape[1:])
 
 
 def interpolate_corners(raster: Raster, corner_values: np.ndarray) -> np.ndarray:
@@ -270,12 +289,10 @@ def interpolate_corners(raster: Raster, corner_values: np.ndarray) -> np.ndarray
     seam), where per-vertex values cannot be used. Background pixels get NaN.
     """
     corner_values = np.asarray(corner_values, dtype=np.float64)
-    face = raster.face.ravel()
-    hit = face >= 0
+    hit, faces, b = raster.hits()
     tail = corner_values.shape[2:]
-    out = np.full((face.size, *tail), np.nan)
-    b = raster.bary.reshape(-1, 3)[hit]
-    cv = corner_values[face[hit]]
+    out = np.full((raster.face.size, *tail), np.nan)
+    cv = corner_values[faces]
     out[hit] = np.einsum("pk,pk...->p...", b, cv)
     return out.reshape(*raster.face.shape, *tail)
 
@@ -284,7 +301,12 @@ def _downsample(img: np.ndarray, f: int) -> np.ndarray:
     if f == 1:
         return img
     h, w = img.shape[0] // f, img.shape[1] // f
-    return img[: h * f, : w * f].reshape(h, f, w, f, -1).mean(axis=(1, 3))
+    # a sum of f*f strided slices: several times faster than a mean over reshaped axes
+    out = np.zeros((h, w, img.shape[2]), dtype=img.dtype)
+    for i in range(f):
+        for j in range(f):
+            out += img[i : h * f : f, j : w * f : f]
+    return out / (f * f)
 
 
 def render_views(
@@ -347,13 +369,36 @@ def render_views(
             cache[key] = _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache)
         raster, shade = cache[key]
         h, w = shade.shape
-        rgb = np.asarray(color(raster), dtype=np.float64)[..., :3] * shade[..., None]
-        cov = raster.covered
-        img = np.empty((h, w, 4))
-        img[..., :3] = np.where(cov[..., None], rgb, background)
-        img[..., 3] = cov
-        out[view] = np.clip(_downsample(img, ssaa), 0, 1)
+        hit = raster.hits()[0]
+        # colour only the covered pixels (about half of each image), in float32
+        img = np.empty((h * w, 4), dtype=np.float32)
+        img[:, :3] = background
+        img[:, 3] = 0.0
+        img[hit, :3] = _colors_at_hits(color, raster)[:, :3] * shade.ravel()[hit, None]
+        img[hit, 3] = 1.0
+        out[view] = np.clip(_downsample(img.reshape(h, w, 4), ssaa), 0, 1)
     return out
+
+
+def _colors_at_hits(color, raster: Raster) -> np.ndarray:
+    """RGB of the covered pixels: ``color.at_hits`` when the colour function has one."""
+    at_hits = getattr(color, "at_hits", None)
+    if at_hits is not None:
+        return np.asarray(at_hits(raster), dtype=np.float32)
+    rgb = np.asarray(color(raster), dtype=np.float32)
+    return rgb.reshape(-1, rgb.shape[-1])[raster.hits()[0]]
+
+
+def _full_image(at_hits):
+    """The ``color(raster) -> (H, W, 3)`` form of a covered-pixels colour function."""
+
+    def fn(raster: Raster) -> np.ndarray:
+        rgb = np.zeros((raster.face.size, 3))
+        rgb[raster.hits()[0]] = at_hits(raster)
+        return rgb.reshape(*raster.face.shape, 3)
+
+    fn.at_hits = at_hits
+    return fn
 
 
 def _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache):
@@ -396,13 +441,14 @@ def scalar_color(F, values, cmap="RdBu_r", vmin=None, vmax=None, nan_color=(0.7,
     # colormap per pixel, and finer than the colormap's own 256 levels
     lut = cm(np.linspace(0.0, 1.0, 1024))[:, :3]
 
-    def fn(raster: Raster) -> np.ndarray:
-        v = interpolate(raster, F, values)
+    def at_hits(raster: Raster) -> np.ndarray:
+        v = interpolate_hits(raster, F, values)
         t = np.clip((v - vmin) / (vmax - vmin + 1e-30), 0, 1)
         rgb = lut[np.rint(np.nan_to_num(t) * 1023).astype(np.intp)]
         rgb[~np.isfinite(v)] = nan_color
         return rgb
 
+    fn = _full_image(at_hits)
     fn.limits = (vmin, vmax)
     fn.cmap = cm
     return fn
@@ -441,14 +487,14 @@ def mask_color(F, mask, underlay=None, color=(0.86, 0.2, 0.12), alpha=0.75):
     else:
         grey = np.full(mask.shape, 0.75)
 
-    def fn(raster: Raster) -> np.ndarray:
-        g = interpolate(raster, F, grey)
-        m = interpolate(raster, F, mask) >= 0.5
-        rgb = np.repeat(np.nan_to_num(g)[..., None], 3, axis=-1)
+    def at_hits(raster: Raster) -> np.ndarray:
+        g = interpolate_hits(raster, F, grey)
+        m = interpolate_hits(raster, F, mask) >= 0.5
+        rgb = np.repeat(np.nan_to_num(g)[:, None], 3, axis=-1)
         rgb[m] = (1 - alpha) * rgb[m] + alpha * np.asarray(color)
         return rgb
 
-    return fn
+    return _full_image(at_hits)
 
 
 def checker_color(face_uv, face_chart, square, palettes=None):
@@ -483,10 +529,11 @@ def checker_color(face_uv, face_chart, square, palettes=None):
         raise ValueError("checker square size must be positive")
     palettes = palettes or CHART_PALETTES
 
-    def fn(raster: Raster) -> np.ndarray:
-        q = interpolate_corners(raster, face_uv)
-        fc = np.where(raster.covered, face_chart[np.maximum(raster.face, 0)], -1)
-        rgb = np.full((*raster.face.shape, 3), 0.6)
+    def at_hits(raster: Raster) -> np.ndarray:
+        _, faces, bary = raster.hits()
+        q = np.einsum("pk,pkd->pd", bary, face_uv[faces])
+        fc = face_chart[faces]
+        rgb = np.full((len(faces), 3), 0.6)
         for c in range(n_charts):
             sel = (fc == c) & np.isfinite(q).all(axis=-1)
             s = square[c]
@@ -495,7 +542,7 @@ def checker_color(face_uv, face_chart, square, palettes=None):
             rgb[sel] = np.where(parity[:, None] == 0, a, b)
         return rgb
 
-    return fn
+    return _full_image(at_hits)
 
 
 #: two colours per chart for the checkerboard
