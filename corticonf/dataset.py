@@ -18,7 +18,7 @@ import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from corticonf.errors import SurfaceInputError
+from corticonf.errors import InputError, SurfaceInputError
 from corticonf.io.bids import bids_label
 
 HEMIS = ("L", "R")
@@ -160,11 +160,18 @@ def validate_input(item: HemisphereInput, require_cortex_label: bool = False) ->
             raise SurfaceInputError(
                 item.white, f"genus {genus} surface: only genus 0 and 1 are supported"
             )
-    except SurfaceInputError as exc:
+    except InputError as exc:
         result["error"] = str(exc)
         return result
-    except Exception as exc:  # a reader bug must not stop the batch either
-        result["error"] = f"{item.white}: unexpected error: {type(exc).__name__}: {exc}"
+    except Exception as exc:  # a reader bug must not stop the batch either, but is a bug
+        import sys
+        import traceback
+
+        traceback.print_exc(file=sys.stderr)  # into the validate rule's log
+        result["error"] = (
+            f"{item.white}: unexpected error (a bug in corticonf, please report it): "
+            f"{type(exc).__name__}: {exc}"
+        )
         return result
     result["ok"] = True
     return result

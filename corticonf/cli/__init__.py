@@ -2,18 +2,25 @@
 
 Each stage lives in its own module under ``corticonf.cli`` exposing ``add_parser(subparsers)``
 (which returns the parser and sets ``func``) and keeps heavy imports inside the function it runs,
-so ``corticonf --help`` stays instant. User errors (:class:`SurfaceInputError`, ``ValueError``
-from argument checks) become one line on stderr and exit status 2, never a traceback.
+so ``corticonf --help`` stays instant.
+
+Exit status (the rule is in :mod:`corticonf.errors`): 0 on success; 2 for the user's input, an
+:class:`~corticonf.errors.InputError` (or an ``OSError`` on a path given on the command line),
+with one line ``corticonf <stage>: error: <file>: <problem>`` on stderr and no traceback; 1 for
+anything else, a bug in corticonf, with the full traceback on stderr (the Snakemake rules write
+it to the rule's log) and a line asking to report it. A plain ``ValueError`` from the library is
+a bug here too: the stages check the user's values before they call it.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from corticonf import __version__
-from corticonf.errors import SurfaceInputError
+from corticonf.errors import InputError, MissingExtraError
 
 #: stage modules, in pipeline order; each adds one subcommand
 STAGES = [
@@ -32,6 +39,7 @@ STAGES = [
 ]
 
 EXIT_BAD_INPUT = 2
+EXIT_BUG = 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,17 +70,62 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         args.func(args)
-    except (SurfaceInputError, ValueError) as exc:
-        message = f"corticonf {args.command}: error: {exc}"
+    except Exception as exc:
+        message = _input_error(args, exc)
+        if message is not None:
+            print(message, file=sys.stderr)
+            _record(args, message)
+            return EXIT_BAD_INPUT
+        # a bug, not the user's input: the traceback goes to stderr (a rule's log), and the
+        # batch's failure record says whose it is
+        import traceback
+
+        traceback.print_exc()
+        message = (
+            f"corticonf {args.command}: {type(exc).__name__}: {exc} "
+            "(this is a bug in corticonf, please report it with the traceback above)"
+        )
         print(message, file=sys.stderr)
         _record(args, message)
-        return EXIT_BAD_INPUT
-    except BaseException as exc:
-        # a bug, not a user error: keep the traceback, but let the batch report it too
+        return EXIT_BUG
+    except BaseException as exc:  # KeyboardInterrupt, SystemExit: not ours to classify
         _record(args, f"corticonf {args.command}: {type(exc).__name__}: {exc}")
         raise
     _record(args, None)
     return 0
+
+
+def _input_error(args: argparse.Namespace, exc: Exception) -> str | None:
+    """The one-line message if ``exc`` is the user's input error, else None (a bug)."""
+    if isinstance(exc, MissingExtraError):
+        return str(exc)
+    if isinstance(exc, InputError):
+        return f"corticonf {args.command}: error: {exc}"
+    if isinstance(exc, OSError) and exc.filename and _is_user_path(args, exc.filename):
+        problem = exc.strerror or type(exc).__name__
+        return f"corticonf {args.command}: error: {exc.filename}: {problem}"
+    return None
+
+
+def _is_user_path(args: argparse.Namespace, filename) -> bool:
+    """Whether ``filename`` is a path given on the command line, its folder, beside it (an
+    output's temporary file), or inside it (a folder argument)."""
+    try:
+        target = os.path.abspath(os.fspath(filename))
+    except TypeError:
+        return False
+    for value in vars(args).values():
+        for item in value if isinstance(value, (list, tuple)) else [value]:
+            if not isinstance(item, (str, os.PathLike)) or not os.fspath(item):
+                continue
+            given = os.path.abspath(os.fspath(item))
+            if target in (given, os.path.dirname(given)):
+                return True
+            if os.path.dirname(target) == os.path.dirname(given):
+                return True
+            if target.startswith(given.rstrip(os.sep) + os.sep):
+                return True
+    return False
 
 
 def _record(args: argparse.Namespace, message: str | None) -> None:

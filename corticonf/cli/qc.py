@@ -51,10 +51,13 @@ def add_parser(sub):
 
 
 def run_qc(args) -> None:
+    from corticonf.errors import InputError, require_extra
+
+    require_extra("qc", "matplotlib", command="corticonf qc")
     from corticonf.qc.subject import subject_report
 
     if args.size < 32:
-        raise ValueError(f"--size must be >= 32, got {args.size}")
+        raise InputError(f"--size must be >= 32, got {args.size}")
     print(
         subject_report(
             args.derivatives,

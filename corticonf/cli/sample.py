@@ -16,6 +16,9 @@ def add_parser(sub):
 
 
 def run(args) -> None:
+    from corticonf.errors import require_extra
+
+    require_extra("sample", "nilearn", command="corticonf sample")
     from corticonf.sample import write_sample
 
     print(write_sample(args.output))

@@ -6,6 +6,7 @@ import os
 import re
 
 from corticonf import __version__
+from corticonf.errors import InputError
 from corticonf.io.atomic import write_json
 
 _LABEL = re.compile(r"^[A-Za-z0-9]+$")
@@ -16,7 +17,8 @@ def bids_label(text: str) -> str:
     text = text[4:] if text.startswith("sub-") else text
     label = re.sub(r"[^A-Za-z0-9]", "", text)
     if not label:
-        raise ValueError(f"cannot make a BIDS label from {text!r}")
+        # a subject folder or --subject value: the user's input
+        raise InputError(f"cannot make a BIDS label from {text!r} (no letter or digit)")
     return label
 
 
