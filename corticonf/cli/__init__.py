@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         traceback.print_exc()
         message = (
             f"corticonf {args.command}: {type(exc).__name__}: {exc} "
-            "(this is a bug in corticonf, please report it with the traceback above)"
+            "(this is a bug in corticonf, please report it with its traceback)"
         )
         print(message, file=sys.stderr)
         _record(args, message)
