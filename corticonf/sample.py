@@ -16,10 +16,60 @@ SAMPLE_SUBJECT = "sub-sample"
 _SURFACES = {"white": "white_matter", "pial": "pial", "inflated": "inflated", "sphere": "sphere"}
 _MAPS = {"curv": "curvature", "sulc": "sulcal", "thickness": "thickness"}
 _HEMIS = {"lh": "left", "rh": "right"}
+#: nilearn's packaged GIFTI file behind each of our names (the files ``load_fsaverage`` reads)
+_FILES = {
+    "white": "white",
+    "pial": "pial",
+    "inflated": "infl",
+    "sphere": "sphere",
+    "curv": "curv",
+    "sulc": "sulc",
+    "thickness": "thick",
+}
+
+
+def _packaged_dir() -> Path | None:
+    """nilearn's fsaverage5 data folder, found without importing ``nilearn.datasets``.
+
+    Importing ``nilearn.datasets`` pulls in scikit-learn and takes 4-6 s on this project's
+    machines; the sample stage only needs seven small GIFTI files per hemisphere.
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("nilearn")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    folder = Path(next(iter(spec.submodule_search_locations))) / "datasets" / "data" / "fsaverage5"
+    wanted = [folder / f"{f}_{p}.gii.gz" for f in _FILES.values() for p in _HEMIS.values()]
+    return folder if all(p.is_file() for p in wanted) else None
 
 
 def fsaverage5() -> dict:
-    """Load fsaverage5 from nilearn: ``{"lh": {"white": (V, F), "curv": ..., ...}, "rh": ...}``."""
+    """Load fsaverage5 from nilearn: ``{"lh": {"white": (V, F), "curv": ..., ...}, "rh": ...}``.
+
+    Reads nilearn's packaged GIFTI files with nibabel (identical to what
+    ``nilearn.datasets.load_fsaverage`` returns, a test checks it); falls back to that API when
+    the files are not where this nilearn keeps them.
+    """
+    folder = _packaged_dir()
+    if folder is None:
+        return _fsaverage5_from_api()
+    import nibabel as nib
+
+    data = {h: {} for h in _HEMIS}
+    for h, part in _HEMIS.items():
+        for ours in _SURFACES:
+            img = nib.load(folder / f"{_FILES[ours]}_{part}.gii.gz")
+            V = np.asarray(img.agg_data("pointset"), float)
+            F = np.asarray(img.agg_data("triangle"), np.int64)
+            data[h][ours] = (V, F)
+        for ours in _MAPS:
+            img = nib.load(folder / f"{_FILES[ours]}_{part}.gii.gz")
+            data[h][ours] = np.asarray(img.agg_data(), dtype=np.float64).ravel()
+    return data
+
+
+def _fsaverage5_from_api() -> dict:
     from nilearn import datasets
 
     meshes = datasets.load_fsaverage("fsaverage5")

@@ -10,8 +10,6 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from corticonf.errors import SurfaceInputError
 
@@ -123,6 +121,10 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 
 def _count_components(n: int, edges: np.ndarray) -> int:
+    # scipy only here: converting a per-vertex map should not pay for importing scipy.sparse
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
     if len(edges) == 0:
         return 0
     A = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))

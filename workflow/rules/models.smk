@@ -20,6 +20,7 @@ rule untrusted:
         bench_path("untrusted")
     group:
         "subject"
+    priority: 1
     threads: 1
     resources:
         mem_mb=1000,
@@ -50,6 +51,7 @@ rule inpaint:
         bench_path("inpaint")
     group:
         "subject"
+    priority: 1
     threads: 1
     resources:
         mem_mb=3000,
@@ -80,6 +82,7 @@ rule denoise:
         bench_path("denoise")
     group:
         "subject"
+    priority: 1
     threads: 1
     resources:
         mem_mb=3000,
@@ -117,6 +120,7 @@ rule sulci:
         bench_path("sulci")
     group:
         "subject"
+    priority: 1
     threads: 1
     resources:
         mem_mb=3000,

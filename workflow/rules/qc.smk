@@ -27,6 +27,7 @@ rule qc:
         f"{OUT}/benchmarks/qc/sub-{{subject}}.tsv"
     conda:
         ENV
+    priority: 1
     threads: 2
     resources:
         mem_mb=3000,

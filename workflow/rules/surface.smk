@@ -20,6 +20,9 @@ rule clean:
         bench_path("clean")
     group:
         "subject"
+    # the per-hemisphere chain first: side jobs (reference maps, the dataset
+    # description) fill idle cores instead of delaying it
+    priority: 1
     threads: 1
     resources:
         mem_mb=2000,
@@ -51,6 +54,7 @@ rule curvature:
         bench_path("curvature")
     group:
         "subject"
+    priority: 1
     threads: 1
     resources:
         mem_mb=2000,
@@ -82,6 +86,7 @@ rule parametrize:
         bench_path("parametrize")
     group:
         "subject"
+    priority: 1
     threads: 2
     resources:
         mem_mb=4000,
