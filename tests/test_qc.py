@@ -20,15 +20,14 @@ from corticonf.cli import main
 from corticonf.io import save_map, save_mask
 from corticonf.qc import render
 from corticonf.qc.derivatives import (
-    angle_distortion,
-    dice,
+    corner_angle_errors,
     face_coordinates,
     file_name,
     load_hemi,
-    lookup,
 )
-from corticonf.qc.summary import robust_z, summary_report
+from corticonf.qc.summary import summary_report
 from corticonf.sample import fsaverage5
+from corticonf.stats import dice, robust_z
 
 HEMIS = {"L": "lh", "R": "rh"}
 
@@ -248,21 +247,25 @@ def test_render_views_shapes_and_coverage():
 # --- derivatives ----------------------------------------------------------------------------
 
 
-def test_lookup_and_dice():
-    assert lookup({"metrics": {"dice": 0.9}}, "dice_vs_sulc", "dice") == 0.9
-    assert lookup({"a": 1}, "b", default=3) == 3
+def test_dice():
     assert dice(np.array([1, 1, 0, 0]), np.array([1, 0, 1, 0])) == 0.5
+    assert np.isnan(dice(np.zeros(3), np.zeros(3)))
 
 
 def test_angle_distortion_zero_for_identity_map():
     import trimesh
 
+    from corticonf.conformal.metrics import corner_angle_distortion
+
     m = trimesh.creation.icosphere(3)
     V, F = np.asarray(m.vertices), np.asarray(m.faces)
-    err, flips = angle_distortion(V, F, {"sphere": V})
-    assert flips == 0 and err.max() < 1e-9
-    err, flips = angle_distortion(V, F[:, ::-1], {"sphere": V})
-    assert flips == len(F)
+    err, flipped = corner_angle_distortion(V, F, V)
+    assert not flipped.any() and err.max() < 1e-9
+    err, flipped = corner_angle_distortion(V, F[:, ::-1], V)
+    assert flipped.all()
+    # QC's histogram is the library's numbers on the stored parametrized faces
+    p = {"sphere": V, "uv": V[:, :2], "F": F, "face_uv": None}
+    np.testing.assert_array_equal(corner_angle_errors(V, p), err.ravel())
 
 
 def test_load_hemi_complete_and_missing(deriv):
@@ -270,9 +273,11 @@ def test_load_hemi_complete_and_missing(deriv):
     assert d.V.shape == (10242, 3) and d.missing == []
     m = d.metrics
     assert m["vertices"] == 10242 and m["genus"] == 0 and m["repairs"] >= 0
-    np.testing.assert_allclose(m["sulcal_fraction"], d.maps["mask"].mean())
-    assert 0 < m["dice_vs_sulc"] < 1
-    assert m["angle_distortion_mean_deg"] > 0 and m["flipped_faces"] >= 0
+    np.testing.assert_allclose(m["sulcal_fraction_vertices"], d.maps["mask"].mean())
+    assert 0 < m["dice_vs_reference_sulc"] < 1
+    assert m["angle_distortion_deg_mean"] > 0 and m["n_flipped_faces"] >= 0
+    # the histogram's per-corner errors summarise to the sidecar's mean
+    np.testing.assert_allclose(d.angle_errors.mean(), m["angle_distortion_deg_mean"], rtol=1e-9)
     d2 = load_hemi(deriv, "02", "L")
     assert file_name("02", "L", "param") in d2.missing
     assert d2.param is None and "mask" not in d2.maps
@@ -328,7 +333,7 @@ def test_subject_page(deriv, tmp_path):
     assert all(base64.b64decode(b)[:8] == b"\x89PNG\r\n\x1a\n" for b in _imgs(text))
     assert "Topology before / after" in text and "pymeshlab steps" in text
     assert "no repair needed" in text  # fsaverage5 is clean
-    assert "angle_distortion_mean_deg" in text
+    assert "angle_distortion_deg_mean" in text
 
 
 def test_subject_page_parallel_hemispheres_same_page(deriv, tmp_path):
@@ -346,7 +351,7 @@ def test_subject_page_parallel_hemispheres_same_page(deriv, tmp_path):
 def test_subject_page_escapes_and_missing(deriv, tmp_path):
     sc = deriv / "sub-02" / "anat" / file_name("02", "L", "clean_json")
     payload = json.loads(sc.read_text())
-    payload["parameters"]["note"] = "<script>alert(1)</script>"
+    payload["Sources"].append("<script>alert(1)</script>")  # a declared string field
     sc.write_text(json.dumps(payload))
     out = tmp_path / "sub-02.html"
     assert (
@@ -475,8 +480,8 @@ def test_masked_disk_parametrization_paths():
     inside = (chart[F] >= 0).all(axis=1)
     np.testing.assert_array_equal(fc, np.where(inside, 0, -1))
     assert np.isfinite(fuv[inside]).all() and np.isnan(fuv[~inside]).all()
-    err, flips = angle_distortion(V, Fp, p)
-    assert np.isfinite(err).all() and err.size == 3 * len(Fp) and flips == 0
+    err = corner_angle_errors(V, p)
+    assert np.isfinite(err).all() and err.size == 3 * len(Fp)
     from corticonf.qc import figures
 
     png = figures.param_domain_figure(uv, chart, Fp, [("z", V[:, 2], {})])

@@ -3,36 +3,37 @@
 File names are those of ``docs/CONTRACTS.md`` under ``<derivatives>/sub-<S>/anat/``. Each file
 that is absent is recorded as ``missing: <file>`` (a warning on the page); nothing is invented.
 
-Sidecar keys read (the first that exists wins; nested dicts such as ``metrics`` are searched):
+QC computes no number of its own: every sidecar is read through :func:`corticonf.sidecars.read`
+against its stage's declaration (``docs/SIDECARS.md``; an unreadable or invalid sidecar is a
+warning), and the parametrization through :meth:`corticonf.conformal.Parametrization.load`.
+The key metrics (:attr:`HemiData.metrics`, the study summary's columns) and where each comes
+from:
 
-* cleaning ``..._desc-clean_white.json``: ``changes`` (or ``repairs``: ``{repair: count}``),
-  ``topology_before``, ``topology_after`` (:func:`corticonf.surface.topology` dicts), ``steps``.
-* mean curvature ``..._desc-mean_curv.json``: ``metrics.pearson_r`` (vs FreeSurfer ``curv``).
-* parametrization ``..._desc-conformal_param.json``: ``metrics`` with
-  ``angle_distortion_deg_mean``, ``angle_distortion_deg_sd``, ``n_flipped_faces`` (these win
-  over the recomputed values), ``lambda_min``, ``lambda_max``.
-  The ``.npz`` (:class:`corticonf.conformal.param.Parametrization`) holds per cleaned vertex
-  ``uv`` (n, 2), ``chart`` (n,; -1 outside a mask), optionally ``sphere`` (n, 3),
-  ``vertex_lambda`` (n,), the parametrized faces ``F`` and per-corner ``face_uv``.
-* models (``..._desc-sulci_mask.json``, ``..._desc-rof_curv.json``,
-  ``..._desc-inpainted_curv.json``): ``energy`` (a list, or ``{name: list}``), ``metrics.dice``
-  / ``dice_vs_sulc``.
-* every sidecar: ``Sources``, ``parameters``, ``GeneratedBy``, ``command`` / ``CommandLine``.
+* ``vertices``, ``genus``: :func:`corticonf.surface.topology` of the cleaned surface file;
+  ``repairs``: the total of the clean sidecar's ``changes``.
+* ``curv_pearson_r``: the curvature sidecar's ``metrics.pearson_r_freesurfer_scale`` when the
+  stage smoothed in mm (``parameters.sigma_mm`` not empty: the intensity is meant to differ from
+  FreeSurfer's curv, the check compares the curvature at FreeSurfer's scale), else
+  ``metrics.pearson_r``.
+* ``angle_distortion_deg_mean``, ``angle_distortion_deg_sd``, ``n_flipped_faces``,
+  ``vertex_lambda_min``, ``vertex_lambda_max``: the parametrize sidecar's ``metrics``
+  (:func:`corticonf.conformal.metrics.distortion`).
+* ``sulcal_fraction_vertices``, ``dice_vs_reference_sulc``: the sulci sidecar's ``metrics``.
 
-Derived numbers are recomputed from the data files where that is cheap and exact (vertex count,
-genus, sulcal fraction, Dice of the mask against FreeSurfer ``sulc > 0``, λ range, angle
-distortion and flips of the map), so the page does not depend on a stage's choice of keys.
+The angle-distortion histogram shows :func:`corticonf.conformal.metrics.corner_angle_distortion`
+of the stored map, the per-corner numbers the sidecar's mean and SD summarise.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from corticonf import sidecars
 
 #: QC targets (issues 2, 3 and 5): below/above them the page warns
 DICE_TARGET = 0.85
@@ -57,6 +58,17 @@ FILES: dict[str, tuple[str, str, str, bool]] = {
     "mask": ("sulci", "mask", ".label.gii", False),
     "mask_json": ("sulci", "mask", ".json", False),
     "levelset": ("sulci", "levelset", ".shape.gii", False),
+}
+
+
+#: sidecar key of :data:`FILES` -> the stage that writes it (its declaration in corticonf.sidecars)
+SIDECAR_STAGES: dict[str, str] = {
+    "clean_json": "clean",
+    "curv_json": "curvature",
+    "param_json": "parametrize",
+    "inpainted_json": "inpaint",
+    "rof_json": "denoise",
+    "mask_json": "sulci",
 }
 
 
@@ -90,75 +102,11 @@ def find_hemis(derivatives: str | os.PathLike, subject: str) -> list[str]:
     return [h for h in ("L", "R") if any(anat.glob(f"sub-{label}_hemi-{h}_*"))]
 
 
-def lookup(d, *names, default=None):
-    """First value among ``names`` in dict ``d`` or any dict nested in it (depth first)."""
-    if not isinstance(d, dict):
-        return default
-    for n in names:
-        if n in d:
-            return d[n]
-    for v in d.values():
-        if isinstance(v, dict):
-            found = lookup(v, *names, default=None)
-            if found is not None:
-                return found
-    return default
-
-
-def energy_curves(sidecar: dict | None, model: str) -> dict[str, np.ndarray]:
-    """``{name: energy history}`` from a model sidecar's ``energy`` entry (list or dict)."""
-    if not sidecar:
+def energy_curves(sidecar: sidecars.Record | None, model: str) -> dict[str, np.ndarray]:
+    """``{model: energy history}`` from a model sidecar's ``energy`` (empty when there is none)."""
+    if sidecar is None or not sidecar.energy:
         return {}
-    e = sidecar.get("energy", lookup(sidecar, "energy", "energy_history"))
-    out: dict[str, np.ndarray] = {}
-    if isinstance(e, list) and e and all(isinstance(x, int | float) for x in e):
-        out[model] = np.asarray(e, float)
-    elif isinstance(e, dict):
-        for k, v in e.items():
-            if isinstance(v, list) and v and all(isinstance(x, int | float) for x in v):
-                out[f"{model}: {k}"] = np.asarray(v, float)
-    return out
-
-
-def dice(a: np.ndarray, b: np.ndarray) -> float:
-    """Dice coefficient 2|A∩B| / (|A| + |B|) of two boolean masks."""
-    a, b = np.asarray(a, bool), np.asarray(b, bool)
-    s = a.sum() + b.sum()
-    return float(2 * np.logical_and(a, b).sum() / s) if s else 1.0
-
-
-def angle_distortion(V: np.ndarray, F: np.ndarray, param: dict) -> tuple[np.ndarray, int]:
-    """Per-corner |map angle - surface angle| in degrees, and the number of flipped faces.
-
-    Uses the map to the sphere when the parametrization has one (the spherical conformal
-    map), else the chart coordinates of faces whose corners share a chart.
-    """
-    from corticonf.meshops import corner_angles
-
-    F = np.asarray(F, np.int64)
-    if param.get("sphere") is not None and np.shape(param["sphere"]) == V.shape:
-        S = np.asarray(param["sphere"], float)
-        err = np.abs(corner_angles(S, F) - corner_angles(V, F))
-        P = S[F]
-        # a face is flipped on the sphere when its normal points inwards
-        flips = int(
-            (
-                np.einsum(
-                    "ij,ij->i", np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), P.mean(axis=1)
-                )
-                < 0
-            ).sum()
-        )
-        return np.degrees(err).ravel(), flips
-    uv, chart = param["uv"], param["chart"]
-    same = (chart[F] == chart[F[:, :1]]).all(axis=1) & (chart[F[:, 0]] >= 0)
-    Fs = F[same]
-    err = np.abs(corner_angles(uv, Fs) - corner_angles(V, Fs))
-    P = uv[Fs]
-    signed = (P[:, 1, 0] - P[:, 0, 0]) * (P[:, 2, 1] - P[:, 0, 1]) - (P[:, 2, 0] - P[:, 0, 0]) * (
-        P[:, 1, 1] - P[:, 0, 1]
-    )
-    return np.degrees(err).ravel(), int((signed < 0).sum())
+    return {model: np.asarray(sidecar.energy, dtype=float)}
 
 
 @dataclass
@@ -170,7 +118,7 @@ class HemiData:
     anat: Path
     paths: dict[str, Path] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
-    sidecars: dict[str, dict] = field(default_factory=dict)
+    sidecars: dict[str, sidecars.Record] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     V: np.ndarray | None = None
     F: np.ndarray | None = None
@@ -180,24 +128,11 @@ class HemiData:
     angle_errors: np.ndarray | None = None
 
 
-def _load_json(path: Path, data: HemiData, key: str) -> None:
+def _load_sidecar(path: Path, data: HemiData, key: str) -> None:
     try:
-        payload = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        data.warnings.append(f"unreadable JSON {path.name}: {exc}")
-        return
-    if not isinstance(payload, dict):
-        data.warnings.append(f"{path.name}: expected a JSON object")
-        return
-    data.sidecars[key] = payload
-
-
-def _stereo(S: np.ndarray, chart: np.ndarray) -> np.ndarray:
-    # the convention of corticonf.grid / conformal.sphere: chart 0 north z = (X + iY) / (1 + Z),
-    # chart 1 south w = (X - iY) / (1 - Z)
-    north = S[:, :2] / np.maximum(1.0 + S[:, 2:3], 1e-300)
-    south = np.column_stack([S[:, 0], -S[:, 1]]) / np.maximum(1.0 - S[:, 2:3], 1e-300)
-    return np.where((chart == 0)[:, None], north, south)
+        data.sidecars[key] = sidecars.read(path, SIDECAR_STAGES[key])
+    except sidecars.SidecarReadError as exc:
+        data.warnings.append(str(exc))
 
 
 def face_coordinates(F: np.ndarray, param: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -215,8 +150,10 @@ def face_coordinates(F: np.ndarray, param: dict) -> tuple[np.ndarray, np.ndarray
     face_chart = np.full(m, -1, np.int64)
     S = param.get("sphere")
     if S is not None:
-        fc = (S[F, 2].mean(axis=1) < 0).astype(np.int64)
-        face_uv[:] = _stereo(S[F.ravel()], np.repeat(fc, 3)).reshape(m, 3, 2)
+        from corticonf.conformal.sphere import sphere_face_charts
+
+        fc, z = sphere_face_charts(S, F)
+        face_uv[:] = np.stack([z.real, z.imag], axis=-1)
         face_chart[:] = fc
     else:
         uv, chart = param["uv"], param["chart"]
@@ -248,40 +185,43 @@ def _face_key(F: np.ndarray, n: int) -> np.ndarray:
 
 
 def _load_param(path: Path, n: int, data: HemiData) -> dict | None:
+    """The stored parametrization (:class:`corticonf.conformal.Parametrization`) as the arrays
+    the figures use, or None (with a warning) when it does not fit the cleaned surface."""
+    from corticonf.conformal import Parametrization
+    from corticonf.errors import InputError
+
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: np.asarray(z[k]) for k in z.files}
-    except Exception as exc:  # any unreadable npz is a QC finding, not a crash
-        data.warnings.append(f"unreadable parametrization {path.name}: {exc}")
+        p = Parametrization.load(path)
+    except InputError as exc:
+        data.warnings.append(f"unreadable parametrization: {exc}")
         return None
-
-    def pick(*names):
-        for k in names:
-            if k in arrays:
-                return arrays[k]
-        return None
-
-    uv = pick("uv", "UV")
-    chart = pick("chart", "charts", "vertex_chart")
-    if uv is None or uv.shape != (n, 2):
+    if p.n_vertices != n:
         data.warnings.append(
-            f"{path.name}: no per-vertex 'uv' of shape ({n}, 2) "
-            f"(found {None if uv is None else uv.shape})"
+            f"{path.name}: parametrization of {p.n_vertices} vertices, the cleaned surface has {n}"
         )
         return None
-    chart = np.zeros(n, np.int64) if chart is None else chart.astype(np.int64).ravel()
-    lam = pick("vertex_lambda", "lambda_vertex", "lambda")
-    sphere = pick("sphere")
-    Fp = pick("F")
-    fuv = pick("face_uv")
     return {
-        "uv": uv.astype(float),
-        "chart": chart,
-        "vertex_lambda": None if lam is None or lam.shape != (n,) else lam.astype(float),
-        "sphere": None if sphere is None or sphere.shape != (n, 3) else sphere.astype(float),
-        "F": None if Fp is None or Fp.ndim != 2 else Fp.astype(np.int64),
-        "face_uv": None if fuv is None or fuv.ndim != 3 else fuv.astype(float),
+        "method": p.method,
+        "uv": np.asarray(p.uv, dtype=float),
+        "chart": np.asarray(p.chart, dtype=np.int64),
+        "vertex_lambda": np.asarray(p.vertex_lambda, dtype=float),
+        "sphere": None if p.sphere is None else np.asarray(p.sphere, dtype=float),
+        "F": np.asarray(p.F, dtype=np.int64),
+        "face_uv": None if p.face_uv is None else np.asarray(p.face_uv, dtype=float),
     }
+
+
+def corner_angle_errors(V: np.ndarray, param: dict) -> np.ndarray:
+    """Per-corner angle distortion (degrees, flat) of a loaded parametrization: the library's
+    :func:`corticonf.conformal.metrics.corner_angle_distortion` on the parametrized faces."""
+    from corticonf.conformal.metrics import corner_angle_distortion
+
+    face_uv = param.get("face_uv")
+    mapped = None if face_uv is not None else param.get("sphere")
+    if mapped is None and face_uv is None:
+        mapped = param["uv"]
+    err, _ = corner_angle_distortion(V, param["F"], mapped, face_uv=face_uv)
+    return err.ravel()
 
 
 def load_hemi(derivatives: str | os.PathLike, subject: str, hemi: str) -> HemiData:
@@ -302,14 +242,12 @@ def load_hemi(derivatives: str | os.PathLike, subject: str, hemi: str) -> HemiDa
             data.paths[key] = p
         else:
             data.missing.append(p.name + (" (optional reference)" if optional else ""))
-    for key in [k for k in data.paths if k.endswith("_json")]:
-        _load_json(data.paths[key], data, key)
+    for key in [k for k in data.paths if k in SIDECAR_STAGES]:
+        _load_sidecar(data.paths[key], data, key)
 
     m = data.metrics
-    clean = data.sidecars.get("clean_json", {})
-    repairs = clean.get("changes", clean.get("repairs"))
-    if isinstance(repairs, dict):
-        m["repairs"] = int(sum(v for v in repairs.values() if isinstance(v, int | float)))
+    if "clean_json" in data.sidecars:
+        m["repairs"] = int(sum(data.sidecars["clean_json"].changes.values()))
 
     if "surface" in data.paths:
         try:
@@ -378,70 +316,53 @@ def load_hemi(derivatives: str | os.PathLike, subject: str, hemi: str) -> HemiDa
 
 
 def _metrics(data: HemiData) -> None:
+    """The key metrics from the sidecars (see the module docstring) and their warnings."""
     m = data.metrics
-    maps = data.maps
-    if "mask" in maps:
-        m["sulcal_fraction"] = float(np.mean(maps["mask"]))
-        if "fs_sulc" in maps:
-            m["dice_vs_sulc"] = dice(maps["mask"], maps["fs_sulc"] > 0)
-    if "dice_vs_sulc" not in m:
-        d = lookup(data.sidecars.get("mask_json", {}), "dice_vs_sulc", "dice")
-        if isinstance(d, int | float):
-            m["dice_vs_sulc"] = float(d)
-    if "dice_vs_sulc" in m and m["dice_vs_sulc"] < DICE_TARGET:
-        data.warnings.append(
-            f"Dice of the sulci mask vs FreeSurfer sulc > 0 is {m['dice_vs_sulc']:.3f} "
-            f"(target >= {DICE_TARGET})"
-        )
-    # the curvature check: at FreeSurfer's scale when the stage smoothed in mm
-    r = lookup(data.sidecars.get("curv_json", {}), "pearson_r_freesurfer_scale", "pearson_r")
-    if isinstance(r, int | float):
-        m["curv_pearson_r"] = float(r)
-        if r < CURV_R_TARGET:
+    sc = data.sidecars
+    if "mask_json" in sc:
+        sm = sc["mask_json"].metrics
+        m["sulcal_fraction_vertices"] = sm.sulcal_fraction_vertices
+        d = sm.dice_vs_reference_sulc
+        if d is not None:
+            m["dice_vs_reference_sulc"] = d
+            if d < DICE_TARGET:
+                data.warnings.append(
+                    f"Dice of the sulci mask vs FreeSurfer sulc > 0 is {d:.3f} "
+                    f"(target >= {DICE_TARGET})"
+                )
+    if "curv_json" in sc:
+        cj = sc["curv_json"]
+        mm_smoothed = bool(cj.parameters.sigma_mm)
+        r = cj.metrics.pearson_r_freesurfer_scale if mm_smoothed else cj.metrics.pearson_r
+        if r is not None:
+            m["curv_pearson_r"] = r
+            if r < CURV_R_TARGET:
+                data.warnings.append(
+                    f"mean curvature vs FreeSurfer curv: Pearson r = {r:.3f} "
+                    f"(target >= {CURV_R_TARGET})"
+                )
+    if "param_json" in sc:
+        pm = sc["param_json"].metrics
+        for key in (
+            "angle_distortion_deg_mean",
+            "angle_distortion_deg_sd",
+            "n_flipped_faces",
+            "vertex_lambda_min",
+            "vertex_lambda_max",
+        ):
+            if pm[key] is not None:
+                m[key] = pm[key]
+        if pm.n_flipped_faces > 0:
             data.warnings.append(
-                f"mean curvature vs FreeSurfer curv: Pearson r = {r:.3f} "
-                f"(target >= {CURV_R_TARGET})"
+                f"conformal map has {pm.n_flipped_faces} flipped faces (expected 0)"
             )
-    pj = data.sidecars.get("param_json", {})
-    p = data.param
-    if p is not None and p["vertex_lambda"] is not None:
-        lam = p["vertex_lambda"]
-        m["lambda_min"], m["lambda_max"] = float(lam.min()), float(lam.max())
-    else:
-        lo = lookup(pj, "lambda_min")
-        hi = lookup(pj, "lambda_max")
-        rng = lookup(pj, "lambda_range")
-        if isinstance(rng, list) and len(rng) == 2:
-            lo, hi = rng
-        if isinstance(lo, int | float) and isinstance(hi, int | float):
-            m["lambda_min"], m["lambda_max"] = float(lo), float(hi)
-    flips = None
-    if p is not None and data.V is not None:
-        Fp = p["F"] if p.get("F") is not None else data.F
-        err, flips = angle_distortion(data.V, Fp, p)
-        data.angle_errors = err
-        if err.size:
-            m["angle_distortion_mean_deg"] = float(err.mean())
-            m["angle_distortion_sd_deg"] = float(err.std())
-    # the stage's own numbers win over the recomputation when its sidecar has them
-    a = lookup(pj, "angle_distortion_deg_mean", "angle_distortion_mean_deg")
-    if isinstance(a, int | float):
-        m["angle_distortion_mean_deg"] = float(a)
-    a = lookup(pj, "angle_distortion_deg_sd", "angle_distortion_sd_deg")
-    if isinstance(a, int | float):
-        m["angle_distortion_sd_deg"] = float(a)
-    f_json = lookup(pj, "n_flipped_faces", "flipped_faces", "n_flipped")
-    if isinstance(f_json, int | float):
-        flips = int(f_json)
-    if flips is not None:
-        m["flipped_faces"] = int(flips)
-        if flips > 0:
-            data.warnings.append(f"conformal map has {flips} flipped faces (expected 0)")
-    a = m.get("angle_distortion_mean_deg")
-    if a is not None and a > ANGLE_TARGET_DEG:
-        data.warnings.append(
-            f"mean angle distortion {a:.2f} deg exceeds the target {ANGLE_TARGET_DEG} deg"
-        )
+        a = pm.angle_distortion_deg_mean
+        if a > ANGLE_TARGET_DEG:
+            data.warnings.append(
+                f"mean angle distortion {a:.2f} deg exceeds the target {ANGLE_TARGET_DEG} deg"
+            )
+    if data.param is not None and data.V is not None:
+        data.angle_errors = corner_angle_errors(data.V, data.param)
     g = m.get("genus")
     if g is not None and g != 0:
         data.warnings.append(f"genus of the cleaned surface is {g} (a cortex is genus 0)")

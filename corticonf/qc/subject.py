@@ -5,7 +5,7 @@ before/after); mean curvature in four views beside FreeSurfer ``sulc``/``curv`` 
 the sulci mask over the surface; ROF-cleaned and CDD-inpainted curvature; the conformal grid as a
 checkerboard on the surface (conformal: squares stay square); parameter-domain images of λ (log
 scale), intensity and segmentation per chart; the angle-distortion histogram; the energy curves
-of Chan-Vese, ROF and CDD; every sidecar's parameters, sources and command line; versions.
+of Chan-Vese, ROF and CDD; every sidecar's parameters, sources and generator; versions.
 A derivative that does not exist is reported as ``missing: <file>``; nothing is drawn for it.
 """
 
@@ -129,7 +129,7 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
             )
         )
     if "rof" in maps:
-        rof_metrics = (data.sidecars.get("rof_json") or {}).get("metrics") or {}
+        rof = data.sidecars.get("rof_json")
         scalar(
             "rof",
             "ROF-cleaned curvature",
@@ -138,7 +138,7 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
             "H (1/mm)",
             "ROF weight 0 (the default): the map passed through unchanged (on the mm-smoothed "
             "curvature every weight tried lowered the sulci's agreement with sulc)."
-            if rof_metrics.get("pass_through")
+            if rof is not None and rof.metrics.pass_through
             else "Mean curvature after ROF total-variation denoising on the charts (eq. 21-24).",
         )
     if "inpainted" in maps:
@@ -190,7 +190,7 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
                 )
             )
         if fields:
-            Fp = p["F"] if p.get("F") is not None else F
+            Fp = p["F"]
             png = figures.param_domain_figure(p["uv"], p["chart"], Fp, fields)
             figs.append(
                 Figure(
@@ -241,50 +241,42 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
 
 def _cleaning_html(data: HemiData) -> str:
     clean = data.sidecars.get("clean_json")
-    if not clean:
+    if clean is None:
         return '<p class="missing">missing: cleaning report</p>'
     blocks = []
-    repairs = clean.get("changes", clean.get("repairs"))
-    if isinstance(repairs, dict):
-        done = [(k, v) for k, v in sorted(repairs.items()) if v]
-        head = "<h4>Repairs</h4>"
-        if done:
-            head += table_rows(done, ["repair", "count"])
-        else:
-            head += f'<p class="ok">no repair needed ({len(repairs)} checks, all 0)</p>'
-        if clean.get("unchanged") is True:
-            head += '<p class="ok">output identical to input (same vertices, same order)</p>'
-        blocks.append(f"<div>{head}</div>")
-    before, after = clean.get("topology_before"), clean.get("topology_after")
-    if isinstance(before, dict) and isinstance(after, dict):
-        keys = list(dict.fromkeys([*before, *after]))
-        rows = [(k, before.get(k), after.get(k)) for k in keys]
-        blocks.append(
-            "<div><h4>Topology before / after</h4>"
-            + _page.table(rows, ["quantity", "before", "after"], num_cols=(1, 2))
-            + "</div>"
-        )
+    repairs = clean.changes
+    done = [(k, v) for k, v in sorted(repairs.items()) if v]
+    head = "<h4>Repairs</h4>"
+    if done:
+        head += table_rows(done, ["repair", "count"])
+    else:
+        head += f'<p class="ok">no repair needed ({len(repairs)} checks, all 0)</p>'
+    if clean.metrics.unchanged:
+        head += '<p class="ok">output identical to input (same vertices, same order)</p>'
+    blocks.append(f"<div>{head}</div>")
+    # topology_before / _after: corticonf.surface.topology() dicts, shown whole
+    before, after = clean.topology_before, clean.topology_after
+    keys = list(dict.fromkeys([*before, *after]))
+    rows = [(k, before.get(k), after.get(k)) for k in keys]
+    blocks.append(
+        "<div><h4>Topology before / after</h4>"
+        + _page.table(rows, ["quantity", "before", "after"], num_cols=(1, 2))
+        + "</div>"
+    )
     out = ['<div class="row">' + "".join(blocks) + "</div>"]
-    steps = clean.get("steps")
-    if isinstance(steps, list) and steps and all(isinstance(x, dict) for x in steps):
+    if clean.steps:
         rows = [
             (
-                st.get("filter", ""),
-                ", ".join(f"{k}={v}" for k, v in (st.get("parameters") or {}).items()),
-                f"{st.get('vertices_before', '')} -> {st.get('vertices_after', '')}",
-                f"{st.get('faces_before', '')} -> {st.get('faces_after', '')}",
+                st.filter,
+                ", ".join(f"{k}={v}" for k, v in st.parameters.items()),
+                f"{st.vertices_before} -> {st.vertices_after}",
+                f"{st.faces_before} -> {st.faces_after}",
             )
-            for st in steps
+            for st in clean.steps
         ]
         out.append(f"<details><summary>pymeshlab steps ({len(rows)})</summary>")
         out.append(_page.table(rows, ["filter", "parameters", "vertices", "faces"]))
         out.append("</details>")
-    elif isinstance(steps, list) and steps:
-        out.append(
-            "<details><summary>steps</summary><pre>"
-            + _page.esc("\n".join(map(str, steps)))
-            + "</pre></details>"
-        )
     return "".join(out)
 
 
@@ -297,20 +289,18 @@ def _provenance_html(data: HemiData) -> str:
     for key, sc in data.sidecars.items():
         name = data.paths[key].name
         out.append(f"<h3>{_page.esc(name)}</h3>")
-        params = sc.get("parameters")
-        if isinstance(params, dict) and params:
-            out.append(_page.table(_page.flatten(params), ["parameter", "value"]))
-        for label in ("command", "CommandLine", "command_line"):
-            if label in sc:
-                cmd = sc[label]
-                cmd = shlex.join(map(str, cmd)) if isinstance(cmd, list) else str(cmd)
-                out.append("<p>command:</p><pre>" + _page.esc(cmd) + "</pre>")
-        src = sc.get("Sources")
-        if src:
-            out.append("<p>sources:</p><pre>" + _page.esc("\n".join(map(str, src))) + "</pre>")
-        gen = sc.get("GeneratedBy")
-        if gen:
-            out.append(_page.table(_page.flatten({"GeneratedBy": gen}), ["generated by", ""]))
+        if "parameters" in sc and sc.parameters:
+            out.append(_page.table(_page.flatten(sc.parameters.to_dict()), ["parameter", "value"]))
+        if "Sources" in sc and sc.Sources:
+            out.append(
+                "<p>sources:</p><pre>" + _page.esc("\n".join(map(str, sc.Sources))) + "</pre>"
+            )
+        if "GeneratedBy" in sc:
+            out.append(
+                _page.table(
+                    _page.flatten({"GeneratedBy": sc.GeneratedBy.to_dict()}), ["generated by", ""]
+                )
+            )
     return "".join(out) or '<p class="missing">no sidecar JSON found</p>'
 
 
@@ -355,7 +345,7 @@ def hemi_section(data: HemiData, figs: list[Figure]) -> str:
     ):
         if key not in drawn:
             out.append(f'<p class="missing">not drawn: {_page.esc(what)} (input missing)</p>')
-    out.append(f'<h3 id="provenance-{h}">Parameters, sources and commands</h3>')
+    out.append(f'<h3 id="provenance-{h}">Parameters and sources</h3>')
     out.append(_provenance_html(data))
     out.append("</section>")
     return "".join(out)

@@ -1,16 +1,19 @@
 """Study summary page: one row per subject and hemisphere, sortable, outliers flagged.
 
-Columns: vertices, repairs, genus, mean angle distortion, flipped faces, λ range, sulcal
-fraction, Dice vs FreeSurfer ``sulc > 0``, curvature correlation with FreeSurfer ``curv``, run time.
-Each number comes from :func:`corticonf.qc.derivatives.load_hemi` (recomputed from the data files
-where possible). Clicking a column header sorts by it (a few lines of inline JavaScript, no
-CDN). Each row links to the subject page ``sub-<S>.html#hemi-<H>``.
+Columns: vertices, repairs, genus, mean angle distortion, flipped faces, λ range (per vertex),
+sulcal fraction (of vertices), Dice vs FreeSurfer ``sulc > 0``, curvature correlation with
+FreeSurfer ``curv``, run time. Each number is a key metric of
+:func:`corticonf.qc.derivatives.load_hemi`, which reads it from the stage's sidecar (the
+derivatives module docstring says which field); the summary computes none itself.
+Clicking a column header sorts by it (a few lines of inline JavaScript, no CDN). Each row
+links to the subject page ``sub-<S>.html#hemi-<H>``.
 
 Outliers
-    A value is flagged when its robust z-score |z| = 0.6745 |x - median| / MAD exceeds 3.5
-    (Iglewicz & Hoaglin 1993), per column over all rows with a value; when the MAD is 0 the
-    mean absolute deviation times 1.2533 stands in (and z = 0 when that is 0 too). λ range is
-    scored on log10(λ_max / λ_min). Columns with fewer than 3 values are not scored.
+    A value is flagged when its robust z-score (:func:`corticonf.stats.robust_z`:
+    |z| = 0.6745 |x - median| / MAD, Iglewicz & Hoaglin 1993) exceeds 3.5, per column over all
+    rows with a value; when the MAD is 0 the mean absolute deviation times 1.2533 stands in (and
+    z = 0 when that is 0 too). λ range is scored on log10(λ_max / λ_min). Columns with fewer
+    than 3 values are not scored.
 
 Run time
     The sum over the Snakemake ``benchmark:`` TSV files under ``<derivatives>/benchmarks/``
@@ -37,6 +40,7 @@ import numpy as np
 
 from corticonf.qc import _page
 from corticonf.qc.derivatives import find_hemis, find_subjects, load_hemi
+from corticonf.stats import robust_z
 
 Z_THRESHOLD = 3.5
 
@@ -45,43 +49,14 @@ COLUMNS = [
     ("vertices", "vertices", 6, True),
     ("repairs", "repairs", 4, True),
     ("genus", "genus", 3, False),
-    ("angle_distortion_mean_deg", "angle distortion (deg, mean)", 3, True),
-    ("flipped_faces", "flipped faces", 4, False),
+    ("angle_distortion_deg_mean", "angle distortion (deg, mean)", 3, True),
+    ("n_flipped_faces", "flipped faces", 4, False),
     ("lambda_range", "λ range (min – max)", 3, True),
-    ("sulcal_fraction", "sulcal fraction", 3, True),
-    ("dice_vs_sulc", "Dice vs sulc", 3, True),
+    ("sulcal_fraction_vertices", "sulcal fraction", 3, True),
+    ("dice_vs_reference_sulc", "Dice vs sulc", 3, True),
     ("curv_pearson_r", "r(curv, FS curv)", 3, True),
     ("run_time_s", "run time (s)", 4, True),
 ]
-
-
-def robust_z(x: np.ndarray) -> np.ndarray:
-    """Robust z-score 0.6745 (x - median) / MAD (Iglewicz & Hoaglin); NaN stays NaN.
-
-    Parameters
-    ----------
-    x : (n,) float
-
-    Returns
-    -------
-    (n,) float
-    """
-    x = np.asarray(x, dtype=np.float64)
-    if x.ndim != 1:
-        raise ValueError(f"x must be 1-D, got shape {x.shape}")
-    z = np.full(x.shape, np.nan)
-    ok = np.isfinite(x)
-    if not ok.any():
-        return z
-    v = x[ok]
-    med = np.median(v)
-    mad = np.median(np.abs(v - med))
-    if mad > 0:
-        z[ok] = 0.6745 * (v - med) / mad
-    else:
-        mean_ad = np.mean(np.abs(v - med))
-        z[ok] = (v - med) / (1.2533 * mean_ad) if mean_ad > 0 else 0.0
-    return z
 
 
 def _bench_seconds(derivatives: Path) -> dict[tuple[str, str], float]:
@@ -189,7 +164,7 @@ document.querySelectorAll('th.sortable').forEach(function(th){
 
 def _score_value(row: dict, key: str) -> float:
     if key == "lambda_range":
-        lo, hi = row.get("lambda_min"), row.get("lambda_max")
+        lo, hi = row.get("vertex_lambda_min"), row.get("vertex_lambda_max")
         if lo and hi and lo > 0 and hi > 0:
             return float(np.log10(hi / lo))
         return np.nan
@@ -249,7 +224,7 @@ def summary_report(
         for key, _, digits, _ in COLUMNS:
             sv = _score_value(r, key)
             if key == "lambda_range":
-                lo, hi = r.get("lambda_min"), r.get("lambda_max")
+                lo, hi = r.get("vertex_lambda_min"), r.get("vertex_lambda_max")
                 text = "" if lo is None else f"{lo:.3g} – {hi:.3g}"
             else:
                 text = _page.fmt(r.get(key), digits)
