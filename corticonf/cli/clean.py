@@ -42,8 +42,15 @@ def run(args) -> None:
 
     from corticonf import sidecars
     from corticonf.clean import clean_surface
+    from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_surface, save_surface
 
+    if args.max_hole_edges < 0:
+        raise InputError(f"--max-hole-edges must be >= 0, got {args.max_hole_edges}")
+    if not 0 <= args.min_component_fraction <= 1:
+        raise InputError(
+            f"--min-component-fraction must lie in [0, 1], got {args.min_component_fraction}"
+        )
     surface = load_surface(args.surface)
     start = time.perf_counter()
     result = clean_surface(

@@ -47,6 +47,8 @@ def run(args) -> None:
         raise InputError(f"--weight must be >= 0, got {args.weight}")
     if args.max_num_iter < 0:
         raise InputError(f"--max-num-iter must be >= 0, got {args.max_num_iter}")
+    if not (np.isfinite(args.eps) and args.eps >= 0):
+        raise InputError(f"--eps must be >= 0, got {args.eps}")
     surface, vmap, param, values = load_model_inputs(args)
     start = time.perf_counter()
     pass_through = args.weight == 0

@@ -62,6 +62,12 @@ def run(args) -> None:
         raise InputError(f"--cell-fraction must be > 0, got {args.cell_fraction}")
     if args.kappa_scale is not None and not args.kappa_scale >= 0:
         raise InputError(f"--kappa-scale must be >= 0, got {args.kappa_scale}")
+    if not (np.isfinite(args.dt) and args.dt > 0):
+        raise InputError(f"--dt must be > 0, got {args.dt}")
+    if not (np.isfinite(args.tol) and args.tol >= 0):
+        raise InputError(f"--tol must be >= 0, got {args.tol}")
+    if not (np.isfinite(args.p) and args.p >= 0):
+        raise InputError(f"--p must be >= 0, got {args.p}")
     surface, vmap, param, values = load_model_inputs(args)
     region_in = load_mask(args.region, vmap.n_input)
     region = vmap.to_clean(region_in)

@@ -113,6 +113,13 @@ def run(args) -> None:
         raise InputError(f"--energy-window must be >= 1, got {args.energy_window}")
     if not (np.isfinite(args.cell_mm) and args.cell_mm >= 0):
         raise InputError(f"--cell-mm must be a length in mm >= 0, got {args.cell_mm}")
+    if not (np.isfinite(args.dt) and args.dt > 0):
+        raise InputError(f"--dt must be > 0, got {args.dt}")
+    if not (np.isfinite(args.tol) and args.tol >= 0):
+        raise InputError(f"--tol must be >= 0, got {args.tol}")
+    for flag, value in (("--lambda1", args.lambda1), ("--lambda2", args.lambda2)):
+        if not (np.isfinite(value) and value >= 0):
+            raise InputError(f"{flag} must be >= 0, got {value}")
     surface, vmap, param, values = load_model_inputs(args)
     reference = None
     if args.reference_sulc:

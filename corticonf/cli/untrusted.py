@@ -22,10 +22,13 @@ def add_parser(sub):
 
 def run(args) -> None:
     from corticonf import sidecars
+    from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_map, save_mask
     from corticonf.trust import untrusted_vertices
     from corticonf.vertexmap import VertexMap
 
+    if not args.z_threshold > 0:
+        raise InputError(f"--z-threshold must be > 0, got {args.z_threshold}")
     values = load_map(args.map)
     dropped = None
     if args.vertex_map:
