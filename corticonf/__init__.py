@@ -12,9 +12,9 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.1.0"
 
-from corticonf.errors import SurfaceInputError  # noqa: E402
+from corticonf.errors import InputError, SurfaceInputError  # noqa: E402
 
-__all__ = ["Surface", "SurfaceInputError", "__version__", "topology"]
+__all__ = ["InputError", "Surface", "SurfaceInputError", "__version__", "topology"]
 
 
 def __getattr__(name: str):
