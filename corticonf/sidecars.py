@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,505 +56,351 @@ def _f(name, type, unit, meaning, *, optional=False, null=False, fields=()):
     return Field(name, type, unit, meaning, not optional, null, tuple(fields))
 
 
+def table(text: str, **nested: tuple[Field, ...]) -> tuple[Field, ...]:
+    """Fields from a text table, one field a line: ``name  type  unit  meaning``.
+
+    Columns are separated by two or more spaces; ``-`` is no unit; a more indented line
+    continues the meaning above it. A type ending in ``?`` is optional, one ending in ``|null``
+    (before the ``?``) may be null. The fields of a ``record`` or ``list[record]`` named ``x``
+    come from the keyword argument ``x``.
+    """
+    out: list[list] = []
+    for line in text.strip("\n").splitlines():
+        if not line.strip():
+            continue
+        if line.startswith(" "):
+            out[-1][3] += " " + line.strip()
+            continue
+        parts = re.split(r"\s{2,}", line.strip(), maxsplit=3)
+        if len(parts) != 4:
+            raise SidecarSchemaError(f"bad field line {line!r}")
+        out.append(parts)
+    fields = []
+    for name, type_, unit, meaning in out:
+        optional = type_.endswith("?")
+        type_ = type_.rstrip("?")
+        null = type_.endswith("|null")
+        type_ = type_.removesuffix("|null")
+        sub = nested.pop(name, ()) if type_ in ("record", "list[record]") else ()
+        if type_ in ("record", "list[record]") and not sub:
+            raise SidecarSchemaError(f"record field {name!r} needs its fields")
+        fields.append(
+            _f(
+                name,
+                type_,
+                "" if unit == "-" else unit,
+                meaning,
+                optional=optional,
+                null=null,
+                fields=sub,
+            )
+        )
+    if nested:
+        raise SidecarSchemaError(f"fields given for no record: {', '.join(nested)}")
+    return tuple(fields)
+
+
 # --- the fields shared by several stages ----------------------------------------------------
 
-_GENERATED_BY = _f(
-    "GeneratedBy",
-    "record",
-    "",
-    "the program that wrote the file (BIDS derivatives)",
-    fields=(
-        _f("Name", "str", "", "'corticonf <stage>'"),
-        _f("Version", "str", "", "corticonf version"),
-    ),
-)
-_SOURCES = _f("Sources", "list[str]", "", "the input files, as given on the command line")
-_SECONDS = _f("seconds", "float", "s", "wall time of the stage's computation (no file I/O)")
-_ENERGY = _f(
-    "energy",
-    "list[float]",
-    "model energy",
-    "the discrete energy after each iteration (empty when the model did not run)",
+GENERATED_BY = table(
+    """
+Name     str  -  'corticonf <stage>'
+Version  str  -  corticonf version
+"""
 )
 
+#: what a model stage's metrics say about the grid it ran on (cli._models.grid_summary)
+_GRID = """
+atlas_kind         str{q}              -      chart atlas: 'sphere', 'disk' or 'torus'
+grid_shapes        list[list[int]]{q}  cells  [rows, columns] of each chart grid
+grid_cells_inside  int{q}              cells  grid cells inside the charts' owned regions, all
+    charts
+grid_spec          dict?               -      the grid specification the atlas was built from
+    (corticonf.transfer)
+"""
 
-def _grid_fields(optional: bool) -> tuple[Field, ...]:
-    """The grid a model stage ran on (``corticonf.cli._models.grid_summary``)."""
-    return (
-        _f("atlas_kind", "str", "", "chart atlas: 'sphere', 'disk' or 'torus'", optional=optional),
-        _f(
-            "grid_shapes",
-            "list[list[int]]",
-            "cells",
-            "[rows, columns] of each chart grid",
-            optional=optional,
-        ),
-        _f(
-            "grid_cells_inside",
-            "int",
-            "cells",
-            "grid cells inside the charts' owned regions, all charts",
-            optional=optional,
-        ),
-        _f(
-            "grid_spec",
-            "dict",
-            "",
-            "the grid specification the atlas was built from (corticonf.transfer)",
-            optional=True,
-        ),
+_CURV_STATS = """
+min                float  1/mm  smallest value
+max                float  1/mm  largest value
+mean               float  1/mm  mean over vertices
+std                float  1/mm  standard deviation over vertices
+fraction_positive  float  1     fraction of vertices with a value > 0
+"""
+
+_SECONDS = "seconds  float  s  wall time of the stage's computation (no file I/O)\n"
+
+
+def _stage(
+    about: tuple[str, str], parameters: str, metrics: str, extra: str = "", **nested
+) -> tuple[Field, ...]:
+    """``Sources``, ``GeneratedBy``, ``parameters`` and ``metrics`` (described by ``about``),
+    then the ``extra`` lines; ``metrics_<name>``: the fields of the metrics record ``<name>``,
+    other keywords those of a top-level record."""
+    top = f"""
+Sources      list[str]  -  the input files, as given on the command line
+GeneratedBy  record     -  the program that wrote the file (BIDS derivatives)
+parameters   record     -  {about[0]}
+metrics      record     -  {about[1]}
+"""
+    in_metrics = {k[8:]: v for k, v in nested.items() if k.startswith("metrics_")}
+    top_level = {k: v for k, v in nested.items() if not k.startswith("metrics_")}
+    return table(
+        top + extra,
+        GeneratedBy=GENERATED_BY,
+        parameters=table(parameters),
+        metrics=table(metrics, **in_metrics),
+        **top_level,
     )
 
 
-def _curv_stats(prefix: str = "") -> tuple[Field, ...]:
-    return (
-        _f("min", "float", "1/mm", f"smallest {prefix}value"),
-        _f("max", "float", "1/mm", f"largest {prefix}value"),
-        _f("mean", "float", "1/mm", f"mean {prefix}value (over vertices)"),
-        _f("std", "float", "1/mm", f"standard deviation of the {prefix}values"),
-        _f("fraction_positive", "float", "1", f"fraction of vertices with a {prefix}value > 0"),
-    )
-
+_ENERGY = """
+energy  list[float]  model energy  the discrete energy after each iteration (empty when the model
+    did not run)
+"""
 
 # --- one declaration per stage --------------------------------------------------------------
 
-CLEAN = (
-    _SOURCES,
-    _GENERATED_BY,
-    _f(
-        "parameters",
-        "record",
-        "",
-        "the repair options (corticonf.clean.clean_surface)",
-        fields=(
-            _f("max_hole_edges", "int", "edges", "holes with at most this many edges are closed"),
-            _f(
-                "min_component_fraction",
-                "float",
-                "1",
-                "pieces with fewer faces than this fraction of the largest are removed",
-            ),
-            _f("repair_orientation", "bool", "", "faces were oriented coherently and outward"),
-        ),
-    ),
-    _f(
-        "metrics",
-        "record",
-        "",
-        "summary of the repair",
-        fields=(
-            _f("unchanged", "bool", "", "the output is the input (same vertices, same order)"),
-            _f("n_vertices_input", "int", "vertices", "vertices of the input surface"),
-            _f("n_vertices_clean", "int", "vertices", "vertices of the cleaned surface"),
-            _f("n_faces_input", "int", "faces", "faces of the input surface"),
-            _f("n_faces_clean", "int", "faces", "faces of the cleaned surface"),
-            _f("genus_before", "int", "", "genus of the input surface", null=True),
-            _f("genus_after", "int", "", "genus of the cleaned surface", null=True),
-            _SECONDS,
-        ),
-    ),
-    _f(
-        "changes",
-        "dict[str, int]",
-        "count",
-        "{repair: number of vertices / faces / components / holes it changed}",
-    ),
-    _f(
-        "steps",
-        "list[record]",
-        "",
-        "the pymeshlab filters run, in order",
-        fields=(
-            _f("filter", "str", "", "pymeshlab filter name"),
-            _f("parameters", "dict", "", "the filter's arguments"),
-            _f("vertices_before", "int", "vertices", "before the filter"),
-            _f("vertices_after", "int", "vertices", "after the filter"),
-            _f("faces_before", "int", "faces", "before the filter"),
-            _f("faces_after", "int", "faces", "after the filter"),
-        ),
-    ),
-    _f("topology_before", "dict", "", "corticonf.surface.topology() of the input surface"),
-    _f("topology_after", "dict", "", "corticonf.surface.topology() of the cleaned surface"),
-    _f("pymeshlab_version", "str", "", "pymeshlab version", null=True),
-)
-
-CURVATURE = (
-    _SOURCES,
-    _GENERATED_BY,
-    _f(
-        "parameters",
-        "record",
-        "",
-        "how the curvature was computed",
-        fields=(
-            _f("method", "str", "", "the discrete mean curvature and its sign convention"),
-            _f("smoothing_steps", "int", "rounds", "one-ring averaging rounds before smoothing"),
-            _f(
-                "sigma_mm",
-                "list[float]",
-                "mm",
-                "heat-smoothing lengths (several: their scale-normalised blend; empty: none)",
-            ),
-            _f("smoothing", "str", "", "the smoothing, in words"),
-            _f("units", "str", "", "unit of the map: '1/mm'"),
-        ),
-    ),
-    _f(
-        "metrics",
-        "record",
-        "",
-        "the map and its agreement with the reference curvature",
-        fields=(
-            _f("n_vertices_clean", "int", "vertices", "vertices of the cleaned surface"),
-            _f("n_vertices_output", "int", "vertices", "values written (input vertex order)"),
-            _f(
-                "n_vertices_dropped",
-                "int",
-                "vertices",
-                "input vertices the cleaning merged or removed (carry a neighbour's value)",
-            ),
-            _SECONDS,
-            *_curv_stats(),
-            _f(
-                "pearson_r",
-                "float",
-                "1",
-                "Pearson r of the map with --reference-curv (null: a constant map)",
-                optional=True,
-                null=True,
-            ),
-            _f(
-                "sign_agreement",
-                "float",
-                "1",
-                "fraction of vertices where the map and --reference-curv have the same sign",
-                optional=True,
-            ),
-            _f(
-                "reference",
-                "record",
-                "",
-                "the same statistics of --reference-curv",
-                optional=True,
-                fields=_curv_stats("reference "),
-            ),
-            _f(
-                "pearson_r_freesurfer_scale",
-                "float",
-                "1",
-                "Pearson r with --reference-curv of the same curvature at FreeSurfer's scale "
-                "(2 one-ring rounds, no mm smoothing); written when sigma_mm is not empty: "
-                "the curvature check then uses it in place of pearson_r",
-                optional=True,
-                null=True,
-            ),
-        ),
+CLEAN = _stage(
+    ("the repair options (corticonf.clean.clean_surface)", "summary of the repair"),
+    """
+max_hole_edges          int    edges  holes with at most this many edges are closed
+min_component_fraction  float  1      pieces with fewer faces than this fraction of the largest
+    are removed
+repair_orientation      bool   -      faces were oriented coherently and outward
+""",
+    """
+unchanged         bool       -         the output is the input (same vertices, same order)
+n_vertices_input  int        vertices  vertices of the input surface
+n_vertices_clean  int        vertices  vertices of the cleaned surface
+n_faces_input     int        faces     faces of the input surface
+n_faces_clean     int        faces     faces of the cleaned surface
+genus_before      int|null   -         genus of the input surface
+genus_after       int|null   -         genus of the cleaned surface
+"""
+    + _SECONDS,
+    """
+changes            dict[str, int]  count  {repair: vertices / faces / components / holes it changed}
+steps              list[record]    -      the pymeshlab filters run, in order
+topology_before    dict            -      corticonf.surface.topology() of the input surface
+topology_after     dict            -      corticonf.surface.topology() of the cleaned surface
+pymeshlab_version  str|null        -      pymeshlab version
+""",
+    steps=table(
+        """
+filter           str   -         pymeshlab filter name
+parameters       dict  -         the filter's arguments
+vertices_before  int   vertices  before the filter
+vertices_after   int   vertices  after the filter
+faces_before     int   faces     before the filter
+faces_after      int   faces     after the filter
+"""
     ),
 )
 
-PARAMETRIZE = (
-    _SOURCES,
-    _GENERATED_BY,
-    _f(
-        "parameters",
-        "record",
-        "",
+CURVATURE = _stage(
+    ("how the curvature was computed", "the map and its agreement with --reference-curv"),
+    """
+method           str          -       the discrete mean curvature and its sign convention
+smoothing_steps  int          rounds  one-ring averaging rounds before the heat smoothing
+sigma_mm         list[float]  mm      heat-smoothing lengths (several: their scale-normalised
+    blend; empty: none)
+smoothing        str          -       the smoothing, in words
+units            str          -       unit of the map: '1/mm'
+""",
+    """
+n_vertices_clean    int  vertices  vertices of the cleaned surface
+n_vertices_output   int  vertices  values written (input vertex order)
+n_vertices_dropped  int  vertices  input vertices the cleaning merged or removed (they carry a
+    neighbour's value)
+"""
+    + _SECONDS
+    + _CURV_STATS
+    + """
+pearson_r                   float|null?  1  Pearson r of the map with --reference-curv (null: a
+    constant map)
+sign_agreement              float?       1  fraction of vertices where the map and
+    --reference-curv have the same sign
+reference                   record?      -  the same statistics of --reference-curv
+pearson_r_freesurfer_scale  float|null?  1  Pearson r with --reference-curv of the same curvature
+    at FreeSurfer's scale (2 one-ring rounds, no mm smoothing); written when sigma_mm is not
+    empty: the curvature check then uses it in place of pearson_r
+""",
+    metrics_reference=table(_CURV_STATS),
+)
+
+_LAMBDA = "mm^2 per chart unit^2"
+
+PARAMETRIZE = _stage(
+    (
         "the map and the chart grid requested",
-        fields=(
-            _f("method", "str", "", "the map made: 'sphere', 'disk' or 'torus'"),
-            _f("requested_method", "str", "", "--method ('auto': chosen by topology)"),
-            _f("resolution", "int", "cells", "--resolution as given", null=True),
-            _f("transfer", "str", "", "mesh -> grid transfer the model stages use"),
-            _f("max_cells", "int", "cells", "memory budget of the chart grids", null=True),
-            _f("maps", "str", "", "the algorithm, in words"),
-        ),
-    ),
-    _f(
-        "metrics",
-        "record",
-        "",
         "corticonf.conformal.metrics.distortion() of the map, topology, grid and timing "
-        "(also stored in the .npz as Parametrization.metrics)",
-        fields=(
-            _f("n_vertices", "int", "vertices", "vertices of the parametrized (masked) mesh"),
-            _f("n_faces", "int", "faces", "faces of the parametrized mesh"),
-            _f(
-                "angle_distortion_deg_mean",
-                "float",
-                "deg",
-                "mean over all face corners of |map corner angle - mesh corner angle|",
-            ),
-            _f("angle_distortion_deg_sd", "float", "deg", "standard deviation of the same"),
-            _f("angle_distortion_deg_p99", "float", "deg", "99th percentile of the same"),
-            _f("angle_distortion_deg_max", "float", "deg", "largest corner angle error"),
-            _f(
-                "angle_distortion_face_deg_max",
-                "float",
-                "deg",
-                "largest mean corner angle error of one face",
-            ),
-            _f("beltrami_abs_mean", "float", "1", "mean |Beltrami coefficient| over faces"),
-            _f("beltrami_abs_max", "float", "1", "largest |Beltrami coefficient|"),
-            _f(
-                "log_area_ratio_abs_mean",
-                "float",
-                "1",
-                "mean |log(map area / mesh area)|, both scaled to unit total",
-            ),
-            _f("log_area_ratio_sd", "float", "1", "standard deviation of that log ratio"),
-            _f("n_flipped_faces", "int", "faces", "faces whose image has area <= 0 (reversed)"),
-            _f(
-                "lambda_min",
-                "float",
-                "mm^2 per chart unit^2",
-                "smallest per-face conformal factor (ds^2 = lambda |du|^2)",
-            ),
-            _f("lambda_p01", "float", "mm^2 per chart unit^2", "1st percentile of the same"),
-            _f("lambda_p99", "float", "mm^2 per chart unit^2", "99th percentile of the same"),
-            _f("lambda_max", "float", "mm^2 per chart unit^2", "largest per-face factor"),
-            _f(
-                "vertex_lambda_min",
-                "float",
-                "mm^2 per chart unit^2",
-                "smallest per-vertex conformal factor (Parametrization.vertex_lambda)",
-                optional=True,
-            ),
-            _f(
-                "vertex_lambda_max",
-                "float",
-                "mm^2 per chart unit^2",
-                "largest per-vertex conformal factor",
-                optional=True,
-            ),
-            _f("periods", "list[list[float]]", "chart units", "torus lattice", optional=True),
-            _f("period_ratio", "float", "1", "torus: shorter / longer period", optional=True),
-            _f("lattice_skew", "float", "1", "torus: skew of the lattice", optional=True),
-            _f("method", "str", "", "the map made (as parameters.method)"),
-            _f("seconds", "float", "s", "wall time of the map (not of the grid)"),
-            _f("topology", "dict", "", "corticonf.surface.topology() of the parametrized mesh"),
-            _f("n_masked_out_vertices", "int", "vertices", "vertices outside --mask"),
-            _f(
-                "grid",
-                "dict",
-                "",
-                "the chart grid every later stage rebuilds: kind, spec (the grid "
-                "specification), resolution, requested_resolution, build_seconds, charts "
-                "[{name, shape, h, n_inside}]",
-                optional=True,
-            ),
-        ),
+        "(also in the .npz: Parametrization.metrics)",
     ),
+    """
+method            str       -      the map made: 'sphere', 'disk' or 'torus'
+requested_method  str       -      --method ('auto': chosen by topology)
+resolution        int|null  cells  --resolution as given
+transfer          str       -      mesh -> grid transfer the model stages use
+max_cells         int|null  cells  memory budget of the chart grids
+maps              str       -      the algorithm, in words
+""",
+    f"""
+n_vertices                     int     vertices   vertices of the parametrized (masked) mesh
+n_faces                        int     faces      faces of the parametrized mesh
+angle_distortion_deg_mean      float   deg        mean over all face corners of |map corner
+    angle - mesh corner angle| (corticonf.conformal.metrics.distortion)
+angle_distortion_deg_sd        float   deg        standard deviation of the same
+angle_distortion_deg_p99       float   deg        99th percentile of the same
+angle_distortion_deg_max       float   deg        largest corner angle error
+angle_distortion_face_deg_max  float   deg        largest mean corner angle error of one face
+beltrami_abs_mean              float   1          mean |Beltrami coefficient| over faces
+beltrami_abs_max               float   1          largest |Beltrami coefficient|
+log_area_ratio_abs_mean        float   1          mean |log(map area / mesh area)|, both scaled
+    to unit total
+log_area_ratio_sd              float   1          standard deviation of that log ratio
+n_flipped_faces                int     faces      faces whose image has area <= 0 (reversed)
+lambda_min                     float   {_LAMBDA}  smallest per-face conformal factor
+    (ds^2 = lambda |du|^2)
+lambda_p01                     float   {_LAMBDA}  1st percentile of the per-face factor
+lambda_p99                     float   {_LAMBDA}  99th percentile of the per-face factor
+lambda_max                     float   {_LAMBDA}  largest per-face factor
+vertex_lambda_min              float?  {_LAMBDA}  smallest per-vertex conformal factor
+    (Parametrization.vertex_lambda)
+vertex_lambda_max              float?  {_LAMBDA}  largest per-vertex conformal factor
+periods                 list[list[float]]?  chart units  torus: the lattice vectors (rows)
+period_ratio                   float?  1          torus: shorter / longer period
+lattice_skew                   float?  1          torus: skew of the lattice
+method                         str     -          the map made (as parameters.method)
+seconds                        float   s          wall time of the map (not of the grid)
+topology                       dict    -          corticonf.surface.topology() of the mesh
+n_masked_out_vertices          int     vertices   vertices outside --mask
+grid                           dict?   -          the chart grid every later stage rebuilds:
+    kind, spec (the grid specification), resolution, requested_resolution, build_seconds,
+    charts [{{name, shape, h, n_inside}}]
+""",
 )
 
-UNTRUSTED = (
-    _SOURCES,
-    _GENERATED_BY,
-    _f(
-        "parameters",
-        "record",
-        "",
-        "the spike test (corticonf.trust.untrusted_vertices)",
-        fields=(
-            _f(
-                "z_threshold",
-                "float",
-                "1",
-                "robust z-score (corticonf.stats.robust_z) above which a value is a spike",
-            ),
-        ),
-    ),
-    _f(
-        "metrics",
-        "record",
-        "",
-        "the mask",
-        fields=(
-            _f("n_untrusted", "int", "vertices", "vertices marked untrusted"),
-            _f("n_dropped", "int", "vertices", "of which the cleaning merged or removed"),
-            _f("fraction", "float", "1", "fraction of vertices marked"),
-        ),
-    ),
+UNTRUSTED = _stage(
+    ("the spike test (corticonf.trust.untrusted_vertices)", "the mask"),
+    """
+z_threshold  float  1  robust z-score (corticonf.stats.robust_z) above which a value is a spike
+""",
+    """
+n_untrusted  int    vertices  vertices marked untrusted (spikes or dropped by the cleaning)
+n_dropped    int    vertices  input vertices the cleaning merged or removed
+fraction     float  1         fraction of vertices marked
+""",
 )
 
-INPAINT = (
-    _SOURCES,
-    _GENERATED_BY,
-    _f(
-        "parameters",
-        "record",
-        "",
-        "the CDD model",
-        fields=(
-            _f("model", "str", "", "the model and scheme, in words"),
-            _f("p", "float", "1", "exponent of the diffusivity g(s) = s^p"),
-            _f("dt", "float", "pseudo-time", "time step"),
-            _f("tol", "float", "1", "relative max change per step to stop"),
-            _f("max_num_iter", "int", "iterations", "iteration limit"),
-            _f("kappa_scale_mm", "float", "mm", "smoothing length of the isophote curvature"),
-            _f("cell_fraction", "float", "1", "refinement of the stored grid's cell size"),
-        ),
-    ),
-    _f(
-        "metrics",
-        "record",
-        "",
-        "the run",
-        fields=(
-            _f("n_region_vertices", "int", "vertices", "vertices in --region (refilled)"),
-            _f("iterations", "int", "iterations", "iterations run (0: empty region)"),
-            _f("converged", "bool", "", "the tolerance was reached"),
-            _f(
-                "n_cdd_vertices",
-                "int",
-                "vertices",
-                "vertices whose value the grid solve set",
-                optional=True,
-            ),
-            _f(
-                "max_change_outside_region",
-                "float",
-                "map units",
-                "largest change outside the region (should be 0)",
-                optional=True,
-            ),
-            _f(
-                "rms_change_from_harmonic_in_region",
-                "float",
-                "map units",
-                "RMS difference in the region from the harmonic start",
-                optional=True,
-            ),
-            *_grid_fields(optional=True),
-            _SECONDS,
-        ),
-    ),
+INPAINT = _stage(
+    ("the CDD model", "the run"),
+    """
+model           str    -            the model and scheme, in words
+p               float  1            exponent of the diffusivity g(s) = s^p
+dt              float  pseudo-time  time step
+tol             float  1            relative max change per step to stop
+max_num_iter    int    iterations   iteration limit
+kappa_scale_mm  float  mm           smoothing length of the isophote curvature
+cell_fraction   float  1            refinement of the stored grid's cell size
+""",
+    """
+n_region_vertices                   int     vertices    vertices in --region (refilled)
+iterations                          int     iterations  iterations run (0: empty region)
+converged                           bool    -           the tolerance was reached
+n_cdd_vertices                      int?    vertices    vertices whose value the grid solve set
+max_change_outside_region           float?  map units   largest change outside the region
+    (should be 0)
+rms_change_from_harmonic_in_region  float?  map units   RMS difference in the region from the
+    harmonic start
+"""
+    + _GRID.format(q="?")
+    + _SECONDS,
     _ENERGY,
 )
 
-DENOISE = (
-    _SOURCES,
-    _GENERATED_BY,
-    _f(
-        "parameters",
-        "record",
-        "",
-        "the ROF model",
-        fields=(
-            _f("model", "str", "", "the model and scheme, in words"),
-            _f("weight", "float", "map units x mm", "TV weight 1/(2 nu) (0: pass-through)"),
-            _f("weight_units", "str", "", "unit of weight: 'map units x mm'"),
-            _f("nu_eq20", "float", "1/(map units x mm)", "nu of eq. 20", null=True),
-            _f("eps", "float", "1", "relative energy change to stop"),
-            _f("max_num_iter", "int", "iterations", "iteration limit"),
-        ),
-    ),
-    _f(
-        "metrics",
-        "record",
-        "",
-        "the run",
-        fields=(
-            _f("pass_through", "bool", "", "weight 0: the map was passed through unchanged"),
-            _f("iterations", "int", "iterations", "iterations run"),
-            _f("converged", "bool", "", "the tolerance was reached"),
-            _f("relative_change", "float", "1", "|out - in| / |in| (2-norms over vertices)"),
-            _f("std_in", "float", "map units", "standard deviation of the input map"),
-            _f("std_out", "float", "map units", "standard deviation of the output map"),
-            _SECONDS,
-            *_grid_fields(optional=True),
-        ),
-    ),
+DENOISE = _stage(
+    ("the ROF model", "the run"),
+    """
+model         str         -                   the model and scheme, in words
+weight        float       map units x mm      TV weight 1/(2 nu) (0: pass-through)
+weight_units  str         -                   unit of weight: 'map units x mm'
+nu_eq20       float|null  1/(map units x mm)  nu of eq. 20 (null: weight 0)
+eps           float       1                   relative energy change to stop
+max_num_iter  int         iterations          iteration limit
+""",
+    """
+pass_through     bool   -           weight 0: the map was passed through unchanged
+iterations       int    iterations  iterations run
+converged        bool   -           the tolerance was reached
+relative_change  float  1           |out - in| / |in| (2-norms over vertices)
+std_in           float  map units   standard deviation of the input map
+std_out          float  map units   standard deviation of the output map
+"""
+    + _SECONDS
+    + _GRID.format(q="?"),
     _ENERGY,
 )
 
-SULCI = (
-    _SOURCES,
-    _GENERATED_BY,
-    _f(
-        "parameters",
-        "record",
-        "",
-        "the Chan-Vese model",
-        fields=(
-            _f("model", "str", "", "the model and scheme, in words"),
-            _f("mu_mm", "float", "mm", "boundary-length weight (standardised intensity)"),
-            _f("nu", "float", "1", "area weight of the sulci (< 0 favours sulci)"),
-            _f("lambda1", "float", "1", "fit weight, sulci"),
-            _f("lambda2", "float", "1", "fit weight, gyri"),
-            _f("criterion", "str", "", "stopping rule: 'energy' or 'rms'"),
-            _f("energy_tol", "float", "1", "relative energy change per iteration to stop"),
-            _f("energy_window", "int", "iterations", "iterations averaged for energy_tol"),
-            _f("tol", "float", "1", "RMS level-set change to stop (criterion 'rms')"),
-            _f("max_num_iter", "int", "iterations", "iteration limit"),
-            _f("dt", "float", "1", "time step"),
-            _f("cell_mm", "float", "mm", "grid cell size aimed at (0: the stored grid)"),
-            _f("init_level_set", "str", "", "initial level set"),
-            _f("rescale", "str", "", "intensity normalisation: 'std' or 'range'"),
-            _f("labels", "dict", "", "{label value: meaning} of the mask"),
-        ),
-    ),
-    _f(
-        "metrics",
-        "record",
-        "",
-        "the segmentation",
-        fields=(
-            _f("sulcal_fraction_area", "float", "1", "area fraction of the cleaned surface"),
-            _f("sulcal_fraction_vertices", "float", "1", "fraction of vertices (input order)"),
-            _f("iterations", "int", "iterations", "iterations run"),
-            _f("converged", "bool", "", "the stopping rule was met"),
-            _f("stopping_criterion", "str", "", "the rule that was applied"),
-            _f(
-                "final_relative_energy_change_per_iteration",
-                "float",
-                "1",
-                "the last averaged relative energy change",
-                null=True,
-            ),
-            _f("c1_sulci", "float", "standardised intensity", "mean intensity of the sulci"),
-            _f("c2_gyri", "float", "standardised intensity", "mean intensity of the gyri"),
-            _SECONDS,
-            _f("grid_coarsening", "float", "1", "cell-size factor applied to the stored grid"),
-            *_grid_fields(optional=False),
-            _f(
-                "dice_vs_reference_sulc",
-                "float",
-                "1",
-                "Dice (corticonf.stats.dice) of the mask vs --reference-sulc > 0, input vertex "
-                "order (null: both empty)",
-                optional=True,
-                null=True,
-            ),
-            _f(
-                "reference_sulcal_fraction_vertices",
-                "float",
-                "1",
-                "fraction of vertices with --reference-sulc > 0",
-                optional=True,
-            ),
-        ),
-    ),
+SULCI = _stage(
+    ("the Chan-Vese model", "the segmentation"),
+    """
+model           str    -           the model and scheme, in words
+mu_mm           float  mm          boundary-length weight (on the standardised intensity)
+nu              float  1           area weight of the sulci (< 0 favours sulci)
+lambda1         float  1           fit weight, sulci
+lambda2         float  1           fit weight, gyri
+criterion       str    -           stopping rule: 'energy' or 'rms'
+energy_tol      float  1           relative energy change per iteration to stop
+energy_window   int    iterations  iterations averaged for energy_tol
+tol             float  1           RMS level-set change to stop (criterion 'rms')
+max_num_iter    int    iterations  iteration limit
+dt              float  1           time step
+cell_mm         float  mm          grid cell size aimed at (0: the stored grid)
+init_level_set  str    -           initial level set
+rescale         str    -           intensity normalisation: 'std' or 'range'
+labels          dict   -           {label value: meaning} of the mask
+""",
+    """
+sulcal_fraction_area      float   1  sulci's area fraction of the cleaned surface
+sulcal_fraction_vertices  float   1  fraction of vertices in the sulci (input order)
+iterations                int     iterations  iterations run
+converged                 bool    -  the stopping rule was met
+stopping_criterion        str     -  the rule that was applied
+final_relative_energy_change_per_iteration  float|null  1  the last averaged relative energy
+    change
+c1_sulci                  float   standardised intensity  mean intensity of the sulci
+c2_gyri                   float   standardised intensity  mean intensity of the gyri
+"""
+    + _SECONDS
+    + """
+grid_coarsening           float   1  cell-size factor applied to the stored grid
+"""
+    + _GRID.format(q="")
+    + """
+dice_vs_reference_sulc    float|null?  1  Dice (corticonf.stats.dice) of the mask vs
+    --reference-sulc > 0, input vertex order (null: both empty)
+reference_sulcal_fraction_vertices  float?  1  fraction of vertices with --reference-sulc > 0
+""",
     _ENERGY,
 )
 
-VALIDATE = (
-    _f(
-        "inputs",
-        "list[record]",
-        "",
-        "one entry per subject and hemisphere found (corticonf.dataset)",
-        fields=(
-            _f("subject", "str", "", "BIDS subject label, without 'sub-'"),
-            _f("hemi", "str", "", "'L' or 'R'"),
-            _f("white", "str", "", "white surface"),
-            _f("curv", "str", "", "FreeSurfer curv", null=True),
-            _f("sulc", "str", "", "FreeSurfer sulc", null=True),
-            _f("cortex_label", "str", "", "cortex label", null=True),
-            _f("key", "str", "", "'sub-S_hemi-H'"),
-            _f("ok", "bool", "", "the inputs passed the checks"),
-            _f("error", "str", "", "one-line error when not ok", optional=True),
-            _f("topology", "dict", "", "corticonf.surface.topology() of white", optional=True),
-        ),
+VALIDATE = table(
+    """
+inputs  list[record]  -  one entry per subject and hemisphere found (corticonf.dataset)
+""",
+    inputs=table(
+        """
+subject       str       -  BIDS subject label, without 'sub-'
+hemi          str       -  'L' or 'R'
+white         str       -  white surface
+curv          str|null  -  FreeSurfer curv
+sulc          str|null  -  FreeSurfer sulc
+cortex_label  str|null  -  cortex label
+key           str       -  'sub-S_hemi-H'
+ok            bool      -  the inputs passed the checks
+error         str?      -  one-line error when not ok
+topology      dict?     -  corticonf.surface.topology() of the white surface
+"""
     ),
 )
 

@@ -161,26 +161,10 @@ def test_summary_shows_the_dice_the_sulci_stage_wrote(tmp_path):
     argvs = [
         ["clean", str(white), "-o", surf, "--report", name("clean_json"), "--vertex-map", vmap],
         ["parametrize", surf, "-o", name("param"), "--report", name("param_json")],
-        [
-            "sulci",
-            surf,
-            str(curv),
-            "--param",
-            name("param"),
-            "--vertex-map",
-            vmap,
-            "-o",
-            name("mask"),
-            "--levelset",
-            name("levelset"),
-            "--report",
-            name("mask_json"),
-            "--reference-sulc",
-            str(sulc),
-            "--max-num-iter",
-            "50",
-        ],
     ]
+    sulci = ["sulci", surf, str(curv), "--param", name("param"), "--vertex-map", vmap]
+    sulci += ["-o", name("mask"), "--levelset", name("levelset"), "--report", name("mask_json")]
+    argvs.append(sulci + ["--reference-sulc", str(sulc), "--max-num-iter", "50"])
     for argv in argvs:
         assert main(argv) == 0, argv
     written = json.loads(Path(name("mask_json")).read_text())["metrics"]["dice_vs_reference_sulc"]

@@ -315,6 +315,15 @@ def load_hemi(derivatives: str | os.PathLike, subject: str, hemi: str) -> HemiDa
     return data
 
 
+def _at_least(data: HemiData, key: str, value, target: float, what: str) -> None:
+    """Record ``value`` (when there is one) as metric ``key``; warn when it is below target."""
+    if value is None:
+        return
+    data.metrics[key] = value
+    if value < target:
+        data.warnings.append(f"{what} {value:.3f} (target >= {target})")
+
+
 def _metrics(data: HemiData) -> None:
     """The key metrics from the sidecars (see the module docstring) and their warnings."""
     m = data.metrics
@@ -322,25 +331,24 @@ def _metrics(data: HemiData) -> None:
     if "mask_json" in sc:
         sm = sc["mask_json"].metrics
         m["sulcal_fraction_vertices"] = sm.sulcal_fraction_vertices
-        d = sm.dice_vs_reference_sulc
-        if d is not None:
-            m["dice_vs_reference_sulc"] = d
-            if d < DICE_TARGET:
-                data.warnings.append(
-                    f"Dice of the sulci mask vs FreeSurfer sulc > 0 is {d:.3f} "
-                    f"(target >= {DICE_TARGET})"
-                )
+        _at_least(
+            data,
+            "dice_vs_reference_sulc",
+            sm.dice_vs_reference_sulc,
+            DICE_TARGET,
+            "Dice of the sulci mask vs FreeSurfer sulc > 0 is",
+        )
     if "curv_json" in sc:
         cj = sc["curv_json"]
         mm_smoothed = bool(cj.parameters.sigma_mm)
         r = cj.metrics.pearson_r_freesurfer_scale if mm_smoothed else cj.metrics.pearson_r
-        if r is not None:
-            m["curv_pearson_r"] = r
-            if r < CURV_R_TARGET:
-                data.warnings.append(
-                    f"mean curvature vs FreeSurfer curv: Pearson r = {r:.3f} "
-                    f"(target >= {CURV_R_TARGET})"
-                )
+        _at_least(
+            data,
+            "curv_pearson_r",
+            r,
+            CURV_R_TARGET,
+            "mean curvature vs FreeSurfer curv: Pearson r =",
+        )
     if "param_json" in sc:
         pm = sc["param_json"].metrics
         for key in (
