@@ -10,8 +10,9 @@ checks that it is current).
 
 Types: ``str``, ``int``, ``float`` (an int is accepted), ``bool``, ``list[T]``, ``dict``
 (free-form, described by its owner, e.g. :func:`corticonf.surface.topology`), ``dict[str, int]``
-and ``record`` / ``list[record]`` (nested declared fields). ``| null``: the value may be
-``null``. Optional fields may be absent; reading one that is absent gives ``None``.
+and ``record`` / ``list[record]`` (nested declared fields). In the declarations (see
+:func:`table`) ``T|null`` may be ``null`` and ``T?`` is optional: it may be absent, and reading
+it when absent gives ``None``. Units: ``1`` dimensionless, blank where there is none.
 """
 
 from __future__ import annotations
@@ -52,8 +53,13 @@ class Field:
     fields: tuple[Field, ...] = ()
 
 
-def _f(name, type, unit, meaning, *, optional=False, null=False, fields=()):
-    return Field(name, type, unit, meaning, not optional, null, tuple(fields))
+_TYPES = ("str", "int", "float", "bool", "dict", "record", "dict[str, int]")
+
+
+def _known(type_: str) -> bool:
+    if type_.startswith("list[") and type_.endswith("]"):
+        return _known(type_[5:-1])
+    return type_ in _TYPES
 
 
 def table(text: str, **nested: tuple[Field, ...]) -> tuple[Field, ...]:
@@ -84,17 +90,10 @@ def table(text: str, **nested: tuple[Field, ...]) -> tuple[Field, ...]:
         sub = nested.pop(name, ()) if type_ in ("record", "list[record]") else ()
         if type_ in ("record", "list[record]") and not sub:
             raise SidecarSchemaError(f"record field {name!r} needs its fields")
-        fields.append(
-            _f(
-                name,
-                type_,
-                "" if unit == "-" else unit,
-                meaning,
-                optional=optional,
-                null=null,
-                fields=sub,
-            )
-        )
+        if not _known(type_):
+            raise SidecarSchemaError(f"field {name!r}: unknown type {type_!r}")
+        unit = "" if unit == "-" else unit
+        fields.append(Field(name, type_, unit, meaning, not optional, null, tuple(sub)))
     if nested:
         raise SidecarSchemaError(f"fields given for no record: {', '.join(nested)}")
     return tuple(fields)
