@@ -90,12 +90,16 @@ class Parametrization:
     )
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write an ``.npz`` atomically (metrics as a JSON string)."""
+        """Write an ``.npz`` atomically (metrics as a JSON string).
+
+        Uncompressed: zlib made the file a third smaller (11 against 17 MB at 131k vertices)
+        but took 1.2 s, a tenth of the parametrize stage; reading is as fast either way.
+        """
         from corticonf.io.atomic import _jsonable, atomic_path
 
         arrays = {k: getattr(self, k) for k in self._ARRAYS if getattr(self, k) is not None}
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-            np.savez_compressed(
+            np.savez(
                 fh,
                 method=np.array(self.method),
                 metrics=np.array(json.dumps(self.metrics, default=_jsonable)),
