@@ -136,3 +136,61 @@ def test_model_stage_bug_is_not_blamed_on_the_parametrization(
     err = capsys.readouterr().err
     assert rc == 1, err
     assert "Traceback" in err and "this is a bug in corticonf" in err
+
+
+@pytest.fixture(scope="module")
+def stage_inputs(tmp_path_factory):
+    """A cleaned surface, its parametrization, curvature and a small region."""
+    from corticonf.io import save_mask
+
+    d = tmp_path_factory.mktemp("stages")
+    s = trimesh.creation.icosphere(subdivisions=3, radius=50.0)
+    V = np.asarray(s.vertices)
+    V = V * (1 + 0.05 * np.sin(3 * V[:, :1] / 50))
+    surf = d / "sub-01_hemi-L_white.surf.gii"
+    save_surface(surf, Surface(V, np.asarray(s.faces)), hemi="L")
+    c, vmap = d / "clean.surf.gii", d / "vmap.npz"
+    assert main(["clean", str(surf), "-o", str(c), "--report", str(d / "c.json"),
+                 "--vertex-map", str(vmap)]) == 0  # fmt: skip
+    assert main(["parametrize", str(c), "-o", str(d / "P.npz"), "--report", str(d / "P.json")]) == 0
+    k = d / "curv.shape.gii"
+    assert main(["curvature", str(c), "-o", str(k), "--report", str(d / "k.json"),
+                 "--vertex-map", str(vmap)]) == 0  # fmt: skip
+    region = np.zeros(len(V), bool)
+    region[:20] = True
+    save_mask(d / "region.label.gii", region)
+    model = [str(c), str(k), "--param", str(d / "P.npz"), "--vertex-map", str(vmap)]
+    out = lambda name: ["-o", str(d / f"{name}.gii"), "--report", str(d / f"{name}.json")]  # noqa: E731
+    return {
+        "clean": ["clean", str(surf), *out("c2"), "--vertex-map", str(d / "v2.npz")],
+        "untrusted": ["untrusted", str(k), "-o", str(d / "u.label.gii"), "--vertex-map", str(vmap)],
+        "denoise": ["denoise", *model, *out("dn"), "--weight", "0.1"],
+        "inpaint": ["inpaint", *model, "--region", str(d / "region.label.gii"), *out("ip")],
+        "sulci": ["sulci", *model, *out("s"), "--levelset", str(d / "ls.shape.gii")],
+        "curvature": ["curvature", str(c), *out("k2")],
+    }
+
+
+@pytest.mark.parametrize(
+    ("stage", "flag", "value"),
+    [
+        ("clean", "--max-hole-edges", "-1"),
+        ("clean", "--min-component-fraction", "2"),
+        ("untrusted", "--z-threshold", "0"),
+        ("denoise", "--eps", "-1"),
+        ("inpaint", "--dt", "-1"),
+        ("inpaint", "--tol", "nan"),
+        ("sulci", "--dt", "0"),
+        ("sulci", "--tol", "-1"),
+        ("sulci", "--lambda1", "-1"),
+        ("curvature", "--sigma", "nan"),
+    ],
+)
+def test_a_bad_flag_is_the_users_not_a_bug(stage_inputs, capsys, stage, flag, value):
+    """The stages check what the library's parameter checks would reject (a plain ValueError
+    from the library is a bug on the command line)."""
+    assert main([*stage_inputs[stage], flag, value]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    (line,) = err.splitlines()
+    assert line.startswith(f"corticonf {stage}: error: {flag} must "), line
