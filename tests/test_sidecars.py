@@ -180,3 +180,12 @@ def test_summary_shows_the_dice_the_sulci_stage_wrote(tmp_path):
     from corticonf.qc.derivatives import load_hemi
 
     assert load_hemi(tmp_path / "deriv", "01", "L").metrics["dice_vs_reference_sulc"] == written
+    # a sidecar that does not match its declaration is a warning naming the file, not a guess
+    bad = json.loads(Path(name("mask_json")).read_text())
+    del bad["metrics"]["sulcal_fraction_vertices"]
+    Path(name("mask_json")).write_text(json.dumps(bad))
+    d = load_hemi(tmp_path / "deriv", "01", "L")
+    assert "dice_vs_reference_sulc" not in d.metrics and "mask_json" not in d.sidecars
+    assert any(
+        name("mask_json") in w and "metrics.sulcal_fraction_vertices" in w for w in d.warnings
+    )
