@@ -1,9 +1,10 @@
 """The numerical core without any extra: a conformal sphere map and a Chan-Vese segmentation.
 
 Run as a script by ``.ci/run`` in a fresh virtual environment holding only ``pip install .``
-(no snakemake, nilearn, matplotlib or jsonschema there), and by ``tests/test_lean_core.py`` in
-the development environment with those packages made unimportable. Needs numpy and the core
-dependencies only (not pytest, not scikit-image, nothing else under ``tests/``).
+(no snakemake, nilearn, matplotlib, Pillow or jsonschema there), and by
+``tests/test_lean_core.py`` in the development environment with those packages made
+unimportable. Needs numpy and the core dependencies only (not pytest, not scikit-image, nothing
+else under ``tests/``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import sys
 import time
 
 #: what only the extras bring: none of it may load with the numerical library
-EXTRAS_ONLY = ("snakemake", "nilearn", "matplotlib", "jsonschema")
+EXTRAS_ONLY = ("snakemake", "nilearn", "matplotlib", "PIL", "jsonschema")
 #: the parts of the package that are not the numerical library (they may need an extra)
 NOT_NUMERICAL = ("corticonf.qc", "corticonf.cli", "corticonf.__main__")
 

@@ -1,6 +1,6 @@
-"""The numerical core works without the extras (issue 11): snakemake, nilearn, matplotlib and
-jsonschema made unimportable in a subprocess, then the conformal map and Chan-Vese run, and the
-command-line stages that need an extra say which one in one line.
+"""The numerical core works without the extras (issue 11): snakemake, nilearn, matplotlib,
+Pillow and jsonschema made unimportable in a subprocess, then the conformal map and Chan-Vese
+run, and the command-line stages that need an extra say which one in one line.
 
 ``.ci/run`` repeats ``lean_core_check.py`` in a fresh virtual environment with ``pip install .``.
 """
@@ -19,7 +19,7 @@ REPO = HERE.parent
 BLOCKER = textwrap.dedent(
     """
     import importlib.abc, sys
-    BLOCKED = {"snakemake", "nilearn", "matplotlib", "jsonschema"}
+    BLOCKED = {"snakemake", "nilearn", "matplotlib", "PIL", "jsonschema"}
 
     class NotInstalled(importlib.abc.MetaPathFinder):
         def find_spec(self, name, path=None, target=None):
@@ -48,7 +48,7 @@ def _run(code: str) -> subprocess.CompletedProcess:
 def test_blocker_blocks():
     r = _run(
         """
-        for name in ("snakemake", "nilearn", "matplotlib.pyplot", "jsonschema"):
+        for name in ("snakemake", "nilearn", "matplotlib.pyplot", "PIL.Image", "jsonschema"):
             try:
                 __import__(name)
             except ImportError:

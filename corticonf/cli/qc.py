@@ -53,7 +53,7 @@ def add_parser(sub):
 def run_qc(args) -> None:
     from corticonf.errors import InputError, require_extra
 
-    require_extra("qc", "matplotlib", command="corticonf qc")
+    require_extra("qc", "matplotlib", "PIL", command="corticonf qc")
     from corticonf.qc.subject import subject_report
 
     if args.size < 32:
