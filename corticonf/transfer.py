@@ -96,7 +96,13 @@ from scipy import ndimage
 from corticonf.conformal.param import Parametrization
 from corticonf.conformal.sphere import stereographic
 from corticonf.errors import InputError
-from corticonf.grid import ChartAtlas, ChartGrid, fill_outside, sphere_grid_layout
+from corticonf.grid import (
+    ChartAtlas,
+    ChartGrid,
+    fill_outside,
+    interpolation_from_other_chart,
+    sphere_grid_layout,
+)
 
 __all__ = [
     "DEFAULT_MAX_CELLS",
@@ -232,6 +238,11 @@ class MeshGridTransfer:
             if ct.smoother is None:
                 other = charts[1 - k] if self.atlas.kind == "sphere" else None
                 ct.smoother = _screened(charts[k], self.smooth_length, other)
+                if other is not None:
+                    # the ghost ring's values from the other chart: the atlas's chart change
+                    ct.smoother.ghost_interp = interpolation_from_other_chart(
+                        self.atlas, k, ct.smoother.ghost_cells, order=3
+                    )
 
         def apply(y: list[np.ndarray]) -> list[np.ndarray]:
             if self.atlas.kind != "sphere":
@@ -242,10 +253,7 @@ class MeshGridTransfer:
             x = list(y)
             for k in (0, 1, 0):
                 sm = self._charts[k].smoother
-                ghost = ndimage.map_coordinates(
-                    x[1 - k], sm.ghost_index, order=3, mode="nearest", prefilter=True
-                )
-                x[k] = sm.solve(charts[k], y[k], ghost)
+                x[k] = sm.solve(charts[k], y[k], sm.ghost_interp(x[1 - k]))
             return x
 
         s1 = apply(fields)
@@ -282,16 +290,16 @@ def _blend_charts(atlas: ChartAtlas, fields: list[np.ndarray], width: float = 0.
     (~1e-5 of the field) is spread over the blend band instead of one cell."""
     out = []
     for me in (0, 1):
-        c, o = atlas.charts[me], atlas.charts[1 - me]
+        c = atlas.charts[me]
         U, V = c.centres()
         r = np.hypot(U, V)
         band = c.inside & (r > np.exp(-width))
         with np.errstate(divide="ignore"):
             t = np.clip((np.log(r[band]) + width) / (2.0 * width), 0.0, 1.0)
         w_other = t**3 * (10.0 - 15.0 * t + 6.0 * t**2)
-        z = 1.0 / (U[band] + 1j * V[band])
-        other = ndimage.map_coordinates(
-            fields[1 - me], o.fractional_index(z.real, z.imag), order=3, mode="nearest"
+        # the other chart's field at w = 1/z (the atlas's chart change, cubic splines)
+        other = interpolation_from_other_chart(atlas, me, np.flatnonzero(band), order=3)(
+            fields[1 - me]
         )
         f = fields[me].copy()
         f[band] = (1.0 - w_other) * f[band] + w_other * other
@@ -337,7 +345,8 @@ class _Screened:
     dinv: np.ndarray
     idx: np.ndarray  # flat indices of the unknowns (inside cells)
     ghost_B: sp.csr_matrix | None = None  # (unknowns, ghosts) Dirichlet coupling
-    ghost_index: np.ndarray | None = None  # (2, ghosts) fractional index in the other chart
+    ghost_cells: np.ndarray | None = None  # (ghosts,) flat indices of the Dirichlet ring
+    ghost_interp: object = None  # their values from the other chart (grid.Interpolation)
     extrap_B: sp.csr_matrix | None = None  # (unknowns, cells) ghosts extrapolated from y (disk)
 
     def solve(self, chart: ChartGrid, y: np.ndarray, ghost: np.ndarray | None) -> np.ndarray:
@@ -422,10 +431,7 @@ def _screened(chart: ChartGrid, length: float, other: ChartGrid | None) -> _Scre
         out.ghost_B = sp.coo_matrix(
             (np.concatenate(g_vals), (np.concatenate(g_rows), inv)), shape=(m, len(ghosts))
         ).tocsr()
-        iy, ix = np.divmod(ghosts, nx)
-        z = (chart.u0 + ix * chart.hx) + 1j * (chart.v0 + iy * chart.hy)
-        w_ = 1.0 / z
-        out.ghost_index = other.fractional_index(w_.real, w_.imag)
+        out.ghost_cells = ghosts
     return out
 
 

@@ -1,14 +1,23 @@
-"""Chart grids: the analytic atlases and the two-chart exchange of the sphere."""
+"""The atlas layer: analytic atlases, the one exchange (scalars and tangent vectors) between the
+sphere's charts, and the one quadrature."""
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from corticonf.grid import (
     analytic_sphere_atlas,
     analytic_torus_atlas,
+    chart_change,
+    chart_change_derivative,
+    exchange_cells,
+    fill_outside,
     flat_atlas,
     ring_torus_conformal_v,
     ring_torus_theta,
+    sphere_points,
+    vectors_from_3d,
+    vectors_to_3d,
 )
 
 
@@ -56,3 +65,176 @@ def test_ring_torus_chart():
     assert np.allclose(ring_torus_theta(ring_torus_conformal_v(theta, R, r), R, r), theta)
     with pytest.raises(ValueError, match="R > r"):
         analytic_torus_atlas(1.0, 2.0)
+
+
+# ------------------------------------------------------------------- the one exchange
+# The source chart of an exchange must be valid on its whole `inside` (the cubic prefilter is
+# global, and bilinear stencils of the full ring reach a cell past the seam), so these tests
+# spoil the ring of ONE chart and read that chart's ring back from the other, clean chart.
+
+
+def _sphere_fn(P):
+    X, Y, Z = P
+    return np.exp(X + 0.3 * Y + 0.5 * Z)
+
+
+def _sphere_fn_gradient(P):
+    """Surface gradient of _sphere_fn as 3D vectors: the ambient gradient minus its normal part."""
+    a = _sphere_fn(P) * np.array([1.0, 0.3, 0.5])[:, None, None]
+    return a - np.sum(a * P, axis=0) * P
+
+
+def _spoil_one(atlas, fields, k, ring, junk=1e3):
+    """Junk in the exchanged ring of chart k only; fields are scalars or (X^1, X^2) pairs."""
+    cells = exchange_cells(atlas, k, ring)
+
+    def spoil(f):
+        return (
+            tuple(np.where(cells, junk, a) for a in f)
+            if isinstance(f, tuple)
+            else (np.where(cells, junk, f))
+        )
+
+    return [spoil(f) if j == k else f for j, f in enumerate(fields)]
+
+
+def test_exchange_equals_map_coordinates():
+    atlas = analytic_sphere_atlas(48)
+    # values outside `inside` as nearest-inside copies: the exchange's own extension
+    f = [fill_outside(_sphere_fn(sphere_points(c)), c.inside) for c in atlas.charts]
+    for order, ring in ((1, "outer"), (3, "full")):
+        got = atlas.exchange(f, order=order, ring=ring)
+        for me in (0, 1):
+            c, o = atlas.charts[me], atlas.charts[1 - me]
+            cells = exchange_cells(atlas, me, ring)
+            U, V = c.centres()
+            w = 1.0 / (U[cells] + 1j * V[cells])
+            ref = ndimage.map_coordinates(
+                f[1 - me], o.fractional_index(w.real, w.imag), order=order, mode="nearest"
+            )
+            np.testing.assert_allclose(got[me][cells], ref, rtol=0, atol=1e-12)
+            assert np.array_equal(got[me][~cells], f[me][~cells])
+    with pytest.raises(ValueError, match="ring"):
+        atlas.exchange(f, ring="inner")
+    with pytest.raises(ValueError, match="order"):
+        atlas.exchange(f, order=2)
+
+
+def _scalar_exchange_error(n, order):
+    atlas = analytic_sphere_atlas(n)
+    exact = [_sphere_fn(sphere_points(c)) for c in atlas.charts]
+    err = 0.0
+    for k, c in enumerate(atlas.charts):
+        got = atlas.exchange(_spoil_one(atlas, exact, k, "full"), order=order, ring="full")
+        err = max(err, float(np.abs(got[k] - exact[k])[c.inside].max()))
+    return err
+
+
+def test_scalar_exchange_converges_at_the_interpolation_order():
+    e1 = [_scalar_exchange_error(n, 1) for n in (32, 64)]
+    e3 = [_scalar_exchange_error(n, 3) for n in (32, 64)]
+    assert 3.5 < e1[0] / e1[1] < 4.5, e1  # bilinear: O(h^2)
+    assert e3[0] / e3[1] > 12, e3  # cubic: O(h^4)
+    assert e3[1] < e1[1] / 50
+
+
+def test_rotation_field_exchanges_exactly_and_is_tangent():
+    # the rotation about the z axis, T = e_z x P: d/dt of z -> exp(it) z, i.e. (X^1, X^2) =
+    # (-v, u) in the north chart; w = 1/z turns the other way: (v, -u) in the south chart
+    atlas = analytic_sphere_atlas(64)
+    exact = []
+    for c, sign in zip(atlas.charts, (1.0, -1.0), strict=True):
+        U, V = c.centres()
+        exact.append((-sign * V, sign * U))
+    for order in (1, 3):
+        for k, c in enumerate(atlas.charts):
+            spoiled = _spoil_one(atlas, exact, k, "full", junk=7.0)
+            X1, X2 = atlas.exchange_vectors(spoiled, order=order, ring="full")[k]
+            # a field linear in each chart's coordinates: bilinear reproduces it; cubic splines
+            # up to the nearest-inside extension outside the source's `inside` (decays 0.27^k)
+            tol = 1e-9 if order == 1 else 1e-6
+            assert np.abs(X1 - exact[k][0])[c.inside].max() < tol
+            assert np.abs(X2 - exact[k][1])[c.inside].max() < tol
+            P = sphere_points(c)
+            T = vectors_to_3d(c, X1, X2)
+            ez_x_P = np.stack([-P[1], P[0], np.zeros_like(P[2])])
+            assert np.abs(T - ez_x_P)[:, c.inside].max() < tol
+            assert np.abs(np.sum(T * P, axis=0))[c.inside].max() < 1e-12  # tangent
+            back = vectors_from_3d(c, T)
+            np.testing.assert_allclose(back[0], X1, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(back[1], X2, rtol=1e-12, atol=1e-12)
+
+
+def _gradient_exchange_error(n, order):
+    atlas = analytic_sphere_atlas(n)
+    exact = [vectors_from_3d(c, _sphere_fn_gradient(sphere_points(c))) for c in atlas.charts]
+    err = 0.0
+    for k, c in enumerate(atlas.charts):
+        spoiled = _spoil_one(atlas, exact, k, "full", junk=-5.0)
+        X1, X2 = atlas.exchange_vectors(spoiled, order=order, ring="full")[k]
+        P = sphere_points(c)
+        T = vectors_to_3d(c, X1, X2)
+        ring = exchange_cells(atlas, k, "full")
+        # continuous across the seam: the ring's 3D vectors are the other chart's, and tangent
+        err = max(err, float(np.abs(T - _sphere_fn_gradient(P))[:, ring].max()))
+        assert np.abs(np.sum(T * P, axis=0))[ring].max() < 1e-12
+    return err
+
+
+def test_gradient_field_exchange_converges_at_the_interpolation_order():
+    e1 = [_gradient_exchange_error(n, 1) for n in (32, 64)]
+    e3 = [_gradient_exchange_error(n, 3) for n in (32, 64)]
+    assert 3.5 < e1[0] / e1[1] < 4.5, e1
+    assert e3[0] / e3[1] > 12, e3
+    assert e3[1] < 1e-4
+
+
+def test_chart_change_jacobian_pushes_vectors_forward():
+    # d/ds of w(z + s xi) = (dw/dz) xi, checked by a finite difference
+    z = np.array([0.3 + 0.9j, -1.1 + 0.2j])
+    xi = np.array([0.7 - 0.4j, 0.1 + 1.0j])
+    s = 1e-7
+    fd = (chart_change(z + s * xi) - chart_change(z - s * xi)) / (2 * s)
+    np.testing.assert_allclose(fd, chart_change_derivative(z) * xi, rtol=1e-7)
+
+
+def test_exchange_restricted_to_cells():
+    atlas = analytic_sphere_atlas(32)
+    f = [_sphere_fn(sphere_points(c)) for c in atlas.charts]
+    spoiled = _spoil_one(atlas, f, 1, "outer")
+    pick = [np.zeros(c.shape, bool) for c in atlas.charts]
+    pick[0][exchange_cells(atlas, 0)] = True  # north only
+    got = atlas.exchange(spoiled, cells=pick)
+    assert np.abs(got[0] - f[0])[atlas.charts[0].inside].max() < 1e-2
+    assert np.array_equal(got[1], spoiled[1])  # south's junk stays
+
+
+# ----------------------------------------------------------------------- the quadrature
+
+
+def test_quadrature_is_a_partition_of_unity_and_fixes_the_seam():
+    from corticonf.operators import level_set_length
+
+    atlas = analytic_sphere_atlas(128)
+    north, south = atlas.charts
+    # the weights of the two charts add up to 1 at every point of the overlap
+    U, V = north.centres()
+    sel = north.inside
+    w = 1.0 / (U[sel] + 1j * V[sel])
+    w_south = ndimage.map_coordinates(
+        south.quad_weight, south.fractional_index(w.real, w.imag), order=3, mode="nearest"
+    )
+    np.testing.assert_allclose(north.quad_weight[sel] + w_south, 1.0, atol=2e-3)
+    # co-area length of the equator (the seam itself): the sharp owned-cell cut is 3.8 % off
+    psi = [sphere_points(c)[2] for c in atlas.charts]
+    exact = 2 * np.pi
+    smooth = sum(level_set_length(p, c, 0.05) for p, c in zip(psi, atlas.charts, strict=True))
+    sharp = sum(
+        level_set_length(p, c, 0.05, weight=c.owned.astype(float))
+        for p, c in zip(psi, atlas.charts, strict=True)
+    )
+    assert abs(sharp / exact - 1) > 0.03
+    assert abs(smooth / exact - 1) < 0.002
+    # one-chart atlases: the owned cells
+    flat = flat_atlas(4, 3)
+    assert np.array_equal(flat.charts[0].quad_weight, np.ones((4, 3)))

@@ -130,12 +130,12 @@ def test_flat_periodic_and_anisotropic_match_roll_stencils():
     Fe = fxe / np.sqrt(fxe**2 + fye**2 + eps**2)
     Fn = fyn / np.sqrt(fyn**2 + fxn**2 + eps**2)
     ref = (Fe - sh(Fe, 0, -1)) / hx + (Fn - sh(Fn, -1, 0)) / hy
-    np.testing.assert_allclose(op.tv_flux_divergence(f, chart, eps=eps), ref, atol=1e-11)
+    np.testing.assert_allclose(op.tv_flux_divergence(f, chart, grad_reg=eps), ref, atol=1e-11)
     w = RNG.uniform(0.5, 2.0, chart.shape)
     ref_w = (Fe * 0.5 * (w + sh(w, 0, 1)) - sh(Fe * 0.5 * (w + sh(w, 0, 1)), 0, -1)) / hx + (
         Fn * 0.5 * (w + sh(w, 1, 0)) - sh(Fn * 0.5 * (w + sh(w, 1, 0)), -1, 0)
     ) / hy
-    np.testing.assert_allclose(op.tv_flux_divergence(f, chart, w, eps=eps), ref_w, atol=1e-11)
+    np.testing.assert_allclose(op.tv_flux_divergence(f, chart, w, grad_reg=eps), ref_w, atol=1e-11)
 
 
 def test_flat_christoffel_vanish_and_covariant_derivative_is_directional():
@@ -191,7 +191,7 @@ def test_neumann_edge_of_mask_is_zero_flux():
     # conservative schemes with zero flux through the mask edge: sum of lam * L f vanishes
     for out in (
         op.laplace_beltrami(f, chart),
-        op.tv_flux_divergence(f, chart, w, eps=0.1),
+        op.tv_flux_divergence(f, chart, w, grad_reg=0.1),
         op.divergence(f, w, chart),
     ):
         assert np.all(out[~ins] == 0)
@@ -400,12 +400,12 @@ def test_torus_integration_by_parts_and_green_hold_to_roundoff():
 
 
 def test_dirac_heaviside_pair():
-    eps = 0.2
+    width = 0.2
     x = np.linspace(-1, 1, 20001)
-    d = op.dirac(x, eps)
+    d = op.dirac(x, width)
     assert np.trapezoid(d, x) == pytest.approx(1.0, abs=1e-6)
     assert np.trapezoid(x * d, x) == pytest.approx(0.0, abs=1e-9)
-    H = op.heaviside(x, eps)
+    H = op.heaviside(x, width)
     np.testing.assert_allclose(np.gradient(H, x), d, atol=1e-3)
     assert H[0] == 0 and H[-1] == 1
 
@@ -424,11 +424,11 @@ def test_input_validation():
         op.divergence(f, np.zeros((8, 8)), chart)
     with pytest.raises(ValueError, match="pair"):
         op.covariant_derivative((f,), (f, f), chart)
-    with pytest.raises(ValueError, match="eps"):
-        op.tv_flux_divergence(f, chart, eps=0.0)
+    with pytest.raises(ValueError, match="grad_reg"):
+        op.tv_flux_divergence(f, chart, grad_reg=0.0)
     with pytest.raises(ValueError, match="non-negative"):
         op.tv_flux_divergence(f, chart, weight=-np.ones_like(f))
-    with pytest.raises(ValueError, match="eps"):
+    with pytest.raises(ValueError, match="width"):
         op.dirac(f, 0.0)
     with pytest.raises(ValueError, match="ChartGrid"):
         op.laplace_beltrami(f, "chart")

@@ -24,7 +24,7 @@ def _noisy_square(n=64, sigma=0.3, seed=0):
 def test_flat_matches_skimage_after_convergence(weight):
     _, img = _noisy_square()
     ref = denoise_tv_chambolle(img, weight=weight, eps=1e-8, max_num_iter=5000)
-    r = rof(flat_atlas(*img.shape), [img], weight=weight, eps=1e-8, max_num_iter=5000)
+    r = rof(flat_atlas(*img.shape), [img], weight=weight, energy_tol=1e-8, max_num_iter=5000)
     assert r.converged
     assert np.linalg.norm(r.fields[0] - ref) / np.linalg.norm(ref) <= 0.02
 
@@ -33,14 +33,14 @@ def test_flat_first_iterate_is_skimage_first_iterate():
     # one Chambolle step from p = 0: both give f + weight-scaled divergence of the same p
     _, img = _noisy_square(seed=1)
     ref = denoise_tv_chambolle(img, weight=0.2, eps=0.0, max_num_iter=2)
-    r = rof(flat_atlas(*img.shape), [img], weight=0.2, eps=0.0, max_num_iter=1)
+    r = rof(flat_atlas(*img.shape), [img], weight=0.2, energy_tol=0.0, max_num_iter=1)
     np.testing.assert_allclose(r.fields[0], ref, atol=1e-12)
 
 
 def test_energy_decreases_and_denoises():
     clean, img = _noisy_square(seed=2)
     a = flat_atlas(*img.shape)
-    r = rof(a, [img], weight=0.25, eps=1e-7, max_num_iter=3000)
+    r = rof(a, [img], weight=0.25, energy_tol=1e-7, max_num_iter=3000)
     e = np.asarray(r.energy)
     assert np.all(np.diff(e) <= 1e-9 * e[0])
     assert e[-1] < 0.7 * e[0]
@@ -53,8 +53,8 @@ def test_metric_scaling_invariance():
     n = img.shape[0]
     ones = np.ones((n, n), bool)
     scaled = ChartAtlas("flat", [ChartGrid("flat", np.full((n, n), 0.25), ones, ones, 2, 2, 0, 0)])
-    r1 = rof(flat_atlas(n, n), [img], weight=0.2, eps=1e-6, max_num_iter=500)
-    r2 = rof(scaled, [img], weight=0.2, eps=1e-6, max_num_iter=500)
+    r1 = rof(flat_atlas(n, n), [img], weight=0.2, energy_tol=1e-6, max_num_iter=500)
+    r2 = rof(scaled, [img], weight=0.2, energy_tol=1e-6, max_num_iter=500)
     np.testing.assert_allclose(r2.fields[0], r1.fields[0], atol=1e-9)
 
 
@@ -64,14 +64,14 @@ def test_sphere_denoises_without_seam():
     rng = np.random.default_rng(1)
     clean = [X for X, _, _ in P]
     noisy = [x + 0.3 * rng.standard_normal(x.shape) for x in clean]
-    r = rof(atlas, noisy, weight=0.05, eps=1e-6, max_num_iter=3000)
+    r = rof(atlas, noisy, weight=0.05, energy_tol=1e-6, max_num_iter=3000)
     assert r.converged
     assert np.all(np.diff(r.energy) <= 1e-9 * r.energy[0])
     assert atlas_rel_l2(atlas, r.fields, clean) < 0.6 * atlas_rel_l2(atlas, noisy, clean)
     # no seam: Z's level sets are geodesic at the equator |z| = 1 (the chart border), so ROF
     # leaves Z nearly unchanged there; a seam would show as a jump
     Zs = [Z for _, _, Z in P]
-    r0 = rof(atlas, Zs, weight=0.01, eps=1e-7, max_num_iter=3000)
+    r0 = rof(atlas, Zs, weight=0.01, energy_tol=1e-7, max_num_iter=3000)
     for c, z, x in zip(atlas.charts, r0.fields, Zs, strict=True):
         U, V = c.centres()
         band = c.owned & (U**2 + V**2 > 0.8**2)
@@ -83,9 +83,9 @@ def test_torus_periodic_translation_equivariance():
     c = atlas.charts[0]
     rng = np.random.default_rng(5)
     f = rng.standard_normal(c.shape)
-    r = rof(atlas, [f], weight=0.3, eps=0.0, max_num_iter=50)
+    r = rof(atlas, [f], weight=0.3, energy_tol=0.0, max_num_iter=50)
     # lam depends on v only: shifting along u (axis 1), across the periodic edge, commutes
-    rs = rof(atlas, [np.roll(f, 17, axis=1)], weight=0.3, eps=0.0, max_num_iter=50)
+    rs = rof(atlas, [np.roll(f, 17, axis=1)], weight=0.3, energy_tol=0.0, max_num_iter=50)
     np.testing.assert_allclose(rs.fields[0], np.roll(r.fields[0], 17, axis=1), atol=1e-12)
 
 
@@ -169,7 +169,7 @@ def test_weight_is_grid_resolution_independent_on_a_sphere():
     for n in (40, 80):
         atlas = analytic_sphere_atlas(n, radius=20.0)
         f = [np.tanh(4 * X) + 0.5 * (Z > 0.7) for X, Y, Z in sphere_xyz(atlas)]
-        r = rof(atlas, f, weight=1.0, eps=1e-7, max_num_iter=20000)
+        r = rof(atlas, f, weight=1.0, energy_tol=1e-7, max_num_iter=20000)
         # sample on the coarse grid's owned cells: the fine grid's cell centres nearest to them
         out.append((atlas, r.fields))
     (ca, cf), (fa, ff) = out

@@ -65,7 +65,7 @@ def run(args) -> None:
             atlas=atlas,
             transfer=transfer,
             weight=args.weight,
-            eps=args.eps,
+            energy_tol=args.eps,
             max_num_iter=args.max_num_iter,
         )
         denoised, grid_info = res.values, grid_summary(atlas, transfer)

@@ -1,4 +1,6 @@
-"""Shared plumbing of the surface image models: results, input checks, atlas-wide reductions."""
+"""Shared plumbing of the surface image models: results, input checks, atlas-wide sums.
+
+Stencils live in :mod:`corticonf.operators`, the quadrature in :mod:`corticonf.grid`."""
 
 from __future__ import annotations
 
@@ -7,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from corticonf.grid import ChartAtlas, ChartGrid
+from corticonf.grid import ChartAtlas
 
 
 @dataclass
@@ -82,55 +84,15 @@ def check_iter(max_num_iter: int) -> int:
     return int(max_num_iter)
 
 
-def cell_area(c: ChartGrid) -> np.ndarray:
-    """Surface area ``lam hx hy`` of every cell, zero off the owned cells (no double counting)."""
-    return np.where(c.owned, c.lam * (c.hx * c.hy), 0.0)
+def cell_areas(atlas: ChartAtlas) -> list[np.ndarray]:
+    """Quadrature weight ``w lam hx hy`` of every cell per chart: the atlas's one quadrature
+    (:mod:`corticonf.grid.quadrature`; on a sphere a smooth partition of unity, so no point is
+    counted twice; on one chart the owned cells)."""
+    return atlas.cell_weights()
 
 
 def atlas_sum(atlas: ChartAtlas, fields: Sequence[np.ndarray], weights=None) -> float:
-    """Sum of ``f * weight`` over owned cells of all charts (weights default to the cell area)."""
+    """``sum f * weight`` over all charts (weights default to :func:`cell_areas`)."""
     if weights is None:
-        weights = [cell_area(c) for c in atlas.charts]
+        weights = cell_areas(atlas)
     return float(sum(np.sum(f * w) for f, w in zip(fields, weights, strict=True)))
-
-
-def face_masks(c: ChartGrid) -> tuple[np.ndarray, np.ndarray]:
-    """Open forward faces: ``mx[iy, ix]`` for the face to ``[iy, ix+1]``, ``my`` to ``[iy+1, ix]``.
-
-    A face is open when both cells are inside; on a non-periodic chart the last column/row has
-    no forward face. Closed faces carry no flux: the zero-flux (Neumann) condition.
-    """
-    ins = c.inside
-    if c.periodic:
-        mx = ins & np.roll(ins, -1, axis=1)
-        my = ins & np.roll(ins, -1, axis=0)
-    else:
-        mx = np.zeros_like(ins)
-        my = np.zeros_like(ins)
-        mx[:, :-1] = ins[:, :-1] & ins[:, 1:]
-        my[:-1, :] = ins[:-1, :] & ins[1:, :]
-    return mx, my
-
-
-def forward(f: np.ndarray, axis: int, periodic: bool) -> np.ndarray:
-    """``f[i+1] - f[i]`` along ``axis`` (zero at the last index unless periodic)."""
-    if periodic:
-        return np.roll(f, -1, axis=axis) - f
-    d = np.zeros_like(f)
-    if axis == 1:
-        d[:, :-1] = f[:, 1:] - f[:, :-1]
-    else:
-        d[:-1, :] = f[1:, :] - f[:-1, :]
-    return d
-
-
-def backward_shift(f: np.ndarray, axis: int, periodic: bool) -> np.ndarray:
-    """``f[i-1]`` along ``axis`` (zero at index 0 unless periodic)."""
-    if periodic:
-        return np.roll(f, 1, axis=axis)
-    s = np.zeros_like(f)
-    if axis == 1:
-        s[:, 1:] = f[:, :-1]
-    else:
-        s[1:, :] = f[:-1, :]
-    return s

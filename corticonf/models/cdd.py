@@ -13,10 +13,12 @@ instead of averaging them away as harmonic (Laplace) filling does.
 Scheme
 ------
 Lagged diffusivity, linearly implicit: with ``kappa`` from
-:func:`corticonf.operators.geodesic_curvature`, face weights
-``W_d = sqrt(lam)_d g_d / (lam h_d^2 G_d)`` (face averages of ``sqrt(lam)`` and ``g``;
-``G_d = sqrt(|grad zeta|_d^2 + lam_d eps^2)`` the regularised face gradient norm, ``eps`` in map
-units per surface length) are frozen at the current iterate and one sparse system::
+:func:`corticonf.operators.geodesic_curvature`, the face conductances of the TV flux
+(:func:`corticonf.operators.tv_conductances`, the kernel the curvature uses too) give face
+weights ``W_d = sqrt(lam)_d g_d / (lam h_d^2 G_d)`` (face averages of ``sqrt(lam)`` and ``g``;
+``G_d = sqrt(|grad zeta|_d^2 + lam_d grad_reg^2)`` the regularised face gradient norm,
+``grad_reg`` in map units per surface length); they are frozen at the current iterate and one
+sparse system::
 
     (1 + dt sum_d W_d) zeta_new - dt sum_d W_d zeta_new_d = zeta     in D
 
@@ -36,14 +38,21 @@ step), the regularisation Catte, Lions, Morel & Coll (1992) introduced for nonli
 diffusivities: the curvature of isophotes is a second derivative of the data and, unsmoothed,
 follows grid- and mesh-scale kinks rather than the shape of the map.
 
-CDD is not the gradient flow of an energy (Chan & Shen 2001); as its progress history this
-returns the total variation ``int_D |grad_M zeta|_M dS`` of the fill over the region's owned
-cells. It is a diagnostic, not a Lyapunov function: it can rise while isophotes straighten.
+What ``energy`` records
+-----------------------
+CDD is not the gradient flow of an energy (Chan & Shen 2001): nothing it computes must decrease.
+As its progress history :func:`cdd` returns, per iteration, the total variation
+``int_D |grad_M zeta|_M dS`` of the fill over the region (forward differences,
+:func:`corticonf.operators.tv_density`, with the atlas quadrature). It is a diagnostic, not a
+Lyapunov function: it can rise, e.g. while the connecting phase joins isophotes across the
+hole (a longer level line) or when the harmonic start is smoother than the CDD fill. Read it
+for a plateau (convergence), not for a decrease.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 import scipy.sparse as sp
@@ -115,9 +124,7 @@ def harmonic_fill(
 
 def _refreshed(atlas: ChartAtlas, k: int) -> np.ndarray:
     """Cells of chart ``k`` that :meth:`ChartAtlas.exchange` overwrites (none off a sphere)."""
-    if atlas.kind == "sphere":
-        return atlas.refreshed_cells(k)
-    return np.zeros(atlas.charts[k].shape, dtype=bool)
+    return atlas.refreshed_cells(k)
 
 
 def _harmonic(atlas, f, region, schwarz_iter):
@@ -170,6 +177,7 @@ def _crop(c: ChartGrid, r: np.ndarray, margin: int = 4):
         c.u0 + x0 * c.hx,
         c.v0 + y0 * c.hy,
         periodic=False,
+        weight=c.quad_weight[sl],
     )
     return sl, sub
 
@@ -230,13 +238,12 @@ def _implicit_step(q, lam, conductances, system, dt):
 
 
 def _tv(z, pieces) -> float:
-    """``int_D |grad_M zeta|_M dS`` over the owned region cells, evaluated on the crops."""
+    """``int_D |grad_M zeta|_M dS`` over the region (atlas quadrature), evaluated on the crops."""
     total = 0.0
     for pc in pieces:
         c = pc.chart
-        fx, fy = operators.gradient(z[pc.k][pc.sl], c)
-        m = pc.region & c.owned
-        total += float(np.sum((np.sqrt(c.lam) * np.hypot(fx, fy))[m])) * c.hx * c.hy
+        dens = operators.tv_density(z[pc.k][pc.sl], c)
+        total += float(np.sum((c.quad_weight * dens)[pc.region])) * c.hx * c.hy
     return total
 
 
@@ -248,8 +255,6 @@ class _Piece:
     sl: tuple  # crop of the chart
     chart: ChartGrid  # the crop as a sub-chart
     region: np.ndarray  # this part's region cells in the crop
-    lam_nb: tuple  # neighbour values of lam (E, W, N, S)
-    sqrt_lam_nb: tuple  # neighbour values of sqrt(lam)
     smoother: object  # solve of the curvature-smoothing heat step, or None
     system: tuple  # see _stencil
 
@@ -284,38 +289,18 @@ def _piece(atlas: ChartAtlas, k: int, part: np.ndarray, margin: int, kappa_scale
         sl,
         sc,
         region,
-        operators.neighbours(sc.lam, sc),
-        operators.neighbours(np.sqrt(sc.lam), sc),
         smoother,
         _stencil(sc, region & ~_refreshed(atlas, k)[sl]),
     )
 
 
-def _conductances(q: np.ndarray, pc: _Piece, p: float, eps: float) -> list[np.ndarray]:
-    """Face conductances ``K_d = W_d lam`` (E, W, N, S) of the lagged diffusivity at ``q``."""
+def _conductances(q: np.ndarray, pc: _Piece, p: float, grad_reg: float) -> tuple:
+    """Face conductances ``K_d = W_d lam`` (E, W, N, S) of the lagged diffusivity at ``q``: the
+    shared TV conductances weighted by ``g(|kappa|) = |kappa|^p``."""
     c = pc.chart
-    s = np.sqrt(c.lam)
     qs = q if pc.smoother is None else pc.smoother(q.ravel()).reshape(q.shape)
-    gk = np.abs(operators.geodesic_curvature(qs, c, eps=eps)) ** p
-    E, W, N, S = operators.neighbours(q, c)
-    gE, gW, gN, gS = operators.neighbours(gk, c)
-    # transverse derivative on a face: mean of the two cells' central differences
-    cx = (E - W) / (2 * c.hx)
-    cy = (N - S) / (2 * c.hy)
-    cyE, cyW, _, _ = operators.neighbours(cy, c)
-    _, _, cxN, cxS = operators.neighbours(cx, c)
-    out = []
-    for gn, ln, sn, dn, tr, h in (
-        (gE, pc.lam_nb[0], pc.sqrt_lam_nb[0], (E - q) / c.hx, 0.5 * (cy + cyE), c.hx),
-        (gW, pc.lam_nb[1], pc.sqrt_lam_nb[1], (q - W) / c.hx, 0.5 * (cy + cyW), c.hx),
-        (gN, pc.lam_nb[2], pc.sqrt_lam_nb[2], (N - q) / c.hy, 0.5 * (cx + cxN), c.hy),
-        (gS, pc.lam_nb[3], pc.sqrt_lam_nb[3], (q - S) / c.hy, 0.5 * (cx + cxS), c.hy),
-    ):
-        lam_f = 0.5 * (c.lam + ln)
-        G = np.sqrt(dn**2 + tr**2 + lam_f * eps**2)
-        # face conductance, the same bits from both sides of the face (symmetric system)
-        out.append(0.5 * (s + sn) * 0.5 * (gk + gn) / (h**2 * G))
-    return out
+    gk = np.abs(operators.geodesic_curvature(qs, c, grad_reg=grad_reg)) ** p
+    return operators.tv_conductances(q, c, weight=gk, grad_reg=grad_reg)
 
 
 def cdd(
@@ -324,11 +309,12 @@ def cdd(
     region_fields: list[np.ndarray],
     p: float = 1.0,
     dt: float = 1.0,
-    eps: float | None = None,
+    grad_reg: float | None = None,
     tol: float = 1e-4,
     max_num_iter: int = 300,
     init: str = "harmonic",
     kappa_scale: float = 0.0,
+    eps: float | None = None,
 ) -> ModelResult:
     """CDD inpainting of a surface map inside a region (eq. 25-31).
 
@@ -345,9 +331,10 @@ def cdd(
         Exponent of ``g(s) = s^p`` (Chan & Shen use ``p >= 1``).
     dt : float, optional
         Pseudo-time step (the scheme is stable for any ``dt > 0``; larger converges faster).
-    eps : float, optional
-        Regularisation of ``|grad_M zeta|_M`` in map units per surface length; default 1e-3 of
-        the map's range over the median cell size.
+    grad_reg : float, optional
+        Regularisation of ``|grad_M zeta|_M`` (the TV regulariser of
+        :func:`corticonf.operators.tv_conductances`), in map units per surface length; default
+        1e-3 of the map's range over the median cell size.
     tol : float, optional
         Stop when the largest change in ``D`` in one iteration is ``<= tol`` times the map's range.
     max_num_iter : int, optional
@@ -359,14 +346,20 @@ def cdd(
         ``g(|kappa|)`` is taken: one implicit heat step ``(I - s^2/2 Delta_M) zeta_s = zeta``
         (the Catte-Lions-Morel-Coll regularisation of a nonlinear diffusivity), with a width
         of at least ``KAPPA_MIN_CELLS`` cells. 0 (default): ``kappa`` of ``zeta`` itself.
+    eps : float, optional
+        Deprecated name of ``grad_reg``.
 
     Returns
     -------
     ModelResult
         ``fields``: the inpainted map per chart (exactly ``f`` outside ``D``); ``energy``: the
-        total variation of the fill over ``D`` per iteration (a progress measure, see module
-        notes); ``info``: ``eps``, ``max_change`` history.
+        total variation of the fill over ``D`` before the first and after every iteration (a
+        progress measure that can rise, not an energy CDD decreases: see "What ``energy``
+        records" in the module notes); ``info``: ``grad_reg``, ``max_change`` history.
     """
+    if eps is not None:
+        warnings.warn("cdd(eps=...) is now grad_reg", DeprecationWarning, stacklevel=2)
+        grad_reg = eps
     atlas = check_atlas(atlas)
     f = check_fields(atlas, f_fields, "f_fields")
     region = _check_region(atlas, region_fields)
@@ -378,10 +371,10 @@ def cdd(
     charts = atlas.charts
     known = np.concatenate([g[c.inside & ~r] for g, c, r in zip(f, charts, region, strict=True)])
     span = float(known.max() - known.min()) or 1.0
-    if eps is None:
+    if grad_reg is None:
         cell = np.median(np.concatenate([np.sqrt(c.lam[c.inside]) * c.hx for c in charts]))
-        eps = 1e-3 * span / cell
-    check_positive(eps=eps)
+        grad_reg = 1e-3 * span / cell
+    check_positive(grad_reg=grad_reg)
     z = _harmonic(atlas, f, region, 10) if init == "harmonic" else [g.copy() for g in f]
 
     # work on crops around each separate part of the region (scattered vertices would
@@ -406,7 +399,7 @@ def cdd(
         new = [zk.copy() for zk in z]
         for pc in pieces:
             q = z[pc.k][pc.sl]
-            step = _implicit_step(q, pc.chart.lam, _conductances(q, pc, p, eps), pc.system, dt)
+            step = _implicit_step(q, pc.chart.lam, _conductances(q, pc, p, grad_reg), pc.system, dt)
             new[pc.k][pc.sl] = np.where(pc.region, step, new[pc.k][pc.sl])
         if need_exchange:
             new = [
@@ -428,5 +421,5 @@ def cdd(
         energy=energy,
         n_iter=n_iter,
         converged=converged,
-        info={"eps": eps, "p": p, "kappa_scale": kappa_scale, "max_change": changes},
+        info={"grad_reg": grad_reg, "p": p, "kappa_scale": kappa_scale, "max_change": changes},
     )

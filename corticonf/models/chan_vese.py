@@ -63,44 +63,63 @@ from __future__ import annotations
 
 import numpy as np
 
-from corticonf import operators
 from corticonf.grid import ChartAtlas
 from corticonf.models._common import (
     ModelResult,
     atlas_sum,
-    cell_area,
+    cell_areas,
     check_atlas,
     check_fields,
     check_iter,
     check_nonnegative,
     check_positive,
 )
+from corticonf.operators import neighbours, tv_conductances, tv_density
 
 __all__ = ["chan_vese", "chan_vese_energy"]
 
-_ETA = 1e-16  # scikit-image's guard against 0/0 in the face gradient norms
-_EPS = 1.0  # scikit-image's width of the regularised delta / Heaviside
+#: scikit-image's guard against 0/0 in the face gradient norms (its ``eta``): a floor under the
+#: squared gradient, in pixel units (so ``_GRAD_FLOOR / (hx hy)`` in chart units)
+_GRAD_FLOOR = 1e-16
+#: scikit-image's width of the regularised delta / Heaviside, in units of psi
+_WIDTH = 1.0
 
 
 def _delta(x: np.ndarray) -> np.ndarray:
-    return _EPS / (_EPS**2 + x**2)
+    return _WIDTH / (_WIDTH**2 + x**2)
 
 
 def _heaviside(x: np.ndarray) -> np.ndarray:
-    return 0.5 * (1.0 + (2.0 / np.pi) * np.arctan(x / _EPS))
+    return 0.5 * (1.0 + (2.0 / np.pi) * np.arctan(x / _WIDTH))
 
 
-def _region_means(atlas, image, psi, areas) -> tuple[float, float]:
-    """``lam``-weighted means of the image where ``psi > 0`` and elsewhere (eq. 16-17)."""
-    H = [(p > 0).astype(np.float64) for p in psi]
-    a_in = atlas_sum(atlas, H, areas)
-    a_all = sum(float(a.sum()) for a in areas)
-    s_in = atlas_sum(atlas, [u * h for u, h in zip(image, H, strict=True)], areas)
-    s_all = atlas_sum(atlas, image, areas)
+class _Moments:
+    """Area moments ``sum a``, ``sum a u``, ``sum a u^2`` of the image over a region ``H``, one
+    matrix-vector product per chart (``a`` the quadrature weights of the atlas)."""
+
+    def __init__(self, image, areas):
+        self.rows = [
+            np.vstack([a.ravel(), (a * u).ravel(), (a * u * u).ravel()])
+            for u, a in zip(image, areas, strict=True)
+        ]
+        self.total = sum(r.sum(axis=1) for r in self.rows)
+
+    def inside(self, psi) -> np.ndarray:
+        return sum(
+            r @ (p > 0).ravel().astype(np.float64) for r, p in zip(self.rows, psi, strict=True)
+        )
+
+
+def _region_means(moments: _Moments, psi) -> tuple[float, float, np.ndarray]:
+    """``lam``-weighted means of the image where ``psi > 0`` and elsewhere (eq. 16-17), and the
+    moments inside."""
+    m_in = moments.inside(psi)
+    a_in, s_in = float(m_in[0]), float(m_in[1])
+    a_all, s_all = float(moments.total[0]), float(moments.total[1])
     # scikit-image convention: an empty region has mean 0 rather than NaN
     c1 = s_in / a_in if a_in > 0 else 0.0
     c2 = (s_all - s_in) / (a_all - a_in) if a_all - a_in > 0 else 0.0
-    return c1, c2
+    return c1, c2, m_in
 
 
 def chan_vese_energy(
@@ -114,13 +133,14 @@ def chan_vese_energy(
 ) -> float:
     """Discrete Chan-Vese energy (eq. 15) of a level set on an atlas.
 
-    ``sum_owned lam h^2 [lambda1 (u-c1)^2 H + lambda2 (u-c2)^2 (1-H) + nu H] + mu L`` with the
-    sharp ``H = [psi > 0]``, its region means ``c1, c2`` (eq. 16-17) and ``L`` the length of the
-    region's boundary on the surface, ``sum sqrt(lam) |grad H| h^2`` with forward differences
-    (eq. 3 for a sharp ``H``). This is the piecewise-constant Mumford-Shah energy of the current
-    segmentation; unlike the smoothed-``H`` energy it does not depend on the scale of ``psi``
-    (which the scheme, having no reinitialisation, lets drift). The image is used as given
-    (:func:`chan_vese` passes its rescaled copy).
+    ``sum w lam h^2 [lambda1 (u-c1)^2 H + lambda2 (u-c2)^2 (1-H) + nu H] + mu L`` with the
+    sharp ``H = [psi > 0]``, its region means ``c1, c2`` (eq. 16-17), ``w`` the atlas quadrature
+    weights and ``L`` the length of the region's boundary on the surface,
+    ``sum w sqrt(lam) |grad H| h^2`` with forward differences (eq. 3 for a sharp ``H``,
+    :func:`corticonf.operators.tv_density`). This is the piecewise-constant Mumford-Shah energy
+    of the current segmentation; unlike the smoothed-``H`` energy it does not depend on the
+    scale of ``psi`` (which the scheme, having no reinitialisation, lets drift). The image is
+    used as given (:func:`chan_vese` passes its rescaled copy).
 
     Parameters
     ----------
@@ -138,31 +158,36 @@ def chan_vese_energy(
     atlas = check_atlas(atlas)
     image = check_fields(atlas, image_fields, "image_fields")
     psi = check_fields(atlas, psi_fields, "psi_fields")
-    areas = [cell_area(c) for c in atlas.charts]
-    c1, c2 = _region_means(atlas, image, psi, areas)
-    return _energy(atlas, image, psi, areas, c1, c2, mu, nu, lambda1, lambda2)
+    moments = _Moments(image, cell_areas(atlas))
+    c1, c2, m_in = _region_means(moments, psi)
+    return _energy(atlas, moments, m_in, psi, c1, c2, mu, nu, lambda1, lambda2)
 
 
-def _energy(atlas, image, psi, areas, c1, c2, mu, nu, lambda1, lambda2) -> float:
-    total = 0.0
-    for c, u, p, a in zip(atlas.charts, image, psi, areas, strict=True):
-        H = (p > 0).astype(np.float64)
-        data = lambda1 * (u - c1) ** 2 * H + lambda2 * (u - c2) ** 2 * (1.0 - H) + nu * H
-        total += float(np.sum(a * data))
-        if mu:
-            total += mu * _boundary_length(H, c)
-    return total
+def _energy(atlas, moments, m_in, psi, c1, c2, mu, nu, lambda1, lambda2) -> float:
+    """Eq. 15 from the region moments: ``sum_H a (u - c)^2 = S2 - 2 c S1 + c^2 A``."""
+    a_in, s1_in, s2_in = (float(x) for x in m_in)
+    a_out, s1_out, s2_out = (
+        float(t) - i for t, i in zip(moments.total, (a_in, s1_in, s2_in), strict=True)
+    )
+    total = lambda1 * (s2_in - 2.0 * c1 * s1_in + c1 * c1 * a_in)
+    total += lambda2 * (s2_out - 2.0 * c2 * s1_out + c2 * c2 * a_out)
+    total += nu * a_in
+    if mu:
+        total += mu * sum(
+            _boundary_length((p > 0).astype(np.float64), c)
+            for p, c in zip(psi, atlas.charts, strict=True)
+        )
+    return float(total)
 
 
 def _boundary_length(H: np.ndarray, c) -> float:
-    """Length of the boundary of the binary region ``H`` over owned cells (eq. 3 for sharp H).
+    """Length of the boundary of the binary region ``H`` on one chart (eq. 3 for sharp H).
 
-    Isotropic forward-difference total variation ``sum sqrt(lam) |grad H| hx hy``: exact for
+    Isotropic forward-difference total variation ``sum w sqrt(lam) |grad H| hx hy``
+    (:func:`corticonf.operators.tv_density`, ``w`` the chart's quadrature weight): exact for
     boundaries along the axes and along the diagonals of the grid.
     """
-    E, _, N, _ = operators.neighbours(H, c)
-    g = np.sqrt(((E - H) / c.hx) ** 2 + ((N - H) / c.hy) ** 2)
-    return float(np.sum((np.sqrt(c.lam) * g)[c.owned])) * c.hx * c.hy
+    return float(np.sum(c.quad_weight * tv_density(H, c))) * c.hx * c.hy
 
 
 def _checkerboard(shape: tuple[int, int]) -> np.ndarray:
@@ -281,7 +306,7 @@ def chan_vese(
     inside_vals = np.concatenate([u[c.inside] for u, c in zip(image, charts, strict=True)])
     if inside_vals.size == 0:
         raise ValueError("the atlas has no inside cells")
-    areas = [cell_area(c) for c in charts]
+    areas = cell_areas(atlas)
     lo, span = 0.0, 1.0
     if rescale == "range":
         lo = float(inside_vals.min())
@@ -314,43 +339,31 @@ def chan_vese(
         psi = check_fields(atlas, init_level_set, "init_level_set")
     psi = atlas.exchange(psi)
 
-    # metric weights of the four faces: sqrt(lam) face average over (lam h_d^2)
-    sq = [np.sqrt(c.lam) for c in charts]
-    face_w = []
-    for c, s in zip(charts, sq, strict=True):
-        e, w, n, so = operators.neighbours(s, c)
-        face_w.append(
-            (
-                0.5 * (s + e) / (c.lam * c.hx**2),
-                0.5 * (s + w) / (c.lam * c.hx**2),
-                0.5 * (s + n) / (c.lam * c.hy**2),
-                0.5 * (s + so) / (c.lam * c.hy**2),
-            )
-        )
     total_area = sum(float(a.sum()) for a in areas)
+    moments = _Moments(image, areas)
+    inv_lam = [1.0 / c.lam for c in charts]
 
-    c1, c2 = _region_means(atlas, image, psi, areas)
-    energy = [_energy(atlas, image, psi, areas, c1, c2, mu, nu, lambda1, lambda2)]
+    c1, c2, m_in = _region_means(moments, psi)
+    energy = [_energy(atlas, moments, m_in, psi, c1, c2, mu, nu, lambda1, lambda2)]
     rms = []
     converged = False
     n_iter = 0
     while n_iter < max_num_iter:
         new = []
-        for c, u, p, (we, ww, wn, ws) in zip(charts, image, psi, face_w, strict=True):
-            E, W, N, S = operators.neighbours(p, c)
-            ix, iy = c.hx, c.hy
-            xp, xn, x0 = (E - p) / ix, (p - W) / ix, (E - W) / (2 * ix)
-            yp, yn, y0 = (N - p) / iy, (p - S) / iy, (N - S) / (2 * iy)
-            # scikit-image's eta is in pixel units; keep it so when h == 1
-            eta = _ETA / (ix * iy)
-            C1 = we / np.sqrt(eta + xp**2 + y0**2)
-            C2 = ww / np.sqrt(eta + xn**2 + y0**2)
-            C3 = wn / np.sqrt(eta + x0**2 + yp**2)
-            C4 = ws / np.sqrt(eta + x0**2 + yn**2)
-            K = E * C1 + W * C2 + N * C3 + S * C4
+        for c, u, p, il in zip(charts, image, psi, inv_lam, strict=True):
+            nb = neighbours(p, c)
+            # Getreuer's face weights: the shared TV conductances with the transverse
+            # derivative of the centre cell and scikit-image's eta (pixel units when h == 1),
+            # divided by lam (the surface L2 gradient of eq. 15)
+            K = tv_conductances(
+                p, c, transverse="cell", floor=_GRAD_FLOOR / (c.hx * c.hy), neighbour_values=nb
+            )
+            C1, C2, C3, C4 = (k * il for k in K)
+            E, W, N, S = nb
+            curv = E * C1 + W * C2 + N * C3 + S * C4
             force = -nu - lambda1 * (u - c1) ** 2 + lambda2 * (u - c2) ** 2
             d = dt * _delta(p)
-            q = (p + d * (mu * K + force)) / (1.0 + mu * d * (C1 + C2 + C3 + C4))
+            q = (p + d * (mu * curv + force)) / (1.0 + mu * d * (C1 + C2 + C3 + C4))
             new.append(np.where(c.inside, q, p))
         new = atlas.exchange(new)
         change = np.sqrt(
@@ -360,8 +373,8 @@ def chan_vese(
         psi = new
         n_iter += 1
         rms.append(float(change))
-        c1, c2 = _region_means(atlas, image, psi, areas)
-        energy.append(_energy(atlas, image, psi, areas, c1, c2, mu, nu, lambda1, lambda2))
+        c1, c2, m_in = _region_means(moments, psi)
+        energy.append(_energy(atlas, moments, m_in, psi, c1, c2, mu, nu, lambda1, lambda2))
         if energy_tol is None:
             if change <= tol:
                 converged = True

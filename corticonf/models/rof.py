@@ -14,12 +14,14 @@ flow eq. 22-23, ``zeta_t = 2 nu (f - zeta) + (1/lam) div(sqrt(lam) grad zeta / |
 
 Scheme: Chambolle's (2004) dual projection, generalised to the metric. Discrete energy, per chart
 (forward differences, a difference across a closed face, i.e. to a cell outside ``inside`` or past a
-non-periodic edge, is zero, which is the Neumann condition eq. 24)::
+non-periodic edge, is zero, which is the Neumann condition eq. 24;
+:func:`corticonf.operators.forward_gradient`; ``w`` the atlas quadrature weights)::
 
-    E(zeta) = sum_owned hx hy [ lam (zeta - f)^2 / 2 + weight sqrt(lam) |grad zeta| ]
+    E(zeta) = sum w hx hy [ lam (zeta - f)^2 / 2 + weight sqrt(lam) |grad zeta| ]
 
 Its dual variable ``P`` (``|P| <= weight sqrt(lam)`` per cell) gives
-``zeta = f + div(P) / lam`` (``div`` the negative adjoint of the forward gradient) and the
+``zeta = f + div(P) / lam`` (``div`` the negative adjoint of the forward gradient,
+:func:`corticonf.operators.backward_divergence`) and the
 semi-implicit projection::
 
     P <- (P + tau lam grad zeta) / (1 + tau sqrt(lam) |grad zeta| / weight)
@@ -33,45 +35,33 @@ other chart's solution there.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from corticonf.grid import ChartAtlas
 from corticonf.models._common import (
     ModelResult,
-    backward_shift,
+    atlas_sum,
     check_atlas,
     check_fields,
     check_iter,
     check_nonnegative,
-    face_masks,
-    forward,
 )
+from corticonf.operators import backward_divergence, face_masks, forward_gradient, tv_density
 
 __all__ = ["rof", "rof_energy"]
 
 
-def _grad(z, c, mx, my):
-    gx = np.where(mx, forward(z, 1, c.periodic), 0.0) / c.hx
-    gy = np.where(my, forward(z, 0, c.periodic), 0.0) / c.hy
-    return gx, gy
-
-
-def _div(Px, Py, c, mx, my):
-    # negative adjoint of _grad: (P_i - P_{i-1}) / h over open faces
-    qx = np.where(mx, Px, 0.0)
-    qy = np.where(my, Py, 0.0)
-    return (qx - backward_shift(qx, 1, c.periodic)) / c.hx + (
-        qy - backward_shift(qy, 0, c.periodic)
-    ) / c.hy
-
-
-def _energy(atlas, zeta, f, weight, masks) -> float:
-    total = 0.0
-    for c, z, g, (mx, my) in zip(atlas.charts, zeta, f, masks, strict=True):
-        gx, gy = _grad(z, c, mx, my)
-        dens = 0.5 * c.lam * (z - g) ** 2 + weight * np.sqrt(c.lam) * np.hypot(gx, gy)
-        total += float(np.sum(dens[c.owned])) * c.hx * c.hy
-    return total
+def _energy(atlas, zeta, f, weight) -> float:
+    """``sum w [ (zeta - f)^2 / 2 + weight |grad_M zeta|_M ] lam hx hy`` (the atlas quadrature)."""
+    dens = []
+    for c, z, g in zip(atlas.charts, zeta, f, strict=True):
+        d = 0.5 * (z - g) ** 2
+        if weight:
+            d = d + weight * tv_density(z, c) / c.lam
+        dens.append(d)
+    return atlas_sum(atlas, dens)
 
 
 def rof_energy(
@@ -95,15 +85,16 @@ def rof_energy(
     zeta = check_fields(atlas, zeta_fields, "zeta_fields")
     f = check_fields(atlas, f_fields, "f_fields")
     check_nonnegative(weight=weight)
-    return _energy(atlas, zeta, f, weight, [face_masks(c) for c in atlas.charts])
+    return _energy(atlas, zeta, f, weight)
 
 
 def rof(
     atlas: ChartAtlas,
     f_fields: list[np.ndarray],
     weight: float = 0.1,
-    eps: float = 2e-4,
+    energy_tol: float = 2e-4,
     max_num_iter: int = 200,
+    eps: float | None = None,
 ) -> ModelResult:
     """ROF (total-variation) denoising of a surface map on its charts (eq. 20-24).
 
@@ -120,11 +111,14 @@ def rof(
         and ``||.||^2_M`` in (map units)^2 x mm^2 on any grid; roughly, a region of radius
         ``r`` mm whose contrast is below ``2 weight / r`` is flattened. 0: no denoising (the
         map is returned as is).
-    eps : float, optional
-        Stop when the energy changed by less than ``eps`` times its initial value in one
-        iteration (scikit-image's criterion, applied to the primal energy).
+    energy_tol : float, optional
+        Stopping tolerance on the relative energy change: stop when the energy changed by less
+        than ``energy_tol`` times its initial value in one iteration (scikit-image's ``eps``,
+        applied to the primal energy). The CLI keeps the option name ``--eps``.
     max_num_iter : int, optional
         Iteration limit.
+    eps : float, optional
+        Deprecated name of ``energy_tol``.
 
     Returns
     -------
@@ -132,15 +126,17 @@ def rof(
         ``fields``: the denoised map per chart (``f`` outside ``inside``); ``energy``:
         :func:`rof_energy` of ``f`` and of every iterate; ``info``: ``tau``, ``weight``.
     """
+    if eps is not None:
+        warnings.warn("rof(eps=...) is now energy_tol", DeprecationWarning, stacklevel=2)
+        energy_tol = eps
     atlas = check_atlas(atlas)
     f = check_fields(atlas, f_fields, "f_fields")
-    check_nonnegative(weight=weight, eps=eps)
+    check_nonnegative(weight=weight, energy_tol=energy_tol)
     max_num_iter = check_iter(max_num_iter)
     charts = atlas.charts
     if weight == 0:
         # the minimiser of ||zeta - f||^2 / 2 alone is f: a pass-through, no iteration
-        masks = [face_masks(c) for c in charts]
-        e0 = _energy(atlas, f, f, 0.0, masks)
+        e0 = _energy(atlas, f, f, 0.0)
         return ModelResult(
             fields=[g.copy() for g in f],
             energy=[e0],
@@ -160,24 +156,24 @@ def rof(
     sq = [np.sqrt(c.lam) for c in charts]
     P = [(np.zeros(c.shape), np.zeros(c.shape)) for c in charts]
     zeta = [g.copy() for g in f]
-    energy = [_energy(atlas, zeta, f, weight, masks)]
+    energy = [_energy(atlas, zeta, f, weight)]
     converged = False
     n_iter = 0
     while n_iter < max_num_iter:
         newP = []
-        for c, z, s, (px, py), (mx, my) in zip(charts, zeta, sq, P, masks, strict=True):
-            gx, gy = _grad(z, c, mx, my)
+        for c, z, s, (px, py) in zip(charts, zeta, sq, P, strict=True):
+            gx, gy = forward_gradient(z, c)
             norm = 1.0 + tau * s * np.hypot(gx, gy) / weight
             newP.append(((px + tau * c.lam * gx) / norm, (py + tau * c.lam * gy) / norm))
         P = newP
         zeta = [
-            np.where(c.inside, g + _div(px, py, c, mx, my) / c.lam, g)
-            for c, g, (px, py), (mx, my) in zip(charts, f, P, masks, strict=True)
+            np.where(c.inside, g + backward_divergence(px, py, c) / c.lam, g)
+            for c, g, (px, py) in zip(charts, f, P, strict=True)
         ]
         zeta = atlas.exchange(zeta)
         n_iter += 1
-        energy.append(_energy(atlas, zeta, f, weight, masks))
-        if abs(energy[-2] - energy[-1]) < eps * energy[0]:
+        energy.append(_energy(atlas, zeta, f, weight))
+        if abs(energy[-2] - energy[-1]) < energy_tol * energy[0]:
             converged = True
             break
     return ModelResult(

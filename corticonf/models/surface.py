@@ -173,7 +173,7 @@ def rof_on_surface(
         As in :func:`chan_vese_on_surface`.
     **kw
         Passed to :func:`corticonf.models.rof` (``weight`` = ``1 / (2 nu)`` in map units x mm,
-        resolution independent; 0 returns the map unchanged; ``eps``, ``max_num_iter``).
+        resolution independent; 0 returns the map unchanged; ``energy_tol``, ``max_num_iter``).
 
     Returns
     -------
@@ -293,7 +293,7 @@ def cdd_on_surface(
     harmonic_isolated : bool, optional
         Fill isolated region vertices harmonically and run CDD on the rest only (default).
     **kw
-        Passed to :func:`corticonf.models.cdd` (``p``, ``dt``, ``eps``, ``tol``,
+        Passed to :func:`corticonf.models.cdd` (``p``, ``dt``, ``grad_reg``, ``tol``,
         ``max_num_iter``).
 
     Returns

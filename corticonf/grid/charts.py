@@ -1,4 +1,4 @@
-"""Charts as regular grids: conformal factor, masks, chart exchange (paper section 3).
+"""Charts as regular grids: conformal factor, masks, the atlas (paper section 3).
 
 A :class:`ChartGrid` is one conformal chart sampled on a regular cell-centred grid; on it the
 surface metric is ``ds^2 = lam(x, y) (dx^2 + dy^2)``. A :class:`ChartAtlas` is the set of
@@ -10,7 +10,9 @@ charts that covers a surface with the fewest charts its topology allows:
     two stereographic charts: ``north`` uses ``z = (X + iY) / (1 + Z)``, ``south`` uses
     ``w = (X - iY) / (1 - Z) = 1 / z``. Each covers ``|z| <= overlap`` (past the equator) and
     *owns* ``|z| <= 1``; :meth:`ChartAtlas.exchange` fills the overlap ring of each chart from
-    the other chart's owned cells;
+    the other chart (:mod:`corticonf.grid.exchange`: scalars and tangent vectors, bilinear or
+    cubic, outer or full ring); integrals use the smooth partition of unity of
+    :mod:`corticonf.grid.quadrature`;
 ``torus``
     one chart periodic in both axes, spanning exactly one period each way;
 ``flat``
@@ -22,10 +24,14 @@ Grid conventions: arrays are indexed ``[iy, ix]``; the centre of cell ``[iy, ix]
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+
+from corticonf.grid import exchange as _exchange
+from corticonf.grid import quadrature as _quadrature
 
 
 @dataclass
@@ -51,6 +57,13 @@ class ChartGrid:
         Parameter coordinates of the centre of cell ``[0, 0]``.
     periodic : bool
         Wrap both axes (torus); then the grid spans exactly one period each way.
+    weight : (ny, nx) ndarray, optional
+        Quadrature weight of every cell in [0, 1] (:mod:`corticonf.grid.quadrature`); ``None``
+        until the chart joins an atlas, which sets it (a sphere: its partition of unity; one
+        chart: ``owned``). Read it as :attr:`quad_weight`.
+
+    The arrays are treated as immutable once the chart is made: operators cache derived masks
+    on the chart (make a new chart, e.g. with :func:`dataclasses.replace`, to change them).
     """
 
     name: str
@@ -62,10 +75,21 @@ class ChartGrid:
     u0: float
     v0: float
     periodic: bool = False
+    weight: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.lam.shape
+
+    @property
+    def quad_weight(self) -> np.ndarray:
+        """Quadrature weight per cell: :attr:`weight`, or ``owned`` for a chart of no atlas."""
+        if self.weight is not None:
+            return self.weight
+        if "owned_weight" not in self._cache:
+            self._cache["owned_weight"] = self.owned.astype(np.float64)
+        return self._cache["owned_weight"]
 
     def centres(self) -> tuple[np.ndarray, np.ndarray]:
         """Parameter coordinates ``(U, V)`` of every cell centre, each (ny, nx)."""
@@ -96,7 +120,7 @@ class ChartAtlas:
 
     kind: str
     charts: list[ChartGrid]
-    _exchange_plan: list | None = field(default=None, repr=False)
+    _plans: dict = field(default_factory=dict, repr=False, compare=False)
     #: grid specification of an atlas built from a mesh (:func:`corticonf.transfer.build_atlas`)
     spec: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -105,62 +129,65 @@ class ChartAtlas:
             raise ValueError(f"unknown atlas kind {self.kind!r}")
         if self.kind == "sphere" and [c.name for c in self.charts] != ["north", "south"]:
             raise ValueError("a sphere atlas needs charts ['north', 'south']")
+        if any(c.weight is None for c in self.charts):
+            for c, w in zip(self.charts, _quadrature.partition_of_unity(self), strict=True):
+                if c.weight is None:
+                    c.weight = w
 
-    def refreshed_cells(self, index: int) -> np.ndarray:
-        """Cells of chart ``index`` that :meth:`exchange` overwrites (sphere only).
+    def refreshed_cells(self, index: int, ring: str = "outer") -> np.ndarray:
+        """Cells of chart ``index`` that :meth:`exchange` with ``ring`` overwrites (sphere only).
 
-        These are the overlap cells with ``|z| > 1 + 2h``. Their images ``|w| < 1/(1 + 2h)``
-        in the other chart lie, with the whole bilinear stencil, in cells that chart owns, so a
-        single exchange pass makes both charts consistent. The thin band
-        ``1 < |z| <= 1 + 2h`` is evolved by both charts and integrated by neither.
+        ``"outer"`` (the default of :meth:`exchange`): the overlap cells with ``|z| > 1 + 2h``.
+        Their images ``|w| < 1/(1 + 2h)`` in the other chart lie, with the whole bilinear
+        stencil, in cells that chart owns, so a single exchange pass makes both charts
+        consistent. The thin band ``1 < |z| <= 1 + 2h`` is evolved by both charts.
         """
-        c = self.charts[index]
-        U, V = c.centres()
-        margin = 1.0 + 2.0 * max(c.hx, c.hy)
-        return c.inside & ~c.owned & (U**2 + V**2 > margin**2)
+        return _exchange.exchange_cells(self, index, ring)
 
     def exchange(
-        self, fields: list[np.ndarray], cells: list[np.ndarray] | None = None
+        self,
+        fields: Sequence[np.ndarray],
+        cells: Sequence[np.ndarray] | None = None,
+        *,
+        order: int = 1,
+        ring: str = "outer",
     ) -> list[np.ndarray]:
-        """Refresh each chart's overlap ring from the other chart (sphere); else a no-op.
+        """Refresh each chart's overlap ring from the other chart (sphere); else copies.
 
-        The ring of the north chart (``1 + 2h < |z| <= overlap``) maps by ``w = 1/z`` into the
-        south chart's owned disk, and vice versa; values come by bilinear interpolation.
+        The one exchange of scalars (:func:`corticonf.grid.exchange.exchange_scalars`): the
+        ring cells at ``z`` take the other chart's field at ``w = 1/z``. Defaults (bilinear,
+        ``ring='outer'``) suit time-stepping solvers; ``order=3, ring='full'`` suits one-shot
+        evaluation of a field valid only on owned cells (:func:`corticonf.operators.on_atlas`).
         ``cells`` (one bool array per chart) restricts the refresh to those cells of the ring,
-        for a solver that only evolves a small region.
+        for a solver that only evolves a small region. Interpolation weights are computed once
+        per ``(order, ring)`` and kept on the atlas.
         """
-        if self.kind != "sphere":
-            return fields
-        if self._exchange_plan is None:
-            plan = []
-            for me, other in ((0, 1), (1, 0)):
-                ring = self.refreshed_cells(me)
-                U, V = self.charts[me].centres()
-                w = 1.0 / (U[ring] + 1j * V[ring])
-                plan.append((ring, self.charts[other].fractional_index(w.real, w.imag), other))
-            self._exchange_plan = plan
-        out = [f.copy() for f in fields]
-        for me, (ring, index, other) in enumerate(self._exchange_plan):
-            if cells is None:
-                out[me][ring] = ndimage.map_coordinates(
-                    fields[other], index, order=1, mode="nearest", prefilter=False
-                )
-                continue
-            chosen = np.asarray(cells[me], dtype=bool)[ring]
-            if chosen.any():
-                values = out[me][ring]
-                values[chosen] = ndimage.map_coordinates(
-                    fields[other], index[:, chosen], order=1, mode="nearest", prefilter=False
-                )
-                out[me][ring] = values
-        return out
+        return _exchange.exchange_scalars(self, fields, order=order, ring=ring, cells=cells)
 
-    def integrate(self, fields: list[np.ndarray]) -> float:
-        """Surface integral ``sum over charts of the integral of f lam du dv`` over owned cells."""
-        total = 0.0
-        for c, f in zip(self.charts, fields, strict=True):
-            total += float(np.sum(f[c.owned] * c.lam[c.owned]) * c.hx * c.hy)
-        return total
+    def exchange_vectors(
+        self,
+        fields: Sequence[tuple[np.ndarray, np.ndarray]],
+        cells: Sequence[np.ndarray] | None = None,
+        *,
+        order: int = 1,
+        ring: str = "outer",
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`exchange` for tangent vector fields ``(X^1, X^2)`` per chart: components
+        interpolated and pushed forward by the Jacobian of ``w = 1/z``
+        (:func:`corticonf.grid.exchange.exchange_vectors`)."""
+        return _exchange.exchange_vectors(self, fields, order=order, ring=ring, cells=cells)
+
+    def cell_weights(self) -> list[np.ndarray]:
+        """Quadrature weight ``w lam hx hy`` of every cell, per chart (the one quadrature,
+        :mod:`corticonf.grid.quadrature`); computed once and kept."""
+        if "cell_weights" not in self._plans:
+            self._plans["cell_weights"] = [_quadrature.cell_weights(c) for c in self.charts]
+        return self._plans["cell_weights"]
+
+    def integrate(self, fields: Sequence[np.ndarray]) -> float:
+        """Surface integral ``sum over charts of sum w f lam hx hy`` (the partition of unity
+        of :mod:`corticonf.grid.quadrature`)."""
+        return _quadrature.integrate(self, fields)
 
 
 def fill_outside(lam: np.ndarray, inside: np.ndarray) -> np.ndarray:

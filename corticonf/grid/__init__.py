@@ -1,0 +1,79 @@
+"""The atlas layer: charts as regular grids, the exchange between them, the quadrature.
+
+One place per idea:
+
+:mod:`corticonf.grid.charts`
+    :class:`ChartGrid` (one conformal chart on a regular cell-centred grid, metric
+    ``lam (du^2 + dv^2)``), :class:`ChartAtlas` (the charts of one surface), the sphere grid
+    layout (:func:`sphere_grid_layout`: the grid specification of a sphere chart) and the
+    analytic atlases (plane, sphere, ring torus) that the tests use.
+:mod:`corticonf.grid.exchange`
+    The chart change ``w = 1/z`` of the sphere, its Jacobian, and THE exchange of overlap
+    values, for scalars and tangent vectors, with its options (``order`` 1 or 3,
+    ``ring`` "outer" or "full"); :meth:`ChartAtlas.exchange` and
+    :meth:`ChartAtlas.exchange_vectors` call it.
+:mod:`corticonf.grid.quadrature`
+    THE quadrature: a smooth partition of unity (:meth:`ChartAtlas.integrate`,
+    :meth:`ChartAtlas.cell_weights`), and why.
+:mod:`corticonf.grid.embedding`
+    Sphere charts as maps into R^3: points, frames, tangent vectors to and from 3D.
+
+The mesh-built atlas and its stored grid specification (resolution rule, memory cap) are
+:func:`corticonf.transfer.build_atlas` and :func:`corticonf.transfer.grid_spec`.
+"""
+
+from corticonf.grid.charts import (
+    ChartAtlas,
+    ChartGrid,
+    analytic_sphere_atlas,
+    analytic_torus_atlas,
+    fill_outside,
+    flat_atlas,
+    ring_torus_conformal_v,
+    ring_torus_theta,
+    sphere_grid_layout,
+    stereographic_factor,
+)
+from corticonf.grid.embedding import sphere_frame, sphere_points, vectors_from_3d, vectors_to_3d
+from corticonf.grid.exchange import (
+    EXCHANGE_ORDERS,
+    EXCHANGE_RINGS,
+    Interpolation,
+    chart_change,
+    chart_change_derivative,
+    exchange_cells,
+    exchange_scalars,
+    exchange_vectors,
+    interpolation_from_other_chart,
+)
+from corticonf.grid.quadrature import DEFAULT_BLEND, cell_weights, integrate, partition_of_unity
+
+__all__ = [
+    "DEFAULT_BLEND",
+    "EXCHANGE_ORDERS",
+    "EXCHANGE_RINGS",
+    "ChartAtlas",
+    "ChartGrid",
+    "Interpolation",
+    "analytic_sphere_atlas",
+    "analytic_torus_atlas",
+    "cell_weights",
+    "chart_change",
+    "chart_change_derivative",
+    "exchange_cells",
+    "exchange_scalars",
+    "exchange_vectors",
+    "fill_outside",
+    "flat_atlas",
+    "integrate",
+    "interpolation_from_other_chart",
+    "partition_of_unity",
+    "ring_torus_conformal_v",
+    "ring_torus_theta",
+    "sphere_frame",
+    "sphere_grid_layout",
+    "sphere_points",
+    "stereographic_factor",
+    "vectors_from_3d",
+    "vectors_to_3d",
+]

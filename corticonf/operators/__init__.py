@@ -1,0 +1,81 @@
+"""Differential operators on conformal chart grids (paper section 3.2, eq. 1-11), by concern:
+
+:mod:`corticonf.operators.stencils`
+    neighbours, ghost cells, open faces, forward differences: the one place that handles array
+    edges, masks and periodic wrap;
+:mod:`corticonf.operators.calculus`
+    calculus on one chart: gradients, divergence, Laplace-Beltrami (and its matrix), the TV flux
+    (its face conductances, shared by the geodesic curvature, Chan-Vese and CDD) and the TV
+    density (ROF, Chan-Vese's length), Heaviside / Dirac, Christoffel symbols;
+:mod:`corticonf.operators.atlas`
+    integrals with the atlas's quadrature and atlas-level application (:func:`on_atlas`).
+
+The charts, the exchange between them and the quadrature are the atlas layer,
+:mod:`corticonf.grid`. Everything is importable from here: ``from corticonf.operators import X``.
+"""
+
+from corticonf.operators.atlas import (
+    exchange,
+    integrate,
+    level_set_length,
+    on_atlas,
+    partition_of_unity,
+    surface_integral,
+)
+from corticonf.operators.calculus import (
+    D_x,
+    D_y,
+    christoffel,
+    covariant_derivative,
+    dirac,
+    divergence,
+    geodesic_curvature,
+    gradient,
+    gradient_norm,
+    heaviside,
+    inner_product,
+    laplace_beltrami,
+    laplace_beltrami_matrix,
+    manifold_gradient,
+    tv_conductances,
+    tv_density,
+    tv_flux_divergence,
+)
+from corticonf.operators.stencils import (
+    backward_divergence,
+    face_masks,
+    forward_gradient,
+    neighbours,
+    pad,
+)
+
+__all__ = [
+    "pad",
+    "neighbours",
+    "face_masks",
+    "forward_gradient",
+    "backward_divergence",
+    "gradient",
+    "manifold_gradient",
+    "D_x",
+    "D_y",
+    "gradient_norm",
+    "inner_product",
+    "divergence",
+    "laplace_beltrami",
+    "laplace_beltrami_matrix",
+    "tv_conductances",
+    "tv_flux_divergence",
+    "tv_density",
+    "geodesic_curvature",
+    "heaviside",
+    "dirac",
+    "level_set_length",
+    "surface_integral",
+    "partition_of_unity",
+    "integrate",
+    "christoffel",
+    "covariant_derivative",
+    "exchange",
+    "on_atlas",
+]
