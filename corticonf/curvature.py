@@ -367,17 +367,48 @@ def mean_curvature(
         non-numeric ``sigma``, or vertices with zero area (unreferenced, or only in degenerate
         faces).
     """
+    _check_steps(smoothing_steps)
+    _check_sigmas(sigma)
+    V, F = _check_mesh(V, F)
+    area = _vertex_areas(V, F)
+    return smooth_curvature(V, F, _raw(V, F, area), smoothing_steps, sigma, area=area)
+
+
+def _check_steps(smoothing_steps) -> None:
     if isinstance(smoothing_steps, bool) or not isinstance(smoothing_steps, int | np.integer):
         raise ValueError(f"smoothing_steps must be an integer, got {smoothing_steps!r}")
     if smoothing_steps < 0:
         raise ValueError(f"smoothing_steps must be >= 0, got {smoothing_steps}")
-    sigmas = _check_sigmas(sigma)
-    V, F = _check_mesh(V, F)
-    area = _vertex_areas(V, F)
+
+
+def _raw(V: np.ndarray, F: np.ndarray, area: np.ndarray) -> np.ndarray:
     L = meshops.cotangent_laplacian(V, F)
     laplace_X = -(L @ V) / area[:, None]
     H = 0.5 * np.einsum("ij,ij->i", laplace_X, meshops.vertex_normals(V, F))
-    H = _fill_boundary(H, F, _boundary_vertices(F, V.shape[0]))
+    return _fill_boundary(H, F, _boundary_vertices(F, V.shape[0]))
+
+
+def smooth_curvature(
+    V: np.ndarray,
+    F: np.ndarray,
+    H: np.ndarray,
+    smoothing_steps: int = 0,
+    sigma: float | tuple[float, ...] | None = DEFAULT_SIGMA,
+    *,
+    area: np.ndarray | None = None,
+) -> np.ndarray:
+    """The smoothing of :func:`mean_curvature` applied to a given per-vertex curvature ``H``.
+
+    ``mean_curvature(V, F, s, sigma)`` is ``smooth_curvature(V, F, mean_curvature(V, F, 0,
+    None), s, sigma)``: one raw curvature can be smoothed at several scales (the curvature
+    stage's intensity and its check at FreeSurfer's scale) without recomputing it.
+    """
+    _check_steps(smoothing_steps)
+    sigmas = _check_sigmas(sigma)
+    V, F = _check_mesh(V, F)
+    H = np.asarray(H, dtype=np.float64)
+    if H.shape != (V.shape[0],):
+        raise ValueError(f"H must have shape ({V.shape[0]},), got {H.shape}")
     H = meshops.smooth_vertex_values(H, F, int(smoothing_steps))
     if not sigmas or max(sigmas) == 0:
         return H

@@ -61,7 +61,7 @@ def run(args) -> None:
     import numpy as np
 
     from corticonf import sidecars
-    from corticonf.curvature import mean_curvature
+    from corticonf.curvature import mean_curvature, smooth_curvature
     from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_map, load_surface, save_map
     from corticonf.vertexmap import VertexMap
@@ -79,15 +79,12 @@ def run(args) -> None:
         reference = load_map(args.reference_curv, n_vertices=vmap.n_input)
 
     start = time.perf_counter()
+    V, F = surface.vertices, surface.faces
     try:
-        curv_clean = mean_curvature(
-            surface.vertices,
-            surface.faces,
-            smoothing_steps=args.smoothing_steps,
-            sigma=sigma or None,
-        )
+        raw = mean_curvature(V, F, smoothing_steps=0, sigma=None)
     except InputError as exc:  # a mesh it cannot handle; any other error is a bug
         raise exc.about(args.surface) from None
+    curv_clean = smooth_curvature(V, F, raw, args.smoothing_steps, sigma or None)
     seconds = time.perf_counter() - start
     curv = vmap.to_input(curv_clean)
 
@@ -112,9 +109,7 @@ def run(args) -> None:
             # quadric fit, 10 one-ring averages); the check of the curvature itself compares
             # the same discrete curvature at FreeSurfer's scale (2 one-ring rounds, r = 0.95
             # on fsaverage5, reports/curvature_vs_freesurfer.md)
-            fs_scale = vmap.to_input(
-                mean_curvature(surface.vertices, surface.faces, smoothing_steps=2, sigma=None)
-            )
+            fs_scale = vmap.to_input(smooth_curvature(V, F, raw, 2, None))
             ok = np.std(reference) > 0 and np.std(fs_scale) > 0
             metrics["pearson_r_freesurfer_scale"] = (
                 float(np.corrcoef(fs_scale, reference)[0, 1]) if ok else None
