@@ -38,10 +38,9 @@ def run(args) -> None:
     import numpy as np
 
     from corticonf import sidecars
-    from corticonf.cli._models import build, grid_summary, load_model_inputs
+    from corticonf.cli._models import load_model_inputs
     from corticonf.errors import InputError
     from corticonf.io import guess_hemi, save_map
-    from corticonf.models import rof_on_surface
 
     if not (np.isfinite(args.weight) and args.weight >= 0):
         raise InputError(f"--weight must be >= 0, got {args.weight}")
@@ -57,6 +56,10 @@ def run(args) -> None:
         # place in the workflow so a configured weight needs no other change)
         denoised, grid_info, energy, n_iter = values.copy(), {}, [], 0
     else:
+        # imported only here: the grid layer's scipy.ndimage costs a pass-through 0.4 s
+        from corticonf.cli._models import build, grid_summary
+        from corticonf.models import rof_on_surface
+
         atlas, transfer = build(surface, param, args.param)
         res = rof_on_surface(
             surface.vertices,
