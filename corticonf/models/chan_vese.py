@@ -358,12 +358,20 @@ def chan_vese(
             K = tv_conductances(
                 p, c, transverse="cell", floor=_GRAD_FLOOR / (c.hx * c.hy), neighbour_values=nb
             )
-            C1, C2, C3, C4 = (k * il for k in K)
             E, W, N, S = nb
-            curv = E * C1 + W * C2 + N * C3 + S * C4
+            # Getreuer's C_d = K_d / lam; kappa-part sum_d C_d psi_d and the diagonal sum_d C_d
+            curv = E * K[0]
+            curv += W * K[1]
+            curv += N * K[2]
+            curv += S * K[3]
+            curv *= il
+            diag = K[0] + K[1]
+            diag += K[2]
+            diag += K[3]
+            diag *= il
             force = -nu - lambda1 * (u - c1) ** 2 + lambda2 * (u - c2) ** 2
             d = dt * _delta(p)
-            q = (p + d * (mu * curv + force)) / (1.0 + mu * d * (C1 + C2 + C3 + C4))
+            q = (p + d * (mu * curv + force)) / (1.0 + mu * d * diag)
             new.append(np.where(c.inside, q, p))
         new = atlas.exchange(new)
         change = np.sqrt(

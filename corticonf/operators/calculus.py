@@ -384,26 +384,35 @@ def tv_conductances(
         raise ValueError(f"transverse must be 'face' or 'cell', got {transverse!r}")
     hx, hy = chart.hx, chart.hy
     E, W, N, S = neighbours(f, chart) if neighbour_values is None else neighbour_values
-    cx = (E - W) / (2.0 * hx)
-    cy = (N - S) / (2.0 * hy)
+    cx = E - W
+    cx /= 2.0 * hx
+    cy = N - S
+    cy /= 2.0 * hy
     if transverse == "face":
         cyE, cyW, _, _ = neighbours(cy, chart)
         _, _, cxN, cxS = neighbours(cx, chart)
-        trans = (0.5 * (cy + cyE), 0.5 * (cy + cyW), 0.5 * (cx + cxN), 0.5 * (cx + cxS))
+        tr2 = [np.square(0.5 * (t + tn)) for t, tn in ((cy, cyE), (cy, cyW), (cx, cxN), (cx, cxS))]
     else:
-        trans = (cy, cy, cx, cx)
-    normal = ((E - f) / hx, (f - W) / hx, (N - f) / hy, (f - S) / hy)
+        cy2, cx2 = np.square(cy), np.square(cx)
+        tr2 = [cy2, cy2, cx2, cx2]
     s_face, lam_face = _metric_faces(chart)
-    w_face = (
-        _face_average(_check_field(weight, chart, "weight"), chart) if weight is not None else None
-    )
+    w_face = None
+    if weight is not None:
+        w_face = _face_average(_check_field(weight, chart, "weight"), chart)
     out = []
-    for d, (dn, tr, h) in enumerate(zip(normal, trans, (hx, hx, hy, hy), strict=True)):
-        g2 = dn**2 + tr**2 if floor == 0 else floor + dn**2 + tr**2
+    for d, (a, b, h) in enumerate(((E, f, hx), (f, W, hx), (N, f, hy), (f, S, hy))):
+        g = a - b  # the one-sided difference across the face, then its squared norm
+        g /= h
+        np.square(g, out=g)
+        if floor:
+            g += floor
+        g += tr2[d]
         if grad_reg:
-            g2 = g2 + lam_face[d] * grad_reg**2
+            g += lam_face[d] * grad_reg**2
+        np.sqrt(g, out=g)
+        g *= h**2
         num = s_face[d] if w_face is None else s_face[d] * w_face[d]
-        out.append(num / (h**2 * np.sqrt(g2)))
+        out.append(np.divide(num, g, out=g))
     return out[0], out[1], out[2], out[3]
 
 
@@ -486,7 +495,11 @@ def tv_density(f: np.ndarray, chart: ChartGrid) -> np.ndarray:
     """
     f = _check_field(f, chart)
     gx, gy = forward_gradient(f, chart)
-    return _sqrt_lam(chart) * np.hypot(gx, gy)
+    np.square(gx, out=gx)
+    gx += np.square(gy, out=gy)
+    np.sqrt(gx, out=gx)
+    gx *= _sqrt_lam(chart)
+    return gx
 
 
 def _sqrt_lam(chart: ChartGrid) -> np.ndarray:

@@ -187,18 +187,6 @@ def face_masks(chart: ChartGrid) -> tuple[np.ndarray, np.ndarray]:
     return chart._cache[key]
 
 
-def _forward(f: np.ndarray, axis: int, periodic: bool) -> np.ndarray:
-    """``f[i+1] - f[i]`` along ``axis`` (zero at the last index unless periodic)."""
-    if periodic:
-        return np.roll(f, -1, axis=axis) - f
-    d = np.zeros_like(f)
-    if axis == 1:
-        d[:, :-1] = f[:, 1:] - f[:, :-1]
-    else:
-        d[:-1, :] = f[1:, :] - f[:-1, :]
-    return d
-
-
 def _backward_shift(f: np.ndarray, axis: int, periodic: bool) -> np.ndarray:
     """``f[i-1]`` along ``axis`` (zero at index 0 unless periodic)."""
     if periodic:
@@ -218,10 +206,30 @@ def forward_gradient(f: np.ndarray, chart: ChartGrid) -> tuple[np.ndarray, np.nd
     else 0; likewise ``gy``. The gradient of Chambolle's dual scheme (ROF) and of the isotropic
     total variation (:func:`corticonf.operators.tv_density`).
     """
-    mx, my = face_masks(chart)
-    gx = np.where(mx, _forward(f, 1, chart.periodic), 0.0) / chart.hx
-    gy = np.where(my, _forward(f, 0, chart.periodic), 0.0) / chart.hy
-    return gx, gy
+    closed = _closed_forward(chart)
+    out = []
+    for axis, shut, h in ((1, closed[0], chart.hx), (0, closed[1], chart.hy)):
+        if chart.periodic:
+            d = np.roll(f, -1, axis=axis)
+            d -= f
+        else:
+            d = np.empty_like(f, dtype=np.float64)
+            if axis == 1:
+                np.subtract(f[:, 1:], f[:, :-1], out=d[:, :-1])
+            else:
+                np.subtract(f[1:, :], f[:-1, :], out=d[:-1, :])
+        np.copyto(d, 0.0, where=shut)
+        d /= h
+        out.append(d)
+    return out[0], out[1]
+
+
+def _closed_forward(chart: ChartGrid) -> tuple[np.ndarray, np.ndarray]:
+    key = "closed_forward_faces"
+    if key not in chart._cache:
+        mx, my = face_masks(chart)
+        chart._cache[key] = (~mx, ~my)
+    return chart._cache[key]
 
 
 def backward_divergence(Px: np.ndarray, Py: np.ndarray, chart: ChartGrid) -> np.ndarray:
