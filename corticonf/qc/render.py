@@ -198,6 +198,12 @@ def rasterize(
     bbuf = np.zeros((n_pix, 3))
     counts = (bw * bh)[sel]
     ends = np.cumsum(counts)
+    # per-face quantities once; each candidate pixel gathers them
+    inv_det = np.zeros(len(det))
+    inv_det[sel] = 1.0 / det[sel]
+    ex1, ey1 = x1 - x0, y1 - y0
+    ex2, ey2 = x2 - x0, y2 - y0
+    Zf = Z[Fv]
     start = 0
     while start < len(sel):
         # chunks of whole triangles bound the fragment arrays' memory
@@ -211,34 +217,29 @@ def rasterize(
         offs = np.cumsum(cnt) - cnt
         local = np.arange(int(cnt.sum())) - offs[rep]
         t = idx[rep]
-        w = bw[t]
-        ixs = ix0[t] + local % w
-        iys = iy0[t] + local // w
-        cx = ixs + 0.5
-        cy = iys + 0.5
-        inv = 1.0 / det[t]
-        l1 = ((cx - x0[t]) * (y2[t] - y0[t]) - (x2[t] - x0[t]) * (cy - y0[t])) * inv
-        l2 = ((x1[t] - x0[t]) * (cy - y0[t]) - (cx - x0[t]) * (y1[t] - y0[t])) * inv
+        row, col = np.divmod(local, bw[t])
+        ixs = ix0[t] + col
+        iys = iy0[t] + row
+        dx = ixs + 0.5 - x0[t]
+        dy = iys + 0.5 - y0[t]
+        inv = inv_det[t]
+        l1 = (dx * ey2[t] - ex2[t] * dy) * inv
+        l2 = (ex1[t] * dy - dx * ey1[t]) * inv
         l0 = 1.0 - l1 - l2
         eps = -1e-9
-        inside = (l0 >= eps) & (l1 >= eps) & (l2 >= eps)
+        inside = np.flatnonzero((l0 >= eps) & (l1 >= eps) & (l2 >= eps))
         t, l0, l1, l2 = t[inside], l0[inside], l1[inside], l2[inside]
         pix = iys[inside] * width + ixs[inside]
-        fv = Fv[t]
-        z = l0 * Z[fv[:, 0]] + l1 * Z[fv[:, 1]] + l2 * Z[fv[:, 2]]
-        # nearest fragment per pixel: sort by (pixel, depth) in one key
-        zr = (z - Z.min()) / (np.ptp(Z) + 1e-30) * 0.999
-        order = np.argsort(pix + zr, kind="stable")
-        pix_s = pix[order]
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = pix_s[1:] != pix_s[:-1]
-        win = order[first]
-        p = pix[win]
-        better = z[win] < zbuf[p]
-        win, p = win[better], p[better]
-        zbuf[p] = z[win]
-        fbuf[p] = faces[t[win]]
-        bbuf[p] = np.column_stack([l0[win], l1[win], l2[win]])
+        zt = Zf[t]
+        z = l0 * zt[:, 0] + l1 * zt[:, 1] + l2 * zt[:, 2]
+        # nearest fragment per pixel: a scatter-min of depth (linear time, no sort), then
+        # one fragment at that depth per pixel
+        before = zbuf.copy()
+        np.minimum.at(zbuf, pix, z)
+        won = np.flatnonzero((z == zbuf[pix]) & (z < before[pix]))
+        p = pix[won]
+        fbuf[p] = faces[t[won]]
+        bbuf[p, 0], bbuf[p, 1], bbuf[p, 2] = l0[won], l1[won], l2[won]
     return Raster(fbuf.reshape(height, width), bbuf.reshape(height, width, 3))
 
 
