@@ -253,18 +253,26 @@ def test_latitude_circle_length_coarea(z0):
     atlas = grid.analytic_sphere_atlas()
     exact = 2 * np.pi * np.sqrt(1 - z0**2)
     psi = [sphere_xyz(c)[2] - z0 for c in atlas.charts]
-    eps = 0.05  # about 3 cells of psi = Z at the default resolution
-    owned = sum(op.level_set_length(p, c, eps) for p, c in zip(psi, atlas.charts, strict=True))
+    width = 0.05  # about 3 cells of psi = Z at the default resolution
+    # the atlas's quadrature (its partition of unity) by default, the sharp cut on request
+    default = sum(op.level_set_length(p, c, width) for p, c in zip(psi, atlas.charts, strict=True))
     weights = op.partition_of_unity(atlas)
     smooth = sum(
-        op.level_set_length(p, c, eps, w)
+        op.level_set_length(p, c, width, w)
         for p, c, w in zip(psi, atlas.charts, weights, strict=True)
     )
+    owned = sum(
+        op.level_set_length(p, c, width, c.owned.astype(float))
+        for p, c in zip(psi, atlas.charts, strict=True)
+    )
+    assert default == pytest.approx(smooth, rel=1e-12)
     assert abs(smooth / exact - 1) < 0.002
     if z0 != 0.0:
         # the sharp owned-cell cut |z| <= 1 lies on the equator: there the delta band is cut
         # by a staircase (3.8 % off); elsewhere it is as good as the smooth weights
         assert abs(owned / exact - 1) < 0.01
+    else:
+        assert abs(owned / exact - 1) > 0.03
 
 
 def test_latitude_geodesic_curvature():

@@ -11,9 +11,10 @@ On one chart (disk, torus, plane) ``w`` is 1 on the chart's cells (``owned``): n
 On the two-chart sphere, ``w`` is a smooth partition of unity in ``log|z|`` instead of the sharp
 cut ``w = [|z| <= 1]`` ("owned cells") used before. The sharp cut integrates a smooth function
 with an ``O(h)`` staircase error along the seam ``|z| = 1``; for an integrand concentrated on a
-curve that crosses the seam at a small angle it is worse: the co-area length of the equator at
-n = 128 was 3.8 % off with the sharp cut and is 0.0x % off with the smooth weights (see
-``tests/test_grid.py``; docs/ARCHITECTURE.md). With smooth weights, integrals of smooth
+curve that runs along the seam it is worse: the co-area length of the equator (smoothed delta
+of half-width 0.05 in ``Z``) was +3.38 / +3.76 / -0.28 % off with the sharp cut at n = 64 / 128 /
+256 and is -0.067 / -0.003 / +0.007 % off with the smooth weights; away from the seam
+(``Z = 0.5``) the two agree (``tests/test_grid.py``). With smooth weights, integrals of smooth
 integrands are spectrally accurate and the discrete integration by parts (eq. 9) and Green
 formula (eq. 10) converge at second order. The cost: cells of both charts in the blend band
 ``1/b < |z| < b`` both count, so a field must agree on the overlap up to the band (the

@@ -1,0 +1,37 @@
+"""The worked example of docs/ARCHITECTURE.md (a heat-equation model on an atlas) runs."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from corticonf.grid import analytic_sphere_atlas, sphere_points
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "ARCHITECTURE.md"
+
+
+def _example():
+    blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
+    assert len(blocks) == 1, "ARCHITECTURE.md should hold exactly one python example"
+    assert len(blocks[0].splitlines()) <= 60  # "a new model in about 50 lines"
+    namespace: dict = {}
+    exec(compile(blocks[0], str(DOC), "exec"), namespace)
+    return namespace["heat"]
+
+
+@pytest.mark.parametrize("ell", [1, 2])
+def test_heat_example_decays_harmonics_and_conserves_mass(ell):
+    heat = _example()
+    atlas = analytic_sphere_atlas(32)
+    t = 0.05
+    P = [sphere_points(c) for c in atlas.charts]
+    Y = [p[2] if ell == 1 else 3 * p[2] ** 2 - 1 for p in P]  # Y_1, Y_2 (zonal)
+    u0 = [1.0 + y for y in Y]
+    res = heat(atlas, u0, t)
+    decay = np.exp(-ell * (ell + 1) * t)
+    for f, y, c in zip(res.fields, Y, atlas.charts, strict=True):
+        sel = c.owned
+        np.testing.assert_allclose(f[sel] - 1.0, decay * y[sel], atol=0.01)
+    assert res.info["mass"] == pytest.approx(atlas.integrate(u0), rel=1e-3)
+    assert np.all(np.diff(res.energy) <= 1e-12 * res.energy[0])  # a true Lyapunov function
