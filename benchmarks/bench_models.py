@@ -20,6 +20,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from _tables import mark_best  # noqa: E402
+
 from corticonf.conformal import parametrize  # noqa: E402
 from corticonf.curvature import mean_curvature  # noqa: E402
 from corticonf.grid import analytic_sphere_atlas, flat_atlas  # noqa: E402
@@ -153,10 +155,19 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
         cv = chan_vese_on_surface(V, F, R.values, atlas=atlas, transfer=tr, mu=MU)
         cv_raw = chan_vese_on_surface(V, F, H, atlas=atlas, transfer=tr, mu=MU)
         state = "converged" if cv.grid.converged else "not converged"
+        dices = mark_best(
+            [
+                dice(data[h]["curv"] > 0, ref),
+                dice(H > 0, ref),
+                dice(R.values > 0, ref),
+                dice(cv.mask, ref),
+                dice(cv_raw.mask, ref),
+            ],
+            ".4f",
+            higher_is_better=True,
+        )
         sulci.append(
-            f"| {h} | {dice(data[h]['curv'] > 0, ref):.4f} | {dice(H > 0, ref):.4f} | "
-            f"{dice(R.values > 0, ref):.4f} | **{dice(cv.mask, ref):.4f}** | "
-            f"{dice(cv_raw.mask, ref):.4f} | {cv.grid.n_iter} ({state}) | "
+            f"| {h} | {' | '.join(dices)} | {cv.grid.n_iter} ({state}) | "
             f"{cv.mask.mean():.3f} / {ref.mean():.3f} |"
         )
         # ROF on a noisy curvature map
@@ -207,7 +218,8 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
             ks = f"{r.grid.info['kappa_scale']:.2f}"
             cdd_rows.append(
                 f"| {h} | {name} | {rad:g} | {ks} | {len(centres)} | {np.mean(nv):.0f} | "
-                f"{np.mean(eh):.4f} | **{np.mean(ec):.4f}** | {np.median(eh):.4f} / "
+                f"{' | '.join(mark_best([np.mean(eh), np.mean(ec)], '.4f', False))} | "
+                f"{np.median(eh):.4f} / "
                 f"{np.median(ec):.4f} | {wins}/{len(centres)} | {np.mean(its):.0f} | "
                 f"{outside:.1e} |"
             )
@@ -240,7 +252,7 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
                 f"| CDD (one 8 mm patch, inpaint defaults, with its atlas) | "
                 f"{best[2]:.2f} | "
                 f"{med[2]:.2f} |",
-                f"| **Chan-Vese + ROF + CDD** | **{best[3]:.2f}** | {med[3]:.2f} |",
+                f"| Chan-Vese + ROF + CDD | {best[3]:.2f} | {med[3]:.2f} |",
             ]
     return sulci, rof_rows, cdd_rows, speed
 
