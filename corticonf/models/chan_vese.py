@@ -29,15 +29,18 @@ The scheme
 Getreuer's semi-implicit scheme (IPOL 2012), exactly as :func:`skimage.segmentation.chan_vese`
 implements it, generalised by the metric: per cell ``kappa = sum_d W_d (psi_d - psi)`` over the
 four neighbours with ``W_d = sqrt(lam)_d / (lam h_d^2 G_d)`` (``sqrt(lam)_d`` the face average,
-``G_d`` Getreuer's one-sided gradient norm at the face), and
+``G_d`` Getreuer's one-sided gradient norm at the face: the shared TV face conductances
+:func:`corticonf.operators.tv_conductances` with ``transverse="cell"``, divided by ``lam``), and
 
     psi_new = (psi + dt delta(psi) (mu sum_d W_d psi_d + F)) / (1 + dt delta(psi) mu sum_d W_d)
 
-with ``delta(x) = eps / (eps^2 + x^2)``, ``eps = 1`` (scikit-image's delta, which is ``pi`` times
-the derivative of its ``H``: a constant rescaling of time). With ``lam == 1`` and unit spacing
-this is scikit-image's update bit for bit. Neighbours outside ``inside`` take the centre value
-(Neumann, :func:`corticonf.operators.neighbours`); a sphere atlas exchanges its overlap after
-every step, so the two charts carry one level set with no seam.
+with ``delta(x) = width / (width^2 + x^2)``, ``width = 1`` (scikit-image's delta, which is
+``pi`` times the derivative of its ``H``: a constant rescaling of time). With ``lam == 1`` and
+unit spacing this is scikit-image's update (``tests/test_chan_vese.py``: to 1e-10). Neighbours
+outside ``inside`` take the centre value (Neumann, :func:`corticonf.operators.neighbours`); a
+sphere atlas exchanges its overlap after every step, so the two charts carry one level set with
+no seam. Region means, the energy and the RMS change use the atlas's one quadrature
+(:meth:`corticonf.grid.ChartAtlas.cell_weights`).
 
 Units and resolution
 --------------------
