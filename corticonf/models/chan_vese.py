@@ -372,10 +372,21 @@ def chan_vese(
             diag += K[2]
             diag += K[3]
             diag *= il
-            force = -nu - lambda1 * (u - c1) ** 2 + lambda2 * (u - c2) ** 2
-            d = dt * _delta(p)
-            q = (p + d * (mu * curv + force)) / (1.0 + mu * d * diag)
-            new.append(np.where(c.inside, q, p))
+            # the data force -nu - lambda1 (u - c1)^2 + lambda2 (u - c2)^2, as a quadratic in u
+            force = u * ((lambda2 - lambda1) * u + 2.0 * (lambda1 * c1 - lambda2 * c2))
+            force += lambda2 * c2 * c2 - lambda1 * c1 * c1 - nu
+            d = _delta(p)
+            d *= dt
+            curv *= mu
+            curv += force
+            curv *= d  # the numerator's increment
+            curv += p
+            diag *= mu
+            diag *= d
+            diag += 1.0
+            curv /= diag
+            np.copyto(curv, p, where=~c.inside)
+            new.append(curv)
         new = atlas.exchange(new)
         change = np.sqrt(
             atlas_sum(atlas, [(a - b) ** 2 for a, b in zip(new, psi, strict=True)], areas)

@@ -317,11 +317,13 @@ def _face_average(a: np.ndarray, chart: ChartGrid) -> tuple[np.ndarray, ...]:
 
 
 def _metric_faces(chart: ChartGrid) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-    """Face averages of ``sqrt(lam)`` and of ``lam``, computed once per chart and kept."""
+    """Face averages of ``sqrt(lam)`` over ``h_d^2`` and of ``lam``, computed once per chart."""
     key = "metric_faces"
     if key not in chart._cache:
+        hs = (chart.hx, chart.hx, chart.hy, chart.hy)
+        s_face = _face_average(np.sqrt(chart.lam), chart)
         chart._cache[key] = (
-            _face_average(np.sqrt(chart.lam), chart),
+            tuple(s / h**2 for s, h in zip(s_face, hs, strict=True)),
             _face_average(chart.lam, chart),
         )
     return chart._cache[key]
@@ -395,7 +397,7 @@ def tv_conductances(
     else:
         cy2, cx2 = np.square(cy), np.square(cx)
         tr2 = [cy2, cy2, cx2, cx2]
-    s_face, lam_face = _metric_faces(chart)
+    s_face_h2, lam_face = _metric_faces(chart)
     w_face = None
     if weight is not None:
         w_face = _face_average(_check_field(weight, chart, "weight"), chart)
@@ -410,8 +412,7 @@ def tv_conductances(
         if grad_reg:
             g += lam_face[d] * grad_reg**2
         np.sqrt(g, out=g)
-        g *= h**2
-        num = s_face[d] if w_face is None else s_face[d] * w_face[d]
+        num = s_face_h2[d] if w_face is None else s_face_h2[d] * w_face[d]
         out.append(np.divide(num, g, out=g))
     return out[0], out[1], out[2], out[3]
 
