@@ -1,0 +1,297 @@
+"""The fluid's linear systems on a whole atlas: one coupled problem, factorised once.
+
+Unknowns
+    The *evolved* cells of every chart: ``inside`` minus the overlap ring that the atlas's
+    exchange refreshes (:func:`corticonf.grid.exchange_cells` with ``ring="outer"``). On one
+    chart (flat square, torus, disk/rectangle) that is every inside cell.
+Rows
+    The 5-point Euclidean Laplacian ``L f = f_uu + f_vv`` at every evolved cell, so that
+    ``Delta_M f = (1 / lam) L f`` (paper eq. 8). A neighbour of an evolved cell that lies in the
+    refreshed ring is not an unknown: it is *tied* to the other chart by the exchange's own
+    bilinear weights at ``w = 1/z`` (:func:`corticonf.grid.interpolation_from_other_chart`),
+    and eliminated. So the two sphere charts are one linear system whose ghosts are exactly what
+    :meth:`~corticonf.grid.ChartAtlas.exchange` writes after the solve; the charts are never
+    solved one after the other.
+Boundaries
+    Periodic charts wrap. A non-periodic single chart (rectangle or disk) has a solid wall at
+    the edge of ``inside``: a neighbour outside is a zero ghost (homogeneous Dirichlet for the
+    stream function and for the vorticity: free slip with zero wall vorticity, exact for straight
+    walls).
+Solvers
+    A periodic or walled single chart gives a symmetric matrix (``-L`` is symmetric positive
+    semi-definite, ``lam - theta dt nu L`` positive definite): :class:`corticonf.linalg.SPDSolver`
+    (cholespy). The sphere's elimination makes the matrix non-symmetric (interpolation weights):
+    SuperLU (:func:`scipy.sparse.linalg.splu`, COLAMD ordering). Either is factorised once per
+    solver object and reused every step.
+Null space
+    On a closed surface (sphere, torus, periodic square) ``L`` annihilates constants. The
+    Poisson solve pins one unknown and first makes the right-hand side compatible with the
+    left null vector ``l`` of ``L`` (computed once, from the same factorisation): the constant
+    removed from the source is the discrete mean that the continuous problem requires to vanish
+    (zero total vorticity, Gauss-Bonnet for the stream function).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from corticonf.grid import ChartAtlas, exchange_cells, interpolation_from_other_chart
+from corticonf.linalg import SPDSolver
+
+__all__ = ["AtlasLinearSystem"]
+
+
+def _euclidean_laplacian(chart, rows_mask: np.ndarray) -> sp.csr_matrix:
+    """5-point ``f_uu + f_vv`` on the rows of ``rows_mask`` (full-grid columns); neighbours
+    outside ``inside`` (or past a non-periodic edge) are zero ghosts."""
+    ny, nx = chart.shape
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    rows, cols, vals = [], [], []
+    diag = np.zeros((ny, nx))
+    for axis, shift, h in (
+        (1, 1, chart.hx),
+        (1, -1, chart.hx),
+        (0, 1, chart.hy),
+        (0, -1, chart.hy),
+    ):
+        nb_idx = np.roll(idx, -shift, axis=axis)
+        nb_inside = np.roll(chart.inside, -shift, axis=axis)
+        valid = rows_mask & nb_inside
+        if not chart.periodic:
+            edge = [slice(None), slice(None)]
+            edge[axis] = -1 if shift == 1 else 0
+            valid[tuple(edge)] = False
+        rows.append(idx[valid])
+        cols.append(nb_idx[valid])
+        vals.append(np.full(int(valid.sum()), 1.0 / h**2))
+        diag[rows_mask] -= 1.0 / h**2
+    rows.append(idx[rows_mask])
+    cols.append(idx[rows_mask])
+    vals.append(diag[rows_mask])
+    n = ny * nx
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+
+
+class AtlasLinearSystem:
+    """The coupled evolved-cell unknowns of an atlas and the Laplacian on them.
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+
+    Attributes
+    ----------
+    evolved : list of (ny, nx) bool ndarray
+        Unknown cells per chart.
+    ghosts : list of (ny, nx) bool ndarray
+        Cells refreshed by the exchange (sphere ring ``"outer"``; empty on one chart).
+    L : (N, N) scipy.sparse.csr_matrix
+        Euclidean 5-point Laplacian on the unknowns, ghosts eliminated (module docstring).
+    lam : (N,) ndarray
+        Conformal factor at the unknowns.
+    closed : bool
+        Whether ``L`` has the constants as null space (sphere, torus, periodic square).
+    """
+
+    def __init__(self, atlas: ChartAtlas) -> None:
+        if not isinstance(atlas, ChartAtlas):
+            raise ValueError(
+                f"atlas must be a corticonf.grid.ChartAtlas, got {type(atlas).__name__}"
+            )
+        self.atlas = atlas
+        sphere = atlas.kind == "sphere"
+        if not sphere and len(atlas.charts) != 1:
+            raise ValueError(f"a {atlas.kind!r} atlas must have one chart, got {len(atlas.charts)}")
+        self.ghosts = [exchange_cells(atlas, k, "outer") for k in range(len(atlas.charts))]
+        self.evolved = [c.inside & ~g for c, g in zip(atlas.charts, self.ghosts, strict=True)]
+        self.flat = [np.flatnonzero(e) for e in self.evolved]
+        sizes = [f.size for f in self.flat]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.n = int(self.offsets[-1])
+        self.symmetric = not sphere
+        self.closed = sphere or all(c.periodic and c.inside.all() for c in atlas.charts)
+        self.lam = np.concatenate(
+            [c.lam.ravel()[f] for c, f in zip(atlas.charts, self.flat, strict=True)]
+        )
+        self._prolong = [self._prolongation(k) for k in range(len(atlas.charts))]
+        blocks = []
+        for k, c in enumerate(atlas.charts):
+            Lk = _euclidean_laplacian(c, self.evolved[k])
+            blocks.append((Lk[self.flat[k]] @ self._prolong[k]).tocsr())
+        L = sp.vstack(blocks).tocsr()
+        L.eliminate_zeros()
+        self.L = L
+        self._poisson = None
+        self._helmholtz: dict = {}
+
+    # ------------------------------------------------------------------ cells <-> vector
+
+    def _prolongation(self, k: int) -> sp.csr_matrix:
+        """(ny*nx, N) matrix: unknowns -> the full grid of chart ``k`` (evolved cells copied,
+        ghost cells interpolated from the other chart, everything else zero)."""
+        c = self.atlas.charts[k]
+        size = c.shape[0] * c.shape[1]
+        f = self.flat[k]
+        P = sp.csr_matrix(
+            (np.ones(f.size), (f, self.offsets[k] + np.arange(f.size))), shape=(size, self.n)
+        )
+        g = np.flatnonzero(self.ghosts[k])
+        if g.size == 0:
+            return P
+        o = 1 - k
+        W = interpolation_from_other_chart(self.atlas, k, g, order=1).matrix.tocsc()
+        # columns of the other chart's full grid -> its unknowns
+        pos = np.full(W.shape[1], -1, dtype=np.int64)
+        pos[self.flat[o]] = self.offsets[o] + np.arange(self.flat[o].size)
+        W = W.tocoo()
+        keep = W.data != 0
+        if np.any(pos[W.col[keep]] < 0):
+            raise ValueError("exchange stencil reaches cells the other chart does not evolve")
+        G = sp.csr_matrix((W.data[keep], (g[W.row[keep]], pos[W.col[keep]])), shape=(size, self.n))
+        return (P + G).tocsr()
+
+    def gather(self, fields) -> np.ndarray:
+        """(N,) vector of the unknowns from one (ny, nx) field per chart."""
+        return np.concatenate(
+            [
+                np.asarray(f, dtype=np.float64).ravel()[fl]
+                for f, fl in zip(fields, self.flat, strict=True)
+            ]
+        )
+
+    def scatter(self, x: np.ndarray) -> list[np.ndarray]:
+        """One (ny, nx) field per chart: unknowns copied, ghost ring tied (as the exchange),
+        zero outside ``inside``."""
+        return [
+            (P @ x).reshape(c.shape) for P, c in zip(self._prolong, self.atlas.charts, strict=True)
+        ]
+
+    # ------------------------------------------------------------------ solves
+
+    def _factor(self, A: sp.spmatrix):
+        if self.symmetric:
+            return SPDSolver(A).solve
+        lu = splu(sp.csc_matrix(A), permc_spec="COLAMD")
+        return lu
+
+    def poisson(self, rhs: np.ndarray, mean_weight: np.ndarray | None = None) -> np.ndarray:
+        """Solve ``L x = rhs`` (unknowns); on a closed surface the compatible part of ``rhs``.
+
+        ``mean_weight`` (N,), default ``lam``: on a closed surface ``rhs`` is first corrected by
+        a multiple of ``mean_weight`` so that it is compatible (``rhs = lam omega`` minus
+        ``c lam``: the constant ``c`` removed from ``omega``). The solution has one unknown
+        pinned to zero (add any constant). Factorised on first use, kept.
+        """
+        rhs = np.asarray(rhs, dtype=np.float64)
+        if rhs.shape != (self.n,):
+            raise ValueError(f"rhs must have shape ({self.n},), got {rhs.shape}")
+        if not self.closed:
+            if self._poisson is None:
+                self._poisson = (self._factor(-self.L), None, None)
+            return -self._poisson[0](rhs)
+        if self._poisson is None:
+            p = 0
+            if self.symmetric:
+                keep = np.arange(1, self.n)
+                solve = SPDSolver(-self.L[keep][:, keep]).solve
+                left = np.ones(self.n)  # L symmetric: the left null vector is the constant
+                self._poisson = (solve, left, keep)
+            else:
+                Ap = self.L.tolil()
+                a_p = self.L[p].toarray().ravel()
+                Ap[p, :] = 0.0
+                Ap[p, p] = 1.0
+                lu = splu(sp.csc_matrix(Ap), permc_spec="COLAMD")
+                e = np.zeros(self.n)
+                e[p] = 1.0
+                left = lu.solve(e - a_p, trans="T")  # l^T L = 0 with l_p = 1
+                self._poisson = (lu, left, None)
+        solve, left, keep = self._poisson
+        m = self.lam if mean_weight is None else np.asarray(mean_weight, dtype=np.float64)
+        b = rhs - (left @ rhs) / (left @ m) * m
+        if self.symmetric:
+            x = np.zeros(self.n)
+            x[keep] = -solve(b[keep])
+            return x
+        b = b.copy()
+        b[0] = 0.0
+        return solve.solve(b)
+
+    def helmholtz(self, coef: float, rhs: np.ndarray) -> np.ndarray:
+        """Solve ``(lam - coef L) x = rhs`` (``coef = theta dt nu >= 0``): one implicit
+        diffusion step ``(I - coef Delta_M) x = rhs / lam`` (paper step 2). Factorised once per
+        ``coef``, kept."""
+        rhs = np.asarray(rhs, dtype=np.float64)
+        if rhs.shape != (self.n,):
+            raise ValueError(f"rhs must have shape ({self.n},), got {rhs.shape}")
+        if coef == 0:
+            return rhs / self.lam
+        key = float(coef)
+        if key not in self._helmholtz:
+            A = sp.diags(self.lam) - coef * self.L
+            f = self._factor(A)
+            self._helmholtz[key] = f if self.symmetric else f.solve
+        return self._helmholtz[key](rhs)
+
+    # ------------------------------------------------------------------ covariant vectors
+
+    def _vector_prolongation(self):
+        """Per chart, ``(P1, P2)``: (ny*nx, 2N) maps of the stacked unknowns ``[x1; x2]`` (the
+        covariant components ``alpha_1, alpha_2``) to each component's full grid; ghost cells
+        take the other chart's components through ``conj(dw/dz)`` (transposed Jacobian)."""
+        if hasattr(self, "_vprolong"):
+            return self._vprolong
+        out = []
+        for k, c in enumerate(self.atlas.charts):
+            size = c.shape[0] * c.shape[1]
+            f = self.flat[k]
+            S = sp.csr_matrix(
+                (np.ones(f.size), (f, self.offsets[k] + np.arange(f.size))), shape=(size, self.n)
+            )
+            G = (self._prolong[k] - S).tocsr()
+            g = np.flatnonzero(self.ghosts[k])
+            dr = np.zeros(size)
+            di = np.zeros(size)
+            if g.size:
+                iy, ix = np.divmod(g, c.shape[1])
+                z = (c.u0 + ix * c.hx) + 1j * (c.v0 + iy * c.hy)
+                d = np.conj(-1.0 / (z * z))
+                dr[g], di[g] = d.real, d.imag
+            Gr = sp.diags(dr) @ G
+            Gi = sp.diags(di) @ G
+            P1 = sp.hstack([S + Gr, -Gi]).tocsr()
+            P2 = sp.hstack([Gi, S + Gr]).tocsr()
+            out.append((P1, P2))
+        self._vprolong = out
+        return out
+
+    def scatter_vector(self, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Covariant components per chart from stacked unknowns ``[x1; x2]`` (2N,)."""
+        return [
+            ((P1 @ X).reshape(c.shape), (P2 @ X).reshape(c.shape))
+            for (P1, P2), c in zip(self._vector_prolongation(), self.atlas.charts, strict=True)
+        ]
+
+    def vector_helmholtz(self, coef: float, rhs1: np.ndarray, rhs2: np.ndarray):
+        """Solve ``(lam - coef L) alpha_i = rhs_i`` for both covariant components at once, the
+        sphere's ghosts tied through the chart change (paper step 2 on the atlas)."""
+        if coef == 0:
+            return rhs1 / self.lam, rhs2 / self.lam
+        if self.symmetric:
+            return self.helmholtz(coef, rhs1), self.helmholtz(coef, rhs2)
+        key = ("vector", float(coef))
+        if key not in self._helmholtz:
+            blocks = []
+            for k, (P1, P2) in enumerate(self._vector_prolongation()):
+                Lk = _euclidean_laplacian(self.atlas.charts[k], self.evolved[k])[self.flat[k]]
+                blocks.append((Lk @ P1, Lk @ P2))
+            L1 = sp.vstack([b[0] for b in blocks])
+            L2 = sp.vstack([b[1] for b in blocks])
+            A = sp.diags(np.concatenate([self.lam, self.lam])) - coef * sp.vstack([L1, L2])
+            self._helmholtz[key] = splu(sp.csc_matrix(A), permc_spec="COLAMD").solve
+        x = self._helmholtz[key](np.concatenate([rhs1, rhs2]))
+        return x[: self.n], x[self.n :]

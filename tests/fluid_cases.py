@@ -1,0 +1,185 @@
+"""Analytic flows shared by tests/test_fluid.py and benchmarks/bench_fluid.py (issue 12).
+
+Each ``run_*`` returns a dict of measured numbers; the tests assert on them and the report
+(reports/fluid.md) prints them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import eigh
+
+from corticonf.fluid import (
+    SurfaceFluid,
+    cfl_number,
+    kinetic_energy,
+    max_divergence,
+    seam_jump,
+    sphere_harmonic,
+)
+from corticonf.grid import (
+    ChartAtlas,
+    ChartGrid,
+    analytic_sphere_atlas,
+    analytic_torus_atlas,
+    flat_atlas,
+    ring_torus_theta,
+)
+
+
+def periodic_square(n: int, length: float = 2 * np.pi) -> ChartAtlas:
+    """The flat periodic square ``[0, length)^2`` (lam = 1) on ``n x n`` cells."""
+    h = length / n
+    ones = np.ones((n, n), dtype=bool)
+    chart = ChartGrid("flat", np.ones((n, n)), ones, ones.copy(), h, h, h / 2, h / 2, periodic=True)
+    return ChartAtlas("flat", [chart])
+
+
+def _run(fl: SurfaceFluid, T: float, check_div: bool = False) -> dict:
+    e0 = kinetic_energy(fl)
+    energies, divs = [e0], []
+    while fl.t < T - 1e-9:
+        fl.step()
+        energies.append(kinetic_energy(fl))
+        if check_div:
+            divs.append(max_divergence(fl))
+    return {"e0": e0, "energies": np.array(energies), "divs": np.array(divs), "t": fl.t}
+
+
+def taylor_green(
+    n: int, nu: float = 0.05, T: float = 1.0, dt: float | None = None, scheme: str = "vorticity"
+) -> dict:
+    """Taylor-Green on [0, 2 pi]^2: omega = 2 sin x sin y e^{-2 nu t} (k = 1, |k|^2 = 2)."""
+    at = periodic_square(n)
+    dt = 6.4 / n if dt is None else dt
+    fl = SurfaceFluid(at, nu, dt, scheme=scheme)
+    U, V = at.charts[0].centres()
+    fl.set_vorticity([2 * np.sin(U) * np.sin(V)])
+    out = _run(fl, T, check_div=True)
+    exact = 2 * np.sin(U) * np.sin(V) * np.exp(-2 * nu * out["t"])
+    rate = -np.log(out["energies"][-1] / out["e0"]) / (2 * out["t"])
+    out.update(
+        rate_ratio=rate / (2 * nu) if nu > 0 else np.nan,
+        error=float(np.abs(fl.omega[0] - exact).max() / 2.0),
+        energy_ratio=out["energies"][-1] / out["e0"],
+        cfl=cfl_number(fl),
+        max_div=float(out["divs"].max()),
+        fluid=fl,
+    )
+    return out
+
+
+def sphere_mode(
+    n: int,
+    l: int,  # noqa: E741
+    m: int = 0,
+    nu: float = 0.01,
+    radius: float = 1.0,
+    T: float = 2.0,
+    dt: float | None = None,
+    scheme: str = "vorticity",
+) -> dict:
+    """A ``Y_l^m`` vorticity on the two-chart sphere; the Hodge rate is nu l(l+1)/R^2."""
+    at = analytic_sphere_atlas(n, radius=radius)
+    dt = 12.8 / n if dt is None else dt
+    fl = SurfaceFluid(at, nu, dt, scheme=scheme)
+    fl.set_vorticity(sphere_harmonic(at, l, m, radius))
+    out = _run(fl, T, check_div=True)
+    rate = -np.log(out["energies"][-1] / out["e0"]) / (2 * out["t"])
+    theory = nu * l * (l + 1) / radius**2
+    out.update(
+        rate_ratio=rate / theory if nu > 0 else np.nan,
+        energy_ratio=out["energies"][-1] / out["e0"],
+        max_div=float(out["divs"].max()),
+        seam=seam_jump(fl),
+        cfl=cfl_number(fl),
+        fluid=fl,
+    )
+    return out
+
+
+def torus_mode(
+    n: int,
+    nu: float = 20.0,
+    R: float = 40.0,
+    r: float = 15.0,
+    T: float = 20.0,
+    dt: float = 1.0,
+    scheme: str = "vorticity",
+) -> dict:
+    """The first non-constant ``v``-only eigenmode of Delta_M on the ring torus (a periodic
+    Sturm-Liouville problem ``g'' + mu lam(v) g = 0`` solved spectrally on 96 points: the
+    analytic rate ``nu mu`` to 1e-12), small amplitude; rate of its projection."""
+    at = analytic_torus_atlas(R, r, n)
+    c = at.charts[0]
+    period = c.shape[0] * c.hy
+    N = 96
+    vs = -period / 2 + period * np.arange(N) / N
+    lam = (R + r * np.cos(ring_torus_theta(vs, R, r))) ** 2
+    k = np.fft.fftfreq(N, 1 / N) * 2 * np.pi / period
+    D2 = np.real(np.fft.ifft(-(k**2)[:, None] * np.fft.fft(np.eye(N), axis=0), axis=0))
+    w, vec = eigh(-D2, np.diag(lam))
+    mu, g = w[1], vec[:, 1]
+    _, V = c.centres()
+    gh = np.fft.fft(g) / N
+    gv = np.real(np.exp(1j * np.multiply.outer(V - vs[0], k)) @ gh)
+    om = 1e-3 * gv / np.abs(gv).max()
+    fl = SurfaceFluid(at, nu, dt, scheme=scheme)
+    fl.set_vorticity([om])
+    a0 = at.integrate([fl.omega[0] * om])
+    while fl.t < T - 1e-9:
+        fl.step()
+    rate = -np.log(at.integrate([fl.omega[0] * om]) / a0) / fl.t
+    return {"rate_ratio": rate / (nu * mu), "mu": mu, "max_div": max_divergence(fl), "fluid": fl}
+
+
+def torus_uniform(
+    n: int,
+    cycle: int,
+    nu: float = 0.5,
+    steps: int = 20,
+    dt: float = 1.0,
+    scheme: str = "vorticity",
+    R: float = 40.0,
+    r: float = 15.0,
+) -> dict:
+    """Harmonic ("uniform") flow along cycle 0 (``u``, around the axis) or 1 (``v``, through
+    the hole): chart velocity ``e_cycle / lam``."""
+    at = analytic_torus_atlas(R, r, n)
+    c = at.charts[0]
+    zero = np.zeros(c.shape)
+    vel = (1.0 / c.lam, zero) if cycle == 0 else (zero, 1.0 / c.lam)
+    fl = SurfaceFluid(at, nu, dt, scheme=scheme)
+    fl.set_velocity([vel])
+    e0 = kinetic_energy(fl)
+    for _ in range(steps):
+        fl.step()
+    err = max(
+        float(np.abs(fl.velocity[0][i] - vel[i]).max() / np.abs(vel[cycle]).max()) for i in (0, 1)
+    )
+    return {"energy_ratio": kinetic_energy(fl) / e0, "velocity_error": err, "fluid": fl}
+
+
+def wall_mode(
+    n: int, nu: float = 0.01, steps: int = 20, dt: float = 0.05, scheme: str = "vorticity"
+) -> dict:
+    """A walled unit square (free slip): omega = sin(pi x/L) sin(pi y/L), rate 2 nu (pi/L)^2
+    (the wall sits at the zero ghosts, so L = (n + 1) h)."""
+    at = flat_atlas(n, n, 1.0 / n)
+    c = at.charts[0]
+    U, V = c.centres()
+    L = (n + 1) * c.hx
+    x0 = c.u0 - c.hx
+    om = np.sin(np.pi * (U - x0) / L) * np.sin(np.pi * (V - x0) / L)
+    fl = SurfaceFluid(at, nu, dt, scheme=scheme)
+    fl.set_vorticity([om])
+    e0 = kinetic_energy(fl)
+    for _ in range(steps):
+        fl.step()
+    rate = -np.log(kinetic_energy(fl) / e0) / (2 * fl.t)
+    return {"rate_ratio": rate / (nu * 2 * (np.pi / L) ** 2), "max_div": max_divergence(fl)}
+
+
+def observed_order(ns, errors) -> float:
+    """Least-squares slope of log(error) against log(h) (h ~ 1/n)."""
+    return float(-np.polyfit(np.log(ns), np.log(errors), 1)[0])

@@ -1,0 +1,251 @@
+"""Surface fluids (issue 12): the must-shows on flows whose answer is known.
+
+Numbers quoted in reports/fluid.md come from tests/fluid_cases.py (same functions).
+"""
+
+import numpy as np
+import pytest
+from fluid_cases import (
+    observed_order,
+    periodic_square,
+    sphere_mode,
+    taylor_green,
+    torus_mode,
+    torus_uniform,
+    wall_mode,
+)
+
+from corticonf.fluid import (
+    AtlasLinearSystem,
+    AtlasSampler,
+    SurfaceFluid,
+    kinetic_energy,
+    max_divergence,
+    sphere_harmonic,
+)
+from corticonf.fluid.particles import sphere_positions
+from corticonf.grid import analytic_sphere_atlas, analytic_torus_atlas, vectors_from_3d
+
+# ----------------------------------------------------------------------------- atlas layer
+
+
+def _rotation(atlas, axis):
+    """Rigid rotation ``axis x P`` of the unit sphere, coordinate components per chart."""
+    from corticonf.grid import sphere_points
+
+    out = []
+    for c in atlas.charts:
+        P = sphere_points(c)
+        T = np.cross(np.asarray(axis)[:, None, None], P, axis=0)
+        out.append(vectors_from_3d(c, T))
+    return out
+
+
+def test_sampler_reads_vectors_across_the_seam_continuously_and_tangent():
+    at = analytic_sphere_atlas(48)
+    axis = np.array([0.3, -0.5, 0.8])
+    axis /= np.linalg.norm(axis)
+    field = _rotation(at, axis)
+    s = AtlasSampler(at, order=3)
+    c1 = s.prepare([f[0] for f in field])
+    c2 = s.prepare([f[1] for f in field])
+    rng = np.random.default_rng(0)
+    ang = rng.uniform(0, 2 * np.pi, 400)
+    rad = rng.uniform(0.9, 1.1, 400)  # both sides of |z| = 1
+    u, v = rad * np.cos(ang), rad * np.sin(ang)
+    k = np.zeros(400, dtype=int)
+    a, b = s.sample_vector(c1, c2, k, u, v)
+    # exact components in the north chart at those points
+    d = 1 + u**2 + v**2
+    P = np.stack([2 * u / d, 2 * v / d, (2 - d) / d])
+    T = np.cross(axis[:, None], P, axis=0)
+    Pu = np.stack([2 / d - 4 * u**2 / d**2, -4 * u * v / d**2, -4 * u / d**2])
+    Pv = np.stack([-4 * u * v / d**2, 2 / d - 4 * v**2 / d**2, -4 * v / d**2])
+    lam = 4 / d**2
+    ea, eb = np.sum(T * Pu, 0) / lam, np.sum(T * Pv, 0) / lam
+    err = np.sqrt(lam * ((a - ea) ** 2 + (b - eb) ** 2)).max()
+    assert err < 1e-4  # continuous across the seam: the same field from either chart
+    # tangent: the 3D vector has no normal part
+    T3 = Pu * a + Pv * b
+    assert np.abs(np.sum(T3 * P, 0)).max() < 1e-12
+
+
+def test_coupled_laplacian_is_one_system_with_constant_null_space():
+    at = analytic_sphere_atlas(24)
+    sys_ = AtlasLinearSystem(at)
+    ones = np.ones(sys_.n)
+    assert np.abs(sys_.L @ ones).max() < 1e-9
+    # Poisson solve reproduces Delta_M psi = omega for a Y_2 field on both charts
+    Y = sphere_harmonic(at, 2, 1)
+    x = sys_.poisson(sys_.lam * sys_.gather(Y))
+    psi = sys_.scatter(x)
+    ref = [-y / 6.0 for y in Y]
+    shift = np.mean(sys_.gather(psi) - sys_.gather(ref))
+    err = np.abs(sys_.gather(psi) - sys_.gather(ref) - shift).max()
+    assert err < 5e-3
+    # the ghost ring is exactly the atlas's exchange of the unknowns
+    ex = at.exchange(psi)
+    for a, b, c in zip(ex, psi, at.charts, strict=True):
+        assert np.abs((a - b)[c.inside]).max() < 1e-12
+
+
+# ----------------------------------------------------------------------------- flat square
+
+
+def test_taylor_green_decays_at_the_analytic_rate_at_128():
+    out = taylor_green(128, nu=0.05, T=1.0, dt=0.1)
+    assert abs(out["rate_ratio"] - 1) < 0.01
+    assert out["max_div"] < 1e-12  # after every step
+
+
+def test_flat_eigenmode_at_nu0_keeps_energy_over_one_turnover():
+    out = taylor_green(64, nu=0.0, T=2 * np.pi, dt=0.2)
+    assert abs(out["energy_ratio"] - 1) < 0.01
+    assert out["max_div"] < 1e-12
+
+
+def test_taylor_green_converges_at_second_order():
+    ns = [32, 64, 128]
+    errs = [taylor_green(n, nu=0.05, T=0.8, dt=12.8 / n)["error"] for n in ns]
+    assert errs[0] > errs[1] > errs[2]
+    assert observed_order(ns, errs) > 1.7
+
+
+def test_stable_at_cfl_above_5_and_energy_never_grows_without_force():
+    out = taylor_green(64, nu=0.0, T=16.0, dt=0.8)
+    assert out["cfl"] >= 5
+    e = out["energies"]
+    assert np.all(np.diff(e) <= 1e-9 * e[0])
+    assert e[-1] > 0.5 * e[0]
+
+
+# ----------------------------------------------------------------------------- sphere
+
+
+@pytest.mark.parametrize("l,m", [(2, 1), (3, 0), (4, 2), (5, 3)])
+def test_sphere_mode_decays_at_the_hodge_rate(l, m):  # noqa: E741
+    out = sphere_mode(32, l, m, nu=0.01, radius=1.0, T=2.0)
+    assert abs(out["rate_ratio"] - 1) < 0.02
+    assert out["max_div"] < 1e-12
+
+
+def test_sphere_of_radius_2_solid_body_rotation_decays_at_2nu_over_R2():
+    # Hodge prediction for l = 1; the deformation operator would keep it steady
+    out = sphere_mode(32, 1, 0, nu=0.04, radius=2.0, T=4.0, dt=0.8)
+    assert abs(out["rate_ratio"] - 1) < 0.02
+
+
+def test_sphere_mode_at_nu0_is_steady_over_one_revolution_and_seam_is_smooth():
+    out = sphere_mode(64, 3, 2, nu=0.0, T=1.0, dt=0.2)
+    fl = out["fluid"]
+    speed = max(
+        float(np.sqrt(c.lam * (a**2 + b**2)).max())
+        for (a, b), c in zip(fl.velocity, fl.atlas.charts, strict=True)
+    )
+    revolution = 2 * np.pi / speed  # a particle at the fastest point, around a great circle
+    while fl.t < revolution:
+        fl.step()
+        assert max_divergence(fl) < 1e-12
+    assert abs(kinetic_energy(fl) / out["e0"] - 1) < 0.02
+    assert out["seam"] < 0.01
+
+
+def test_sphere_rate_converges_with_resolution():
+    ns = [24, 32, 48]
+    errs = [abs(sphere_mode(n, 4, 1, nu=0.01, T=2.0)["rate_ratio"] - 1) for n in ns]
+    assert errs[0] > errs[1] > errs[2]
+    assert observed_order(ns, errs) > 1.5
+
+
+def test_sphere_stable_at_cfl_above_5():
+    out = sphere_mode(32, 1, 0, nu=0.0, T=10.0, dt=2.0)
+    assert out["cfl"] >= 5
+    e = out["energies"]
+    assert np.all(np.diff(e) <= 1e-9 * e[0])
+    assert e[-1] > 0.5 * e[0]  # bounded; the long backtraces cost about 1 % a step here
+
+
+def test_particles_follow_a_tilted_solid_body_rotation_across_both_charts():
+    at = analytic_sphere_atlas(48)
+    axis = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
+    fl = SurfaceFluid(at, 0.0, 0.05)
+    fl.set_velocity(_rotation(at, axis))
+    ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    parts = fl.add_particles(np.zeros(12, dtype=int), 0.95 * np.cos(ang), 0.95 * np.sin(ang))
+    p0 = sphere_positions(parts.chart, parts.u, parts.v)
+    charts_seen = set()
+    while fl.t < np.pi - 1e-9:  # half a revolution
+        fl.step()
+        charts_seen |= set(parts.chart.tolist())
+    assert charts_seen == {0, 1}
+    c, s = np.cos(fl.t), np.sin(fl.t)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    Rm = np.eye(3) + s * K + (1 - c) * K @ K
+    p = sphere_positions(parts.chart, parts.u, parts.v)
+    assert np.abs(p - p0 @ Rm.T).max() < 1e-2  # O(h^2) velocity from the stream function
+
+
+# ----------------------------------------------------------------------------- torus, walls
+
+
+@pytest.mark.parametrize("cycle", [0, 1])
+def test_torus_uniform_flow_along_either_cycle_is_steady(cycle):
+    out = torus_uniform(32, cycle, nu=0.5)
+    assert abs(out["energy_ratio"] - 1) < 1e-10
+    assert out["velocity_error"] < 1e-10
+
+
+def test_torus_mode_decays_at_its_analytic_rate():
+    out = torus_mode(64)
+    assert abs(out["rate_ratio"] - 1) < 0.01
+    assert out["max_div"] < 1e-12
+
+
+def test_walled_square_mode_decays_at_its_rate():
+    out = wall_mode(32)
+    assert abs(out["rate_ratio"] - 1) < 0.01
+    assert out["max_div"] < 1e-12
+
+
+# ----------------------------------------------------------------------------- paper scheme
+
+
+def test_paper_scheme_runs_on_every_atlas_and_costs_accuracy():
+    tg_paper = taylor_green(64, nu=0.05, T=1.0, dt=0.1, scheme="paper")
+    tg = taylor_green(64, nu=0.05, T=1.0, dt=0.1)
+    assert abs(tg_paper["rate_ratio"] - 1) < 0.5  # Stam's scheme: first order, dissipative
+    assert abs(tg["rate_ratio"] - 1) < abs(tg_paper["rate_ratio"] - 1)
+    sp = sphere_mode(32, 2, 1, scheme="paper")
+    assert np.isfinite(sp["energy_ratio"])
+    assert sp["max_div"] > 1e-3  # the printed projection leaves a divergence where lam varies
+    tor = torus_uniform(32, 1, scheme="paper")
+    assert abs(tor["energy_ratio"] - 1) < 1e-8
+
+
+# ----------------------------------------------------------------------------- errors
+
+
+def test_up_front_value_errors():
+    at = periodic_square(8)
+    with pytest.raises(ValueError, match="scheme"):
+        SurfaceFluid(at, 0.1, 0.1, scheme="stam")
+    with pytest.raises(ValueError, match="nu"):
+        SurfaceFluid(at, -1.0, 0.1)
+    with pytest.raises(ValueError, match="dt"):
+        SurfaceFluid(at, 0.1, 0.0)
+    with pytest.raises(ValueError, match="atlas"):
+        SurfaceFluid("sphere", 0.1, 0.1)
+    fl = SurfaceFluid(at, 0.1, 0.1)
+    with pytest.raises(ValueError, match="shape"):
+        fl.set_vorticity([np.zeros((4, 4))])
+    with pytest.raises(ValueError, match="torus"):
+        SurfaceFluid(analytic_sphere_atlas(16), 0.1, 0.1).set_vorticity(
+            sphere_harmonic(analytic_sphere_atlas(16), 2), harmonic=(1.0, 0.0)
+        )
+    with pytest.raises(ValueError, match="NaN"):
+        fl.set_vorticity([np.full((8, 8), np.nan)])
+    with pytest.raises(ValueError, match="chart"):
+        fl.add_particles([3], [0.0], [0.0])
+    tor = SurfaceFluid(analytic_torus_atlas(2.0, 1.0, 16), 0.1, 0.1)
+    tor.set_vorticity([np.zeros(tor.atlas.charts[0].shape)], harmonic=(1.0, 0.0))
+    assert tor.harmonic[0] == 1.0
