@@ -103,6 +103,14 @@ from corticonf.grid import (
     interpolation_from_other_chart,
     sphere_grid_layout,
 )
+from corticonf.grid.spec import (
+    DEFAULT_MAX_CELLS,
+    GRID_SPEC_VERSION,
+    SPEC_DEFAULTS,
+    SPEC_OPTIONS,
+    grid_spec,
+    spec_options,
+)
 
 __all__ = [
     "DEFAULT_MAX_CELLS",
@@ -112,37 +120,12 @@ __all__ = [
     "grid_spec",
 ]
 
-#: memory budget of an automatic atlas: cells in all charts together (see the module docstring)
-DEFAULT_MAX_CELLS = 1 << 20
-
-#: version of the grid specification written by :func:`grid_spec`
-GRID_SPEC_VERSION = 1
-
 #: transfer modes of :meth:`MeshGridTransfer.to_grids`
 MODES = ("smooth", "average", "linear")
 
-#: options of :func:`build_atlas` that a grid specification carries
-_SPEC_OPTIONS = (
-    "overlap",
-    "edge_percentile",
-    "min_resolution",
-    "max_cells",
-    "skew_tol",
-    "transfer_mode",
-    "smooth_edges",
-    "smooth_corrections",
-)
-
-_DEFAULTS = {
-    "overlap": 1.25,
-    "edge_percentile": 1.0,
-    "min_resolution": 32,
-    "max_cells": DEFAULT_MAX_CELLS,
-    "skew_tol": 0.05,
-    "transfer_mode": "smooth",
-    "smooth_edges": 1.0,
-    "smooth_corrections": 0,
-}
+# the grid specification (its version, options and their defaults) is the atlas layer's
+_SPEC_OPTIONS = SPEC_OPTIONS
+_DEFAULTS = SPEC_DEFAULTS
 
 
 @dataclass
@@ -568,26 +551,7 @@ def _max_resolution(kind, overlap, box, ratio, max_cells: int) -> int:
     return lo
 
 
-def grid_spec(built) -> dict:
-    """The grid specification (a JSON-able dict) of an atlas or transfer from
-    :func:`build_atlas`: ``build_atlas(V, F, param, spec=grid_spec(transfer))`` rebuilds it."""
-    spec = getattr(built, "spec", None)
-    if not spec:
-        raise ValueError("grid_spec needs an atlas or transfer returned by build_atlas")
-    return dict(spec)
-
-
-def _spec_options(spec: dict) -> dict:
-    if not isinstance(spec, dict):
-        raise ValueError(f"a grid spec must be a dict, got {type(spec).__name__}")
-    version = spec.get("version")
-    if version != GRID_SPEC_VERSION:
-        # a parametrization file from another corticonf: the input, not the call, is at fault
-        raise InputError(
-            f"grid spec version {version!r} is not supported (this corticonf writes "
-            f"{GRID_SPEC_VERSION}); run `corticonf parametrize` again"
-        )
-    return {k: spec[k] for k in _SPEC_OPTIONS if k in spec}
+_spec_options = spec_options
 
 
 def build_atlas(

@@ -17,9 +17,12 @@ One place per idea:
     :meth:`ChartAtlas.cell_weights`), and why.
 :mod:`corticonf.grid.embedding`
     Sphere charts as maps into R^3: points, frames, tangent vectors to and from 3D.
+:mod:`corticonf.grid.spec`
+    The grid specification an atlas is stored as and rebuilt from (version, options, defaults,
+    :func:`grid_spec`).
 
-The mesh-built atlas and its stored grid specification (resolution rule, memory cap) are
-:func:`corticonf.transfer.build_atlas` and :func:`corticonf.transfer.grid_spec`.
+The atlas of a mesh (the resolution rule from its edge lengths, the memory cap, the transfer of
+per-vertex fields) is :func:`corticonf.transfer.build_atlas`.
 """
 
 from corticonf.grid.charts import (
@@ -47,9 +50,12 @@ from corticonf.grid.exchange import (
     interpolation_from_other_chart,
 )
 from corticonf.grid.quadrature import DEFAULT_BLEND, cell_weights, integrate, partition_of_unity
+from corticonf.grid.spec import DEFAULT_MAX_CELLS, GRID_SPEC_VERSION, grid_spec
 
 __all__ = [
     "DEFAULT_BLEND",
+    "DEFAULT_MAX_CELLS",
+    "GRID_SPEC_VERSION",
     "EXCHANGE_ORDERS",
     "EXCHANGE_RINGS",
     "ChartAtlas",
@@ -65,6 +71,7 @@ __all__ = [
     "exchange_vectors",
     "fill_outside",
     "flat_atlas",
+    "grid_spec",
     "integrate",
     "interpolation_from_other_chart",
     "partition_of_unity",

@@ -512,6 +512,12 @@ def _sqrt_lam(chart: ChartGrid) -> np.ndarray:
 # ------------------------------------------------------------------------- level sets
 
 
+def _scaled(psi: np.ndarray, width: float) -> np.ndarray:
+    if not width > 0:
+        raise ValueError(f"width must be > 0, got {width}")
+    return np.asarray(psi, dtype=np.float64) / width
+
+
 def heaviside(psi: np.ndarray, width: float) -> np.ndarray:
     """Smoothed Heaviside ``H_width(psi)`` matching :func:`dirac` (``H_width' = delta_width``).
 
@@ -528,9 +534,7 @@ def heaviside(psi: np.ndarray, width: float) -> np.ndarray:
     -------
     ndarray
     """
-    if not width > 0:
-        raise ValueError(f"width must be > 0, got {width}")
-    x = np.clip(np.asarray(psi, dtype=np.float64) / width, -1.0, 1.0)
+    x = np.clip(_scaled(psi, width), -1.0, 1.0)
     return np.clip(0.5 * (1.0 + x + np.sin(np.pi * x) / np.pi), 0.0, 1.0)
 
 
@@ -551,9 +555,7 @@ def dirac(psi: np.ndarray, width: float) -> np.ndarray:
     -------
     ndarray
     """
-    if not width > 0:
-        raise ValueError(f"width must be > 0, got {width}")
-    x = np.asarray(psi, dtype=np.float64) / width
+    x = _scaled(psi, width)
     return np.where(np.abs(x) < 1.0, (1.0 + np.cos(np.pi * x)) / (2.0 * width), 0.0)
 
 
