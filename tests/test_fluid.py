@@ -249,3 +249,51 @@ def test_up_front_value_errors():
     tor = SurfaceFluid(analytic_torus_atlas(2.0, 1.0, 16), 0.1, 0.1)
     tor.set_vorticity([np.zeros(tor.atlas.charts[0].shape)], harmonic=(1.0, 0.0))
     assert tor.harmonic[0] == 1.0
+
+
+# ----------------------------------------------------------------------------- mesh atlases
+
+
+@pytest.fixture(scope="module")
+def mesh_sphere():
+    import trimesh
+
+    from corticonf.conformal import parametrize
+    from corticonf.transfer import build_atlas
+
+    s = trimesh.creation.icosphere(subdivisions=4)
+    V, F = np.asarray(s.vertices, float), np.asarray(s.faces, np.int64)
+    atlas, tr = build_atlas(V, F, parametrize((V, F)), resolution=48)
+    return V, F, atlas, tr
+
+
+def test_flow_on_a_mesh_built_atlas_and_vectors_back_on_the_mesh(mesh_sphere):
+    from corticonf.fluid.mesh import vectors_to_chart, vertex_frames, vertex_vectors
+
+    V, F, atlas, tr = mesh_sphere
+    frames = vertex_frames(tr, V, F)
+    assert np.isfinite(frames).all()
+    # chart components of 3D vectors and back: the tangential part
+    rng = np.random.default_rng(1)
+    T = rng.standard_normal(V.shape)
+    n = V / np.linalg.norm(V, axis=1, keepdims=True)
+    X = vectors_to_chart(frames, T)
+    T2 = np.einsum("nij,nj->ni", frames, X)
+    tangential = T - np.sum(T * n, 1, keepdims=True) * n
+    assert np.median(np.linalg.norm(T2 - tangential, axis=1) / np.linalg.norm(T, axis=1)) < 0.02
+    # grad_M of the height z on the grids, mapped to 3D at the vertices, is e_z's tangential part
+    from corticonf.operators import manifold_gradient
+
+    zg = atlas.exchange(tr.to_grids(V[:, 2]), order=3, ring="full")
+    grad = [manifold_gradient(f, c) for f, c in zip(zg, atlas.charts, strict=True)]
+    G = vertex_vectors(tr, frames, grad)
+    ez = np.array([0.0, 0.0, 1.0])
+    ref = ez - n[:, 2:3] * n
+    assert np.median(np.linalg.norm(G - ref, axis=1)) < 0.05
+    # the default scheme on the mesh's own atlas: divergence-free at round-off, energy finite
+    fl = SurfaceFluid(atlas, 1e-3, 0.2)
+    fl.set_vorticity(atlas.exchange(tr.to_grids(V[:, 0] * V[:, 2])))
+    for _ in range(5):
+        fl.step()
+    assert max_divergence(fl) < 1e-11
+    assert np.isfinite(kinetic_energy(fl)) and kinetic_energy(fl) > 0

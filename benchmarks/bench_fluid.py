@@ -1,0 +1,203 @@
+"""Surface fluids (issue 12): validation side by side (default vs the paper's scheme) and speed.
+
+Usage: .venv/bin/python benchmarks/bench_fluid.py [--skip-sample] [--repeats 3]
+Prints markdown tables (pasted into reports/fluid.md): every must-show flow with both schemes,
+the observed convergence orders over three resolutions, and the steps per second per atlas
+(median of ``--repeats``), with the set-up (assembly + factorisations) timed separately, on the
+analytic atlases and on the sample hemisphere's atlas (fsaverage5 lh white).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))
+
+from fluid_cases import (  # noqa: E402
+    observed_order,
+    periodic_square,
+    sphere_mode,
+    taylor_green,
+    torus_mode,
+    torus_uniform,
+    wall_mode,
+)
+
+from corticonf.fluid import SurfaceFluid, sphere_harmonic  # noqa: E402
+from corticonf.grid import analytic_sphere_atlas, analytic_torus_atlas  # noqa: E402
+
+
+def fmt(x: float) -> str:
+    return f"{x:.3g}" if np.isfinite(x) else "-"
+
+
+def validation() -> list[str]:
+    rows = [
+        "| flow, measured | vorticity (default) | paper |",
+        "|---|---|---|",
+    ]
+    out = {}
+    for s in ("vorticity", "paper"):
+        r = {}
+        tg = taylor_green(128, nu=0.05, T=1.0, dt=0.1, scheme=s)
+        r["tg_rate"] = tg["rate_ratio"] - 1
+        r["tg_div"] = tg["max_div"]
+        tg0 = taylor_green(64, nu=0.0, T=2 * np.pi, dt=0.2, scheme=s)
+        r["tg0_energy"] = tg0["energy_ratio"] - 1
+        for l, m in ((1, 0), (2, 1), (3, 0), (4, 2), (5, 3)):  # noqa: E741
+            sm = sphere_mode(32, l, m, nu=0.01, T=2.0, scheme=s)
+            r[f"sph{l}"] = sm["rate_ratio"] - 1
+            if l == 2:
+                r["sph_div"] = sm["max_div"]
+        s0 = sphere_mode(64, 3, 2, nu=0.0, T=10.4, dt=0.2, scheme=s)
+        r["sph0_energy"] = s0["energy_ratio"] - 1
+        r["seam"] = s0["seam"]
+        for cyc in (0, 1):
+            tu = torus_uniform(32, cyc, nu=0.5, scheme=s)
+            r[f"tor_u{cyc}"] = tu["velocity_error"]
+        r["tor_mode"] = torus_mode(64, scheme=s)["rate_ratio"] - 1
+        r["wall"] = wall_mode(32, scheme=s)["rate_ratio"] - 1
+        st = taylor_green(64, nu=0.0, T=16.0, dt=0.8, scheme=s)
+        e = st["energies"]
+        r["cfl"] = st["cfl"]
+        r["cfl_growth"] = float(np.max(np.diff(e)) / e[0])
+        r["cfl_energy"] = e[-1] / e[0] - 1
+        ss = sphere_mode(32, 1, 0, nu=0.0, T=10.0, dt=2.0, scheme=s)
+        e = ss["energies"]
+        r["scfl"] = ss["cfl"]
+        r["scfl_growth"] = float(np.max(np.diff(e)) / e[0])
+        r["scfl_energy"] = e[-1] / e[0] - 1
+        out[s] = r
+    labels = [
+        ("tg_rate", "flat TG 128^2, nu=0.05: decay rate / exp(-2 nu k^2 t) - 1"),
+        ("tg_div", "flat TG: max relative divergence after any step"),
+        ("tg0_energy", "flat eigenmode 64^2, nu=0, one turnover (2 pi): energy change"),
+        ("sph1", "sphere n=32: l=1 rate / (2 nu/R^2) - 1 (solid body)"),
+        ("sph2", "sphere n=32: Y_2^1 rate / (6 nu/R^2) - 1"),
+        ("sph3", "sphere n=32: Y_3^0 rate / (12 nu/R^2) - 1"),
+        ("sph4", "sphere n=32: Y_4^2 rate / (20 nu/R^2) - 1"),
+        ("sph5", "sphere n=32: Y_5^3 rate / (30 nu/R^2) - 1"),
+        ("sph_div", "sphere: max abs(div_M u) / (max speed / R) after any step"),
+        (
+            "sph0_energy",
+            "sphere n=64, Y_3^2, nu=0, one revolution (t=10.4): energy change",
+        ),
+        ("seam", "sphere n=64: largest chart-to-chart velocity difference / max speed"),
+        ("tor_u0", "torus R=40 r=15: harmonic flow along u (around the axis), max velocity change"),
+        ("tor_u1", "torus: harmonic flow along v (through the hole), max velocity change"),
+        ("tor_mode", "torus 64: v-mode rate / (nu mu) - 1"),
+        ("wall", "walled square 32^2 (free slip): rate / (2 nu (pi/L)^2) - 1"),
+        ("cfl", "flat 64^2 nu=0: CFL number of the run"),
+        ("cfl_growth", "  largest one-step energy increase / E0"),
+        ("cfl_energy", "  energy change after 20 steps"),
+        ("scfl", "sphere n=32 l=1 nu=0: CFL number of the run"),
+        ("scfl_growth", "  largest one-step energy increase / E0"),
+        ("scfl_energy", "  energy change after 5 steps"),
+    ]
+    for key, text in labels:
+        rows.append(f"| {text} | {fmt(out['vorticity'][key])} | {fmt(out['paper'][key])} |")
+    return rows
+
+
+def convergence() -> list[str]:
+    rows = ["| test | scheme | resolutions | errors | observed order |", "|---|---|---|---|---|"]
+    for s in ("vorticity", "paper"):
+        ns = [32, 64, 128]
+        errs = [taylor_green(n, nu=0.05, T=0.8, dt=12.8 / n, scheme=s)["error"] for n in ns]
+        rows.append(
+            f"| flat TG max vorticity error, dt ~ h | {s} | {ns} | "
+            f"{', '.join(fmt(e) for e in errs)} | {observed_order(ns, errs):.2f} |"
+        )
+        ns = [24, 32, 48]
+        errs = [abs(sphere_mode(n, 4, 1, nu=0.01, T=2.0, scheme=s)["rate_ratio"] - 1) for n in ns]
+        rows.append(
+            f"| sphere Y_4^1 rate error, dt ~ h | {s} | {ns} | "
+            f"{', '.join(fmt(e) for e in errs)} | {observed_order(ns, errs):.2f} |"
+        )
+        ns = [32, 64, 128]
+        errs = [abs(torus_mode(n, scheme=s)["rate_ratio"] - 1) for n in ns]
+        rows.append(
+            f"| torus v-mode rate error, dt fixed | {s} | {ns} | "
+            f"{', '.join(fmt(e) for e in errs)} | {observed_order(ns, errs):.2f} |"
+        )
+    return rows
+
+
+def _time_steps(atlas, omega, scheme, repeats, steps=10):
+    setups, per_step = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fl = SurfaceFluid(atlas, 1e-3, 0.5, scheme=scheme)
+        fl.set_vorticity(omega)
+        fl.step()  # factorisations happen on first use
+        t1 = time.perf_counter()
+        for _ in range(steps):
+            fl.step()
+        t2 = time.perf_counter()
+        setups.append(t1 - t0)
+        per_step.append((t2 - t1) / steps)
+    return float(np.median(setups)), float(np.median(per_step)), fl.system.n
+
+
+def speed(repeats: int, sample: bool) -> list[str]:
+    rows = [
+        "| atlas | cells per chart | unknowns | scheme | set-up + first step (s, median) | "
+        "one step (ms, median) | steps / s |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    cases = []
+    at = periodic_square(128)
+    U, V = at.charts[0].centres()
+    cases.append(("flat periodic 128^2", at, [2 * np.sin(U) * np.sin(V)]))
+    at = analytic_sphere_atlas(64)
+    cases.append(("analytic sphere n=64", at, sphere_harmonic(at, 3, 1)))
+    at = analytic_torus_atlas(40.0, 15.0, 128)
+    cases.append(("ring torus 128", at, [np.zeros(at.charts[0].shape)]))
+    if sample:
+        from corticonf.conformal import parametrize
+        from corticonf.sample import fsaverage5
+        from corticonf.transfer import build_atlas
+
+        Vx, F = fsaverage5()["lh"]["white"]
+        param = parametrize((Vx, F))
+        at, _ = build_atlas(Vx, F, param)
+        rng = np.random.default_rng(0)
+        om = [rng.standard_normal(c.shape) * c.inside for c in at.charts]
+        cases.append(("sample hemisphere (fsaverage5 lh white)", at, om))
+    for name, at, om in cases:
+        for s in ("vorticity", "paper"):
+            setup, step, n = _time_steps(at, om, s, repeats)
+            shape = "x".join(str(d) for d in at.charts[0].shape)
+            rows.append(
+                f"| {name} | {shape} ({len(at.charts)} charts) | {n} | {s} | {setup:.2f} | "
+                f"{1e3 * step:.1f} | {1 / step:.1f} |"
+            )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--skip-sample", action="store_true")
+    ap.add_argument("--skip-validation", action="store_true")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    load = os.getloadavg()
+    print(f"machine load (1/5/15 min) at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}\n")
+    if not args.skip_validation:
+        print("\n".join(validation()), "\n")
+        print("\n".join(convergence()), "\n")
+    print("\n".join(speed(args.repeats, not args.skip_sample)))
+    load = os.getloadavg()
+    print(f"\nmachine load at end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
