@@ -21,8 +21,9 @@ Solvers
     A periodic or walled single chart gives a symmetric matrix (``-L`` is symmetric positive
     semi-definite, ``lam - theta dt nu L`` positive definite): :class:`corticonf.linalg.SPDSolver`
     (cholespy). The sphere's elimination makes the matrix non-symmetric (interpolation weights):
-    SuperLU (:func:`scipy.sparse.linalg.splu`, COLAMD ordering). Either is factorised once per
-    solver object and reused every step.
+    SuperLU (:func:`scipy.sparse.linalg.splu`, minimum degree on ``A^T + A``: half the fill
+    of COLAMD here, 29 against 46 ms a solve on the sample hemisphere's 78k unknowns). Either
+    is factorised once per solver object and reused every step.
 Null space
     On a closed surface (sphere, torus, periodic square) ``L`` annihilates constants. The
     Poisson solve pins one unknown and first makes the right-hand side compatible with the
@@ -175,7 +176,7 @@ class AtlasLinearSystem:
     def _factor(self, A: sp.spmatrix):
         if self.symmetric:
             return SPDSolver(A).solve
-        lu = splu(sp.csc_matrix(A), permc_spec="COLAMD")
+        lu = splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A")
         return lu
 
     def poisson(self, rhs: np.ndarray, mean_weight: np.ndarray | None = None) -> np.ndarray:
@@ -205,14 +206,15 @@ class AtlasLinearSystem:
                 a_p = self.L[p].toarray().ravel()
                 Ap[p, :] = 0.0
                 Ap[p, p] = 1.0
-                lu = splu(sp.csc_matrix(Ap), permc_spec="COLAMD")
+                lu = splu(sp.csc_matrix(Ap), permc_spec="MMD_AT_PLUS_A")
                 e = np.zeros(self.n)
                 e[p] = 1.0
                 left = lu.solve(e - a_p, trans="T")  # l^T L = 0 with l_p = 1
                 self._poisson = (lu, left, None)
         solve, left, keep = self._poisson
         m = self.lam if mean_weight is None else np.asarray(mean_weight, dtype=np.float64)
-        b = rhs - (left @ rhs) / (left @ m) * m
+        # einsum, not BLAS ddot (threaded ddot is slow on a loaded 2-core machine)
+        b = rhs - np.einsum("i,i->", left, rhs) / np.einsum("i,i->", left, m) * m
         if self.symmetric:
             x = np.zeros(self.n)
             x[keep] = -solve(b[keep])
@@ -292,6 +294,6 @@ class AtlasLinearSystem:
             L1 = sp.vstack([b[0] for b in blocks])
             L2 = sp.vstack([b[1] for b in blocks])
             A = sp.diags(np.concatenate([self.lam, self.lam])) - coef * sp.vstack([L1, L2])
-            self._helmholtz[key] = splu(sp.csc_matrix(A), permc_spec="COLAMD").solve
+            self._helmholtz[key] = splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A").solve
         x = self._helmholtz[key](np.concatenate([rhs1, rhs2]))
         return x[: self.n], x[self.n :]
