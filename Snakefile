@@ -1,6 +1,7 @@
 # corticonf: cortical surface analysis by global conformal parametrization.
 # Run the bundled sample:  snakemake --cores 2
 # Your data:               snakemake --cores 2 --config freesurfer_dir=/data/subjects output_dir=/data/out
+# (QC pages: <output_dir>/reports unless report_dir is set)
 import os
 
 from snakemake.utils import min_version, validate
@@ -28,10 +29,21 @@ rule all:
     default_target: True
 
 
-# A failed job stops only its own subject (keep-going in the default profile); the study
-# summary is still written, listing every failure recorded under FAILURES.
+# A failed job stops only its own subject (keep-going in the default profile). Then the good
+# hemisphere of a subject whose other one failed still gets its QC page (Snakemake never ran
+# it: one of its inputs failed), and the study summary is still written, listing every failure
+# recorded under FAILURES.
 onerror:
+    for stem, hemis in pending_pages():
+        os.makedirs(f"{OUT}/logs/qc", exist_ok=True)
+        shell(
+            f"{CORTICONF} qc --derivatives {q(OUT)} --subject {stem} "
+            f"-o {q(f'{REPORTS}/{stem}.html')} --figures-dir {q(f'{REPORTS}/{stem}/figures')} "
+            + " ".join(f"--hemi {h}" for h in hemis)
+            + f" --failures {q(FAILURES)} --summary {q(f'{REPORTS}/summary.html')} "
+            f"> {q(f'{OUT}/logs/qc/{stem}.log')} 2>&1 || true"
+        )
     shell(
-        f"{CORTICONF} summary --derivatives '{OUT}' --failures '{FAILURES}' "
-        f"-o '{REPORTS}/summary.html' || true"
+        f"{CORTICONF} summary --derivatives {q(OUT)} --failures {q(FAILURES)} "
+        f"-o {q(f'{REPORTS}/summary.html')} > {q(f'{OUT}/logs/summary.log')} 2>&1 || true"
     )

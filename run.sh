@@ -13,6 +13,8 @@ if [ ! -x .venv/bin/python ] || [ ! -f .venv/.corticonf-installed ] \
   .venv/bin/python -m pip install --quiet -e '.[test]'
   touch .venv/.corticonf-installed
 fi
+# the workflow's rules call `corticonf` from the environment: this one
+export PATH="$PWD/.venv/bin:$PATH"
 cmd=${1:-}
 [ $# -gt 0 ] && shift
 case "$cmd" in

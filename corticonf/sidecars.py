@@ -389,16 +389,24 @@ inputs  list[record]  -  one entry per subject and hemisphere found (corticonf.d
 """,
     inputs=table(
         """
-subject       str       -  BIDS subject label, without 'sub-'
-hemi          str       -  'L' or 'R'
-white         str       -  white surface
-curv          str|null  -  FreeSurfer curv
-sulc          str|null  -  FreeSurfer sulc
-cortex_label  str|null  -  cortex label
-key           str       -  'sub-S_hemi-H'
-ok            bool      -  the inputs passed the checks
-error         str?      -  one-line error when not ok
-topology      dict?     -  corticonf.surface.topology() of the white surface
+subject        str        -  BIDS subject label, without 'sub-' ('' when the folder or file
+                            name is not a BIDS name)
+hemi           str        -  'L' or 'R' ('' when not known)
+white          str        -  white surface ('' when there is none)
+curv           str|null   -  FreeSurfer curv (null also when it was dropped, see warnings)
+sulc           str|null   -  FreeSurfer sulc (null also when it was dropped, see warnings)
+cortex_label   str|null   -  cortex label
+stem           str?       -  'sub-S[_ses-X][_acq-X][_ce-X][_rec-X][_run-N]': how every output
+                            name starts ('' when the name is not a BIDS name)
+folder         str?       -  'sub-S[/ses-X]': the outputs' folder under the derivatives
+session        str|null?  -  BIDS session label, without 'ses-'
+entities       dict?      -  the carried entities other than sub ({'ses': '1', 'run': '2'})
+source         str?       -  the folder (FreeSurfer) or file (BIDS) the entry was found as
+key            str        -  '<stem>_hemi-H', or 'source-<name><hash>' without a stem
+ok             bool       -  the inputs passed the checks
+error          str|null?  -  one-line error when not ok
+warnings       list[str]?  -  a reference map dropped, and why
+topology       dict?      -  corticonf.surface.topology() of the white surface
 """
     ),
 )

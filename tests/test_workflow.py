@@ -16,6 +16,8 @@ from corticonf.surface import Surface
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
+# the rules call `corticonf` from the environment (as with --sdm conda): this interpreter's
+ENV = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
 
 pytestmark = pytest.mark.slow
 
@@ -26,12 +28,16 @@ def _run(workdir: Path, *extra: str) -> subprocess.CompletedProcess:
         capture_output=True,
         text=True,
         timeout=900,
+        env=ENV,
     )
 
 
 def test_lint_is_clean(tmp_path):
     proc = subprocess.run(
-        [*SNAKEMAKE, "--directory", str(tmp_path), "--lint"], capture_output=True, text=True
+        [*SNAKEMAKE, "--directory", str(tmp_path), "--lint"],
+        capture_output=True,
+        text=True,
+        env=ENV,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Lints for" not in proc.stdout + proc.stderr

@@ -16,7 +16,11 @@ def add_parser(sub):
         "warnings (a missing derivative is reported as 'missing: <file>').",
     )
     p.add_argument("--derivatives", required=True, help="the workflow's output directory")
-    p.add_argument("--subject", required=True, help="subject label, e.g. 01 or sub-01")
+    p.add_argument(
+        "--subject",
+        required=True,
+        help="subject label, e.g. 01 or sub-01, with its entities when it has some (sub-01_ses-2)",
+    )
     p.add_argument("-o", "--output", required=True, help="HTML file, e.g. reports/sub-01.html")
     p.add_argument("--figures-dir", help="also save every figure as sub-S_hemi-H_<figure>.png here")
     p.add_argument(
@@ -31,6 +35,12 @@ def add_parser(sub):
     p.add_argument(
         "--jobs", type=int, default=1, help="hemispheres rendered in parallel (default 1)"
     )
+    p.add_argument(
+        "--failures",
+        help="the batch's failure records: the page lists this subject's failed hemispheres "
+        "(and leaves them out unless --hemi names them)",
+    )
+    p.add_argument("--summary", help="the study summary page, linked from the top of the page")
     p.set_defaults(func=run_qc)
 
     s = sub.add_parser(
@@ -67,6 +77,8 @@ def run_qc(args) -> None:
             size=args.size,
             hemis=args.hemi,
             jobs=args.jobs,
+            failures=args.failures,
+            summary=args.summary,
         )
     )
 

@@ -7,15 +7,23 @@ def add_parser(sub):
     p = sub.add_parser(
         "validate",
         help="discover subjects in a SUBJECTS_DIR or BIDS derivatives tree and check their inputs",
-        description="Writes a JSON list with one entry per subject and hemisphere (input paths, "
-        "ok, error, topology) and, for each failure, "
-        "<failures>/sub-S_hemi-H.validate.error.txt holding the one-line error. Bad subjects "
-        "never stop the batch: exit status 0 unless no hemisphere at all was found.",
+        description="Writes a JSON list with one entry per subject, session and hemisphere "
+        "(input paths, entities, ok, error, warnings, topology) and, for each failure, "
+        "<failures>/sub-S[_ses-X..]_hemi-H.validate.error.txt holding the one-line error (or "
+        "<failures>/source-<name>.validate.error.json for a folder or file with no valid BIDS "
+        "name). Every folder found and every subject requested is either in the table as ok "
+        "or has a failure record. Bad subjects never stop the batch: exit status 0 unless "
+        "nothing at all was found.",
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--freesurfer-dir", help="FreeSurfer SUBJECTS_DIR")
     src.add_argument("--bids-dir", help="fMRIPrep-style derivatives with *_hemi-?_white.surf.gii")
-    p.add_argument("--subjects", nargs="*", help="only these subjects (labels, sub- optional)")
+    p.add_argument(
+        "--subjects",
+        nargs="*",
+        help="only these subjects (labels, sub- optional; or a whole stem such as "
+        "sub-01_ses-2); one not found gets a failure record",
+    )
     p.add_argument("--hemispheres", nargs="*", choices=["L", "R"])
     p.add_argument("-o", "--output", required=True, help="JSON table of inputs")
     p.add_argument("--failures", required=True, help="folder for per-hemisphere error files")
@@ -30,6 +38,7 @@ def add_parser(sub):
 
 
 def run(args) -> None:
+    import json
     import os
     from pathlib import Path
 
@@ -48,16 +57,30 @@ def run(args) -> None:
         raise SurfaceInputError(root, "no subject with a white surface found")
     failures = Path(args.failures)
     failures.mkdir(parents=True, exist_ok=True)
-    table = []
+    table, written = [], set()
     for item in items:
         result = validate_input(item, require_cortex_label=args.require_cortex_label)
         entry = {**item.as_dict(), **result}
         table.append(entry)
-        error_file = failures / f"{item.key}.validate.error.txt"
+        for warning in result["warnings"]:
+            print(f"{item.key}: warning: {warning}")
         if result["ok"]:
-            if error_file.exists():
-                os.unlink(error_file)
-        else:
+            continue
+        print(f"{item.key}: not processed: {result['error']}")
+        if item.stem:
+            error_file = failures / f"{item.key}.validate.error.txt"
             with atomic_path(error_file) as tmp:
                 Path(tmp).write_text(f"corticonf validate: error: {result['error']}\n")
+        else:
+            error_file = failures / f"{item.key}.validate.error.json"
+            payload = {"stage": "validate", "error": result["error"], "source": item.source}
+            with atomic_path(error_file) as tmp:
+                Path(tmp).write_text(json.dumps(payload) + "\n")
+        written.add(error_file.name)
+    # the records of an earlier discovery (a subject since fixed, renamed or removed) go
+    for old in failures.glob("*.validate.error.*"):
+        if old.name not in written:
+            os.unlink(old)
+    n_ok = sum(e["ok"] for e in table)
+    print(f"{len(table)} entries: {n_ok} ok, {len(table) - n_ok} not processed")
     sidecars.write(args.output, "validate", inputs=table)

@@ -73,11 +73,21 @@ SIDECAR_STAGES: dict[str, str] = {
 
 
 def subject_label(subject: str) -> str:
-    """``'sub-01'`` or ``'01'`` -> ``'01'`` (validated: BIDS labels are alphanumeric)."""
-    label = subject[4:] if subject.startswith("sub-") else subject
-    if not re.fullmatch(r"[A-Za-z0-9]+", label):
-        raise ValueError(f"subject must be a BIDS label like 'sub-01', got {subject!r}")
-    return label
+    """``'sub-01'`` or ``'01'`` -> ``'01'``; ``'sub-01_ses-2_run-1'`` -> ``'01_ses-2_run-1'``.
+
+    The subject may carry the BIDS entities of :data:`corticonf.io.bids.ENTITIES` (a session,
+    acquisition, run): the label returned is the stem without ``sub-``. Validated: BIDS labels
+    are alphanumeric, so no two names are merged.
+    """
+    from corticonf.io.bids import STEM_PATTERN
+
+    body = subject[4:] if subject.startswith("sub-") else subject
+    if not re.fullmatch(STEM_PATTERN, f"sub-{body}"):
+        raise ValueError(
+            f"subject must be a BIDS label like 'sub-01' (or a stem like 'sub-01_ses-2'), "
+            f"got {subject!r}"
+        )
+    return body
 
 
 def file_name(subject: str, hemi: str, key: str) -> str:
@@ -86,20 +96,41 @@ def file_name(subject: str, hemi: str, key: str) -> str:
 
 
 def anat_dir(derivatives: str | os.PathLike, subject: str) -> Path:
-    return Path(derivatives) / f"sub-{subject_label(subject)}" / "anat"
+    """``<derivatives>/sub-<S>[/ses-<X>]/anat`` of a subject (or stem with a session)."""
+    from corticonf.io.bids import stem_folder
+
+    return Path(derivatives) / stem_folder(f"sub-{subject_label(subject)}") / "anat"
 
 
 def find_subjects(derivatives: str | os.PathLike) -> list[str]:
-    """Subject labels with an ``anat`` folder under ``derivatives``, sorted."""
+    """Labels (stems without ``sub-``: ``'01'``, ``'01_ses-2'``) with a derivative file in
+    ``sub-*/anat`` or ``sub-*/ses-*/anat`` under ``derivatives``, sorted."""
+    from corticonf.io.bids import STEM_PATTERN
+
+    pat = re.compile(rf"^({STEM_PATTERN})_hemi-[LR]_")
     root = Path(derivatives)
-    return sorted(p.parent.name[4:] for p in root.glob("sub-*/anat") if p.is_dir())
+    out = set()
+    for anat in [*root.glob("sub-*/anat"), *root.glob("sub-*/ses-*/anat")]:
+        if not anat.is_dir():
+            continue
+        for p in anat.iterdir():
+            m = pat.match(p.name)
+            if m:
+                out.add(m.group(1)[4:])
+    return sorted(out)
 
 
 def find_hemis(derivatives: str | os.PathLike, subject: str) -> list[str]:
     """Hemispheres with at least one derivative file for ``subject``."""
     anat = anat_dir(derivatives, subject)
     label = subject_label(subject)
-    return [h for h in ("L", "R") if any(anat.glob(f"sub-{label}_hemi-{h}_*"))]
+    return [h for h in ("L", "R") if any(anat.glob(f"{glob_escape(f'sub-{label}')}_hemi-{h}_*"))]
+
+
+def glob_escape(text: str) -> str:
+    import glob
+
+    return glob.escape(text)
 
 
 def energy_curves(sidecar: sidecars.Record | None, model: str) -> dict[str, np.ndarray]:

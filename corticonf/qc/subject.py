@@ -366,6 +366,8 @@ def subject_report(
     size: int = 300,
     hemis: list[str] | None = None,
     jobs: int = 1,
+    failures: str | os.PathLike | None = None,
+    summary: str | os.PathLike | None = None,
 ) -> Path:
     """Write the QC page of one subject.
 
@@ -385,6 +387,12 @@ def subject_report(
         Default: every hemisphere with at least one derivative file.
     jobs : int
         Hemispheres rendered in parallel processes (the page is the same for any value).
+    failures : path, optional
+        The batch's failure records (:func:`corticonf.qc.summary.read_failures`): the page
+        lists this subject's failed hemispheres with their stage and error, at the top, and
+        by default renders only the hemispheres that did not fail.
+    summary : path, optional
+        The study summary page: the page links back to it (a relative link).
 
     Returns
     -------
@@ -397,16 +405,45 @@ def subject_report(
     """
     from corticonf.errors import SurfaceInputError
     from corticonf.io import atomic_path
+    from corticonf.qc.derivatives import anat_dir
+    from corticonf.qc.summary import read_failures
 
     label = subject_label(subject)
-    hemis = hemis or find_hemis(derivatives, label)
-    anat = Path(derivatives) / f"sub-{label}" / "anat"
+    failed = [
+        f
+        for f in (read_failures(failures) if failures and Path(failures).is_dir() else [])
+        if f["subject"] == label and f["stage"] != "qc"  # not this page's own earlier record
+    ]
+    failed_hemis = {f["hemi"] for f in failed}
+    hemis = hemis or [h for h in find_hemis(derivatives, label) if h not in failed_hemis]
+    anat = anat_dir(derivatives, label)
     if not hemis:
         raise SurfaceInputError(anat, f"no derivatives for subject sub-{label}")
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     start = time.perf_counter()
     sections, nav = [], []
+    if summary is not None:
+        href = os.path.relpath(Path(summary), Path(output).parent).replace(os.sep, "/")
+        sections.append(
+            f'<p class="toc"><a id="back-to-summary" href="{_page.esc(href)}">'
+            "&larr; study summary</a></p>"
+        )
+    if failed:
+        rows = "".join(
+            f'<tr class="failure"><td>{_page.esc(f["hemi"] or "all")}</td>'
+            f"<td>{_page.esc(f['stage'])}</td><td>{_page.esc(f['error'])}</td></tr>"
+            for f in failed
+        )
+        sections.append(
+            '<section id="failed"><h2>Failed</h2><div class="warn">'
+            f"{len(failed_hemis - {''})} hemisphere(s) of sub-{_page.esc(label)} failed and "
+            "are not shown below:</div>"
+            '<table id="failed-hemis"><tr><th>hemi</th><th>stage</th><th>error</th></tr>'
+            + rows
+            + "</table></section>"
+        )
+        nav.append(("failed", "failed"))
     if jobs > 1 and len(hemis) > 1:
         from concurrent.futures import ProcessPoolExecutor
 

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from corticonf.io.bids import STEM_PATTERN
 from corticonf.qc import _page
 from corticonf.qc.derivatives import find_hemis, find_subjects, load_hemi
 from corticonf.stats import robust_z
@@ -59,6 +60,9 @@ COLUMNS = [
 ]
 
 
+_BENCH_KEY = re.compile(rf"({STEM_PATTERN})_hemi-(L|R)")
+
+
 def _bench_seconds(derivatives: Path) -> dict[tuple[str, str], float]:
     out: dict[tuple[str, str], float] = {}
     root = derivatives / "benchmarks"
@@ -67,10 +71,8 @@ def _bench_seconds(derivatives: Path) -> dict[tuple[str, str], float]:
     for p in sorted(root.rglob("*")):
         if not p.is_file() or p.suffix not in (".tsv", ".txt"):
             continue
-        rel = str(p.relative_to(root))
-        s = re.search(r"sub-([A-Za-z0-9]+)", rel)
-        h = re.search(r"hemi-(L|R)", rel)
-        if not (s and h):
+        m = _BENCH_KEY.search(str(p.relative_to(root)))
+        if not m:
             continue
         try:
             with open(p, newline="") as fh:
@@ -78,7 +80,7 @@ def _bench_seconds(derivatives: Path) -> dict[tuple[str, str], float]:
         except (OSError, ValueError, KeyError):
             continue
         if secs:
-            key = (s.group(1), h.group(1))
+            key = (m.group(1)[4:], m.group(2))
             out[key] = out.get(key, 0.0) + float(np.mean(secs))
     return out
 
@@ -91,7 +93,7 @@ def collect_rows(derivatives: str | os.PathLike) -> list[dict]:
     for s in find_subjects(derivatives):
         for h in find_hemis(derivatives, s):
             data = load_hemi(derivatives, s, h)
-            row = {"subject": s, "hemi": h, **data.metrics}
+            row = {"subject": s, "session": _session(s), "hemi": h, **data.metrics}
             row["n_warnings"] = len(data.warnings) + len(data.missing)
             if (s, h) in bench:
                 row["run_time_s"] = bench[(s, h)]
@@ -99,8 +101,17 @@ def collect_rows(derivatives: str | os.PathLike) -> list[dict]:
     return rows
 
 
+def _session(label: str) -> str:
+    """The session label of a subject label / stem body (``'01_ses-2'`` -> ``'2'``)."""
+    m = re.search(r"_ses-([A-Za-z0-9]+)", label)
+    return m.group(1) if m else ""
+
+
 def read_failures(failures: str | os.PathLike | None) -> list[dict]:
-    """Failure records ``{subject, hemi, stage, error, log}`` from a failures directory."""
+    """Failure records ``{subject, session, hemi, stage, error, log, source}`` from a failures
+    directory. ``subject`` is the label with its entities (``'01_ses-2'``); a record of a
+    folder or file without a BIDS name (``source-*.error.json``) has ``subject`` empty and its
+    path in ``source``."""
     if failures is None:
         return []
     root = Path(failures)
@@ -109,17 +120,23 @@ def read_failures(failures: str | os.PathLike | None) -> list[dict]:
 
         raise SurfaceInputError(root, "failures directory not found")
     out = []
-    pat = re.compile(r"^sub-([A-Za-z0-9]+)(?:_hemi-(L|R))?(?:\.([a-z_]+))?\.error\.(txt|json)$")
+    pat = re.compile(
+        rf"^(?:({STEM_PATTERN})|source-[A-Za-z0-9]+)(?:_hemi-(L|R))?(?:\.([a-z_]+))?"
+        r"\.error\.(txt|json)$"
+    )
     for p in sorted(root.iterdir()):
         m = pat.match(p.name)
         if not m:
             continue
+        subject = m.group(1)[4:] if m.group(1) else ""
         rec = {
-            "subject": m.group(1),
+            "subject": subject,
+            "session": _session(subject),
             "hemi": m.group(2) or "",
             "stage": m.group(3) or "",
             "error": "",
             "log": "",
+            "source": "",
         }
         try:
             text = p.read_text(errors="replace")
@@ -130,12 +147,57 @@ def read_failures(failures: str | os.PathLike | None) -> list[dict]:
                 payload = json.loads(text)
                 if not isinstance(payload, dict):
                     raise ValueError("not a JSON object")
-                rec.update({k: str(payload.get(k, "")) for k in ("stage", "error", "log")})
+                rec.update(
+                    {k: str(payload.get(k, "")) for k in ("stage", "error", "log", "source")}
+                )
             except ValueError as exc:
                 rec["error"] = f"unreadable failure record {p.name}: {exc}"
         else:
             rec["error"] = text.strip()
         out.append(rec)
+    return out
+
+
+def read_inputs(derivatives: str | os.PathLike) -> list:
+    """The validation table ``<derivatives>/inputs.json`` (:mod:`corticonf.sidecars`
+    ``validate`` records), or ``[]`` when there is none or it is unreadable."""
+    from corticonf import sidecars
+
+    path = Path(derivatives) / "inputs.json"
+    if not path.is_file():
+        return []
+    try:
+        return list(sidecars.read(path, "validate").inputs or [])
+    except sidecars.SidecarReadError:
+        return []
+
+
+def unaccounted(inputs: list, rows: list[dict], failures: list[dict]) -> list[dict]:
+    """A failure record for every hemisphere that validation passed but that has neither
+    outputs nor a failure record (a job that never ran, or was killed): nothing goes missing
+    from the summary without a word."""
+    seen = {(r["subject"], r["hemi"]) for r in rows}
+    seen |= {(f["subject"], f["hemi"]) for f in failures}
+    seen |= {(f["subject"], "") for f in failures if not f["hemi"]}
+    out = []
+    for e in inputs:
+        if not e.ok or not e.stem:
+            continue
+        label = e.stem[4:]
+        if (label, e.hemi) in seen or (label, "") in seen:
+            continue
+        out.append(
+            {
+                "subject": label,
+                "session": _session(label),
+                "hemi": e.hemi,
+                "stage": "",
+                "error": "validated but no outputs and no failure record: its jobs did not "
+                "run or were killed (rerun the workflow)",
+                "log": "",
+                "source": e.source or "",
+            }
+        )
     return out
 
 
@@ -178,6 +240,7 @@ def summary_report(
     failures: list[dict] | None = None,
     pages_dir: str | os.PathLike | None = None,
     derivatives: str | os.PathLike | None = None,
+    input_warnings: list[tuple[str, str, str]] | None = None,
 ) -> Path:
     """Write the study summary page from ``rows`` (as :func:`collect_rows` returns).
 
@@ -194,6 +257,8 @@ def summary_report(
         relative to ``output``.
     derivatives : path, optional
         Shown in the header.
+    input_warnings : list of (subject, hemi, warning), optional
+        What validation dropped (a reference map) without failing the hemisphere.
     """
     from corticonf.io import atomic_path
 
@@ -206,9 +271,16 @@ def summary_report(
         vals = np.array([_score_value(r, key) for r in rows])
         if scored and np.isfinite(vals).sum() >= 3:
             z[key] = robust_z(vals)
+    sessions = any(r.get("session") for r in rows) or any(f.get("session") for f in failures)
     head = "".join(
         f'<th class="sortable">{_page.esc(h)}</th>'
-        for h in ["subject", "hemi", *[c[1] for c in COLUMNS], "warnings"]
+        for h in [
+            "subject",
+            *(["session"] if sessions else []),
+            "hemi",
+            *[c[1] for c in COLUMNS],
+            "warnings",
+        ]
     )
     body = []
     n_out = 0
@@ -218,8 +290,11 @@ def summary_report(
         cells = [
             f'<td data-value="{_page.esc(s)}"><a href="{_page.esc(href)}#hemi-{_page.esc(h)}">'
             f"sub-{_page.esc(s)}</a></td>",
-            f'<td data-value="{_page.esc(h)}">{_page.esc(h)}</td>',
         ]
+        if sessions:
+            ses = str(r.get("session") or "")
+            cells.append(f'<td data-value="{_page.esc(ses)}">{_page.esc(ses)}</td>')
+        cells.append(f'<td data-value="{_page.esc(h)}">{_page.esc(h)}</td>')
         flagged = False
         for key, _, digits, _ in COLUMNS:
             sv = _score_value(r, key)
@@ -247,11 +322,15 @@ def summary_report(
             + "".join(cells)
             + "</tr>"
         )
-    n_subj = len({r["subject"] for r in rows})
+    n_subj = len({str(r["subject"]).split("_")[0] for r in rows})
+    n_units = len({r["subject"] for r in rows})
+    n_failed = len(failed_units(failures))
+    what = f"{n_subj} subjects" + (f" ({n_units} sessions / runs)" if n_units != n_subj else "")
     parts = [
         '<section id="table"><h2>Subjects</h2>',
-        f"<p>{len(rows)} hemispheres of {n_subj} subjects; {n_out} rows with an outlier; "
-        f"{len(failures)} failed. Click a column header to sort.</p>",
+        f"<p>{len(rows)} hemispheres of {what}; {n_out} rows with an outlier; "
+        f'<span id="n-failed">{n_failed}</span> failed (hemispheres, or folders and requested '
+        "subjects that could not be processed). Click a column header to sort.</p>",
         '<p class="caption">Outliers (red cells): robust z-score |z| = 0.6745 |x − median| / MAD '
         f"&gt; {Z_THRESHOLD} per column (Iglewicz &amp; Hoaglin); λ range scored on "
         "log10(λmax/λmin); columns with fewer than 3 values are not scored. "
@@ -268,18 +347,30 @@ def summary_report(
             err = f["error"]
             first, _, rest = err.partition("\n")
             detail = f"<details><pre>{_page.esc(rest)}</pre></details>" if rest.strip() else ""
+            who = f"sub-{f['subject']}" if f["subject"] else f.get("source", "")
+            ses = f"<td>{_page.esc(f.get('session', ''))}</td>" if sessions else ""
             frows.append(
-                f'<tr class="failure"><td>sub-{_page.esc(f["subject"])}</td>'
+                f'<tr class="failure"><td>{_page.esc(who)}</td>{ses}'
                 f"<td>{_page.esc(f['hemi'])}</td><td>{_page.esc(f['stage'])}</td>"
                 f"<td>{_page.esc(first)}{detail}</td><td>{_page.esc(f['log'])}</td></tr>"
             )
+        sh = "<th>session</th>" if sessions else ""
         parts.append(
-            '<table id="failed"><tr><th>subject</th><th>hemi</th><th>stage</th><th>error</th>'
-            "<th>log</th></tr>" + "".join(frows) + "</table>"
+            f'<table id="failed"><tr><th>subject</th>{sh}<th>hemi</th><th>stage</th>'
+            "<th>error</th><th>log</th></tr>" + "".join(frows) + "</table>"
         )
     else:
         parts.append('<p class="ok">no failures recorded</p>')
     parts.append("</section>")
+    if input_warnings:
+        items = "".join(
+            f'<li class="warn">sub-{_page.esc(s)} hemi-{_page.esc(h)}: {_page.esc(w)}</li>'
+            for s, h, w in input_warnings
+        )
+        parts.append(
+            '<section id="input-warnings"><h2>Input warnings</h2><p>Processed, without what '
+            f'is named here:</p><ul id="input-warning-list">{items}</ul></section>'
+        )
     parts.append(
         '<section id="about"><h2>About</h2>'
         + _page.table(_page.versions(), ["package", "version"])
@@ -310,6 +401,17 @@ def study_summary(
         from corticonf.errors import SurfaceInputError
 
         raise SurfaceInputError(root, "derivatives directory not found")
+    rows = collect_rows(root)
+    inputs = read_inputs(root)
+    recorded = read_failures(failures)
+    recorded += unaccounted(inputs, rows, recorded)
+    warnings = [(e.stem[4:], e.hemi, w) for e in inputs if e.stem for w in (e.warnings or [])]
     return summary_report(
-        collect_rows(root), output, read_failures(failures), pages_dir, derivatives=root
+        rows, output, recorded, pages_dir, derivatives=root, input_warnings=warnings
     )
+
+
+def failed_units(failures: list[dict]) -> set[tuple[str, str]]:
+    """Distinct failed things: (subject label, hemi) or ('', source) for a refused folder
+    (several stages' records of one hemisphere count once)."""
+    return {(f["subject"], f["hemi"]) if f["subject"] else ("", f["source"]) for f in failures}

@@ -6,7 +6,7 @@ bids_dir: ""
 subjects: []
 hemispheres: [L, R]
 output_dir: results
-report_dir: reports
+report_dir: ""   # QC pages; "" = <output_dir>/reports (never the source tree)
 
 clean:
   max_hole_edges: 30

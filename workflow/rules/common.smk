@@ -1,34 +1,58 @@
 # Paths, wildcards and input lookups shared by every rule. Wiring only: all numerics live in
 # the corticonf package and run through its command line.
+import hashlib
 import json
 import os
+import shlex
+import shutil
 import sys
 
+from corticonf.io.bids import FOLDER_PATTERN, STEM_PATTERN, stem_folder
+
 OUT = os.path.normpath(config["output_dir"])
-REPORTS = os.path.normpath(config["report_dir"])
-# the same interpreter that runs Snakemake, so rules never pick up another corticonf on PATH
-CORTICONF = f'"{sys.executable}" -m corticonf'
+# QC pages go under the output folder unless report_dir says otherwise (never the source tree)
+REPORTS = os.path.normpath(config["report_dir"] or os.path.join(OUT, "reports"))
+# `corticonf` from the job's environment: the active venv, or the rule's conda: env with
+# --sdm conda (the interpreter running Snakemake is not used)
+CORTICONF = "corticonf"
+_DEPLOY = getattr(workflow, "deployment_settings", None)
+if shutil.which(CORTICONF) is None and "conda" not in str(
+    getattr(_DEPLOY, "deployment_method", "")
+).lower():
+    print(
+        "corticonf workflow: warning: `corticonf` is not on PATH; activate the environment "
+        "it is installed in (source .venv/bin/activate) or run with --sdm conda",
+        file=sys.stderr,
+    )
 SAMPLE_MODE = not config["freesurfer_dir"] and not config["bids_dir"]
 SAMPLE_DIR = f"{OUT}/sourcedata/freesurfer"
 FAILURES = f"{OUT}/failures"
 ENV = "../envs/corticonf.yaml"
 SAMPLE_SUBJECT = "sample"
 
+
+def q(path):
+    """A path (or any value) quoted for the shell."""
+    return shlex.quote(str(path))
+
+
 wildcard_constraints:
-    subject="[A-Za-z0-9]+",
+    stem=STEM_PATTERN,
+    folder=FOLDER_PATTERN,
     hemi="[LR]",
 
-ANAT = f"{OUT}/sub-{{subject}}/anat/sub-{{subject}}_hemi-{{hemi}}"
-LOG = f"{OUT}/logs/{{rule}}/sub-{{subject}}_hemi-{{hemi}}.log"
-BENCH = f"{OUT}/benchmarks/{{rule}}/sub-{{subject}}_hemi-{{hemi}}.tsv"
+
+# <OUT>/sub-01[/ses-2]/anat/sub-01[_ses-2][_acq-x][_run-1]_hemi-L
+ANAT = f"{OUT}/{{folder}}/anat/{{stem}}_hemi-{{hemi}}"
+LOG = f"{OUT}/logs/{{rule}}/{{folder}}/{{stem}}_hemi-{{hemi}}.log"
+BENCH = f"{OUT}/benchmarks/{{rule}}/{{folder}}/{{stem}}_hemi-{{hemi}}.tsv"
 
 
 def stage_cli(wildcards):
     """The command line of a per-hemisphere (or per-subject) job, recording its failure in
     FAILURES so the study summary can list it even when the job stops the subject."""
     hemi = f"_hemi-{wildcards.hemi}" if "hemi" in wildcards.keys() else ""
-    record = f"{FAILURES}/sub-{wildcards.subject}{hemi}"
-    return f"{CORTICONF} --record-failure '{record}'"
+    return f"{CORTICONF} --record-failure {q(f'{FAILURES}/{wildcards.stem}{hemi}')}"
 
 
 def deriv(desc_suffix):
@@ -45,7 +69,7 @@ def bench_path(rule_name):
 
 
 def inputs_table():
-    """Entries of the validation checkpoint (one per subject and hemisphere)."""
+    """Entries of the validation checkpoint (one per subject/session and hemisphere)."""
     with open(checkpoints.validate.get().output.table) as fh:
         return json.load(fh)["inputs"]
 
@@ -56,13 +80,14 @@ def good_inputs():
 
 def entry(wildcards):
     for e in inputs_table():
-        if e["subject"] == wildcards.subject and e["hemi"] == wildcards.hemi:
+        if e.get("stem") == wildcards.stem and e["hemi"] == wildcards.hemi:
             return e
-    raise ValueError(f"no input for sub-{wildcards.subject} hemi-{wildcards.hemi}")
+    raise ValueError(f"no input for {wildcards.stem} hemi-{wildcards.hemi}")
 
 
 def reference(kind):
-    """Input function: the subject's FreeSurfer map (curv / sulc), or nothing if absent."""
+    """Input function: the subject's FreeSurfer map (curv / sulc), or nothing if absent
+    (or dropped by validation)."""
 
     def lookup(wildcards):
         path = entry(wildcards).get(kind)
@@ -76,15 +101,15 @@ def reference_flag(flag, kind):
 
     def lookup(wildcards, input):
         path = entry(wildcards).get(kind)
-        return f"{flag} '{path}'" if path else ""
+        return f"{flag} {q(path)}" if path else ""
 
     return lookup
 
 
-def hemi_outputs(subject, hemi):
+def hemi_outputs(stem, hemi):
     """Every per-hemisphere derivative the pipeline makes for one good hemisphere."""
-    e = next(x for x in good_inputs() if x["subject"] == subject and x["hemi"] == hemi)
-    fill = dict(subject=subject, hemi=hemi)
+    e = next(x for x in good_inputs() if x["stem"] == stem and x["hemi"] == hemi)
+    fill = dict(folder=e["folder"], stem=stem, hemi=hemi)
     paths = [
         deriv(name).format(**fill)
         for name in (
@@ -103,30 +128,59 @@ def hemi_outputs(subject, hemi):
 
 
 def subject_pages(wildcards=None):
-    subjects = sorted({e["subject"] for e in good_inputs()})
-    return [f"{REPORTS}/sub-{s}.html" for s in subjects]
+    stems = sorted({e["stem"] for e in good_inputs()})
+    return [f"{REPORTS}/{s}.html" for s in stems]
 
 
 def all_targets(wildcards):
     return subject_pages() + [f"{REPORTS}/summary.html", f"{OUT}/dataset_description.json"]
 
 
-def validate_source(wildcards):
+def source_root():
     if SAMPLE_MODE:
-        return f"--freesurfer-dir '{SAMPLE_DIR}'"
-    if config["freesurfer_dir"]:
-        return f"--freesurfer-dir '{config['freesurfer_dir']}'"
-    return f"--bids-dir '{config['bids_dir']}'"
+        return SAMPLE_DIR
+    return config["freesurfer_dir"] or config["bids_dir"]
+
+
+def validate_source(wildcards):
+    kind = "--bids-dir" if config["bids_dir"] and not config["freesurfer_dir"] else "--freesurfer-dir"
+    return f"{kind} {q(source_root())}"
 
 
 def validate_filters(wildcards):
     parts = []
     if config["subjects"]:
-        parts.append("--subjects " + " ".join(config["subjects"]))
+        parts.append("--subjects " + " ".join(q(s) for s in config["subjects"]))
     parts.append("--hemispheres " + " ".join(config["hemispheres"]))
     if config["parametrize"]["cortex_mask"]:
         parts.append("--require-cortex-label")
     return " ".join(parts)
+
+
+def input_listing(wildcards):
+    """A fingerprint of the input tree (every file's relative path, size and mtime, two folder
+    levels deep for FreeSurfer, the whole tree for BIDS): a params value, so discovery reruns
+    whenever a subject is added, removed or modified (Snakemake's params rerun trigger)."""
+    if SAMPLE_MODE:
+        return "sample"  # written by the sample rule, an input of discovery already
+    root = source_root()
+    h = hashlib.sha1()
+    if not os.path.isdir(root):
+        return "missing"
+    for dirpath, dirnames, filenames in os.walk(root):
+        rel = os.path.relpath(dirpath, root)
+        depth = 0 if rel == "." else rel.count(os.sep) + 1
+        dirnames.sort()
+        if config["freesurfer_dir"] and depth >= 2:
+            dirnames[:] = []  # <subject>/surf, <subject>/label: enough
+        h.update(f"D {rel}\n".encode())
+        for name in sorted(filenames):
+            try:
+                st = os.stat(os.path.join(dirpath, name))
+            except OSError:
+                continue
+            h.update(f"F {rel}/{name} {st.st_size} {st.st_mtime_ns}\n".encode())
+    return h.hexdigest()
 
 
 def grid_flags(wildcards):
@@ -158,9 +212,39 @@ def cortex_mask_flag(wildcards, input):
     """``--mask`` options of the parametrize stage (disk-type surface: the cortex)."""
     if not config["parametrize"]["cortex_mask"]:
         return ""
-    return f"--mask '{input.mask[0]}' --vertex-map '{input.vertex_map}'"
+    return f"--mask {q(input.mask[0])} --vertex-map {q(input.vertex_map)}"
 
 
 def subject_inputs(wildcards):
-    hemis = sorted(e["hemi"] for e in good_inputs() if e["subject"] == wildcards.subject)
-    return [p for h in hemis for p in hemi_outputs(wildcards.subject, h)]
+    hemis = sorted(e["hemi"] for e in good_inputs() if e["stem"] == wildcards.stem)
+    return [p for h in hemis for p in hemi_outputs(wildcards.stem, h)]
+
+
+def pending_pages():
+    """After a failed run: (stem, good hemispheres) of every subject/session with at least one
+    complete hemisphere but no QC page (its other hemisphere failed, so Snakemake never ran
+    its page); the onerror handler writes those pages."""
+    table = f"{OUT}/inputs.json"
+    if not os.path.isfile(table):
+        return []
+    with open(table) as fh:
+        entries = [e for e in json.load(fh)["inputs"] if e["ok"] and e.get("stem")]
+    out = []
+    for stem in sorted({e["stem"] for e in entries}):
+        if os.path.exists(f"{REPORTS}/{stem}.html"):
+            continue
+        good = []
+        for e in entries:
+            if e["stem"] != stem:
+                continue
+            last = deriv("desc-sulci_mask.label.gii").format(
+                folder=e["folder"], stem=stem, hemi=e["hemi"]
+            )
+            failed = [
+                f for f in os.listdir(FAILURES) if f.startswith(f"{stem}_hemi-{e['hemi']}.")
+            ] if os.path.isdir(FAILURES) else []
+            if os.path.exists(last) and not failed:
+                good.append(e["hemi"])
+        if good:
+            out.append((stem, sorted(good)))
+    return out

@@ -17,7 +17,9 @@ rule sample:
     params:
         cli=CORTICONF,
         # <subjects_dir>/sub-sample/surf/lh.white -> <subjects_dir>
-        subjects_dir=lambda wc, output: os.path.dirname(os.path.dirname(os.path.dirname(output[0]))),
+        subjects_dir=lambda wc, output: q(
+            os.path.dirname(os.path.dirname(os.path.dirname(output[0])))
+        ),
     log:
         f"{OUT}/logs/sample.log",
     benchmark:
@@ -29,9 +31,12 @@ rule sample:
         mem_mb=1000,
         runtime=5,
     shell:
-        "{params.cli} sample -o {params.subjects_dir} > {log} 2>&1"
+        "{params.cli} sample -o {params.subjects_dir} > {log:q} 2>&1"
 
 
+# Discovery reruns whenever the input tree changes: its fingerprint is a params value
+# (Snakemake reruns a job whose params changed), so a subject added to freesurfer_dir or
+# bids_dir is picked up by the same command.
 checkpoint validate:
     input:
         rules.sample.output if SAMPLE_MODE else [],
@@ -41,7 +46,8 @@ checkpoint validate:
         cli=CORTICONF,
         source=validate_source,
         filters=validate_filters,
-        failures=FAILURES,
+        failures=q(FAILURES),
+        listing=input_listing,
     log:
         f"{OUT}/logs/validate.log",
     benchmark:
@@ -54,7 +60,7 @@ checkpoint validate:
         runtime=10,
     shell:
         "{params.cli} validate {params.source} {params.filters} "
-        "-o {output.table} --failures {params.failures} > {log} 2>&1"
+        "-o {output.table:q} --failures {params.failures} > {log:q} 2>&1"
 
 
 rule dataset_description:
@@ -62,7 +68,7 @@ rule dataset_description:
         f"{OUT}/dataset_description.json",
     params:
         cli=CORTICONF,
-        root=lambda wc, output: os.path.dirname(output[0]),
+        root=lambda wc, output: q(os.path.dirname(output[0])),
     log:
         f"{OUT}/logs/dataset_description.log",
     benchmark:
@@ -74,7 +80,7 @@ rule dataset_description:
         mem_mb=200,
         runtime=1,
     shell:
-        "{params.cli} describe -o {params.root} > {log} 2>&1"
+        "{params.cli} describe -o {params.root} > {log:q} 2>&1"
 
 
 rule reference_map:
@@ -87,14 +93,17 @@ rule reference_map:
     params:
         cli=stage_cli,
     log:
-        f"{OUT}/logs/reference_map/sub-{{subject}}_hemi-{{hemi}}_{{kind}}.log",
+        f"{OUT}/logs/reference_map/{{folder}}/{{stem}}_hemi-{{hemi}}_{{kind}}.log",
     benchmark:
-        f"{OUT}/benchmarks/reference_map/sub-{{subject}}_hemi-{{hemi}}_{{kind}}.tsv"
+        f"{OUT}/benchmarks/reference_map/{{folder}}/{{stem}}_hemi-{{hemi}}_{{kind}}.tsv"
     conda:
         ENV
+    group:
+        "subject"
     threads: 1
     resources:
         mem_mb=500,
         runtime=2,
     shell:
-        "{params.cli} convert {input} -o {output} --kind map --hemi {wildcards.hemi} > {log} 2>&1"
+        "{params.cli} convert {input:q} -o {output:q} --kind map --hemi {wildcards.hemi} "
+        "> {log:q} 2>&1"

@@ -26,8 +26,8 @@ rule untrusted:
         mem_mb=1000,
         runtime=5,
     shell:
-        "{params.cli} untrusted {input.curv} -o {output.mask} --report {output.report} "
-        "--vertex-map {input.vertex_map} --z-threshold {params.z} > {log} 2>&1"
+        "{params.cli} untrusted {input.curv:q} -o {output.mask:q} --report {output.report:q} "
+        "--vertex-map {input.vertex_map:q} --z-threshold {params.z} > {log:q} 2>&1"
 
 
 rule inpaint:
@@ -57,9 +57,9 @@ rule inpaint:
         mem_mb=3000,
         runtime=15,
     shell:
-        "{params.cli} inpaint {input.surface} {input.curv} --param {input.param} "
-        "--region {input.region} -o {output.curv} --report {output.report} "
-        "--vertex-map {input.vertex_map} {params.cdd} > {log} 2>&1"
+        "{params.cli} inpaint {input.surface:q} {input.curv:q} --param {input.param:q} "
+        "--region {input.region:q} -o {output.curv:q} --report {output.report:q} "
+        "--vertex-map {input.vertex_map:q} {params.cdd} > {log:q} 2>&1"
 
 
 rule denoise:
@@ -88,9 +88,9 @@ rule denoise:
         mem_mb=3000,
         runtime=15,
     shell:
-        "{params.cli} denoise {input.surface} {input.curv} --param {input.param} "
-        "-o {output.curv} --report {output.report} --vertex-map {input.vertex_map} "
-        "--weight {params.weight} > {log} 2>&1"
+        "{params.cli} denoise {input.surface:q} {input.curv:q} --param {input.param:q} "
+        "-o {output.curv:q} --report {output.report:q} --vertex-map {input.vertex_map:q} "
+        "--weight {params.weight} > {log:q} 2>&1"
 
 
 rule sulci:
@@ -126,8 +126,8 @@ rule sulci:
         mem_mb=3000,
         runtime=15,
     shell:
-        "{params.cli} sulci {input.surface} {input.curv} --param {input.param} "
-        "-o {output.mask} --levelset {output.levelset} --report {output.report} "
-        "--vertex-map {input.vertex_map} --mu {params.mu} --nu {params.nu} "
+        "{params.cli} sulci {input.surface:q} {input.curv:q} --param {input.param:q} "
+        "-o {output.mask:q} --levelset {output.levelset:q} --report {output.report:q} "
+        "--vertex-map {input.vertex_map:q} --mu {params.mu} --nu {params.nu} "
         "--energy-tol {params.energy_tol} --max-num-iter {params.iters} "
-        "--cell-mm {params.cell_mm} {params.reference} > {log} 2>&1"
+        "--cell-mm {params.cell_mm} {params.reference} > {log:q} 2>&1"

@@ -1,4 +1,5 @@
-# QC: one self-contained HTML page per subject, one study summary.
+# QC: one self-contained HTML page per subject (per session when there are sessions), one
+# study summary.
 
 
 rule qc:
@@ -6,35 +7,48 @@ rule qc:
         subject_inputs,
     output:
         page=report(
-            f"{REPORTS}/sub-{{subject}}.html",
+            f"{REPORTS}/{{stem}}.html",
             caption="../report/subject.rst",
             category="Subjects",
-            labels={"subject": "{subject}", "page": "QC page"},
+            labels={"subject": "{stem}", "page": "QC page"},
         ),
         figures=report(
-            directory(f"{REPORTS}/sub-{{subject}}/figures"),
+            directory(f"{REPORTS}/{{stem}}/figures"),
             patterns=["{name}.png"],
             caption="../report/figures.rst",
             category="Figures",
-            subcategory="sub-{subject}",
+            subcategory="{stem}",
         ),
     params:
         cli=stage_cli,
-        derivatives=OUT,
+        # <OUT>/sub-01[/ses-2]/anat/<file> -> <OUT>
+        derivatives=lambda wc, input: q(
+            os.path.normpath(
+                os.path.join(
+                    os.path.dirname(input[0]), *[".."] * (stem_folder(wc.stem).count("/") + 2)
+                )
+            )
+        ),
+        failures=q(FAILURES),
+        summary=q(f"{REPORTS}/summary.html"),
     log:
-        f"{OUT}/logs/qc/sub-{{subject}}.log",
+        f"{OUT}/logs/qc/{{stem}}.log",
     benchmark:
-        f"{OUT}/benchmarks/qc/sub-{{subject}}.tsv"
+        f"{OUT}/benchmarks/qc/{{stem}}.tsv"
     conda:
         ENV
+    # with both hemisphere chains: one group (one cluster job) per subject / session
+    group:
+        "subject"
     priority: 1
     threads: 2
     resources:
         mem_mb=3000,
         runtime=10,
     shell:
-        "{params.cli} qc --derivatives {params.derivatives} --subject {wildcards.subject} "
-        "-o {output.page} --figures-dir {output.figures} --jobs {threads} > {log} 2>&1"
+        "{params.cli} qc --derivatives {params.derivatives} --subject {wildcards.stem} "
+        "-o {output.page:q} --figures-dir {output.figures:q} --jobs {threads} "
+        "--failures {params.failures} --summary {params.summary} > {log:q} 2>&1"
 
 
 rule summary:
@@ -49,8 +63,8 @@ rule summary:
         ),
     params:
         cli=CORTICONF,
-        derivatives=lambda wc, input: os.path.dirname(input.table),
-        failures=FAILURES,
+        derivatives=lambda wc, input: q(os.path.dirname(input.table)),
+        failures=q(FAILURES),
     log:
         f"{OUT}/logs/summary.log",
     benchmark:
@@ -63,4 +77,4 @@ rule summary:
         runtime=5,
     shell:
         "{params.cli} summary --derivatives {params.derivatives} --failures {params.failures} "
-        "-o {output.page} > {log} 2>&1"
+        "-o {output.page:q} > {log:q} 2>&1"

@@ -28,9 +28,9 @@ rule clean:
         mem_mb=2000,
         runtime=10,
     shell:
-        "{params.cli} clean {input} -o {output.surface} --report {output.report} "
-        "--vertex-map {output.vertex_map} --max-hole-edges {params.holes} "
-        "--min-component-fraction {params.pieces} > {log} 2>&1"
+        "{params.cli} clean {input:q} -o {output.surface:q} --report {output.report:q} "
+        "--vertex-map {output.vertex_map:q} --max-hole-edges {params.holes} "
+        "--min-component-fraction {params.pieces} > {log:q} 2>&1"
 
 
 rule curvature:
@@ -60,9 +60,10 @@ rule curvature:
         mem_mb=2000,
         runtime=10,
     shell:
-        "{params.cli} curvature {input.surface} -o {output.curv} --report {output.report} "
-        "--vertex-map {input.vertex_map} --smoothing-steps {params.steps} --sigma {params.sigma} "
-        "{params.reference} > {log} 2>&1"
+        "{params.cli} curvature {input.surface:q} -o {output.curv:q} "
+        "--report {output.report:q} --vertex-map {input.vertex_map:q} "
+        "--smoothing-steps {params.steps} --sigma {params.sigma} {params.reference} "
+        "> {log:q} 2>&1"
 
 
 rule parametrize:
@@ -92,5 +93,6 @@ rule parametrize:
         mem_mb=4000,
         runtime=30,
     shell:
-        "{params.cli} parametrize {input.surface} -o {output.param} --report {output.report} "
-        "--method {params.method} {params.mask} {params.grid} > {log} 2>&1"
+        "{params.cli} parametrize {input.surface:q} -o {output.param:q} "
+        "--report {output.report:q} --method {params.method} {params.mask} {params.grid} "
+        "> {log:q} 2>&1"

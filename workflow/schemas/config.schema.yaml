@@ -10,12 +10,12 @@ properties:
   bids_dir:
     type: string
     default: ""
-    description: fMRIPrep-style derivatives with sub-*/anat/*_hemi-{L,R}_white.surf.gii
+    description: fMRIPrep-style derivatives with sub-*/[ses-*/]anat/*_hemi-{L,R}_white.surf.gii (ses-, acq-, ce-, rec-, run- carried to the outputs)
   subjects:
     type: array
     items: {type: string}
     default: []
-    description: only these subjects (empty = all found)
+    description: only these subjects (labels or stems such as sub-01_ses-2; empty = all found); one not found is recorded as failed
   hemispheres:
     type: array
     items: {type: string, enum: [L, R]}
@@ -26,7 +26,8 @@ properties:
     default: results
   report_dir:
     type: string
-    default: reports
+    default: ""
+    description: QC pages; empty = <output_dir>/reports
   clean:
     type: object
     default: {}

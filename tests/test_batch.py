@@ -1,0 +1,162 @@
+"""Study batches that lose nothing: odd folder names, missing surfaces, bad references, sessions,
+and a subject added later. Tiny icosphere studies written in code, so each workflow run takes
+seconds per hemisphere."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from corticonf.io import freesurfer, gifti, load_mask
+
+REPO = Path(__file__).resolve().parents[1]
+SNAKEMAKE = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
+# the rules call `corticonf` from the environment: this interpreter's
+ENV = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+
+pytestmark = pytest.mark.slow
+
+
+def _run(workdir: Path, *config: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*SNAKEMAKE, "--directory", str(workdir), "--cores", "2", "--config", *config],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=ENV,
+    )
+
+
+def _sphere():
+    m = trimesh.creation.icosphere(2)
+    return np.asarray(m.vertices) * 50.0, np.asarray(m.faces)
+
+
+def _two_pieces():
+    """Two disconnected balls: validation passes, the parametrization refuses it later."""
+    V, F = _sphere()
+    return np.vstack([V, V + [150.0, 0, 0]]), np.vstack([F, F + len(V)])
+
+
+def _fs(root: Path, name: str, **hemis) -> Path:
+    surf = root / name / "surf"
+    surf.mkdir(parents=True)
+    for h, (V, F) in hemis.items():
+        freesurfer.write_geometry(surf / f"{h}.white", V, F)
+    return surf
+
+
+def _text(html: str) -> str:
+    return re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html))
+
+
+def test_freesurfer_study_every_folder_processed_or_recorded(tmp_path):
+    """Paths with spaces and parentheses; a folder without ?h.white; a NaN in a reference
+    sulc; folders whose names differ only in punctuation; a hemisphere failing late: every
+    one is processed or recorded with its reason, the failure count is right, the good
+    hemisphere gets its page. Then a subject added to the folder is picked up by the same
+    command, and only its jobs run."""
+    V, F = _sphere()
+    subjects = tmp_path / "my study (v2)" / "subjects dir"
+    surf = _fs(subjects, "sub-09", lh=(V, F), rh=_two_pieces())
+    sulc = V[:, 2] / 50.0
+    sulc[7] = np.nan
+    freesurfer.write_morph(surf / "lh.sulc", sulc)
+    _fs(subjects, "09", lh=(V, F))  # names sub-09 too
+    _fs(subjects, "sub-0_9", lh=(V, F))  # not a BIDS name
+    (subjects / "sub-03" / "surf").mkdir(parents=True)  # no white surface at all
+    out = tmp_path / "derivatives (run 1)" / "out dir"
+    config = [f"freesurfer_dir={subjects}", f"output_dir={out}"]
+    proc = _run(tmp_path, *config)
+    assert proc.returncode != 0  # sub-09 R failed, and Snakemake says so
+    log = proc.stdout + proc.stderr
+    assert "Nothing to be done" not in log
+
+    reports = out / "reports"  # the default: under the output folder
+    anat = out / "sub-09" / "anat"
+    assert load_mask(anat / "sub-09_hemi-L_desc-sulci_mask.label.gii", len(V)).shape
+    # the NaN reference dropped, not the hemisphere
+    assert not (out / "sub-09/anat/sub-09_hemi-L_desc-freesurfer_sulc.shape.gii").exists()
+    failures = out / "failures"
+    records = sorted(p.name for p in failures.iterdir())
+    expected = {
+        "sub-09_hemi-R.parametrize.error.txt",
+        "sub-03_hemi-L.validate.error.txt",
+        "sub-03_hemi-R.validate.error.txt",
+    }
+    assert expected <= set(records)
+    sources = [json.loads((failures / r).read_text()) for r in records if r.startswith("source-")]
+    assert sorted(Path(s["source"]).name for s in sources) == ["09", "sub-0_9"]
+    assert len(records) == 5
+    assert "lh.white" in (failures / "sub-03_hemi-L.validate.error.txt").read_text()
+
+    summary = _text((reports / "summary.html").read_text())
+    assert re.search(r"\b5 failed\b", summary), summary[:800]
+    for what in ("sub-0_9", "subjects dir/09", "component", "reference sulc dropped"):
+        assert what in summary, what
+    assert "sub-09" in summary and "sub-03" in summary
+
+    # sub-09: the left hemisphere's page, the right one listed as failed, a link back
+    page = (reports / "sub-09.html").read_text()
+    assert 'id="hemi-L"' in page and 'id="hemi-R"' not in page
+    assert 'href="summary.html"' in page
+    failed = _text(page[page.index('id="failed"') :])
+    assert "parametrize" in failed and "component" in failed
+
+    # a subject added to the folder: the same command discovers it and runs only its jobs
+    before = {p: p.stat().st_mtime_ns for p in (out / "sub-09" / "anat").iterdir() if p.is_file()}
+    _fs(subjects, "sub-04", lh=(V, F))  # no rh.white: recorded
+    proc = _run(tmp_path, *config)
+    assert "Nothing to be done" not in proc.stdout + proc.stderr
+    assert load_mask(out / "sub-04/anat/sub-04_hemi-L_desc-sulci_mask.label.gii", len(V)).any()
+    assert (reports / "sub-04.html").exists()
+    assert {p: p.stat().st_mtime_ns for p in before} == before
+    summary = _text((reports / "summary.html").read_text())
+    assert "sub-04" in summary and re.search(r"\b6 failed\b", summary)
+    cleaned = re.findall(r"rule clean:.*?wildcards: ([^\n]*)", proc.stdout + proc.stderr, re.S)
+    assert cleaned and all("sub-04" in w for w in cleaned), cleaned
+    # and the source tree got no report
+    assert not list(subjects.rglob("*.html"))
+
+
+def test_bids_sessions_give_separate_outputs_and_rows(tmp_path):
+    """Two sessions of one subject: two sets of outputs (sub-01/ses-<X>/anat), two pages, two
+    summary rows; a subject listed in ``subjects`` that does not exist is recorded."""
+    V, F = _sphere()
+    bids = tmp_path / "fmriprep (bids)"
+    for ses in ("1", "2"):
+        anat = bids / "sub-01" / f"ses-{ses}" / "anat"
+        anat.mkdir(parents=True)
+        stem = f"sub-01_ses-{ses}_hemi-L"
+        gifti.write_surface(anat / f"{stem}_white.surf.gii", V * (1 + 0.1 * int(ses)), F, hemi="L")
+        gifti.write_map(anat / f"{stem}_sulc.shape.gii", V[:, 2] / 50.0, hemi="L")
+    out = tmp_path / "out"
+    proc = _run(
+        tmp_path, f"bids_dir={bids}", f"output_dir={out}", "hemispheres=[L]", 'subjects=["01","05"]'
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    sizes = []
+    for ses in ("1", "2"):
+        stem = out / "sub-01" / f"ses-{ses}" / "anat" / f"sub-01_ses-{ses}_hemi-L"
+        assert load_mask(f"{stem}_desc-sulci_mask.label.gii", len(V)).shape == (len(V),)
+        assert Path(f"{stem}_desc-freesurfer_sulc.shape.gii").exists()
+        side = json.loads(Path(f"{stem}_desc-clean_white.json").read_text())
+        sizes.append(json.dumps(side.get("Sources", "")))
+        assert (out / "reports" / f"sub-01_ses-{ses}.html").exists()
+    assert "ses-1" in sizes[0] and "ses-2" in sizes[1]  # each session from its own input
+    html = (out / "reports" / "summary.html").read_text()
+    table = html[html.index('id="summary"') : html.index("</table>")]
+    rows = re.findall(r'<tr class="subject[^"]*" data-subject="([^"]+)"', table)
+    assert rows == ["sub-01_ses-1 hemi-L", "sub-01_ses-2 hemi-L"]
+    assert '<th class="sortable">session</th>' in table
+    assert "sub-05" in html and "listed in subjects but not found" in html
+    assert (out / "failures" / "sub-05_hemi-L.validate.error.txt").exists()
+    shutil.rmtree(out / "sub-01")  # nothing else written beside the BIDS tree
+    assert not list(bids.rglob("*.html"))
