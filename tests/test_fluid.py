@@ -297,3 +297,34 @@ def test_flow_on_a_mesh_built_atlas_and_vectors_back_on_the_mesh(mesh_sphere):
         fl.step()
     assert max_divergence(fl) < 1e-11
     assert np.isfinite(kinetic_energy(fl)) and kinetic_energy(fl) > 0
+
+
+def test_animation_and_diagnostics_on_a_mesh(mesh_sphere, tmp_path):
+    from PIL import Image
+
+    from corticonf.fluid.animate import TSV_HEADER, animate_surface_flow
+    from corticonf.fluid.forces import gravity_force
+
+    V, F, atlas, tr = mesh_sphere
+    gif, tsv = tmp_path / "flow.gif", tmp_path / "flow.tsv"
+    m = animate_surface_flow(V, F, atlas, tr, gif, tsv, steps=6, frames=3, size=48, dt=0.2)
+    assert Image.open(gif).n_frames == 3 == m["frames"]
+    lines = tsv.read_text().splitlines()
+    assert lines[0] + "\n" == TSV_HEADER and len(lines) == 1 + 6
+    assert m["max_divergence_rel"] < 1e-11 and m["kinetic_energy_final"] > 0
+    # gravity is a surface gradient: no vorticity source, so the fluid stays at rest
+    g = gravity_force(atlas, tr.to_grids(V[:, 2]), 1.0)
+    fl = SurfaceFluid(atlas, 0.1, 0.2)
+    for _ in range(3):
+        fl.step(force=g)
+    gmax = max(
+        float(np.sqrt(c.lam * (a**2 + b**2)).max())
+        for (a, b), c in zip(g, atlas.charts, strict=True)
+    )
+    vmax = max(
+        float(np.sqrt(c.lam * (a**2 + b**2)).max())
+        for (a, b), c in zip(fl.velocity, atlas.charts, strict=True)
+    )
+    assert vmax < 1e-3 * gmax * fl.t
+    with pytest.raises(ValueError, match="force"):
+        animate_surface_flow(V, F, atlas, tr, gif, tsv, force="wind")

@@ -140,6 +140,8 @@ class SurfaceFluid:
         self._previous_velocity: list[Vector] | None = None
         self.w: list[Vector] = [(z.copy(), z.copy()) for z in zeros]  # paper: covariant state
         self.dye: list[np.ndarray] | None = None
+        #: optional tangent field added to the flow for the dye only (a settling velocity)
+        self.dye_drift: list[Vector] | None = None
         self.particles = None
         # evolved-cell coordinates, per chart
         self._cells = []
@@ -225,9 +227,23 @@ class SurfaceFluid:
             h = (float(np.mean(c.lam * a)), float(np.mean(c.lam * b)))
         self.set_vorticity(omega, h)
 
-    def set_dye(self, dye) -> None:
-        """Passive dye (one scalar field per chart), advected with the flow."""
+    def set_dye(self, dye, drift=None) -> None:
+        """Passive dye (one scalar field per chart), advected with the flow.
+
+        ``drift`` (a tangent field, contravariant components per chart), optional: a velocity
+        of the dye relative to the fluid, e.g. the settling of snow down the surface; the dye
+        then moves with ``u + drift`` (not divergence-free: it gathers where the drift
+        converges, as falling snow does in valleys)."""
         self.dye = self.atlas.exchange(self._fields(dye, "dye"))
+        self.dye_drift = (
+            None if drift is None else self.atlas.exchange_vectors(self._vectors(drift, "drift"))
+        )
+
+    def _dye_departures(self, vel_mid, deps, midpoint=True):
+        if self.dye_drift is None:
+            return deps
+        moved = [(a + da, b + db) for (a, b), (da, db) in zip(vel_mid, self.dye_drift, strict=True)]
+        return self._departures(moved, midpoint=midpoint)
 
     def add_particles(self, chart, u, v):
         """Seed passive particles at ``(chart, u, v)`` (:class:`~corticonf.fluid.Particles`);
@@ -335,7 +351,7 @@ class SurfaceFluid:
             self.harmonic = self.harmonic + dt * np.array([da, db])
         self._set_from_unknowns(x)
         if self.dye is not None:
-            d = self._advect(self.dye, deps)
+            d = self._advect(self.dye, self._dye_departures(vel_mid, deps))
             if self.dye_diffusivity > 0:
                 d = sys_.helmholtz(dt * self.dye_diffusivity, sys_.lam * d)
             self.dye = sys_.scatter(d)
@@ -379,5 +395,5 @@ class SurfaceFluid:
         self.velocity = [(a / c.lam, b / c.lam) for (a, b), c in zip(self.w, charts, strict=True)]
         self.omega = [curl(a, b, c) for (a, b), c in zip(self.velocity, charts, strict=True)]
         if self.dye is not None:
-            d = self._advect(self.dye, deps)
+            d = self._advect(self.dye, self._dye_departures(vel2, deps, midpoint=False))
             self.dye = sys_.scatter(d)
