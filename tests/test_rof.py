@@ -127,7 +127,7 @@ def test_rof_on_surface_and_cli(tmp_path):
     clean = np.tanh(V[:, 0] / 15.0)
     rng = np.random.default_rng(0)
     noisy = clean + 0.3 * rng.standard_normal(V.shape[0])
-    r = rof_on_surface(V, F, noisy, weight=2.0, eps=1e-6, max_num_iter=2000)
+    r = rof_on_surface(V, F, noisy, weight=2.0, energy_tol=1e-6, max_num_iter=2000)
     assert np.all(np.diff(r.grid.energy) <= 1e-9 * r.grid.energy[0])
     assert np.linalg.norm(r.values - clean) < 0.7 * np.linalg.norm(noisy - clean)
 
