@@ -61,7 +61,7 @@ def test_default_config_runs_bundled_sample(tmp_path):
         assert 0.2 < sulci.mean() < 0.8
         for sidecar in ("desc-clean_white", "desc-mean_curv", "desc-conformal_param"):
             assert json.loads(Path(f"{stem}_{sidecar}.json").read_text())
-        assert (out / "benchmarks" / "clean" / f"sub-sample_hemi-{hemi}.tsv").exists()
+        assert (out / "benchmarks/clean/sub-sample" / f"sub-sample_hemi-{hemi}.tsv").exists()
     assert (reports / "sub-sample.html").stat().st_size > 10_000
     assert "sub-sample" in (reports / "summary.html").read_text()
     figures = sorted(p.name for p in (reports / "sub-sample" / "figures").glob("*.png"))

@@ -48,7 +48,9 @@ def add_parser(sub):
         help="write the study summary page (HTML)",
         description="One row per subject and hemisphere with the key QC metrics, sortable, "
         "outliers flagged by robust z-score (|z| > 3.5), links to the subject pages, and the "
-        "failed subjects from --failures (files sub-S_hemi-H[.stage].error.txt or .error.json).",
+        "failed subjects from --failures (files sub-S[_ses-X..]_hemi-H[.stage].error.txt or "
+        ".error.json; source-<name>.validate.error.json for a folder without a BIDS name), "
+        "counted once per hemisphere; input warnings from <derivatives>/inputs.json.",
     )
     s.add_argument("--derivatives", required=True, help="the workflow's output directory")
     s.add_argument("-o", "--output", required=True, help="HTML file, e.g. reports/summary.html")

@@ -167,10 +167,12 @@ def input_listing(wildcards):
     h = hashlib.sha1()
     if not os.path.isdir(root):
         return "missing"
+    out = os.path.abspath(OUT)
     for dirpath, dirnames, filenames in os.walk(root):
         rel = os.path.relpath(dirpath, root)
         depth = 0 if rel == "." else rel.count(os.sep) + 1
-        dirnames.sort()
+        # an output folder inside the input tree is not input
+        dirnames[:] = sorted(d for d in dirnames if os.path.abspath(os.path.join(dirpath, d)) != out)
         if config["freesurfer_dir"] and depth >= 2:
             dirnames[:] = []  # <subject>/surf, <subject>/label: enough
         h.update(f"D {rel}\n".encode())
