@@ -168,10 +168,11 @@ def speed(repeats: int, sample: bool) -> list[str]:
 
         Vx, F = fsaverage5()["lh"]["white"]
         param = parametrize((Vx, F))
-        at, _ = build_atlas(Vx, F, param)
-        rng = np.random.default_rng(0)
-        om = [rng.standard_normal(c.shape) * c.inside for c in at.charts]
-        cases.append(("sample hemisphere (fsaverage5 lh white)", at, om))
+        for cf in (1.0, 2.0):
+            at, _ = build_atlas(Vx, F, param, cell_fraction=cf)
+            rng = np.random.default_rng(0)
+            om = [rng.standard_normal(c.shape) * c.inside for c in at.charts]
+            cases.append((f"sample hemisphere (fsaverage5 lh white), cell_fraction {cf:g}", at, om))
     for name, at, om in cases:
         for s in ("vorticity", "paper"):
             setup, step, n = _time_steps(at, om, s, repeats)
@@ -183,18 +184,58 @@ def speed(repeats: int, sample: bool) -> list[str]:
     return rows
 
 
+def animation(path: str, repeats: int) -> list[str]:
+    """The 10 s animation (100 frames at 10 fps, one step a frame) of the sample hemisphere."""
+    from corticonf.conformal import parametrize
+    from corticonf.fluid.animate import animate_surface_flow
+    from corticonf.sample import fsaverage5
+    from corticonf.transfer import build_atlas
+
+    Vx, F = fsaverage5()["lh"]["white"]
+    param = parametrize((Vx, F))
+    rows = [
+        "| grid | force | wall s (median) | set-up s | step ms | render s | frames |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cf, force in ((1.0, "s-shape"), (2.0, "s-shape"), (2.0, "gravity")):
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            at, tr = build_atlas(Vx, F, param, cell_fraction=cf)
+            out = Path(path).with_name(f"{Path(path).stem}_{force}_cf{cf:g}.gif")
+            m = animate_surface_flow(
+                Vx, F, at, tr, out, out.with_suffix(".tsv"), force=force, steps=100,
+                frames=100, fps=10,
+            )  # fmt: skip
+            m["wall"] = time.perf_counter() - t0
+            runs.append(m)
+        med = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
+        shape = "x".join(str(d) for d in at.charts[0].shape)
+        rows.append(
+            f"| {shape} x 2 (cell_fraction {cf:g}) | {force} | {med['wall']:.1f} | "
+            f"{med['setup_seconds']:.1f} | {med['step_ms']:.0f} | "
+            f"{med['render_seconds']:.1f} | {int(med['frames'])} |"
+        )
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--skip-sample", action="store_true")
     ap.add_argument("--skip-validation", action="store_true")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--animate", metavar="GIF", help="also time the 10 s sample animation")
+    ap.add_argument("--skip-speed", action="store_true")
     args = ap.parse_args()
     load = os.getloadavg()
     print(f"machine load (1/5/15 min) at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}\n")
     if not args.skip_validation:
         print("\n".join(validation()), "\n")
         print("\n".join(convergence()), "\n")
-    print("\n".join(speed(args.repeats, not args.skip_sample)))
+    if not args.skip_speed:
+        print("\n".join(speed(args.repeats, not args.skip_sample)))
+    if args.animate:
+        print("\n" + "\n".join(animation(args.animate, args.repeats)))
     load = os.getloadavg()
     print(f"\nmachine load at end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 

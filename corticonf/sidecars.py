@@ -411,6 +411,34 @@ topology       dict?      -  corticonf.surface.topology() of the white surface
     ),
 )
 
+FLUID = _stage(
+    ("the flow (corticonf.fluid.animate_surface_flow)", "the run"),
+    """
+model     str    -       the equations and scheme, in words
+scheme    str    -       'vorticity' (exact vorticity-stream function) or 'paper' (section 4)
+force     str    -       's-shape', 'gravity' or 'none'
+strength  float  mm/s^2  force magnitude
+settling  float  s       gravity: dye velocity relative to the fluid per unit force
+nu        float  mm^2/s  kinematic viscosity (Hodge operator)
+dt        float  s       time step
+steps     int    steps   time steps run
+""",
+    """
+frames                int    frames  animation frames written
+setup_seconds         float  s       solver assembly, factorisations and the first step
+step_ms               float  ms      mean wall time of one later step
+render_seconds        float  s       rendering of all frames
+kinetic_energy_final  float  mm^4/s^2  kinetic energy (1/2) int |u|^2 dS after the last step
+kinetic_energy_max    float  mm^4/s^2  largest kinetic energy of any step
+max_divergence_rel    float  1       largest max |div_M u| / (max |u| / sqrt(area)) of any step
+cfl_max               float  1       largest CFL number dt max(|u^1|/hx + |u^2|/hy) of any step
+diagnostics           str    -       the per-step TSV (step, time, energy, enstrophy, divergence,
+    CFL)
+"""
+    + _GRID.format(q="")
+    + _SECONDS,
+)
+
 #: stage -> its declared top-level fields
 STAGES: dict[str, tuple[Field, ...]] = {
     "clean": CLEAN,
@@ -421,6 +449,7 @@ STAGES: dict[str, tuple[Field, ...]] = {
     "denoise": DENOISE,
     "sulci": SULCI,
     "validate": VALIDATE,
+    "fluid": FLUID,
 }
 
 

@@ -263,7 +263,8 @@ def mesh_sphere():
 
     s = trimesh.creation.icosphere(subdivisions=4)
     V, F = np.asarray(s.vertices, float), np.asarray(s.faces, np.int64)
-    atlas, tr = build_atlas(V, F, parametrize((V, F)), resolution=48)
+    param = parametrize((V, F))
+    atlas, tr = build_atlas(V, F, param, resolution=48)
     return V, F, atlas, tr
 
 
@@ -328,3 +329,29 @@ def test_animation_and_diagnostics_on_a_mesh(mesh_sphere, tmp_path):
     assert vmax < 1e-3 * gmax * fl.t
     with pytest.raises(ValueError, match="force"):
         animate_surface_flow(V, F, atlas, tr, gif, tsv, force="wind")
+
+
+def test_fluid_command_writes_animation_diagnostics_and_report(mesh_sphere, tmp_path):
+    from PIL import Image
+
+    from corticonf import sidecars
+    from corticonf.cli import main
+    from corticonf.conformal import parametrize
+    from corticonf.io import save_surface
+    from corticonf.surface import Surface
+
+    V, F, _, _ = mesh_sphere
+    save_surface(tmp_path / "lh.surf.gii", Surface(V, F), hemi="L")
+    parametrize((V, F)).save(tmp_path / "p.npz")
+    gif, rep = tmp_path / "flow.gif", tmp_path / "flow.json"
+    args = ["fluid", str(tmp_path / "lh.surf.gii"), "--param", str(tmp_path / "p.npz")]
+    rc = main(args + ["-o", str(gif), "--report", str(rep), "--steps", "4", "--frames", "2",
+                      "--size", "32", "--force", "gravity"])  # fmt: skip
+    assert rc == 0
+    assert Image.open(gif).n_frames == 2
+    assert len(gif.with_suffix(".tsv").read_text().splitlines()) == 1 + 4
+    r = sidecars.read(rep, "fluid")
+    assert r.parameters.force == "gravity" and r.metrics.frames == 2
+    assert r.metrics.max_divergence_rel < 1e-11
+    assert main(args + ["-o", str(tmp_path / "x.mp4"), "--report", str(rep)]) == 2
+    assert main(args + ["-o", str(gif), "--report", str(rep), "--dt", "0"]) == 2

@@ -35,6 +35,7 @@ STAGES = [
     "inpaint",
     "denoise",
     "sulci",
+    "fluid",
     "qc",
 ]
 

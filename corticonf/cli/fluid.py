@@ -1,0 +1,150 @@
+"""``corticonf fluid``: incompressible flow on a surface through its conformal charts, animated."""
+
+from __future__ import annotations
+
+FORCES = ("s-shape", "gravity", "none")
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "fluid",
+        help="incompressible surface flow on the charts (paper section 4), as an animation",
+        description="Navier-Stokes on the surface (Lui, Wang & Chan 2005, section 4, eq. 12-14) "
+        "solved on the conformal chart grids of --param: by default the exact "
+        "vorticity-stream function form (Hodge viscosity); --scheme paper runs the paper's five "
+        "stable-fluid steps as printed. A dye of height bands moves with the flow; with --force "
+        "gravity it also settles down the surface (the paper's falling snow: gravity itself is "
+        "a surface gradient, which an incompressible surface flow balances by pressure). "
+        "Writes a GIF of the dye on the shaded surface, per-step diagnostics (TSV) and a JSON "
+        "report.",
+    )
+    p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
+    p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
+    p.add_argument("-o", "--output", required=True, help="animation (.gif)")
+    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--diagnostics", help="per-step TSV (default: OUTPUT with .tsv)")
+    p.add_argument("--force", choices=FORCES, default="s-shape", help="body force (s-shape)")
+    p.add_argument("--strength", type=float, default=0.5, help="force, mm/s^2 (default 0.5)")
+    p.add_argument(
+        "--settling",
+        type=float,
+        default=2.0,
+        help="gravity: dye velocity relative to the fluid per unit force, s (default 2)",
+    )
+    p.add_argument("--nu", type=float, default=1.0, help="viscosity, mm^2/s (default 1)")
+    p.add_argument("--dt", type=float, default=0.5, help="time step, s (default 0.5)")
+    p.add_argument("--steps", type=int, default=100, help="time steps (default 100)")
+    p.add_argument("--scheme", choices=("vorticity", "paper"), default="vorticity")
+    p.add_argument("--frames", type=int, default=100, help="animation frames (default 100)")
+    p.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    p.add_argument("--size", type=int, default=240, help="image size in pixels (default 240)")
+    p.add_argument("--view", default="lateral", help="lateral, medial, dorsal or ventral")
+    p.set_defaults(func=run)
+    return p
+
+
+def _check(args) -> None:
+    import math
+
+    from corticonf.errors import InputError
+    from corticonf.qc.render import VIEWS
+
+    for name in ("nu", "settling"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v >= 0):
+            raise InputError(f"--{name} must be >= 0, got {v}")
+    for name in ("dt", "fps"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"--{name} must be > 0, got {v}")
+    if not math.isfinite(args.strength):
+        raise InputError(f"--strength must be finite, got {args.strength}")
+    if args.steps < 1 or args.frames < 1 or args.size < 16:
+        raise InputError("need --steps >= 1, --frames >= 1 and --size >= 16")
+    if args.view not in VIEWS:
+        raise InputError(f"--view must be one of {', '.join(VIEWS)}, got {args.view!r}")
+
+
+def run(args) -> None:
+    import time
+    from pathlib import Path
+
+    from corticonf import sidecars
+    from corticonf.cli._models import build, grid_summary
+    from corticonf.conformal import Parametrization
+    from corticonf.errors import InputError, SurfaceInputError, require_extra
+    from corticonf.io import guess_hemi, load_surface
+
+    _check(args)
+    require_extra("qc", "PIL", command="corticonf fluid")  # the GIF frames
+    surface = load_surface(args.surface)
+    param = Parametrization.load(args.param)
+    if param.n_vertices != surface.n_vertices:
+        raise SurfaceInputError(
+            args.param,
+            f"parametrization is for {param.n_vertices} vertices but {args.surface} has "
+            f"{surface.n_vertices}",
+        )
+    if not str(args.output).lower().endswith(".gif"):
+        raise InputError(f"{args.output}: the animation is written as GIF (.gif)")
+    from corticonf.fluid.animate import animate_surface_flow
+
+    start = time.perf_counter()
+    atlas, transfer = build(surface, param, args.param)
+    diag = Path(args.diagnostics) if args.diagnostics else Path(args.output).with_suffix(".tsv")
+    hemi = surface.meta.get("hemi") or guess_hemi(args.output) or "L"
+    m = animate_surface_flow(
+        surface.vertices,
+        surface.faces,
+        atlas,
+        transfer,
+        args.output,
+        diag,
+        force=args.force,
+        strength=args.strength,
+        settling=args.settling,
+        nu=args.nu,
+        dt=args.dt,
+        steps=args.steps,
+        scheme=args.scheme,
+        frames=args.frames,
+        fps=args.fps,
+        size=args.size,
+        view=args.view,
+        hemi=hemi,
+    )
+    seconds = time.perf_counter() - start
+    scheme = (
+        "vorticity-stream function, Hodge viscosity"
+        if args.scheme == "vorticity"
+        else "the paper's five stable-fluid steps"
+    )
+    sidecars.write(
+        args.report,
+        "fluid",
+        Sources=[args.surface, args.param],
+        parameters={
+            "model": "incompressible Navier-Stokes on conformal charts (Lui, Wang & Chan 2005, "
+            f"section 4): {scheme}",
+            "scheme": args.scheme,
+            "force": args.force,
+            "strength": args.strength,
+            "settling": args.settling,
+            "nu": args.nu,
+            "dt": args.dt,
+            "steps": args.steps,
+        },
+        metrics={
+            "frames": m["frames"],
+            "setup_seconds": m["setup_seconds"],
+            "step_ms": m["step_ms"],
+            "render_seconds": m["render_seconds"],
+            "kinetic_energy_final": m["kinetic_energy_final"],
+            "kinetic_energy_max": m["kinetic_energy_max"],
+            "max_divergence_rel": m["max_divergence_rel"],
+            "cfl_max": m["cfl_max"],
+            "diagnostics": str(diag),
+            **grid_summary(atlas, transfer),
+            "seconds": seconds,
+        },
+    )
