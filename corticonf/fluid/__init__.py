@@ -14,8 +14,17 @@
     Passive particles that move on the surface and cross seams.
 :mod:`corticonf.fluid.diagnostics`
     Kinetic energy, enstrophy, max surface divergence, CFL number, seam jump; analytic flows.
+:mod:`corticonf.fluid.mesh`
+    Vorticity, dye and velocity back on the mesh vertices; 3D tangent vectors <-> chart
+    components at the vertices.
+:mod:`corticonf.fluid.forces`
+    The paper's S-shaped force and gravity down the surface.
+:mod:`corticonf.fluid.animate`
+    A forced flow on a parametrized mesh as a GIF plus per-step diagnostics
+    (``corticonf fluid``).
 """
 
+from corticonf.fluid.animate import FORCES, animate_surface_flow
 from corticonf.fluid.diagnostics import (
     cfl_number,
     enstrophy,
@@ -25,23 +34,34 @@ from corticonf.fluid.diagnostics import (
     sphere_harmonic,
 )
 from corticonf.fluid.fields import AtlasSampler, curl, divergence, stream_velocity
+from corticonf.fluid.forces import gravity_force, s_shaped_force
 from corticonf.fluid.linear import AtlasLinearSystem
-from corticonf.fluid.particles import Particles
+from corticonf.fluid.mesh import vectors_to_chart, vertex_frames, vertex_scalars, vertex_vectors
+from corticonf.fluid.particles import Particles, sphere_positions
 from corticonf.fluid.solver import SCHEMES, SurfaceFluid
 
 __all__ = [
+    "FORCES",
     "SCHEMES",
     "AtlasLinearSystem",
     "AtlasSampler",
+    "animate_surface_flow",
     "Particles",
     "SurfaceFluid",
     "cfl_number",
     "curl",
     "divergence",
     "enstrophy",
+    "gravity_force",
     "kinetic_energy",
     "max_divergence",
+    "s_shaped_force",
     "seam_jump",
     "sphere_harmonic",
+    "sphere_positions",
     "stream_velocity",
+    "vectors_to_chart",
+    "vertex_frames",
+    "vertex_scalars",
+    "vertex_vectors",
 ]
