@@ -232,8 +232,12 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
                 "energy",
                 "energy curves",
                 png,
-                "Discrete energy per iteration of each model, from its sidecar's 'energy' "
-                "(it should decrease).",
+                "Per iteration, from each model's sidecar 'energy': Chan-Vese, the "
+                "segmentation's energy (eq. 15), falling to a plateau (a few cells may still "
+                "flip near the end); ROF, the primal energy (eq. 20), decreasing; CDD, the total "
+                "variation of the fill over the inpainted region, a progress measure rather "
+                "than an energy (CDD is not a gradient flow): it can rise, read it for a "
+                "plateau.",
             )
         )
     return figs
