@@ -72,7 +72,7 @@ def model_cost():
         a = analytic_sphere_atlas(n)
         cells = sum(c.lam.size for c in a.charts)
         f = [rng.normal(size=c.shape) for c in a.charts]
-        tr_, _ = median_time(lambda a=a, f=f: rof(a, f, weight=0.2, eps=0, max_num_iter=20))
+        tr_, _ = median_time(lambda a=a, f=f: rof(a, f, weight=0.2, energy_tol=0, max_num_iter=20))
         tc, _ = median_time(lambda a=a, f=f: chan_vese(a, f, tol=0, max_num_iter=10))
         tr_, tc = tr_ / 20, tc / 10
         out(

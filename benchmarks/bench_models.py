@@ -80,11 +80,11 @@ def flat_checks() -> list[str]:
     ]
     for w in (0.1, 0.3):
         ref = denoise_tv_chambolle(img, weight=w, eps=1e-8, max_num_iter=10000)
-        z = rof(flat_atlas(ny, nx), [img], weight=w, eps=1e-8, max_num_iter=10000)
+        z = rof(flat_atlas(ny, nx), [img], weight=w, energy_tol=1e-8, max_num_iter=10000)
         rel = np.linalg.norm(z.fields[0] - ref) / np.linalg.norm(ref)
         rows.append(
-            f"| ROF relative L2 ours vs denoise_tv_chambolle (weight={w}, eps=1e-8, both run to "
-            f"convergence) | {rel:.2e} ({z.n_iter} iterations) |"
+            f"| ROF relative L2 ours vs denoise_tv_chambolle (weight={w}, energy_tol = skimage "
+            f"eps = 1e-8, both run to convergence) | {rel:.2e} ({z.n_iter} iterations) |"
         )
     return rows
 

@@ -52,7 +52,6 @@ for a plateau (convergence), not for a decrease.
 from __future__ import annotations
 
 import dataclasses
-import warnings
 
 import numpy as np
 import scipy.sparse as sp
@@ -314,7 +313,6 @@ def cdd(
     max_num_iter: int = 300,
     init: str = "harmonic",
     kappa_scale: float = 0.0,
-    eps: float | None = None,
 ) -> ModelResult:
     """CDD inpainting of a surface map inside a region (eq. 25-31).
 
@@ -346,8 +344,6 @@ def cdd(
         ``g(|kappa|)`` is taken: one implicit heat step ``(I - s^2/2 Delta_M) zeta_s = zeta``
         (the Catte-Lions-Morel-Coll regularisation of a nonlinear diffusivity), with a width
         of at least ``KAPPA_MIN_CELLS`` cells. 0 (default): ``kappa`` of ``zeta`` itself.
-    eps : float, optional
-        Deprecated name of ``grad_reg``.
 
     Returns
     -------
@@ -357,9 +353,6 @@ def cdd(
         progress measure that can rise, not an energy CDD decreases: see "What ``energy``
         records" in the module notes); ``info``: ``grad_reg``, ``max_change`` history.
     """
-    if eps is not None:
-        warnings.warn("cdd(eps=...) is now grad_reg", DeprecationWarning, stacklevel=2)
-        grad_reg = eps
     atlas = check_atlas(atlas)
     f = check_fields(atlas, f_fields, "f_fields")
     region = _check_region(atlas, region_fields)

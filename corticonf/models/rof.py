@@ -35,8 +35,6 @@ other chart's solution there.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from corticonf.grid import ChartAtlas
@@ -94,7 +92,6 @@ def rof(
     weight: float = 0.1,
     energy_tol: float = 2e-4,
     max_num_iter: int = 200,
-    eps: float | None = None,
 ) -> ModelResult:
     """ROF (total-variation) denoising of a surface map on its charts (eq. 20-24).
 
@@ -117,8 +114,6 @@ def rof(
         applied to the primal energy). The CLI keeps the option name ``--eps``.
     max_num_iter : int, optional
         Iteration limit.
-    eps : float, optional
-        Deprecated name of ``energy_tol``.
 
     Returns
     -------
@@ -126,9 +121,6 @@ def rof(
         ``fields``: the denoised map per chart (``f`` outside ``inside``); ``energy``:
         :func:`rof_energy` of ``f`` and of every iterate; ``info``: ``tau``, ``weight``.
     """
-    if eps is not None:
-        warnings.warn("rof(eps=...) is now energy_tol", DeprecationWarning, stacklevel=2)
-        energy_tol = eps
     atlas = check_atlas(atlas)
     f = check_fields(atlas, f_fields, "f_fields")
     check_nonnegative(weight=weight, energy_tol=energy_tol)
