@@ -43,6 +43,10 @@ onerror:
             + f" --failures {q(FAILURES)} --summary {q(f'{REPORTS}/summary.html')} "
             f"> {q(f'{OUT}/logs/qc/{stem}.log')} 2>&1 || true"
         )
+        # older than its inputs: the next run still retries the failed hemisphere and then
+        # rewrites the page, instead of taking this one as up to date
+        if os.path.exists(f"{REPORTS}/{stem}.html"):
+            os.utime(f"{REPORTS}/{stem}.html", (1, 1))  # (0 reads as "no time")
     shell(
         f"{CORTICONF} summary --derivatives {q(OUT)} --failures {q(FAILURES)} "
         f"-o {q(f'{REPORTS}/summary.html')} > {q(f'{OUT}/logs/summary.log')} 2>&1 || true"

@@ -120,8 +120,13 @@ def test_freesurfer_study_every_folder_processed_or_recorded(tmp_path):
     assert {p: p.stat().st_mtime_ns for p in before} == before
     summary = _text((reports / "summary.html").read_text())
     assert "sub-04" in summary and re.search(r"\b6 failed\b", summary)
-    cleaned = re.findall(r"rule clean:.*?wildcards: ([^\n]*)", proc.stdout + proc.stderr, re.S)
+    log = proc.stdout + proc.stderr
+    cleaned = re.findall(r"rule clean:.*?wildcards: ([^\n]*)", log, re.S)
     assert cleaned and all("sub-04" in w for w in cleaned), cleaned
+    # the failed hemisphere is retried (its page was written as out of date), not taken as done
+    retried = re.findall(r"rule parametrize:.*?wildcards: ([^\n]*)", log, re.S)
+    assert any("stem=sub-09, hemi=R" in w for w in retried), retried
+    assert 'id="hemi-L"' in (reports / "sub-09.html").read_text()
     # and the source tree got no report
     assert not list(subjects.rglob("*.html"))
 
