@@ -355,3 +355,25 @@ def test_fluid_command_writes_animation_diagnostics_and_report(mesh_sphere, tmp_
     assert r.metrics.max_divergence_rel < 1e-11
     assert main(args + ["-o", str(tmp_path / "x.mp4"), "--report", str(rep)]) == 2
     assert main(args + ["-o", str(gif), "--report", str(rep), "--dt", "0"]) == 2
+
+
+def test_walled_disk_chart_mode_decays_at_its_rate():
+    """A flat disk chart (mask) with a wall: the J0 mode with psi = omega = 0 at r = R decays
+    at nu j01^2 / R^2 (the staircase wall converges: 2.9 %, 1.2 %, 0.3 % at 48, 96, 192)."""
+    from atlas_helpers import disk_atlas
+    from scipy.special import j0, jn_zeros
+
+    R, nu = 0.45, 1e-3
+    at = disk_atlas(96, R)
+    c = at.charts[0]
+    U, V = c.centres()
+    k = jn_zeros(0, 1)[0] / R
+    om = np.where(c.inside, j0(k * np.hypot(U, V)), 0.0)
+    fl = SurfaceFluid(at, nu, 0.5)
+    fl.set_vorticity([om])
+    a0 = at.integrate([fl.omega[0] * om])
+    for _ in range(20):
+        fl.step()
+        assert max_divergence(fl) < 1e-12
+    rate = -np.log(at.integrate([fl.omega[0] * om]) / a0) / fl.t
+    assert abs(rate / (nu * k * k) - 1) < 0.02
