@@ -153,8 +153,9 @@ metrics      record     -  {about[1]}
 
 
 _ENERGY = """
-energy  list[float]  model energy  the discrete energy after each iteration (empty when the model
-    did not run)
+energy  list[float]  model energy  after each iteration: Chan-Vese its energy (eq. 15), ROF the
+    primal energy (eq. 20), CDD the total variation of the fill over the region (a progress
+    measure, not an energy: it can rise); empty when the model did not run
 """
 
 # --- one declaration per stage --------------------------------------------------------------
@@ -236,7 +237,7 @@ PARAMETRIZE = _stage(
         "(also in the .npz: Parametrization.metrics)",
     ),
     """
-method            str       -      the map made: 'sphere', 'disk' or 'torus'
+method            str       -      the map made: 'sphere', 'disk', 'rectangle' or 'torus'
 requested_method  str       -      --method ('auto': chosen by topology)
 resolution        int|null  cells  --resolution as given
 transfer          str       -      mesh -> grid transfer the model stages use
@@ -269,6 +270,12 @@ vertex_lambda_max              float?  {_LAMBDA}  largest per-vertex conformal f
 periods                 list[list[float]]?  chart units  torus: the lattice vectors (rows)
 period_ratio                   float?  1          torus: shorter / longer period
 lattice_skew                   float?  1          torus: skew of the lattice
+conformal_modulus              float?  1          rectangle: height M of the rectangle [0, 1] x
+    [0, M] (the surface's conformal modulus between its four corners)
+modulus_energy_check           float?  1          rectangle: M times the Dirichlet energy of
+    v / M (1 for an exactly conformal pair)
+rectangle_corners              list[int]?  -      rectangle: the four corner vertices (clean
+    vertex order, boundary order)
 method                         str     -          the map made (as parameters.method)
 seconds                        float   s          wall time of the map (not of the grid)
 topology                       dict    -          corticonf.surface.topology() of the mesh

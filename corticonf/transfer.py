@@ -669,12 +669,13 @@ def build_atlas(
         fchart = (param.sphere[Fp, 2].mean(axis=1) < 0).astype(int)
         lengths = np.concatenate([edge_lengths(corners[c][fchart == c]) for c in (0, 1)])
         span, box, ratio = 2.0, (2.0, 2.0), 1.0
-    elif kind == "disk":
+    elif kind in ("disk", "rectangle"):
         P = corners[0]
         lo = P.reshape(-1, 2).min(axis=0)
         hi = P.reshape(-1, 2).max(axis=0)
         box = (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
-        span, ratio = max(box), 1.0
+        # rectangle: the resolution counts cells along the longer side
+        span, ratio = max(box), (min(box) / max(box) if kind == "rectangle" else 1.0)
         lengths = edge_lengths(P)
     elif kind == "torus":
         p = np.asarray(param.periods, dtype=np.float64)
@@ -751,6 +752,22 @@ def build_atlas(
         charts.append(ChartGrid("disk", lam, inside, inside.copy(), h, h, u0, v0))
         rasters.append(raster)
         cts.append((P, Fp, u0, v0, shape, False, "disk"))
+    elif kind == "rectangle":
+        # the chart is the rectangle itself: cells tile [0, 1] x [0, M] exactly, every cell is
+        # inside, and the grid's edge is the boundary (Neumann through the stencils' ghosts)
+        P = corners[0]
+        lo = P.reshape(-1, 2).min(axis=0)
+        n_short = max(4, int(round(nres * ratio)))
+        nx, ny = (nres, n_short) if box[0] >= box[1] else (n_short, nres)
+        hx, hy = box[0] / nx, box[1] / ny
+        u0, v0 = lo[0] + hx / 2, lo[1] + hy / 2
+        shape = (ny, nx)
+        idx = np.arange(len(Fp))
+        lam, raster = _chart_lambda(P, Fp, idx, logrho, u0, v0, (hx, hy), shape, False)
+        ones = np.ones(shape, dtype=bool)
+        charts.append(ChartGrid("rectangle", lam, ones, ones.copy(), hx, hy, u0, v0))
+        rasters.append(raster)
+        cts.append((P, Fp, u0, v0, shape, False, "rectangle"))
     else:
         hx = P1 / nres
         ny = max(4, int(round(P2 / hx)))

@@ -92,3 +92,41 @@ def test_bad_input():
     s = trimesh.creation.icosphere(2)
     with pytest.raises(InputError, match="boundary"):
         rectangle_map(s.vertices, s.faces)
+
+
+def test_rectangle_atlas_runs_the_models():
+    """parametrize(method='rectangle') -> a full rectangular chart: lambda of the annular sector
+    (|dz/dw|^2 = (alpha r)^2) and a Chan-Vese segmentation through the grid's Neumann edge."""
+    from corticonf.conformal import parametrize
+    from corticonf.models import chan_vese_on_surface
+    from corticonf.transfer import build_atlas
+
+    r1, r2, alpha = 1.0, 3.0, np.pi / 2
+    V2, F, idx = sector_mesh(r1, r2, alpha, nr=40, nt=40)
+    V = flat(V2)
+    corners = np.array([idx[0, 0], idx[-1, 0], idx[-1, -1], idx[0, -1]])
+    p = parametrize((V, F), method="rectangle", corners=corners)
+    assert p.method == "rectangle"
+    assert p.metrics["conformal_modulus"] == pytest.approx(np.log(r2 / r1) / alpha, rel=5e-3)
+    atlas, tr = build_atlas(V, F, p)
+    (c,) = atlas.charts
+    assert atlas.kind == "rectangle" and c.inside.all() and not c.periodic
+    assert c.shape[1] * c.hx == pytest.approx(1.0) and c.shape[0] * c.hy == pytest.approx(
+        p.metrics["conformal_modulus"], rel=1e-6
+    )
+    U, W = np.meshgrid(c.u0 + c.hx * np.arange(c.shape[1]), c.v0 + c.hy * np.arange(c.shape[0]))
+    r = r2 * np.exp(-alpha * W)  # v = 0 on the outer arc (side B), M on the inner one (D)
+    assert np.abs(c.lam / (alpha * r) ** 2 - 1).max() < 0.03
+    f = V[:, 0] - 1.5
+    res = chan_vese_on_surface(V, F, f, atlas=atlas, transfer=tr)
+    assert np.mean((f > 0) == res.mask) > 0.9
+
+
+def test_rectangle_needs_a_disk_type_surface():
+    import trimesh
+
+    from corticonf.conformal import parametrize
+
+    s = trimesh.creation.icosphere(2)
+    with pytest.raises(InputError, match="rectangle"):
+        parametrize((s.vertices, s.faces), method="rectangle")

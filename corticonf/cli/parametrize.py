@@ -25,7 +25,7 @@ def add_parser(sub):
     p.add_argument(
         "--method",
         default="auto",
-        choices=["auto", "sphere", "disk", "torus"],
+        choices=["auto", "sphere", "disk", "rectangle", "torus"],
         help="map (default: auto, chosen by topology)",
     )
     p.add_argument(
@@ -129,6 +129,9 @@ def run(args) -> None:
                 "(north), w=(X-iY)/(1-Z) (south)",
                 "disk": "LSCM, then the Riemann map to the unit disk through the Green's "
                 "function (Dirichlet + Neumann cotangent solves), Moebius area balancing",
+                "rectangle": "two mixed Dirichlet-Neumann harmonic solves onto [0, 1] x "
+                "[0, M] between four boundary corners (extremal length; M the conformal "
+                "modulus)",
                 "torus": "holomorphic 1-form (Gu & Yau 2003)",
             }[param.method],
         },

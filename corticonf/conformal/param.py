@@ -10,12 +10,13 @@ import numpy as np
 
 from corticonf.conformal.disk import disk_map
 from corticonf.conformal.metrics import distortion
+from corticonf.conformal.rectangle import rectangle_map
 from corticonf.conformal.sphere import sphere_charts, sphere_face_charts, sphere_map
 from corticonf.conformal.torus import torus_map
 from corticonf.errors import InputError, SurfaceInputError
 from corticonf.surface import Surface, topology
 
-METHODS = ("auto", "sphere", "disk", "torus")
+METHODS = ("auto", "sphere", "disk", "rectangle", "torus")
 
 
 @dataclass
@@ -28,7 +29,8 @@ class Parametrization:
     Attributes
     ----------
     method : str
-        ``"sphere"`` (two stereographic charts), ``"disk"`` (one chart, the unit disk) or
+        ``"sphere"`` (two stereographic charts), ``"disk"`` (one chart, the unit disk),
+        ``"rectangle"`` (one chart ``[0, 1] x [0, M]``, the surface's conformal modulus ``M``) or
         ``"torus"`` (one periodic chart).
     F : (m, 3) int ndarray
         The faces that were parametrized (the masked, cleaned surface).
@@ -224,8 +226,10 @@ def parametrize(
         The cleaned surface.
     mask : (n,) bool ndarray, optional
         Vertices to keep; faces with all three corners in the mask are parametrized.
-    method : {"auto", "sphere", "disk", "torus"}
-        ``"auto"`` chooses by topology; an explicit method must match the topology.
+    method : {"auto", "sphere", "disk", "rectangle", "torus"}
+        ``"auto"`` chooses by topology; an explicit method must match the topology
+        (``"rectangle"``: a disk-type surface onto a rectangle with four boundary corners,
+        :func:`~corticonf.conformal.rectangle.rectangle_map`; ``corners=`` may be given).
     **options
         Passed to the map, e.g. for the sphere ``algorithm`` (``"dipole"``, the default, or
         ``"choi"``), ``laplacian`` (``"delaunay"`` or ``"cotan"``), ``repair``,
@@ -261,7 +265,7 @@ def parametrize(
     auto = choose_method(topo)
     if method == "auto":
         method = auto
-    elif method != auto:
+    elif method != auto and not (method == "rectangle" and auto == "disk"):
         raise InputError(
             f"method {method!r} does not fit this surface: it has genus "
             f"{topo['genus']} and {topo['n_boundary_loops']} boundary loops "
@@ -288,8 +292,18 @@ def parametrize(
         metrics = distortion(Vs, Fs, S, face_lambda=face_lambda, vertex_lambda=vl)
         sphere = np.full((n, 3), np.nan)
         sphere[used] = S
-    elif method == "disk":
-        uv_s = disk_map(Vs, Fs, **options)
+    elif method in ("disk", "rectangle"):
+        extra = {}
+        if method == "disk":
+            uv_s = disk_map(Vs, Fs, **options)
+        else:
+            rect = rectangle_map(Vs, Fs, **options)
+            uv_s = rect.uv
+            extra = {
+                "conformal_modulus": rect.modulus,
+                "modulus_energy_check": rect.energy_check,
+                "rectangle_corners": used[rect.corners].tolist(),
+            }
         elapsed = time.perf_counter() - t0
         chart_s = np.zeros(len(Vs), dtype=np.int8)
         a = uv_s[Fs[:, 1]] - uv_s[Fs[:, 0]]
@@ -298,6 +312,7 @@ def parametrize(
         face_lambda = area / par
         vl = _ring_ratio(Fs, len(Vs), area, par)
         metrics = distortion(Vs, Fs, uv_s, face_lambda=face_lambda, vertex_lambda=vl)
+        metrics.update(extra)
     else:
         out = torus_map(Vs, Fs, **options)
         elapsed = time.perf_counter() - t0

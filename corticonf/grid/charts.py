@@ -114,7 +114,8 @@ class ChartGrid:
 class ChartAtlas:
     """The charts covering one surface, and how values pass between them.
 
-    ``kind`` is ``"disk"``, ``"sphere"``, ``"torus"`` or ``"flat"``. For ``"sphere"``,
+    ``kind`` is ``"disk"``, ``"rectangle"``, ``"sphere"``, ``"torus"`` or ``"flat"``. For
+    ``"sphere"``,
     ``charts[0]`` is ``north`` and ``charts[1]`` is ``south``.
     """
 
@@ -125,7 +126,7 @@ class ChartAtlas:
     spec: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.kind not in ("disk", "sphere", "torus", "flat"):
+        if self.kind not in ("disk", "rectangle", "sphere", "torus", "flat"):
             raise ValueError(f"unknown atlas kind {self.kind!r}")
         if self.kind == "sphere" and [c.name for c in self.charts] != ["north", "south"]:
             raise ValueError("a sphere atlas needs charts ['north', 'south']")
