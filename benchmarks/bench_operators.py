@@ -52,11 +52,14 @@ def harmonic_error(atlas, ell, order=3):
     return num / den
 
 
-def latitude_error(atlas, z0, eps, smooth):
+def latitude_error(atlas, z0, width, smooth):
     psi = [sphere_xyz(c)[2] - z0 for c in atlas.charts]
-    weights = op.partition_of_unity(atlas) if smooth else [None] * len(psi)
+    # smooth: the atlas's quadrature (the partition of unity); else the sharp cut at |z| = 1
+    weights = (
+        op.partition_of_unity(atlas) if smooth else [c.owned.astype(float) for c in atlas.charts]
+    )
     length = sum(
-        op.level_set_length(p, c, eps, w)
+        op.level_set_length(p, c, width, w)
         for p, c, w in zip(psi, atlas.charts, weights, strict=True)
     )
     return length / (2 * np.pi * np.sqrt(1 - z0**2)) - 1
@@ -113,7 +116,11 @@ def fsaverage_section():
         "Sphere atlas from `conformal.parametrize` + `transfer.build_atlas` (resolution as given; "
         "`auto` = the transfer's rule). `pointwise`: grid Δ_M sampled bilinearly at vertices "
         "(`to_mesh`); `hat avg`: grid Δ_M averaged with each vertex's hat function and dS "
-        "(the Galerkin quantity that −M⁻¹Lf is). Pearson correlation over all vertices.",
+        "(the Galerkin quantity that −M⁻¹Lf is). Pearson correlation over all vertices. "
+        "The field goes to the grid as its piecewise-linear interpolant (`to_grids(f, "
+        'mode="linear")`, the function that −M⁻¹Lf is the Galerkin image of, as in '
+        "tests/test_operators.py); with the library default `mode='smooth'` (issue 10) the "
+        "grid holds a smoothed field instead and r drops to 0.74-0.79 in both columns.",
         "",
         "| resolution | grid | field | pointwise r | hat avg r |",
         "|---|---|---|---|---|",
@@ -135,7 +142,7 @@ def fsaverage_section():
         ok = mass > 0
         for name, f in fields.items():
             ref = -(L @ f) / M.diagonal()
-            grids = op.exchange(atlas, tr.to_grids(f))
+            grids = op.exchange(atlas, tr.to_grids(f, mode="linear"))  # the PL field itself
             lap = [op.laplace_beltrami(g, c) for g, c in zip(grids, atlas.charts, strict=True)]
             weak = (P @ np.concatenate([x.ravel() for x in lap]))[ok] / mass[ok]
             pt = tr.to_mesh(lap)
@@ -227,10 +234,20 @@ def main(argv=None) -> int:
         "differently: it refreshes only |z| > 1 + 2h and leaves the band next to the seam to "
         "each chart's own time update.",
         "",
+        "Since issue 11 the cubic exchange first extends the source chart from its inside "
+        "cells by nearest-inside copies (before: zeros outside), so the spline prefilter no "
+        "longer sees a jump at the edge of `inside`. At n = 32 (and l = 1 at n = 64) the "
+        "stencils of some ring cells reach that edge: those entries fell (l = 1, n = 32: "
+        "1.34e-01 -> 1.25e-02; l = 3: 2.12e-02 -> 9.13e-03) and the orders are 2 from the "
+        "coarsest pair on; n >= 128 is unchanged.",
+        "",
         "## Unit sphere: area, latitude lengths (co-area, eq. 3), eq. 9 and eq. 10",
         "",
-        "Relative errors. `owned`: sum over owned cells (`ChartAtlas.integrate`); "
-        "`smooth`: partition of unity (`operators.integrate`). Co-area eps = 0.05·128/n.",
+        "Relative errors. `owned`: the sharp cut, sum over owned cells |z| <= 1 "
+        "(`operators.surface_integral(f, c, weight=c.owned.astype(float))`, the models' "
+        "quadrature before issue 11); `smooth`: the atlas's quadrature since issue 11, the "
+        "partition of unity (`ChartAtlas.integrate` = `operators.integrate`). Co-area Dirac "
+        "width = 0.05·128/n.",
         "",
         "| n | area owned | area smooth | lat z=0.5 owned | lat z=0.5 smooth | "
         "equator owned | equator smooth | eq. 9 gap | eq. 10 gap |",
@@ -239,11 +256,15 @@ def main(argv=None) -> int:
     for n in ns:
         at = atlases[n]
         ones = [np.ones(c.shape) for c in at.charts]
-        eps = 0.05 * 128 / n
-        a_own = at.integrate(ones) / (4 * np.pi) - 1
+        width = 0.05 * 128 / n
+        sharp = sum(
+            op.surface_integral(o, c, weight=c.owned.astype(float))
+            for o, c in zip(ones, at.charts, strict=True)
+        )
+        a_own = sharp / (4 * np.pi) - 1
         a_smooth = op.integrate(at, ones) / (4 * np.pi) - 1
         ibp, green = ibp_green(at)
-        lat = [latitude_error(at, z0, eps, s) for z0 in (0.5, 0.0) for s in (False, True)]
+        lat = [latitude_error(at, z0, width, s) for z0 in (0.5, 0.0) for s in (False, True)]
         lines.append(
             f"| {n} | {a_own:+.2e} | {a_smooth:+.2e} | "
             + " | ".join(f"{e:+.2e}" for e in lat)
