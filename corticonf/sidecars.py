@@ -276,6 +276,8 @@ modulus_energy_check           float?  1          rectangle: M times the Dirichl
     v / M (1 for an exactly conformal pair)
 rectangle_corners              list[int]?  -      rectangle: the four corner vertices (clean
     vertex order, boundary order)
+n_ear_vertices_trimmed         int?    vertices   rectangle: boundary-ear tips left out of the
+    map (their only face had all corners on one side: zero image area)
 method                         str     -          the map made (as parameters.method)
 seconds                        float   s          wall time of the map (not of the grid)
 topology                       dict    -          corticonf.surface.topology() of the mesh

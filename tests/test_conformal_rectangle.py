@@ -130,3 +130,51 @@ def test_rectangle_needs_a_disk_type_surface():
     s = trimesh.creation.icosphere(2)
     with pytest.raises(InputError, match="rectangle"):
         parametrize((s.vertices, s.faces), method="rectangle")
+
+
+def test_trim_ears_removes_only_ears():
+    from corticonf.conformal.rectangle import trim_ears
+
+    P, F, idx = grid_mesh(3, 3)
+    # the grid's two corner triangles at (1,0) and (0,1) are ears: two boundary edges each
+    keep = trim_ears(F)
+    assert (~keep).sum() == 2
+    tips = {idx[0, -1], idx[-1, 0]}
+    assert all(tips & set(F[f].tolist()) for f in np.flatnonzero(~keep))
+
+
+def _fsaverage5_cortex(hemi: str):
+    """fsaverage5 with its medial wall removed: the largest zero-thickness patch (FreeSurfer
+    leaves thickness 0 there)."""
+    from scipy.sparse.csgraph import connected_components
+
+    from corticonf.meshops import vertex_adjacency
+    from corticonf.sample import fsaverage5
+
+    d = fsaverage5()[hemi]
+    V, F = d["white"]
+    wall = d["thickness"] == 0
+    A = vertex_adjacency(F, len(V))
+    _, lab = connected_components(A[wall][:, wall], directed=False)
+    medial = np.zeros(len(V), dtype=bool)
+    medial[np.flatnonzero(wall)[lab == np.bincount(lab).argmax()]] = True
+    # the cortex: the largest component of the rest (a vertex or two can be cut off)
+    cortex = ~medial
+    Fc = F[cortex[F].all(axis=1)]
+    _, lab = connected_components(vertex_adjacency(Fc, len(V)), directed=False)
+    used = np.bincount(Fc.ravel(), minlength=len(V)) > 0
+    biggest = np.bincount(lab[used]).argmax()
+    return V, F, used & (lab == biggest)
+
+
+@pytest.mark.parametrize("hemi", ["lh", "rh"])
+def test_sample_cortex_rectangle_has_no_flips(hemi):
+    from corticonf.conformal import parametrize
+
+    V, F, cortex = _fsaverage5_cortex(hemi)
+    p = parametrize((V, F), mask=cortex, method="rectangle")
+    m = p.metrics
+    assert m["n_flipped_faces"] == 0
+    assert m["beltrami_abs_max"] < 1
+    assert m["n_ear_vertices_trimmed"] < 10
+    assert abs(m["modulus_energy_check"] - 1) < 0.1

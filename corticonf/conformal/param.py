@@ -10,7 +10,7 @@ import numpy as np
 
 from corticonf.conformal.disk import disk_map
 from corticonf.conformal.metrics import distortion
-from corticonf.conformal.rectangle import rectangle_map
+from corticonf.conformal.rectangle import rectangle_corners, rectangle_map, trim_ears
 from corticonf.conformal.sphere import sphere_charts, sphere_face_charts, sphere_map
 from corticonf.conformal.torus import torus_map
 from corticonf.errors import InputError, SurfaceInputError
@@ -271,6 +271,29 @@ def parametrize(
             f"{topo['genus']} and {topo['n_boundary_loops']} boundary loops "
             f"(it needs {auto!r})"
         )
+    n_trimmed = 0
+    if method == "rectangle":
+        # corners first (surface vertex ids), then the ears that are not at a corner
+        corners = options.pop("corners", None)
+        if corners is None:
+            corners = used[rectangle_corners(V[used], Fs)]
+        corners = np.asarray(corners, dtype=np.int64)
+        sub = np.full(n, -1, dtype=np.int64)
+        sub[used] = np.arange(len(used))
+        if corners.shape != (4,) or corners.min() < 0 or corners.max() >= n:
+            raise ValueError(f"corners must be 4 vertex indices of the surface, got {corners!r}")
+        if (sub[corners] < 0).any():
+            raise ValueError("every corner must be a vertex of the parametrized (masked) part")
+        keep = trim_ears(Fs, protect=sub[corners])
+        if not keep.all():
+            before = len(used)
+            used, Fs = _submesh(V, used[Fs[keep]], None)
+            n_trimmed = before - len(used)
+            Vs = V[used]
+            topo = topology(Vs, Fs)
+            sub[:] = -1
+            sub[used] = np.arange(len(used))
+        options["corners"] = sub[corners]
     t0 = time.perf_counter()
     area = 0.5 * np.linalg.norm(
         np.cross(Vs[Fs[:, 1]] - Vs[Fs[:, 0]], Vs[Fs[:, 2]] - Vs[Fs[:, 0]]), axis=1
@@ -300,6 +323,8 @@ def parametrize(
             rect = rectangle_map(Vs, Fs, **options)
             uv_s = rect.uv
             extra = {
+                # vertices whose only face was a boundary ear (zero image area on a side)
+                "n_ear_vertices_trimmed": n_trimmed,
                 "conformal_modulus": rect.modulus,
                 "modulus_energy_check": rect.energy_check,
                 "rectangle_corners": used[rect.corners].tolist(),

@@ -55,6 +55,43 @@ class RectangleMap:
     energy_check: float
 
 
+def trim_ears(
+    F: np.ndarray, protect: np.ndarray | None = None, max_rounds: int = 100
+) -> np.ndarray:
+    """Faces to keep after removing boundary *ears* (faces with two boundary edges), repeatedly.
+
+    An ear's tip vertex has no interior neighbour; unless the tip is a corner of the rectangle,
+    all three of its corners lie on one side (a straight line), so its image has zero area
+    whatever the map. Removing it takes the tip vertex out of the parametrized part and keeps
+    the mesh disk-type. Faces holding a vertex of ``protect`` (the corners) are kept.
+
+    Returns
+    -------
+    (m,) bool ndarray
+        True for the faces kept.
+    """
+    from corticonf.surface import edges_of
+
+    F = np.asarray(F, dtype=np.int64)
+    keep = np.ones(len(F), dtype=bool)
+    n = int(F.max()) + 1
+    for _ in range(max_rounds):
+        Fk = F[keep]
+        edges, counts = edges_of(Fk)
+        boundary = set((edges[counts == 1, 0] * n + edges[counts == 1, 1]).tolist())
+        he = np.sort(np.stack([Fk[:, [0, 1]], Fk[:, [1, 2]], Fk[:, [2, 0]]], axis=1), axis=2)
+        code = he[..., 0] * n + he[..., 1]
+        n_boundary = np.isin(code, list(boundary)).sum(axis=1)
+        ear = n_boundary >= 2
+        if protect is not None and len(protect):
+            ear &= ~np.isin(Fk, protect).any(axis=1)
+        ears = np.flatnonzero(keep)[ear]
+        if len(ears) == 0 or len(ears) == keep.sum():
+            break
+        keep[ears] = False
+    return keep
+
+
 def _turning(V: np.ndarray, F: np.ndarray, loop: np.ndarray) -> np.ndarray:
     """``pi`` minus the interior angle at each boundary vertex (large at a sharp corner)."""
     from corticonf.meshops import corner_angles
@@ -121,6 +158,28 @@ def _sides(loop: np.ndarray, corners: np.ndarray) -> list[np.ndarray]:
     return arcs
 
 
+def _monotone_sides(L, uv: np.ndarray, sides) -> np.ndarray:
+    """Make the free coordinate run monotonically along each side, re-solving the interior.
+
+    On a side the free coordinate (``v`` on ``A`` and ``C``, ``u`` on ``B`` and ``D``) is the
+    discrete solution of a Neumann condition, which need not be monotone: two neighbours can
+    swap by ~1e-4 and flip the face between them. Sorting the side's values restores the order
+    the boundary loop requires; the interior is then the harmonic extension of the whole
+    boundary (non-negative weights, convex boundary, monotone: Floater's 2003 conditions for
+    an embedding). A map whose sides are monotone already is returned unchanged.
+    """
+    # along A v falls, along B u rises, along C v rises, along D u falls
+    plan = [(sides[0], 1, -1), (sides[1], 0, 1), (sides[2], 1, 1), (sides[3], 0, -1)]
+    if all(np.all(sign * np.diff(uv[side, k]) >= 0) for side, k, sign in plan):
+        return uv
+    uv = uv.copy()
+    for side, k, sign in plan:
+        inner = side[1:-1]
+        uv[inner, k] = np.sort(uv[inner, k])[:: sign]
+    boundary = np.unique(np.concatenate(sides))
+    return dirichlet_solve(L, boundary, uv[boundary])
+
+
 def rectangle_map(
     V: np.ndarray, F: np.ndarray, corners: np.ndarray | None = None
 ) -> RectangleMap:
@@ -173,4 +232,5 @@ def rectangle_map(
     # the loop runs counter-clockwise around the faces' front, and so does c0 -> c3 around
     # (0, M) -> (0, 0) -> (1, 0) -> (1, M): the map keeps the orientation
     uv = np.column_stack([u, modulus * t])
+    uv = _monotone_sides(L, uv, (A, B, C, D))
     return RectangleMap(uv=uv, corners=corners, modulus=modulus, energy_check=check)
