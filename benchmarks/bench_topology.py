@@ -1,0 +1,126 @@
+"""Rectangle charts for disk-type surfaces (issue 13, item 1): exact cases and the sample cortex.
+
+Usage: .venv/bin/python benchmarks/bench_topology.py
+Writes reports/topology.md.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+from test_conformal_rectangle import (  # noqa: E402
+    _fsaverage5_cortex,
+    flat,
+    grid_mesh,
+    sector_mesh,
+)
+
+from corticonf.conformal import parametrize  # noqa: E402
+from corticonf.conformal.metrics import distortion  # noqa: E402
+from corticonf.conformal.rectangle import rectangle_map  # noqa: E402
+
+
+def main() -> None:
+    load = os.getloadavg()[0]
+    lines = [
+        "# Topology: rectangle charts for disk-type surfaces",
+        "",
+        "Command: `.venv/bin/python benchmarks/bench_topology.py`",
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; load average {load:.2f} (1 min).",
+        "",
+        "`corticonf.conformal.rectangle.rectangle_map`: `u` harmonic with `u = 0` / `1` on two "
+        "opposite sides and no flux through the others, `v` likewise on the other pair, both "
+        "on the intrinsic Delaunay Laplacian; the height `M` of `[0, 1] x [0, M]` is the "
+        "Dirichlet energy of `u` (the conformal modulus); `M E(v / M)` is 1 for an exactly "
+        "conformal pair. `parametrize(method='rectangle')`, `corticonf parametrize --method "
+        "rectangle`; `build_atlas` makes one chart whose cells tile the rectangle (no "
+        "staircase, Neumann on the grid edge).",
+        "",
+        "## Planar rectangle [0, 2] x [0, 1] onto itself",
+        "",
+        "| mesh | modulus | max angle distortion (deg) | flipped faces |",
+        "|---|---|---|---|",
+    ]
+    for jitter in (0.0, 0.3):
+        P, F, _ = grid_mesh(48, 24, jitter=jitter)
+        V = P * np.array([2.0, 1.0])
+        r = rectangle_map(V, F)
+        m = distortion(flat(V), F, r.uv)
+        lines.append(
+            f"| 48 x 24 grid, interior jitter {jitter:g} | {r.modulus:.12f} | "
+            f"{m['angle_distortion_deg_max']:.1e} | {m['n_flipped_faces']} |"
+        )
+    lines += [
+        "",
+        "## Annular sector 1 < r < 3, 0 < theta < pi/2: modulus against ln(r2/r1)/alpha",
+        "",
+        "Corners at the sector's four corners; the mesh is n x n in (theta, log r).",
+        "",
+        "| n | vertices | modulus | exact | relative error | M E(v/M) - 1 | flipped |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    exact = np.log(3.0) / (np.pi / 2)
+    errs = []
+    for n in (12, 24, 48, 96):
+        V, F, idx = sector_mesh(1.0, 3.0, np.pi / 2, n, n)
+        corners = np.array([idx[0, 0], idx[-1, 0], idx[-1, -1], idx[0, -1]])
+        r = rectangle_map(V, F, corners)
+        err = r.modulus / exact - 1
+        errs.append(abs(err))
+        flips = distortion(flat(V), F, r.uv)["n_flipped_faces"]
+        lines.append(
+            f"| {n} | {len(V):,} | {r.modulus:.6f} | {exact:.6f} | {err:+.2e} | "
+            f"{r.energy_check - 1:+.2e} | {flips} |"
+        )
+    order = np.polyfit(np.log([12, 24, 48, 96]), np.log(errs), 1)[0]
+    lines += ["", f"Observed order of the modulus error: {-order:.2f}.", ""]
+    lines += [
+        "## The bundled sample's cortex (fsaverage5, medial wall removed): rectangle vs disk",
+        "",
+        "The medial wall is fsaverage's zero-thickness patch (its largest component), the cortex "
+        "the largest component of the rest. Both maps of the same mask, measured in the same "
+        "run.",
+        "",
+        "| hemi | method | flipped faces | angle distortion mean / p99 (deg) | max \\|mu\\| | "
+        "modulus M | M E(v/M) | ear tips left out | seconds |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for hemi in ("lh", "rh"):
+        V, F, cortex = _fsaverage5_cortex(hemi)
+        for method in ("rectangle", "disk"):
+            t = time.perf_counter()
+            p = parametrize((V, F), mask=cortex, method=method)
+            sec = time.perf_counter() - t
+            m = p.metrics
+            mod = f"{m['conformal_modulus']:.4f}" if method == "rectangle" else ""
+            chk = f"{m['modulus_energy_check']:.4f}" if method == "rectangle" else ""
+            ears = str(m.get("n_ear_vertices_trimmed", "")) if method == "rectangle" else ""
+            lines.append(
+                f"| {hemi} | {method} | {m['n_flipped_faces']} | "
+                f"{m['angle_distortion_deg_mean']:.3f} / {m['angle_distortion_deg_p99']:.2f} | "
+                f"{m['beltrami_abs_max']:.3f} | {mod} | {chk} | {ears} | {sec:.2f} |"
+            )
+    lines += [
+        "",
+        "Not yet done (issue 13): sheared tori on a sheared periodic grid, genus >= 2 "
+        "(holomorphic 1-forms, zero points, cut into rectangles), the topology table in "
+        "`parametrize`'s docs and the workflow's method switch, QC charts per topology.",
+        "",
+    ]
+    out = REPO / "reports" / "topology.md"
+    out.write_text("\n".join(lines), encoding="utf-8")
+    print(out.read_text())
+
+
+if __name__ == "__main__":
+    main()
