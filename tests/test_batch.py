@@ -99,6 +99,7 @@ def test_freesurfer_study_every_folder_processed_or_recorded(tmp_path):
 
     summary = _text((reports / "summary.html").read_text())
     assert re.search(r"\b5 failed\b", summary), summary[:800]
+    assert "1 of them incomplete" in summary  # sub-09 R: outputs up to the failed stage
     for what in ("sub-0_9", "subjects dir/09", "component", "reference sulc dropped"):
         assert what in summary, what
     assert "sub-09" in summary and "sub-03" in summary
@@ -165,3 +166,37 @@ def test_bids_sessions_give_separate_outputs_and_rows(tmp_path):
     assert (out / "failures" / "sub-05_hemi-L.validate.error.txt").exists()
     shutil.rmtree(out / "sub-01")  # nothing else written beside the BIDS tree
     assert not list(bids.rglob("*.html"))
+
+
+def test_summary_accounts_for_every_validated_hemisphere(tmp_path):
+    """A hemisphere that validation passed but that has neither outputs nor a failure record
+    (its jobs never ran, or were killed) is listed as failed; records of several stages of
+    one hemisphere count once; a folder refused for its name is listed by its path."""
+    from corticonf import sidecars
+    from corticonf.dataset import discover_freesurfer, validate_input
+    from corticonf.qc.summary import study_summary
+
+    V, F = _sphere()
+    subjects = tmp_path / "subjects"
+    _fs(subjects, "sub-01_ses-2", lh=(V, F))
+    _fs(subjects, "sub 02", lh=(V, F))
+    table = [
+        {**x.as_dict(), **validate_input(x)}
+        for x in discover_freesurfer(subjects, hemispheres=["L"])
+    ]
+    out = tmp_path / "out"
+    out.mkdir()
+    sidecars.write(out / "inputs.json", "validate", inputs=table)
+    failures = out / "failures"
+    failures.mkdir()
+    for stage in ("clean", "curvature"):
+        (failures / f"sub-07_hemi-R.{stage}.error.txt").write_text(f"{stage} failed\n")
+    refused = next(x for x in table if not x["ok"])
+    (failures / f"{refused['key']}.validate.error.json").write_text(
+        json.dumps({"stage": "validate", "error": refused["error"], "source": refused["source"]})
+    )
+    page = study_summary(out, out / "reports" / "summary.html", failures)
+    text = _text(page.read_text())
+    assert re.search(r"\b3 failed\b", text), text[:600]
+    assert "validated but no outputs and no failure record" in text
+    assert "sub-01_ses-2" in text and str(subjects / "sub 02") in text

@@ -283,7 +283,8 @@ def summary_report(
         ]
     )
     body = []
-    n_out = 0
+    n_out = n_partial = 0
+    failed = failed_units(failures)
     for i, r in enumerate(rows):
         s, h = str(r["subject"]), str(r["hemi"])
         href = os.path.relpath(pages_dir / f"sub-{s}.html", output.parent).replace(os.sep, "/")
@@ -317,6 +318,9 @@ def summary_report(
         cells.append(f'<td class="num" data-value="{_page.esc(nw)}">{_page.esc(nw)}</td>')
         n_out += flagged
         cls = "subject outlier-row" if flagged else "subject"
+        if (s, h) in failed:
+            cls += " failed-row"  # outputs of the stages before the one that failed
+            n_partial += 1
         body.append(
             f'<tr class="{cls}" data-subject="sub-{_page.esc(s)} hemi-{_page.esc(h)}">'
             + "".join(cells)
@@ -324,11 +328,12 @@ def summary_report(
         )
     n_subj = len({str(r["subject"]).split("_")[0] for r in rows})
     n_units = len({r["subject"] for r in rows})
-    n_failed = len(failed_units(failures))
+    n_failed = len(failed)
+    partial = f" ({n_partial} of them incomplete: failed, listed below)" if n_partial else ""
     what = f"{n_subj} subjects" + (f" ({n_units} sessions / runs)" if n_units != n_subj else "")
     parts = [
         '<section id="table"><h2>Subjects</h2>',
-        f"<p>{len(rows)} hemispheres of {what}; {n_out} rows with an outlier; "
+        f"<p>{len(rows)} hemispheres of {what}{partial}; {n_out} rows with an outlier; "
         f'<span id="n-failed">{n_failed}</span> failed (hemispheres, or folders and requested '
         "subjects that could not be processed). Click a column header to sort.</p>",
         '<p class="caption">Outliers (red cells): robust z-score |z| = 0.6745 |x − median| / MAD '
