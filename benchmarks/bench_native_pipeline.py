@@ -70,8 +70,10 @@ def _snakemake(workdir: Path, cores: int, *config: str) -> float:
     """Wall seconds of one ``snakemake`` run of this repository's workflow (exits on failure)."""
     cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
     cmd += ["--directory", str(workdir), "--cores", str(cores), "--config", *config]
+    # the rules call `corticonf` from the environment: the venv's bin first on PATH
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
     start = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         sys.exit(proc.stderr[-4000:])
@@ -93,9 +95,11 @@ def run_workflow(subjects_dir: Path, out: Path, cores: int, subjects: list[str])
 def read_benchmarks(results: Path, subject: str) -> dict[str, tuple[float, float]]:
     out = {}
     for stage in STAGES:
-        name = f"sub-{subject}.tsv" if stage == "qc" else f"sub-{subject}_hemi-L.tsv"
-        tsv = results / "benchmarks" / stage / name
-        with open(tsv) as fh:
+        name = f"sub-{subject}.tsv" if stage == "qc" else f"sub-{subject}*_hemi-L.tsv"
+        found = sorted((results / "benchmarks" / stage).rglob(name))
+        if len(found) != 1:
+            sys.exit(f"expected one benchmark record {stage}/{name}, found {found}")
+        with open(found[0]) as fh:
             row = next(csv.DictReader(fh, delimiter="\t"))
         rss = float(row["max_rss"]) if row["max_rss"] not in ("-", "NA") else float("nan")
         out[stage] = (float(row["s"]), rss)
