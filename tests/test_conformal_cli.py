@@ -88,3 +88,39 @@ def test_parametrize_max_cells_caps_the_stored_grid(tmp_path):
         assert report["parameters"]["max_cells"] == (cap or report["parameters"]["max_cells"])
     assert cells[2048] <= 2048 < cells[None]
     assert main([*argv[:-2], "--max-cells", "10"]) == 2
+
+
+def test_parametrize_rectangle_then_sulci(tmp_path):
+    """--method rectangle through the CLI; a model stage rebuilds the rectangle chart from the
+    stored grid specification and segments a map that is positive on half of the surface."""
+    from corticonf.io import save_map
+
+    s = trimesh.creation.icosphere(subdivisions=3)
+    V = np.asarray(s.vertices)
+    keep = V[:, 2] > -0.2  # a spherical cap: disk-type
+    surf = tmp_path / "sub-01_hemi-L_desc-clean_white.surf.gii"
+    F = np.asarray(s.faces)[keep[np.asarray(s.faces)].all(axis=1)]
+    used = np.unique(F)
+    remap = np.full(len(V), -1)
+    remap[used] = np.arange(len(used))
+    save_surface(surf, Surface(V[used], remap[F]), hemi="L")
+    out, rep = tmp_path / "P.npz", tmp_path / "P.json"
+    args = ["parametrize", str(surf), "-o", str(out), "--report", str(rep)]
+    assert main([*args, "--method", "rectangle"]) == 0
+    p = Parametrization.load(out)
+    report = json.loads(rep.read_text())
+    assert p.method == "rectangle" and report["metrics"]["n_flipped_faces"] == 0
+    assert report["metrics"]["grid"]["kind"] == "rectangle"
+    assert report["metrics"]["conformal_modulus"] > 0
+    x = V[used, 0]
+    curv = tmp_path / "sub-01_hemi-L_desc-mean_curv.shape.gii"
+    save_map(curv, x, hemi="L")
+    mask = tmp_path / "sub-01_hemi-L_desc-sulci_mask.label.gii"
+    sargs = ["sulci", str(surf), str(curv), "--param", str(out), "-o", str(mask)]
+    sargs += ["--report", str(tmp_path / "S.json"), "--levelset", str(tmp_path / "ls.shape.gii")]
+    assert main(sargs) == 0
+    from corticonf.io import load_mask
+
+    seg = load_mask(mask, len(used))
+    ok = p.chart >= 0
+    assert np.mean(seg[ok] == (x[ok] > 0)) > 0.9

@@ -72,7 +72,7 @@ properties:
     default: {}
     additionalProperties: false
     properties:
-      method: {type: string, enum: [auto, sphere, disk, torus], default: auto}
+      method: {type: string, enum: [auto, sphere, disk, rectangle, torus], default: auto}
       cortex_mask:
         type: boolean
         default: false
