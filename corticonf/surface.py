@@ -151,7 +151,8 @@ def topology(V: np.ndarray, F: np.ndarray) -> dict:
     V = np.asarray(V)
     F = np.asarray(F, dtype=np.int64)
     n_total = V.shape[0]
-    referenced = np.unique(F)
+    # a count per vertex: linear time, where np.unique sorts all 3m corners
+    referenced = np.flatnonzero(np.bincount(F.ravel(), minlength=n_total))
     edges, counts = edges_of(F)
     boundary = edges[counts == 1]
     n_comp = _count_components(n_total, edges)

@@ -35,14 +35,24 @@ def _complex_corner_angles(Z: np.ndarray) -> np.ndarray:
     return out
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (m, 3) arrays (twice as fast as ``np.cross`` here)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _flatten(P: np.ndarray, sign: np.ndarray | None = None) -> np.ndarray:
     """Isometric complex coordinates (m, 3) of 3D triangles: corner 0 at 0, corner 1 on the real
     axis; ``sign`` < 0 mirrors a triangle (a flipped face keeps its negative orientation)."""
     e1 = P[:, 1] - P[:, 0]
     e2 = P[:, 2] - P[:, 0]
-    l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
+    l1 = np.maximum(np.sqrt(np.einsum("ij,ij->i", e1, e1)), 1e-300)
     x2 = np.einsum("ij,ij->i", e1, e2) / l1
-    y2 = np.linalg.norm(np.cross(e1, e2), axis=1) / l1
+    cr = _cross(e1, e2)
+    y2 = np.sqrt(np.einsum("ij,ij->i", cr, cr)) / l1
     if sign is not None:
         y2 = np.where(sign < 0, -y2, y2)
     return np.column_stack([np.zeros(len(P)), l1, x2 + 1j * y2])
@@ -96,9 +106,13 @@ def _layouts(V, F, mapped, face_uv):
     else:
         a = T[:, 1] - T[:, 0]
         b = T[:, 2] - T[:, 0]
-        cr = np.cross(a, b)
+        cr = _cross(a, b)
         # a chord triangle is flipped when its normal points into the sphere
-        signed = 0.5 * np.linalg.norm(cr, axis=1) * np.sign(np.einsum("ij,ij->i", cr, T.sum(1)))
+        signed = (
+            0.5
+            * np.sqrt(np.einsum("ij,ij->i", cr, cr))
+            * np.sign(np.einsum("ij,ij->i", cr, T.sum(1)))
+        )
         W = _flatten(T, signed)
     return Q, W, signed
 
