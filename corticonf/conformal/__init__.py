@@ -1,31 +1,43 @@
 """Global conformal parametrization (Lui, Wang & Chan 2005, section 3.1).
 
 ``parametrize`` picks the map from the topology of the (masked) surface: one conformal chart
-on the unit disk for disk-type surfaces, a spherical conformal map with two stereographic charts
-for closed genus 0 (the default for whole hemispheres), a holomorphic 1-form for genus 1.
+on the unit disk (or a rectangle, ``method="rectangle"``) for disk-type surfaces, a spherical
+conformal map with two stereographic charts for closed genus 0 (the default for whole
+hemispheres), a holomorphic 1-form for genus 1.
+
+The names below load on first use (PEP 562), so that ``from corticonf.conformal import
+Parametrization`` (reading a stored map) does not import the solvers.
 """
 
-from corticonf.conformal.disk import disk_map
-from corticonf.conformal.metrics import beltrami_coefficient, distortion
-from corticonf.conformal.param import Parametrization, choose_method, parametrize
-from corticonf.conformal.sphere import (
-    inverse_stereographic,
-    sphere_charts,
-    sphere_map,
-    stereographic,
-)
-from corticonf.conformal.torus import torus_map
+from __future__ import annotations
 
-__all__ = [
-    "Parametrization",
-    "beltrami_coefficient",
-    "choose_method",
-    "disk_map",
-    "distortion",
-    "inverse_stereographic",
-    "parametrize",
-    "sphere_charts",
-    "sphere_map",
-    "stereographic",
-    "torus_map",
-]
+import importlib
+
+_EXPORTS = {
+    "Parametrization": "parametrization",
+    "parametrize": "param",
+    "choose_method": "param",
+    "disk_map": "disk",
+    "beltrami_coefficient": "metrics",
+    "distortion": "metrics",
+    "inverse_stereographic": "sphere",
+    "sphere_charts": "sphere",
+    "sphere_map": "sphere",
+    "stereographic": "sphere",
+    "rectangle_map": "rectangle",
+    "torus_map": "torus",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
