@@ -186,6 +186,7 @@ def speed(repeats: int, sample: bool) -> list[str]:
 
 def animation(path: str, repeats: int) -> list[str]:
     """The 10 s animation (100 frames at 10 fps, one step a frame) of the sample hemisphere."""
+    from corticonf.cli.fluid import dye_renderer
     from corticonf.conformal import parametrize
     from corticonf.fluid.animate import animate_surface_flow
     from corticonf.sample import fsaverage5
@@ -205,7 +206,7 @@ def animation(path: str, repeats: int) -> list[str]:
             out = Path(path).with_name(f"{Path(path).stem}_{force}_cf{cf:g}.gif")
             m = animate_surface_flow(
                 Vx, F, at, tr, out, out.with_suffix(".tsv"), force=force, steps=100,
-                frames=100, fps=10,
+                frames=100, fps=10, render=dye_renderer(Vx, F, "L"),
             )  # fmt: skip
             m["wall"] = time.perf_counter() - t0
             runs.append(m)

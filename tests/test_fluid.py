@@ -89,6 +89,31 @@ def test_coupled_laplacian_is_one_system_with_constant_null_space():
         assert np.abs((a - b)[c.inside]).max() < 1e-12
 
 
+def test_covariant_ghosts_move_by_the_one_form_factor_not_the_vector_jacobian():
+    # the paper scheme's state w = lam u^i is covariant: the coupled system ties its ghost ring
+    # to the other chart through conj(dz/dw) (corticonf.grid.covector_change_factor). The exact
+    # covariant components of a rotation, scattered from the unknowns, must come back on the
+    # ghost ring; the vector Jacobian dz/dw (right for contravariant components) is off by
+    # |z|^4 there.
+    at = analytic_sphere_atlas(32)
+    sys_ = AtlasLinearSystem(at)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    cov = [(c.lam * a, c.lam * b) for (a, b), c in zip(_rotation(at, axis), at.charts, strict=True)]
+    X = np.concatenate([sys_.gather([a for a, _ in cov]), sys_.gather([b for _, b in cov])])
+    out = sys_.scatter_vector(X)
+    for k, c in enumerate(at.charts):
+        g = sys_.ghosts[k]
+        U, V = c.centres()
+        z = (U + 1j * V)[g]
+        exact = (cov[k][0] + 1j * cov[k][1])[g]
+        got = (out[k][0] + 1j * out[k][1])[g]
+        scale = np.abs(exact).max()
+        assert np.abs(got - exact).max() < 1e-2 * scale
+        read = got / np.conj(-1.0 / (z * z))  # the other chart's components, interpolated
+        as_vector = -(z * z) * read  # dz/dw at w = 1/z
+        assert np.abs(as_vector - exact).max() > 0.2 * scale
+
+
 # ----------------------------------------------------------------------------- flat square
 
 
@@ -303,12 +328,14 @@ def test_flow_on_a_mesh_built_atlas_and_vectors_back_on_the_mesh(mesh_sphere):
 def test_animation_and_diagnostics_on_a_mesh(mesh_sphere, tmp_path):
     from PIL import Image
 
+    from corticonf.cli.fluid import dye_renderer
     from corticonf.fluid.animate import TSV_HEADER, animate_surface_flow
     from corticonf.fluid.forces import gravity_force
 
     V, F, atlas, tr = mesh_sphere
     gif, tsv = tmp_path / "flow.gif", tmp_path / "flow.tsv"
-    m = animate_surface_flow(V, F, atlas, tr, gif, tsv, steps=6, frames=3, size=48, dt=0.2)
+    render = dye_renderer(V, F, "L", size=48)
+    m = animate_surface_flow(V, F, atlas, tr, gif, tsv, steps=6, frames=3, dt=0.2, render=render)
     assert Image.open(gif).n_frames == 3 == m["frames"]
     lines = tsv.read_text().splitlines()
     assert lines[0] + "\n" == TSV_HEADER and len(lines) == 1 + 6
@@ -328,7 +355,7 @@ def test_animation_and_diagnostics_on_a_mesh(mesh_sphere, tmp_path):
     )
     assert vmax < 1e-3 * gmax * fl.t
     with pytest.raises(ValueError, match="force"):
-        animate_surface_flow(V, F, atlas, tr, gif, tsv, force="wind")
+        animate_surface_flow(V, F, atlas, tr, gif, tsv, force="wind", render=render)
 
 
 def test_fluid_command_writes_animation_diagnostics_and_report(mesh_sphere, tmp_path):

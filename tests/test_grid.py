@@ -6,10 +6,12 @@ import pytest
 from scipy import ndimage
 
 from corticonf.grid import (
+    AtlasSampler,
     analytic_sphere_atlas,
     analytic_torus_atlas,
     chart_change,
     chart_change_derivative,
+    covector_change_factor,
     exchange_cells,
     fill_outside,
     flat_atlas,
@@ -196,6 +198,77 @@ def test_chart_change_jacobian_pushes_vectors_forward():
     s = 1e-7
     fd = (chart_change(z + s * xi) - chart_change(z - s * xi)) / (2 * s)
     np.testing.assert_allclose(fd, chart_change_derivative(z) * xi, rtol=1e-7)
+
+
+def _point_frame(k, u, v):
+    """Point, frame (d/du, d/dv) and lam of the unit sphere's chart k at coordinates (u, v)
+    (north: z = (X + iY)/(1 + Z); south: w = (X - iY)/(1 - Z), i.e. Y and Z flipped)."""
+    d = 1 + u**2 + v**2
+    P = np.stack([2 * u / d, 2 * v / d, (2 - d) / d])
+    Pu = np.stack([2 / d - 4 * u**2 / d**2, -4 * u * v / d**2, -4 * u / d**2])
+    Pv = np.stack([-4 * u * v / d**2, 2 / d - 4 * v**2 / d**2, -4 * v / d**2])
+    if k == 1:
+        flip = np.array([1.0, -1.0, -1.0])[:, None]
+        P, Pu, Pv = P * flip, Pu * flip, Pv * flip
+    return P, Pu, Pv, 4 / d**2
+
+
+def test_covector_change_factor_moves_one_forms_not_like_vectors():
+    # alpha = df (covariant components (f_u, f_v)) of f = X + 0.3 Y + 0.5 Z in both charts, by
+    # central differences; alpha_south(1/z) = conj(dz/dw) alpha_north(z), and the vector
+    # Jacobian dw/dz (no conjugate) is wrong by O(1) for the same 1-form
+    z = np.array([0.3 + 0.9j, -1.1 + 0.2j, 0.7 - 0.8j])
+    a = np.array([1.0, 0.3, 0.5])
+
+    def df(k, q, s=1e-6):
+        f = [
+            a @ _point_frame(k, q.real + e.real, q.imag + e.imag)[0]
+            for e in (s, -s, 1j * s, -1j * s)
+        ]
+        return (f[0] - f[1]) / (2 * s) + 1j * (f[2] - f[3]) / (2 * s)
+
+    north, south = df(0, z), df(1, chart_change(z))
+    np.testing.assert_allclose(south, covector_change_factor(z) * north, rtol=1e-7)
+    assert np.abs(south - chart_change_derivative(z) * north).min() > 0.1 * np.abs(south).max()
+    # the pairing alpha(xi) = Re(conj(alpha) xi) is the same number in both charts
+    xi = np.array([0.7 - 0.4j, 0.1 + 1.0j, -0.5 + 0.2j])
+    eta = chart_change_derivative(z) * xi
+    np.testing.assert_allclose(
+        np.real(np.conj(north) * xi), np.real(np.conj(south) * eta), rtol=1e-7
+    )
+
+
+def test_sampler_reads_scalars_vectors_and_one_forms_across_the_seam():
+    atlas = analytic_sphere_atlas(48)
+    f = [_sphere_fn(sphere_points(c)) for c in atlas.charts]
+    X = [vectors_from_3d(c, _sphere_fn_gradient(sphere_points(c))) for c in atlas.charts]
+    alpha = [(c.lam * x1, c.lam * x2) for c, (x1, x2) in zip(atlas.charts, X, strict=True)]
+    s = AtlasSampler(atlas, order=3)
+    cf = s.prepare(f)
+    cX = (s.prepare([x[0] for x in X]), s.prepare([x[1] for x in X]))
+    ca = (s.prepare([x[0] for x in alpha]), s.prepare([x[1] for x in alpha]))
+    rng = np.random.default_rng(1)
+    ang, rad = rng.uniform(0, 2 * np.pi, 300), rng.uniform(0.85, 1.15, 300)  # both sides
+    u, v = rad * np.cos(ang), rad * np.sin(ang)
+    assert np.any(rad > 1) and np.any(rad < 1)
+    for k in (0, 1):
+        kk = np.full(u.shape, k)
+        P, Pu, Pv, lam = _point_frame(k, u, v)
+        T = _sphere_fn_gradient(P[:, :, None])[:, :, 0]
+        e1, e2 = np.sum(T * Pu, 0) / lam, np.sum(T * Pv, 0) / lam
+        assert np.abs(s.sample(cf, kk, u, v) - _sphere_fn(P)).max() < 1e-5
+        a, b = s.sample_vector(*cX, kk, u, v)
+        assert np.sqrt(lam * ((a - e1) ** 2 + (b - e2) ** 2)).max() < 1e-4
+        a, b = s.sample_vector(*ca, kk, u, v, covariant=True)
+        assert np.sqrt(((a - lam * e1) ** 2 + (b - lam * e2) ** 2) / lam).max() < 1e-4
+        # read as vectors, the 1-form's components are wrong past the seam: the flag matters
+        a, b = s.sample_vector(*ca, kk, u, v)
+        assert np.sqrt(((a - lam * e1) ** 2 + (b - lam * e2) ** 2) / lam).max() > 1e-2
+    # points leave through the seam into the other chart, periodic charts wrap
+    k2, u2, v2 = s.locate(np.zeros(2, int), np.array([0.5, 2.0]), np.array([0.0, 0.0]))
+    assert list(k2) == [0, 1] and u2[1] == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="order"):
+        AtlasSampler(atlas, order=2)
 
 
 def test_exchange_restricted_to_cells():

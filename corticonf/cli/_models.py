@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 
-def load_model_inputs(args, need_map: bool = True):
-    """Surface, vertex map, parametrization and (clean-order) map of a model stage."""
+def load_surface_and_param(args):
+    """The cleaned surface ``args.surface`` and its parametrization ``args.param`` (same
+    vertex count, else a SurfaceInputError naming the parametrization)."""
     from corticonf.conformal import Parametrization
     from corticonf.errors import SurfaceInputError
-    from corticonf.io import load_map, load_surface
-    from corticonf.vertexmap import VertexMap
+    from corticonf.io import load_surface
 
     surface = load_surface(args.surface)
-    vmap = VertexMap.for_surface(args.vertex_map, surface)
     param = Parametrization.load(args.param)
     if param.n_vertices != surface.n_vertices:
         raise SurfaceInputError(
@@ -19,6 +18,16 @@ def load_model_inputs(args, need_map: bool = True):
             f"parametrization is for {param.n_vertices} vertices but {args.surface} has "
             f"{surface.n_vertices}",
         )
+    return surface, param
+
+
+def load_model_inputs(args, need_map: bool = True):
+    """Surface, vertex map, parametrization and (clean-order) map of a model stage."""
+    from corticonf.io import load_map
+    from corticonf.vertexmap import VertexMap
+
+    surface, param = load_surface_and_param(args)
+    vmap = VertexMap.for_surface(args.vertex_map, surface)
     values = None
     if need_map:
         values = vmap.to_clean(load_map(args.map, n_vertices=vmap.n_input))

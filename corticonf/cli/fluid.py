@@ -65,26 +65,41 @@ def _check(args) -> None:
         raise InputError(f"--view must be one of {', '.join(VIEWS)}, got {args.view!r}")
 
 
+def dye_renderer(V, F, hemi: str, view: str = "lateral", size: int = 240):
+    """``render(values) -> (size, size, 3) uint8``: the dye at the vertices on the shaded
+    surface (:func:`corticonf.qc.render.render_views`, one rasterisation reused by every
+    frame), for :func:`corticonf.fluid.animate.animate_surface_flow`."""
+    import numpy as np
+
+    from corticonf.qc.render import VIEWS, render_views, scalar_color
+
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {VIEWS}, got {view!r}")
+    if size < 16:
+        raise ValueError(f"size must be >= 16, got {size}")
+    cache: dict = {}
+
+    def render(values):
+        color = scalar_color(F, values, cmap="viridis", vmin=-1.0, vmax=1.0)
+        rgba = render_views(V, F, hemi, color, views=[view], size=size, cache=cache)[view]
+        rgb = rgba[..., :3] * rgba[..., 3:] + (1.0 - rgba[..., 3:])
+        return (255 * np.clip(rgb, 0, 1)).astype(np.uint8)
+
+    return render
+
+
 def run(args) -> None:
     import time
     from pathlib import Path
 
     from corticonf import sidecars
-    from corticonf.cli._models import build, grid_summary
-    from corticonf.conformal import Parametrization
-    from corticonf.errors import InputError, SurfaceInputError, require_extra
-    from corticonf.io import guess_hemi, load_surface
+    from corticonf.cli._models import build, grid_summary, load_surface_and_param
+    from corticonf.errors import InputError, require_extra
+    from corticonf.io import guess_hemi
 
     _check(args)
     require_extra("qc", "PIL", command="corticonf fluid")  # the GIF frames
-    surface = load_surface(args.surface)
-    param = Parametrization.load(args.param)
-    if param.n_vertices != surface.n_vertices:
-        raise SurfaceInputError(
-            args.param,
-            f"parametrization is for {param.n_vertices} vertices but {args.surface} has "
-            f"{surface.n_vertices}",
-        )
+    surface, param = load_surface_and_param(args)
     if not str(args.output).lower().endswith(".gif"):
         raise InputError(f"{args.output}: the animation is written as GIF (.gif)")
     from corticonf.fluid.animate import animate_surface_flow
@@ -109,9 +124,7 @@ def run(args) -> None:
         scheme=args.scheme,
         frames=args.frames,
         fps=args.fps,
-        size=args.size,
-        view=args.view,
-        hemi=hemi,
+        render=dye_renderer(surface.vertices, surface.faces, hemi, args.view, args.size),
     )
     seconds = time.perf_counter() - start
     scheme = (

@@ -3,10 +3,11 @@
 :func:`animate_surface_flow` builds a :class:`~corticonf.fluid.SurfaceFluid` on the atlas of a
 parametrized mesh, drives it with the paper's S-shaped force or gravity
 (:mod:`corticonf.fluid.forces`), carries a dye of height bands (with gravity it also settles
-down the surface: the paper's falling snow), renders the dye on the shaded surface with the
-project's renderer (:func:`corticonf.qc.render.render_views`, one rasterisation reused by every
-frame) into a GIF (Pillow), and writes per-step diagnostics (kinetic energy, enstrophy, max
-relative surface divergence, CFL number) as TSV.
+down the surface: the paper's falling snow), hands the dye at the mesh vertices to a
+``render`` callable for every frame (the stage layer's: :func:`corticonf.cli.fluid.dye_renderer`
+draws it on the shaded surface with the project's renderer; this numerical layer imports no
+QC), writes the frames as a GIF (Pillow), and writes per-step diagnostics (kinetic energy,
+enstrophy, max relative surface divergence, CFL number) as TSV.
 """
 
 from __future__ import annotations
@@ -45,9 +46,7 @@ def animate_surface_flow(
     scheme: str = "vorticity",
     frames: int = 40,
     fps: float = 10.0,
-    size: int = 240,
-    view: str = "lateral",
-    hemi: str = "L",
+    render,
 ) -> dict:
     """Run a flow on a parametrized mesh and write its animation and diagnostics.
 
@@ -68,9 +67,11 @@ def animate_surface_flow(
         Gravity only: the dye moves with ``u + settling * g_tangential`` (s).
     nu, dt, steps, scheme
         As :class:`~corticonf.fluid.SurfaceFluid`; ``steps`` time steps.
-    frames, fps, size, view, hemi
-        Frames in the animation (evenly spaced), their rate, the image size in pixels, the
-        view (:data:`corticonf.qc.render.VIEWS`) and the hemisphere ('L' or 'R').
+    frames, fps
+        Frames in the animation (evenly spaced) and their rate.
+    render : callable
+        ``render(values) -> (h, w, 3) uint8 array``: one frame from the dye at the mesh
+        vertices (e.g. :func:`corticonf.cli.fluid.dye_renderer`).
 
     Returns
     -------
@@ -81,16 +82,14 @@ def animate_surface_flow(
     """
     from PIL import Image
 
-    from corticonf.qc.render import VIEWS, render_views, scalar_color
-
     if force not in FORCES:
         raise ValueError(f"force must be one of {FORCES}, got {force!r}")
-    if view not in VIEWS:
-        raise ValueError(f"view must be one of {VIEWS}, got {view!r}")
+    if not callable(render):
+        raise ValueError("render must be a callable (values at the vertices -> RGB image)")
     if not str(output).lower().endswith(".gif"):
         raise ValueError(f"the animation is written as GIF (.gif), got {output}")
-    if steps < 1 or frames < 1 or size < 16 or not fps > 0:
-        raise ValueError("need steps >= 1, frames >= 1, size >= 16 and fps > 0")
+    if steps < 1 or frames < 1 or not fps > 0:
+        raise ValueError("need steps >= 1, frames >= 1 and fps > 0")
     if not (np.isfinite(settling) and settling >= 0 and np.isfinite(strength)):
         raise ValueError(f"need finite strength and settling >= 0, got {strength}, {settling}")
     V = np.asarray(V, dtype=np.float64)
@@ -111,7 +110,6 @@ def animate_surface_flow(
     fl.set_dye(bands, drift=drift)
     fl.step(force=f)  # assembles and factorises
     setup = time.perf_counter() - start
-    cache: dict = {}
     every = max(1, steps // frames)
     images, rows = [], []
     render_seconds = 0.0
@@ -119,11 +117,7 @@ def animate_surface_flow(
     def frame() -> None:
         nonlocal render_seconds
         r0 = time.perf_counter()
-        values = transfer.to_mesh(fl.dye)
-        color = scalar_color(F, values, cmap="viridis", vmin=-1.0, vmax=1.0)
-        rgba = render_views(V, F, hemi, color, views=[view], size=size, cache=cache)[view]
-        rgb = rgba[..., :3] * rgba[..., 3:] + (1.0 - rgba[..., 3:])
-        images.append(Image.fromarray((255 * np.clip(rgb, 0, 1)).astype(np.uint8)))
+        images.append(Image.fromarray(np.asarray(render(transfer.to_mesh(fl.dye)), np.uint8)))
         render_seconds += time.perf_counter() - r0
 
     def record() -> None:

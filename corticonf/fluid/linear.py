@@ -38,43 +38,24 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from corticonf.grid import ChartAtlas, exchange_cells, interpolation_from_other_chart
+from corticonf.grid import (
+    ChartAtlas,
+    chart_change,
+    covector_change_factor,
+    exchange_cells,
+    interpolation_from_other_chart,
+)
 from corticonf.linalg import SPDSolver
+from corticonf.operators import laplace_beltrami_matrix
 
 __all__ = ["AtlasLinearSystem"]
 
 
 def _euclidean_laplacian(chart, rows_mask: np.ndarray) -> sp.csr_matrix:
-    """5-point ``f_uu + f_vv`` on the rows of ``rows_mask`` (full-grid columns); neighbours
-    outside ``inside`` (or past a non-periodic edge) are zero ghosts."""
-    ny, nx = chart.shape
-    idx = np.arange(ny * nx).reshape(ny, nx)
-    rows, cols, vals = [], [], []
-    diag = np.zeros((ny, nx))
-    for axis, shift, h in (
-        (1, 1, chart.hx),
-        (1, -1, chart.hx),
-        (0, 1, chart.hy),
-        (0, -1, chart.hy),
-    ):
-        nb_idx = np.roll(idx, -shift, axis=axis)
-        nb_inside = np.roll(chart.inside, -shift, axis=axis)
-        valid = rows_mask & nb_inside
-        if not chart.periodic:
-            edge = [slice(None), slice(None)]
-            edge[axis] = -1 if shift == 1 else 0
-            valid[tuple(edge)] = False
-        rows.append(idx[valid])
-        cols.append(nb_idx[valid])
-        vals.append(np.full(int(valid.sum()), 1.0 / h**2))
-        diag[rows_mask] -= 1.0 / h**2
-    rows.append(idx[rows_mask])
-    cols.append(idx[rows_mask])
-    vals.append(diag[rows_mask])
-    n = ny * nx
-    return sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-    )
+    """5-point ``f_uu + f_vv`` on the rows of ``rows_mask`` (full-grid columns), neighbours
+    outside ``inside`` (or past a non-periodic edge) zero ghosts: the operators' stencil
+    (:func:`corticonf.operators.laplace_beltrami_matrix`, Euclidean, Dirichlet)."""
+    return laplace_beltrami_matrix(chart, boundary="dirichlet", rows=rows_mask, euclidean=True)
 
 
 class AtlasLinearSystem:
@@ -244,7 +225,8 @@ class AtlasLinearSystem:
     def _vector_prolongation(self):
         """Per chart, ``(P1, P2)``: (ny*nx, 2N) maps of the stacked unknowns ``[x1; x2]`` (the
         covariant components ``alpha_1, alpha_2``) to each component's full grid; ghost cells
-        take the other chart's components through ``conj(dw/dz)`` (transposed Jacobian)."""
+        take the other chart's components through ``conj(dw/dz)``, the inverse transpose of the
+        vector Jacobian (:func:`corticonf.grid.covector_change_factor`)."""
         if hasattr(self, "_vprolong"):
             return self._vprolong
         out = []
@@ -261,7 +243,9 @@ class AtlasLinearSystem:
             if g.size:
                 iy, ix = np.divmod(g, c.shape[1])
                 z = (c.u0 + ix * c.hx) + 1j * (c.v0 + iy * c.hy)
-                d = np.conj(-1.0 / (z * z))
+                # covariant components read at w = 1/z move by conj(dz/dw) at w (a 1-form),
+                # not by the vector Jacobian dz/dw (tests/test_fluid.py tells them apart)
+                d = covector_change_factor(chart_change(z))
                 dr[g], di[g] = d.real, d.imag
             Gr = sp.diags(dr) @ G
             Gi = sp.diags(di) @ G

@@ -12,6 +12,10 @@ One place per idea:
     values, for scalars and tangent vectors, with its options (``order`` 1 or 3,
     ``ring`` "outer" or "full"); :meth:`ChartAtlas.exchange` and
     :meth:`ChartAtlas.exchange_vectors` call it.
+:mod:`corticonf.grid.sampling`
+    :class:`AtlasSampler`: fields (scalars, tangent vectors, 1-forms) at arbitrary surface
+    points, across the seams (departure points, particles): the point-wise sibling of the
+    exchange, with the same chart change and Jacobians.
 :mod:`corticonf.grid.quadrature`
     THE quadrature: a smooth partition of unity (:meth:`ChartAtlas.integrate`,
     :meth:`ChartAtlas.cell_weights`), and why.
@@ -32,6 +36,7 @@ from corticonf.grid.charts import (
     analytic_torus_atlas,
     fill_outside,
     flat_atlas,
+    nearest_inside_index,
     ring_torus_conformal_v,
     ring_torus_theta,
     sphere_grid_layout,
@@ -44,12 +49,14 @@ from corticonf.grid.exchange import (
     Interpolation,
     chart_change,
     chart_change_derivative,
+    covector_change_factor,
     exchange_cells,
     exchange_scalars,
     exchange_vectors,
     interpolation_from_other_chart,
 )
 from corticonf.grid.quadrature import DEFAULT_BLEND, cell_weights, integrate, partition_of_unity
+from corticonf.grid.sampling import AtlasSampler
 from corticonf.grid.spec import DEFAULT_MAX_CELLS, GRID_SPEC_VERSION, grid_spec
 
 __all__ = [
@@ -58,6 +65,7 @@ __all__ = [
     "GRID_SPEC_VERSION",
     "EXCHANGE_ORDERS",
     "EXCHANGE_RINGS",
+    "AtlasSampler",
     "ChartAtlas",
     "ChartGrid",
     "Interpolation",
@@ -66,6 +74,7 @@ __all__ = [
     "cell_weights",
     "chart_change",
     "chart_change_derivative",
+    "covector_change_factor",
     "exchange_cells",
     "exchange_scalars",
     "exchange_vectors",
@@ -74,6 +83,7 @@ __all__ = [
     "grid_spec",
     "integrate",
     "interpolation_from_other_chart",
+    "nearest_inside_index",
     "partition_of_unity",
     "ring_torus_conformal_v",
     "ring_torus_theta",

@@ -47,6 +47,7 @@ __all__ = [
     "Interpolation",
     "chart_change",
     "chart_change_derivative",
+    "covector_change_factor",
     "exchange_cells",
     "exchange_scalars",
     "exchange_vectors",
@@ -73,6 +74,21 @@ def chart_change_derivative(z: np.ndarray) -> np.ndarray:
     vector ``xi = X^1 + i X^2`` at ``z`` is ``(dw / dz) xi`` in the other chart."""
     z = np.asarray(z)
     return -1.0 / (z * z)
+
+
+def covector_change_factor(z: np.ndarray) -> np.ndarray:
+    """``conj(dz / dw) = conj(-z^2)`` at ``z``: a covector (1-form, covariant components
+    ``alpha = alpha_1 + i alpha_2``, e.g. a gradient ``(f_u, f_v)`` or ``lam (X^1, X^2)``) at
+    ``z`` is ``conj(dz / dw) alpha`` in the other chart.
+
+    Why the conjugate and the inverse: ``alpha(xi) = Re(conj(alpha) xi)`` and a vector moves by
+    ``xi -> (dw/dz) xi`` (:func:`chart_change_derivative`), so a 1-form moves by the inverse
+    transpose of that Jacobian, which for multiplication by ``dw/dz`` is multiplication by
+    ``conj(1 / (dw/dz))``. Contravariant components must use :func:`chart_change_derivative`
+    instead; ``tests/test_grid.py`` tells the two apart.
+    """
+    z = np.asarray(z)
+    return np.conj(-(z * z))
 
 
 def _bspline3(t: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -153,7 +169,9 @@ def _interpolation(source, u: np.ndarray, v: np.ndarray, order: int) -> Interpol
     )
     fill = None
     if order > 1 and not source.inside.all():
-        _, (jy, jx) = ndimage.distance_transform_edt(~source.inside, return_indices=True)
+        from corticonf.grid.charts import nearest_inside_index  # charts imports this module
+
+        jy, jx = nearest_inside_index(source.inside)
         fill = (jy * nx + jx).ravel()
     return Interpolation(M, order, (ny, nx), fill)
 

@@ -259,17 +259,33 @@ def laplace_beltrami(f: np.ndarray, chart: ChartGrid) -> np.ndarray:
     return _mask_outside(out, chart)
 
 
-def laplace_beltrami_matrix(chart: ChartGrid) -> sp.csr_matrix:
+def laplace_beltrami_matrix(
+    chart: ChartGrid,
+    boundary: str = "neumann",
+    rows: np.ndarray | None = None,
+    euclidean: bool = False,
+) -> sp.csr_matrix:
     """Sparse matrix of :func:`laplace_beltrami` on the C-order flattened field (eq. 8).
 
     For implicit schemes, e.g. ``(I - dt * A) u_new = u_old``. Rows of cells outside
-    ``chart.inside`` are zero; a neighbour outside ``inside`` (or past a non-periodic array
-    edge) contributes nothing, which is the zero-flux condition of :func:`neighbours`.
-    ``lam * A`` is symmetric, so ``A`` is self-adjoint in the ``dS = lam dx dy`` inner product.
+    ``chart.inside`` (or outside ``rows``) are zero. A neighbour outside ``inside`` (or past a
+    non-periodic array edge) is handled by ``boundary``: ``"neumann"`` (default) drops it, the
+    zero-flux condition of :func:`neighbours`; ``"dirichlet"`` makes it a zero ghost (the
+    diagonal keeps all four ``-1/h^2``: a wall where the field vanishes, as the fluid's stream
+    function and vorticity do). ``lam * A`` is symmetric (Neumann, or Dirichlet on all of
+    ``inside``), so ``A`` is self-adjoint in the ``dS = lam dx dy`` inner product.
 
     Parameters
     ----------
     chart : ChartGrid
+    boundary : {"neumann", "dirichlet"}, optional
+    rows : (ny, nx) bool ndarray, optional
+        Assemble only these rows (a subset of ``inside``; e.g. the cells a solver evolves, the
+        others being ghosts tied elsewhere). Default ``inside``.
+    euclidean : bool, optional
+        Return the Euclidean 5-point ``L = f_uu + f_vv`` instead (``Delta_M = (1/lam) L``):
+        the same stencil without the ``1/lam``, for solvers that multiply through by ``lam``
+        to keep the matrix symmetric.
 
     Returns
     -------
@@ -277,12 +293,22 @@ def laplace_beltrami_matrix(chart: ChartGrid) -> sp.csr_matrix:
     """
     if not isinstance(chart, ChartGrid):
         raise ValueError(f"chart must be a corticonf.grid.ChartGrid, got {type(chart).__name__}")
+    if boundary not in ("neumann", "dirichlet"):
+        raise ValueError(f"boundary must be 'neumann' or 'dirichlet', got {boundary!r}")
     ny, nx = chart.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
     inside = chart.inside
-    inv_lam = 1.0 / chart.lam
-    rows, cols, vals = [], [], []
+    if rows is not None:
+        rows = np.asarray(rows, dtype=bool)
+        if rows.shape != chart.shape:
+            raise ValueError(f"rows must have shape {chart.shape}, got {rows.shape}")
+        inside_rows = rows & inside
+    else:
+        inside_rows = inside
+    scale = 1.0 if euclidean else 1.0 / chart.lam
+    r_, cols, vals = [], [], []
     diag = np.zeros((ny, nx))
+    dirichlet = boundary == "dirichlet"
     for axis, shift, h in (
         (1, 1, chart.hx),
         (1, -1, chart.hx),
@@ -291,22 +317,25 @@ def laplace_beltrami_matrix(chart: ChartGrid) -> sp.csr_matrix:
     ):
         nb_idx = np.roll(idx, -shift, axis=axis)
         nb_inside = np.roll(inside, -shift, axis=axis)
-        valid = inside & nb_inside
+        valid = inside_rows & nb_inside
         if not chart.periodic:
             # np.roll wraps; on a non-periodic chart the wrapped edge row is not a neighbour
             edge = [slice(None), slice(None)]
             edge[axis] = -1 if shift == 1 else 0
             valid[tuple(edge)] = False
-        w = inv_lam / h**2
-        rows.append(idx[valid])
+        w = np.broadcast_to(scale / h**2, (ny, nx))
+        r_.append(idx[valid])
         cols.append(nb_idx[valid])
         vals.append(w[valid])
-        diag[valid] -= w[valid]
-    rows.append(idx[inside])
-    cols.append(idx[inside])
-    vals.append(diag[inside])
+        if dirichlet:
+            diag[inside_rows] -= w[inside_rows]
+        else:
+            diag[valid] -= w[valid]
+    r_.append(idx[inside_rows])
+    cols.append(idx[inside_rows])
+    vals.append(diag[inside_rows])
     A = sp.coo_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(ny * nx,) * 2
+        (np.concatenate(vals), (np.concatenate(r_), np.concatenate(cols))), shape=(ny * nx,) * 2
     )
     return A.tocsr()
 

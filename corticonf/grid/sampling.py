@@ -1,0 +1,140 @@
+"""Atlas fields at arbitrary surface points, across chart seams (scalars and tangent vectors).
+
+A surface point is ``(chart, u, v)``: a chart index and parameter coordinates in it. On the
+sphere a point of chart ``k`` with ``|z| > 1`` is read from the other chart at
+``w = 1/z`` (:func:`~corticonf.grid.chart_change`; every stencil then lies in cells that chart
+owns). A tangent vector read there, ``eta = X^1 + i X^2`` in the other chart, is
+``xi = (dz/dw) eta`` in chart ``k`` (:func:`~corticonf.grid.chart_change_derivative` at ``w``);
+covariant components (a 1-form) move by :func:`~corticonf.grid.covector_change_factor`.
+Periodic charts wrap; a walled (non-periodic single) chart clamps, its outside reads 0.
+
+This is the point-wise sibling of the exchange (:mod:`corticonf.grid.exchange`, fixed overlap
+cells, weights precomputed): the points here move every call (semi-Lagrangian departure
+points, particles), so the weights are computed by :func:`scipy.ndimage.map_coordinates`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import ndimage
+
+from corticonf.grid.charts import ChartAtlas, nearest_inside_index
+from corticonf.grid.exchange import chart_change, chart_change_derivative, covector_change_factor
+
+__all__ = ["AtlasSampler"]
+
+
+class AtlasSampler:
+    """Interpolation of atlas fields at surface points ``(chart, u, v)``, across seams.
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+    order : {1, 3}, optional
+        Bilinear, or cubic B-spline (with the spline prefilter of each chart's field, the
+        field first extended from ``inside`` by nearest-inside copies on a sphere; a wall's
+        outside is 0).
+    """
+
+    def __init__(self, atlas: ChartAtlas, order: int = 3) -> None:
+        if not isinstance(atlas, ChartAtlas):
+            raise ValueError(
+                f"atlas must be a corticonf.grid.ChartAtlas, got {type(atlas).__name__}"
+            )
+        if order not in (1, 3):
+            raise ValueError(f"order must be 1 or 3, got {order!r}")
+        self.atlas = atlas
+        self.order = order
+        self.sphere = atlas.kind == "sphere"
+        self._fill = []
+        for c in atlas.charts:
+            if c.inside.all() or not self.sphere:
+                self._fill.append(None)
+            else:
+                self._fill.append(nearest_inside_index(c.inside))
+
+    def _mode(self, chart) -> str:
+        if chart.periodic:
+            return "grid-wrap"
+        return "nearest" if self.sphere else "constant"
+
+    # ----------------------------------------------------------------- points
+
+    def locate(self, k: np.ndarray, u: np.ndarray, v: np.ndarray):
+        """Canonical ``(chart, u, v)`` of points: sphere points with ``|z| > 1`` move to the
+        other chart (``w = 1/z``); periodic charts wrap into one period; walled charts clamp
+        into the chart's array."""
+        k = np.asarray(k, dtype=np.int64).copy()
+        u = np.asarray(u, dtype=np.float64).copy()
+        v = np.asarray(v, dtype=np.float64).copy()
+        if self.sphere:
+            out = u * u + v * v > 1.0
+            if np.any(out):
+                w = chart_change(u[out] + 1j * v[out])
+                u[out], v[out] = w.real, w.imag
+                k[out] = 1 - k[out]
+            return k, u, v
+        c = self.atlas.charts[0]
+        ny, nx = c.shape
+        if c.periodic:
+            u = c.u0 - 0.5 * c.hx + np.mod(u - c.u0 + 0.5 * c.hx, nx * c.hx)
+            v = c.v0 - 0.5 * c.hy + np.mod(v - c.v0 + 0.5 * c.hy, ny * c.hy)
+        else:
+            u = np.clip(u, c.u0, c.u0 + (nx - 1) * c.hx)
+            v = np.clip(v, c.v0, c.v0 + (ny - 1) * c.hy)
+        return k, u, v
+
+    # ----------------------------------------------------------------- fields
+
+    def prepare(self, fields: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Per-chart coefficient arrays for :meth:`sample` (spline prefilter once per field)."""
+        if len(fields) != len(self.atlas.charts):
+            raise ValueError(f"need one field per chart ({len(self.atlas.charts)})")
+        out = []
+        for f, c, fill in zip(fields, self.atlas.charts, self._fill, strict=True):
+            f = np.asarray(f, dtype=np.float64)
+            if f.shape != c.shape:
+                raise ValueError(f"field for chart {c.name!r} has shape {f.shape}, not {c.shape}")
+            if fill is not None:
+                f = f[fill]
+            if self.order == 3:
+                f = ndimage.spline_filter(f, 3, output=np.float64, mode=self._mode(c))
+            out.append(f)
+        return out
+
+    def _at(self, coeffs, k, u, v) -> np.ndarray:
+        out = np.empty(u.shape)
+        for j, (cf, c) in enumerate(zip(coeffs, self.atlas.charts, strict=True)):
+            sel = k == j
+            if not np.any(sel):
+                continue
+            out[sel] = ndimage.map_coordinates(
+                cf,
+                c.fractional_index(u[sel], v[sel]),
+                order=self.order,
+                mode=self._mode(c),
+                prefilter=False,
+            )
+        return out
+
+    def sample(self, coeffs, k, u, v) -> np.ndarray:
+        """Scalar field (coefficients from :meth:`prepare`) at points ``(k, u, v)``."""
+        kk, uu, vv = self.locate(k, u, v)
+        return self._at(coeffs, kk, uu, vv)
+
+    def sample_vector(self, coeffs1, coeffs2, k, u, v, covariant: bool = False):
+        """Tangent field (components prepared per chart) at points ``(k, u, v)``, returned in
+        chart ``k``'s coordinate basis (moved through the chart change where the point was read
+        from the other chart: contravariant by ``dz/dw``, covariant by ``conj(dw/dz)``)."""
+        kk, uu, vv = self.locate(k, u, v)
+        a = self._at(coeffs1, kk, uu, vv)
+        b = self._at(coeffs2, kk, uu, vv)
+        moved = kk != np.asarray(k)
+        if np.any(moved):
+            w = uu[moved] + 1j * vv[moved]  # coordinate in the chart it was read from
+            factor = covector_change_factor(w) if covariant else chart_change_derivative(w)
+            xi = factor * (a[moved] + 1j * b[moved])
+            a[moved], b[moved] = xi.real, xi.imag
+        return a, b
