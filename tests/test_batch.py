@@ -200,3 +200,36 @@ def test_summary_accounts_for_every_validated_hemisphere(tmp_path):
     assert re.search(r"\b3 failed\b", text), text[:600]
     assert "validated but no outputs and no failure record" in text
     assert "sub-01_ses-2" in text and str(subjects / "sub 02") in text
+
+
+def test_one_group_per_subject(tmp_path):
+    """``group: subject`` bundles both hemisphere chains and the subject's QC page into one
+    group job (one cluster job per subject and session)."""
+    V, F = _sphere()
+    subjects = tmp_path / "subjects"
+    _fs(subjects, "sub-01", lh=(V, F), rh=(V, F))
+    _fs(subjects, "sub-02_ses-1", lh=(V, F), rh=(V, F))
+    config = [f"freesurfer_dir={subjects}", f"output_dir={tmp_path / 'out'}"]
+    assert _run(tmp_path, *config, "--until", "validate").returncode == 0
+    proc = subprocess.run(
+        [*SNAKEMAKE, "--directory", str(tmp_path), "-n", "--config", *config],
+        capture_output=True,
+        text=True,
+        env=ENV,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    groups = []
+    for chunk in (proc.stdout + proc.stderr).split("Group job subject")[1:]:
+        lines = []
+        for line in chunk.splitlines()[1:]:
+            if line.strip() and not line.startswith(" "):
+                break
+            lines.append(line)
+        jobs = re.findall(r"rule (\w+):.*?wildcards: ([^\n]*)", "\n".join(lines), re.S)
+        groups.append({(rule, re.sub(r"folder=[^,]*, ", "", w)) for rule, w in jobs})
+    assert len(groups) == 2, groups
+    for stem in ("sub-01", "sub-02_ses-1"):
+        (group,) = [g for g in groups if ("qc", f"stem={stem}") in g]
+        for hemi in "LR":
+            assert ("clean", f"stem={stem}, hemi={hemi}") in group
+            assert ("sulci", f"stem={stem}, hemi={hemi}") in group
