@@ -40,7 +40,8 @@ onerror:
             f"{CORTICONF} qc --derivatives {q(OUT)} --subject {stem} "
             f"-o {q(f'{REPORTS}/{stem}.html')} --figures-dir {q(f'{REPORTS}/{stem}/figures')} "
             + " ".join(f"--hemi {h}" for h in hemis)
-            + f" --failures {q(FAILURES)} --summary {q(f'{REPORTS}/summary.html')} "
+            + f" --size {config['qc']['size']} --failures {q(FAILURES)} "
+            f"--summary {q(f'{REPORTS}/summary.html')} "
             f"> {q(f'{OUT}/logs/qc/{stem}.log')} 2>&1 || true"
         )
         # older than its inputs: the next run still retries the failed hemisphere and then

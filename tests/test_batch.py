@@ -25,8 +25,20 @@ pytestmark = pytest.mark.slow
 
 
 def _run(workdir: Path, *config: str) -> subprocess.CompletedProcess:
+    small = workdir / "small_pages.yaml"  # smaller renders: the QC pages in seconds
+    small.write_text("qc:\n  size: 64\n")
     return subprocess.run(
-        [*SNAKEMAKE, "--directory", str(workdir), "--cores", "2", "--config", *config],
+        [
+            *SNAKEMAKE,
+            "--directory",
+            str(workdir),
+            "--cores",
+            "2",
+            "--configfile",
+            str(small),
+            "--config",
+            *config,
+        ],
         capture_output=True,
         text=True,
         timeout=900,

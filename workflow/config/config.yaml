@@ -36,6 +36,8 @@ grid:
   transfer: average   # mesh -> grid: average (cell average), smooth (+ smoothing projection), linear
 untrusted:
   z_threshold: 6.0
+qc:
+  size: 300           # pixels across a rendered view on the QC pages
 # CDD inpainting of the untrusted region (paper eq. 25-31)
 inpaint:
   p: 1.0              # exponent of g(s) = s^p

@@ -31,6 +31,7 @@ rule qc:
         ),
         failures=q(FAILURES),
         summary=q(f"{REPORTS}/summary.html"),
+        size=config["qc"]["size"],
     log:
         f"{OUT}/logs/qc/{{stem}}.log",
     benchmark:
@@ -48,7 +49,8 @@ rule qc:
     shell:
         "{params.cli} qc --derivatives {params.derivatives} --subject {wildcards.stem} "
         "-o {output.page:q} --figures-dir {output.figures:q} --jobs {threads} "
-        "--failures {params.failures} --summary {params.summary} > {log:q} 2>&1"
+        "--size {params.size} --failures {params.failures} --summary {params.summary} "
+        "> {log:q} 2>&1"
 
 
 rule summary:

@@ -89,6 +89,12 @@ properties:
         description: chart-grid cells across the unit disk / chart; null = the automatic rule
       max_cells: {type: integer, minimum: 1024, default: 1048576, description: memory budget in cells, all charts}
       transfer: {type: string, enum: [average, smooth, linear], default: average}
+  qc:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      size: {type: integer, minimum: 32, default: 300, description: pixels across a rendered view on the QC pages}
   untrusted:
     type: object
     default: {}
