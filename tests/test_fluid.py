@@ -89,6 +89,32 @@ def test_coupled_laplacian_is_one_system_with_constant_null_space():
         assert np.abs((a - b)[c.inside]).max() < 1e-12
 
 
+def test_seam_capacitance_and_jacobi_solves_equal_a_sparse_lu_of_the_coupled_matrix():
+    # the sphere's A = D + B W solved chart by chart (Cholesky) + a dense seam system, or by
+    # Jacobi when diagonally dominant: the same solution as SuperLU on the assembled matrix
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    from corticonf.fluid.linear import SeamCapacitanceSolver
+
+    at = analytic_sphere_atlas(24)
+    sys_ = AtlasLinearSystem(at)
+    rng = np.random.default_rng(3)
+    for coef in (1e-5, 1e-2, 1.0):  # Jacobi, then the capacitance form twice
+        A = sp.csc_matrix(sp.diags(sys_.lam) - coef * sys_.L)
+        b = rng.standard_normal(sys_.n)
+        ref = splu(A).solve(b)
+        assert np.abs(sys_.helmholtz(coef, b) - ref).max() < 1e-11 * np.abs(ref).max()
+    assert "_jacobi" in sys_._helmholtz[1e-5].__qualname__  # dominance < JACOBI_BELOW
+    assert isinstance(sys_._helmholtz[1.0].__self__, SeamCapacitanceSolver)
+    b = rng.standard_normal(sys_.n)
+    x = sys_.poisson(b)
+    left = sys_._poisson[1]
+    assert np.abs(sys_.L.T @ left).max() < 1e-10 * np.abs(left).max()  # left null vector
+    bc = b - (left @ b) / (left @ sys_.lam) * sys_.lam
+    assert np.abs(sys_.L @ x - bc).max() < 1e-11 * np.abs(bc).max() and x[0] == 0.0
+
+
 def test_covariant_ghosts_move_by_the_one_form_factor_not_the_vector_jacobian():
     # the paper scheme's state w = lam u^i is covariant: the coupled system ties its ghost ring
     # to the other chart through conj(dz/dw) (corticonf.grid.covector_change_factor). The exact

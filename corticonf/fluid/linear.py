@@ -20,10 +20,20 @@ Boundaries
 Solvers
     A periodic or walled single chart gives a symmetric matrix (``-L`` is symmetric positive
     semi-definite, ``lam - theta dt nu L`` positive definite): :class:`corticonf.linalg.SPDSolver`
-    (cholespy). The sphere's elimination makes the matrix non-symmetric (interpolation weights):
-    SuperLU (:func:`scipy.sparse.linalg.splu`, minimum degree on ``A^T + A``: half the fill
-    of COLAMD here, 29 against 46 ms a solve on the sample hemisphere's 78k unknowns). Either
-    is factorised once per solver object and reused every step.
+    (cholespy). On the sphere the ties make the matrix non-symmetric, ``A = D + B W``: ``D`` is
+    block-diagonal, one symmetric positive definite block per chart (its own 5-point rows with
+    zero ghosts), ``B`` puts the ghost values into the rows next to them and ``W`` is the
+    exchange's interpolation of the ghosts from the other chart. It is solved exactly by the
+    capacitance (Woodbury) form on the seam (:class:`SeamCapacitanceSolver`): one Cholesky
+    factorisation per chart (cholespy) and one dense LU of the ``n_ghost x n_ghost`` matrix
+    ``C = I + W D^{-1} B`` (``n_ghost`` ~ the cells of one ring, 1.3k on the sample against
+    78k unknowns); a solve is two chart-by-chart Cholesky solves and a small dense one (the
+    same solution as a sparse LU of ``A`` to round-off, ~3.5x faster than SuperLU's solve
+    here). A Helmholtz matrix that is strongly diagonally dominant (``dt nu`` small against
+    ``lam h^2``, ratio of the off-diagonal row sum to the diagonal <= ``JACOBI_BELOW``) is
+    solved by Jacobi iterations to round-off instead (the ratio bounds the contraction per
+    iteration). Everything is factorised once per solver object and reused every step; the
+    paper scheme's coupled 2N vector system stays on SuperLU.
 Null space
     On a closed surface (sphere, torus, periodic square) ``L`` annihilates constants. The
     Poisson solve pins one unknown and first makes the right-hand side compatible with the
@@ -36,6 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import lu_factor, lu_solve
 from scipy.sparse.linalg import splu
 
 from corticonf.grid import (
@@ -48,7 +59,94 @@ from corticonf.grid import (
 from corticonf.linalg import SPDSolver
 from corticonf.operators import laplace_beltrami_matrix
 
-__all__ = ["AtlasLinearSystem"]
+__all__ = ["JACOBI_BELOW", "AtlasLinearSystem", "SeamCapacitanceSolver"]
+
+#: a Helmholtz matrix whose off-diagonal row sums are at most this fraction of its diagonal is
+#: solved by Jacobi iterations (error contraction <= this per iteration: <= 11 to round-off)
+JACOBI_BELOW = 0.05
+
+# columns of D^{-1} B solved at once while the capacitance matrix is built
+_CHUNK = 128
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    # einsum, not BLAS ddot (threaded ddot is slow on a loaded 2-core machine)
+    return float(np.einsum("i,i->", a, b))
+
+
+class SeamCapacitanceSolver:
+    """Exact solve of ``(D + B W) x = b`` with ``D`` block-diagonal SPD (one block per chart)
+    and a low-rank seam coupling ``B W`` (module docstring, "Solvers").
+
+    ``(D + B W)^{-1} b = D^{-1} (b - B g)`` with ``C g = W D^{-1} b``, ``C = I + W D^{-1} B``
+    (the capacitance matrix of the Sherman-Morrison-Woodbury identity).
+
+    Parameters
+    ----------
+    blocks : list of (N_k, N_k) sparse, symmetric positive definite
+        ``D`` per chart (unknowns of chart ``k`` at ``offsets[k]:offsets[k+1]``).
+    couplings : list of (N_k, G_k) sparse
+        ``B`` per chart: rows of chart ``k``'s unknowns, columns its ghost cells.
+    ties : (G, N) sparse
+        ``W``: the ghost values (chart 0's ghosts, then chart 1's) from the unknowns.
+    closed : bool
+        ``D + B W`` annihilates constants (``W`` rows sum to 1, ``D 1 = -B 1``): then ``C``
+        has the null vector 1, and ``C + 1 1^T / G`` is factorised instead, which for a
+        compatible right-hand side gives a solution (the one with ``sum(g) = 0``).
+        :attr:`left_null` is then the left null vector of ``D + B W``.
+    """
+
+    def __init__(self, blocks, couplings, ties, closed: bool = False) -> None:
+        self.chol = [SPDSolver(D) for D in blocks]
+        sizes = [D.shape[0] for D in blocks]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.B = [sp.csr_matrix(Bk) for Bk in couplings]
+        gs = [Bk.shape[1] for Bk in self.B]
+        self.goffsets = np.concatenate([[0], np.cumsum(gs)]).astype(np.int64)
+        self.W = sp.csr_matrix(ties)
+        G = int(self.goffsets[-1])
+        Wcols = [
+            sp.csc_matrix(self.W[:, a:b])
+            for a, b in zip(self.offsets[:-1], self.offsets[1:], strict=True)
+        ]
+        C = np.eye(G)
+        for k, (Bk, Wk) in enumerate(zip(self.B, Wcols, strict=True)):
+            Bc = sp.csc_matrix(Bk)
+            for a in range(0, gs[k], _CHUNK):
+                b = min(a + _CHUNK, gs[k])
+                Z = self.chol[k].solve(np.ascontiguousarray(Bc[:, a:b].toarray()))
+                C[:, self.goffsets[k] + a : self.goffsets[k] + b] += Wk @ Z
+        self.closed = bool(closed)
+        if self.closed:
+            C += 1.0 / G
+        self.lu = lu_factor(C, check_finite=False)
+        self.left_null = None
+        if self.closed:
+            # C^T q = 0 (q = B^T l): (C^T + 1 1^T/G) q = 1 has 1^T q = G, C^T q = 0
+            q = lu_solve(self.lu, np.ones(G), trans=1, check_finite=False)
+            self.left_null = -self._dinv(self.W.T @ q)
+
+    def _dinv(self, b: np.ndarray) -> np.ndarray:
+        return np.concatenate(
+            [
+                ch.solve(b[a:e])
+                for ch, a, e in zip(self.chol, self.offsets[:-1], self.offsets[1:], strict=True)
+            ]
+        )
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``x`` with ``(D + B W) x = b`` (closed: ``b`` must be compatible, ``left_null . b =
+        0``; one solution)."""
+        b = np.asarray(b, dtype=np.float64)
+        y = self._dinv(b)
+        g = lu_solve(self.lu, self.W @ y, check_finite=False)
+        corr = np.concatenate(
+            [
+                Bk @ g[a:e]
+                for Bk, a, e in zip(self.B, self.goffsets[:-1], self.goffsets[1:], strict=True)
+            ]
+        )
+        return self._dinv(b - corr)
 
 
 def _euclidean_laplacian(chart, rows_mask: np.ndarray) -> sp.csr_matrix:
@@ -107,6 +205,7 @@ class AtlasLinearSystem:
         L = sp.vstack(blocks).tocsr()
         L.eliminate_zeros()
         self.L = L
+        self._seam = self._seam_split() if sphere else None
         self._poisson = None
         self._helmholtz: dict = {}
 
@@ -135,6 +234,34 @@ class AtlasLinearSystem:
             raise ValueError("exchange stencil reaches cells the other chart does not evolve")
         G = sp.csr_matrix((W.data[keep], (g[W.row[keep]], pos[W.col[keep]])), shape=(size, self.n))
         return (P + G).tocsr()
+
+    def _seam_split(self):
+        """``L = L_D + B W`` on the sphere (module docstring): per chart the 5-point block on
+        its own unknowns ``L_kk`` (zero ghosts) and the columns ``B_k`` of its ghosts that
+        touch an unknown; ``W`` the ghosts' ties to the other chart's unknowns."""
+        Lkk, Bk, Wk = [], [], []
+        for k, c in enumerate(self.atlas.charts):
+            Lk = _euclidean_laplacian(c, self.evolved[k])[self.flat[k]].tocsc()
+            g = np.flatnonzero(self.ghosts[k])
+            Bg = Lk[:, g]
+            used = np.flatnonzero(np.diff(Bg.indptr) > 0)
+            Lkk.append(sp.csr_matrix(Lk[:, self.flat[k]]))
+            Bk.append(sp.csr_matrix(Bg[:, used]))
+            Wk.append(self._prolong[k][g[used]])
+        return Lkk, Bk, sp.vstack(Wk).tocsr()
+
+    def _capacitance(self, diag: np.ndarray | None, coef: float, closed: bool):
+        """:class:`SeamCapacitanceSolver` of ``diag - coef L`` (``diag`` None: ``-L``)."""
+        Lkk, Bk, W = self._seam
+        blocks, couplings = [], []
+        for k, (A, B) in enumerate(zip(Lkk, Bk, strict=True)):
+            if diag is None:
+                blocks.append(-A)
+            else:
+                lo, hi = self.offsets[k], self.offsets[k + 1]
+                blocks.append(sp.diags(diag[lo:hi]) - coef * A)
+            couplings.append(-B if diag is None else -coef * B)
+        return SeamCapacitanceSolver(blocks, couplings, W, closed=closed)
 
     def gather(self, fields) -> np.ndarray:
         """(N,) vector of the unknowns from one (ny, nx) field per chart."""
@@ -176,33 +303,23 @@ class AtlasLinearSystem:
                 self._poisson = (self._factor(-self.L), None, None)
             return -self._poisson[0](rhs)
         if self._poisson is None:
-            p = 0
             if self.symmetric:
                 keep = np.arange(1, self.n)
                 solve = SPDSolver(-self.L[keep][:, keep]).solve
                 left = np.ones(self.n)  # L symmetric: the left null vector is the constant
                 self._poisson = (solve, left, keep)
             else:
-                Ap = self.L.tolil()
-                a_p = self.L[p].toarray().ravel()
-                Ap[p, :] = 0.0
-                Ap[p, p] = 1.0
-                lu = splu(sp.csc_matrix(Ap), permc_spec="MMD_AT_PLUS_A")
-                e = np.zeros(self.n)
-                e[p] = 1.0
-                left = lu.solve(e - a_p, trans="T")  # l^T L = 0 with l_p = 1
-                self._poisson = (lu, left, None)
+                cap = self._capacitance(None, 1.0, closed=True)  # -L = D + (-B) W
+                self._poisson = (cap.solve, cap.left_null, None)
         solve, left, keep = self._poisson
         m = self.lam if mean_weight is None else np.asarray(mean_weight, dtype=np.float64)
-        # einsum, not BLAS ddot (threaded ddot is slow on a loaded 2-core machine)
-        b = rhs - np.einsum("i,i->", left, rhs) / np.einsum("i,i->", left, m) * m
+        b = rhs - _dot(left, rhs) / _dot(left, m) * m
         if self.symmetric:
             x = np.zeros(self.n)
             x[keep] = -solve(b[keep])
             return x
-        b = b.copy()
-        b[0] = 0.0
-        return solve.solve(b)
+        x = -solve(b)
+        return x - x[0]  # the pinned unknown, as before
 
     def helmholtz(self, coef: float, rhs: np.ndarray) -> np.ndarray:
         """Solve ``(lam - coef L) x = rhs`` (``coef = theta dt nu >= 0``): one implicit
@@ -215,10 +332,34 @@ class AtlasLinearSystem:
             return rhs / self.lam
         key = float(coef)
         if key not in self._helmholtz:
-            A = sp.diags(self.lam) - coef * self.L
-            f = self._factor(A)
-            self._helmholtz[key] = f if self.symmetric else f.solve
+            A = (sp.diags(self.lam) - coef * self.L).tocsr()
+            d = A.diagonal()
+            off = np.abs(A) @ np.ones(self.n) - np.abs(d)
+            if np.all(d > 0) and float(np.max(off / d)) <= JACOBI_BELOW:
+                self._helmholtz[key] = self._jacobi(A, d)
+            elif self.symmetric:
+                self._helmholtz[key] = self._factor(A)
+            else:
+                self._helmholtz[key] = self._capacitance(self.lam, coef, closed=False).solve
         return self._helmholtz[key](rhs)
+
+    @staticmethod
+    def _jacobi(A: sp.csr_matrix, d: np.ndarray, tol: float = 1e-14, max_iter: int = 60):
+        """Solver of a strictly diagonally dominant ``A x = b`` by Jacobi iterations to a
+        relative residual ``tol`` (converges: the dominance ratio bounds the contraction)."""
+        inv = 1.0 / d
+
+        def solve(b: np.ndarray) -> np.ndarray:
+            x = b * inv
+            stop = tol * tol * _dot(b, b)
+            for _ in range(max_iter):
+                r = b - A @ x
+                if _dot(r, r) <= stop:
+                    break
+                x += r * inv
+            return x
+
+        return solve
 
     # ------------------------------------------------------------------ covariant vectors
 

@@ -77,10 +77,8 @@ def vertex_vectors(transfer, frames: np.ndarray, velocity) -> np.ndarray:
     c1 = s.prepare([np.asarray(a) for a, _ in velocity])
     c2 = s.prepare([np.asarray(b) for _, b in velocity])
     k = np.maximum(transfer.vertex_chart, 0)
-    a, b = (
-        s._at(c1, k, transfer.vertex_uv[:, 0], transfer.vertex_uv[:, 1]),
-        s._at(c2, k, transfer.vertex_uv[:, 0], transfer.vertex_uv[:, 1]),
-    )
+    # in the vertex's own chart's basis (read across the seam where |z| > 1, pushed forward)
+    a, b = s.at(k, transfer.vertex_uv[:, 0], transfer.vertex_uv[:, 1]).vector(c1, c2)
     out = frames[:, :, 0] * a[:, None] + frames[:, :, 1] * b[:, None]
     out[transfer.vertex_chart < 0] = np.nan
     return out

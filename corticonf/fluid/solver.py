@@ -143,6 +143,7 @@ class SurfaceFluid:
         #: optional tangent field added to the flow for the dye only (a settling velocity)
         self.dye_drift: list[Vector] | None = None
         self.particles = None
+        self._deps_points = None
         # evolved-cell coordinates, per chart
         self._cells = []
         for c, f in zip(atlas.charts, self.system.flat, strict=True):
@@ -273,28 +274,33 @@ class SurfaceFluid:
         return self.atlas.exchange_vectors(self._vectors(f, "force"))
 
     def _departures(self, vel_mid: list[Vector], midpoint: bool = True):
-        """Departure points of every chart's evolved cells: ``[(k, u, v), ...]``."""
+        """Departure points ``(k, u, v)`` of every evolved cell (all charts, in unknown order)."""
         dt = self.dt
         coeff = (
             self.linear_sampler.prepare([v[0] for v in vel_mid]),
             self.linear_sampler.prepare([v[1] for v in vel_mid]),
         )
-        out = []
-        for k, ((U, V), f) in enumerate(zip(self._cells, self.system.flat, strict=True)):
-            u1 = vel_mid[k][0].ravel()[f]
-            u2 = vel_mid[k][1].ravel()[f]
-            kk = np.full(U.shape, k)
-            if midpoint:
-                um, vm = U - 0.5 * dt * u1, V - 0.5 * dt * u2
-                a, b = self.linear_sampler.sample_vector(coeff[0], coeff[1], kk, um, vm)
-            else:
-                a, b = u1, u2
-            out.append((kk, U - dt * a, V - dt * b))
-        return out
+        kk = np.concatenate([np.full(U.shape, k) for k, (U, _) in enumerate(self._cells)])
+        U = np.concatenate([U for U, _ in self._cells])
+        V = np.concatenate([V for _, V in self._cells])
+        u1 = self.system.gather([v[0] for v in vel_mid])
+        u2 = self.system.gather([v[1] for v in vel_mid])
+        if midpoint:
+            pts = self.linear_sampler.at(kk, U - 0.5 * dt * u1, V - 0.5 * dt * u2)
+            a, b = pts.vector(coeff[0], coeff[1])
+        else:
+            a, b = u1, u2
+        # one set of departure points for all charts (cells of chart k start in chart k)
+        return (kk, U - dt * a, V - dt * b)
+
+    def _points(self, deps):
+        """Cubic weights at departure points, built once per set of points (omega, dye)."""
+        if self._deps_points is None or self._deps_points[0] is not deps:
+            self._deps_points = (deps, self.sampler.at(*deps))
+        return self._deps_points[1]
 
     def _advect(self, fields: list[np.ndarray], deps) -> np.ndarray:
-        coeff = self.sampler.prepare(fields)
-        return np.concatenate([self.sampler.sample(coeff, k, u, v) for k, u, v in deps])
+        return self._points(deps).scalar(self.sampler.prepare(fields))
 
     # ------------------------------------------------------------------ stepping
 
@@ -375,9 +381,7 @@ class SurfaceFluid:
         deps = self._departures(vel2, midpoint=False)
         c1 = self.sampler.prepare([a for a, _ in w2])
         c2 = self.sampler.prepare([b for _, b in w2])
-        parts = [self.sampler.sample_vector(c1, c2, k, u, v, covariant=True) for k, u, v in deps]
-        y1 = np.concatenate([p[0] for p in parts])
-        y2 = np.concatenate([p[1] for p in parts])
+        y1, y2 = self._points(deps).vector(c1, c2, covariant=True)
         w3 = sys_.scatter_vector(np.concatenate([y1, y2]))
         # step 4: Delta phi = div w3 (Euclidean), w4 = w3 - (1/lam) grad phi
         div = [

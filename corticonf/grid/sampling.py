@@ -9,8 +9,11 @@ covariant components (a 1-form) move by :func:`~corticonf.grid.covector_change_f
 Periodic charts wrap; a walled (non-periodic single) chart clamps, its outside reads 0.
 
 This is the point-wise sibling of the exchange (:mod:`corticonf.grid.exchange`, fixed overlap
-cells, weights precomputed): the points here move every call (semi-Lagrangian departure
-points, particles), so the weights are computed by :func:`scipy.ndimage.map_coordinates`.
+cells, weights precomputed once): the points here move every call (semi-Lagrangian departure
+points, particles), so the weights are computed by :func:`scipy.ndimage.map_coordinates`
+(a sparse weight matrix built per call in numpy was slower). :meth:`AtlasSampler.at` locates
+a set of points once for every field read there (both components of a vector, vorticity and
+dye).
 """
 
 from __future__ import annotations
@@ -23,7 +26,54 @@ from scipy import ndimage
 from corticonf.grid.charts import ChartAtlas, nearest_inside_index
 from corticonf.grid.exchange import chart_change, chart_change_derivative, covector_change_factor
 
-__all__ = ["AtlasSampler"]
+__all__ = ["AtlasSampler", "SamplePoints"]
+
+
+class SamplePoints:
+    """Surface points located once by an :class:`AtlasSampler` (canonical chart, fractional
+    indices), to read several fields there.
+
+    Made by :meth:`AtlasSampler.at`; :meth:`scalar` and :meth:`vector` read prepared fields
+    (:meth:`AtlasSampler.prepare`) there.
+    """
+
+    def __init__(self, sampler: AtlasSampler, k, u, v) -> None:
+        self.sampler = sampler
+        self.k = np.asarray(k, dtype=np.int64)
+        kk, uu, vv = sampler.locate(self.k, u, v)
+        self.n = uu.size
+        moved = kk != self.k
+        self.moved = np.flatnonzero(moved)
+        self.w = uu[moved] + 1j * vv[moved]  # where a moved point was read, in that chart
+        self.parts = []
+        single = len(sampler.atlas.charts) == 1
+        for j, c in enumerate(sampler.atlas.charts):
+            idx = np.arange(self.n) if single else np.flatnonzero(kk == j)
+            if idx.size:
+                self.parts.append((j, idx, c.fractional_index(uu[idx], vv[idx])))
+
+    def scalar(self, coeffs) -> np.ndarray:
+        """A prepared scalar field at the points."""
+        out = np.empty(self.n)
+        s = self.sampler
+        for j, idx, fi in self.parts:
+            c = s.atlas.charts[j]
+            out[idx] = ndimage.map_coordinates(
+                coeffs[j], fi, order=s.order, mode=s._mode(c), prefilter=False
+            )
+        return out
+
+    def vector(self, coeffs1, coeffs2, covariant: bool = False):
+        """A prepared tangent field at the points, in the coordinate basis of each point's
+        own chart ``k`` (moved through the chart change where it was read from the other
+        chart: contravariant by ``dz/dw``, covariant by ``conj(dw/dz)``)."""
+        a, b = self.scalar(coeffs1), self.scalar(coeffs2)
+        if self.moved.size:
+            w = self.w
+            factor = covector_change_factor(w) if covariant else chart_change_derivative(w)
+            xi = factor * (a[self.moved] + 1j * b[self.moved])
+            a[self.moved], b[self.moved] = xi.real, xi.imag
+        return a, b
 
 
 class AtlasSampler:
@@ -53,7 +103,8 @@ class AtlasSampler:
             if c.inside.all() or not self.sphere:
                 self._fill.append(None)
             else:
-                self._fill.append(nearest_inside_index(c.inside))
+                iy, ix = nearest_inside_index(c.inside)
+                self._fill.append((iy * c.shape[1] + ix).ravel())
 
     def _mode(self, chart) -> str:
         if chart.periodic:
@@ -98,43 +149,23 @@ class AtlasSampler:
             if f.shape != c.shape:
                 raise ValueError(f"field for chart {c.name!r} has shape {f.shape}, not {c.shape}")
             if fill is not None:
-                f = f[fill]
+                f = f.ravel().take(fill).reshape(c.shape)
             if self.order == 3:
                 f = ndimage.spline_filter(f, 3, output=np.float64, mode=self._mode(c))
             out.append(f)
         return out
 
-    def _at(self, coeffs, k, u, v) -> np.ndarray:
-        out = np.empty(u.shape)
-        for j, (cf, c) in enumerate(zip(coeffs, self.atlas.charts, strict=True)):
-            sel = k == j
-            if not np.any(sel):
-                continue
-            out[sel] = ndimage.map_coordinates(
-                cf,
-                c.fractional_index(u[sel], v[sel]),
-                order=self.order,
-                mode=self._mode(c),
-                prefilter=False,
-            )
-        return out
+    def at(self, k, u, v) -> SamplePoints:
+        """Points ``(k, u, v)`` (any chart coordinates) located once, to read several fields."""
+
+        return SamplePoints(self, k, u, v)
 
     def sample(self, coeffs, k, u, v) -> np.ndarray:
         """Scalar field (coefficients from :meth:`prepare`) at points ``(k, u, v)``."""
-        kk, uu, vv = self.locate(k, u, v)
-        return self._at(coeffs, kk, uu, vv)
+        return self.at(k, u, v).scalar(coeffs)
 
     def sample_vector(self, coeffs1, coeffs2, k, u, v, covariant: bool = False):
         """Tangent field (components prepared per chart) at points ``(k, u, v)``, returned in
         chart ``k``'s coordinate basis (moved through the chart change where the point was read
         from the other chart: contravariant by ``dz/dw``, covariant by ``conj(dw/dz)``)."""
-        kk, uu, vv = self.locate(k, u, v)
-        a = self._at(coeffs1, kk, uu, vv)
-        b = self._at(coeffs2, kk, uu, vv)
-        moved = kk != np.asarray(k)
-        if np.any(moved):
-            w = uu[moved] + 1j * vv[moved]  # coordinate in the chart it was read from
-            factor = covector_change_factor(w) if covariant else chart_change_derivative(w)
-            xi = factor * (a[moved] + 1j * b[moved])
-            a[moved], b[moved] = xi.real, xi.imag
-        return a, b
+        return self.at(k, u, v).vector(coeffs1, coeffs2, covariant=covariant)
