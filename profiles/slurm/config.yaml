@@ -10,7 +10,8 @@ default-resources:
   slurm_partition: "your_partition"
   mem_mb: 4000
   runtime: 30
-# bundle one subject's surface jobs into one cluster job
+# one group per subject (session): both hemisphere chains and its QC page; group-components
+# then puts 8 such subjects into one cluster job
 groups:
   subject: subject
 group-components:
