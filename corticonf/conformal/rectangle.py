@@ -175,14 +175,12 @@ def _monotone_sides(L, uv: np.ndarray, sides) -> np.ndarray:
     uv = uv.copy()
     for side, k, sign in plan:
         inner = side[1:-1]
-        uv[inner, k] = np.sort(uv[inner, k])[:: sign]
+        uv[inner, k] = np.sort(uv[inner, k])[::sign]
     boundary = np.unique(np.concatenate(sides))
     return dirichlet_solve(L, boundary, uv[boundary])
 
 
-def rectangle_map(
-    V: np.ndarray, F: np.ndarray, corners: np.ndarray | None = None
-) -> RectangleMap:
+def rectangle_map(V: np.ndarray, F: np.ndarray, corners: np.ndarray | None = None) -> RectangleMap:
     """Conformal map of a disk-type mesh onto ``[0, 1] x [0, M]`` (module docstring).
 
     Parameters
