@@ -34,11 +34,13 @@ from corticonf.models import (  # noqa: E402
     rof_on_surface,
 )
 from corticonf.models.chan_vese import _boundary_length  # noqa: E402
-from corticonf.models.surface import CDD_CELL_FRACTION  # noqa: E402
+from corticonf.models.surface import CDD_CELL_FRACTION, CHAN_VESE_DEFAULTS  # noqa: E402
 from corticonf.sample import fsaverage5  # noqa: E402
 from corticonf.transfer import build_atlas  # noqa: E402
 
-# pipeline defaults (the CLI's): curvature smoothing 2, ROF weight 0.2, Chan-Vese mu 1.0
+# the pipeline's parameters when this benchmark was written (NOT the current defaults, which
+# reports/sulci_scale.md tuned: 4/8/12 mm heat smoothing, ROF weight 0, mu 2 mm, nu -0.6):
+# curvature smoothing 2, ROF weight 0.2, Chan-Vese mu 1.0
 SMOOTHING, ROF_WEIGHT, MU = 2, 0.2, 1.0
 # the defaults of `corticonf inpaint`
 CDD_OPTIONS = {"p": 1.0, "dt": 5.0, "tol": 1e-4, "max_num_iter": 300}
@@ -291,12 +293,18 @@ def main() -> None:
         "",
         "## fsaverage5 sulci vs FreeSurfer sulc > 0 (Dice)",
         "",
-        f"Pipeline defaults: our mean curvature (`corticonf.curvature.mean_curvature`, "
-        f"{SMOOTHING} averaging steps, 1/mm) -> ROF (weight {ROF_WEIGHT}) -> Chan-Vese (mu {MU}, "
-        "nu 0, lambda1 = lambda2 = 1, dt 0.5, tol 1e-3, init 'image'), the phase with the larger "
-        "mean labelled sulci. Tuned on these two hemispheres (mu in 0.005-8, ROF weight 0.05-0.4, "
-        "smoothing 2-10 all give 0.85-0.875); larger mu with a converged flow rounds off thin "
-        "sulci and lowers Dice (mu 8, tol 1e-4: 0.81).",
+        "NOT the current pipeline: these are the pipeline's earlier parameters, kept so that "
+        "this table stays comparable with its earlier runs; the current defaults (4/8/12 mm "
+        "heat-smoothed curvature, ROF weight 0, mu 2 mm, nu -0.6, tuned on one hemisphere and "
+        "held out on the other) and their Dice (0.90-0.92) are in reports/sulci_scale.md and "
+        "reports/sulci_cell.md. Here: our mean curvature (`corticonf.curvature.mean_curvature`, "
+        f"{SMOOTHING} averaging steps, 1/mm) -> ROF (weight {ROF_WEIGHT}) -> Chan-Vese (mu {MU}; "
+        "the rest from `CHAN_VESE_DEFAULTS` as the library has them now: nu "
+        f"{CHAN_VESE_DEFAULTS['nu']}, rescale '{CHAN_VESE_DEFAULTS['rescale']}', stop when the "
+        f"energy changes by < {CHAN_VESE_DEFAULTS['energy_tol']} per iteration over "
+        f"{CHAN_VESE_DEFAULTS['energy_window']}, init 'image'; runs before 2026-12-16 used "
+        "nu 0, the [0, 1] rescale and tol 1e-3 on the change of psi), on `build_atlas`'s "
+        "default grid and transfer, the phase with the larger mean labelled sulci.",
         "",
         *sulci,
         "",
