@@ -132,26 +132,28 @@ def convergence() -> list[str]:
 
 
 def _time_steps(atlas, omega, scheme, repeats, steps=10):
-    setups, per_step = [], []
+    setups, per_step, cpu = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fl = SurfaceFluid(atlas, 1e-3, 0.5, scheme=scheme)
         fl.set_vorticity(omega)
         fl.step()  # factorisations happen on first use
         t1 = time.perf_counter()
+        c1 = time.process_time()
         for _ in range(steps):
             fl.step()
         t2 = time.perf_counter()
+        cpu.append((time.process_time() - c1) / steps)
         setups.append(t1 - t0)
         per_step.append((t2 - t1) / steps)
-    return float(np.median(setups)), float(np.median(per_step)), fl.system.n
+    return float(np.median(setups)), float(np.median(per_step)), fl.system.n, float(np.median(cpu))
 
 
 def speed(repeats: int, sample: bool) -> list[str]:
     rows = [
         "| atlas | cells per chart | unknowns | scheme | set-up + first step (s, median) | "
-        "one step (ms, median) | steps / s |",
-        "|---|---|---|---|---|---|---|",
+        "one step (ms, median) | CPU ms / step (median) | steps / s |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     cases = []
     at = periodic_square(128)
@@ -175,11 +177,11 @@ def speed(repeats: int, sample: bool) -> list[str]:
             cases.append((f"sample hemisphere (fsaverage5 lh white), cell_fraction {cf:g}", at, om))
     for name, at, om in cases:
         for s in ("vorticity", "paper"):
-            setup, step, n = _time_steps(at, om, s, repeats)
+            setup, step, n, cpu = _time_steps(at, om, s, repeats)
             shape = "x".join(str(d) for d in at.charts[0].shape)
             rows.append(
                 f"| {name} | {shape} ({len(at.charts)} charts) | {n} | {s} | {setup:.2f} | "
-                f"{1e3 * step:.1f} | {1 / step:.1f} |"
+                f"{1e3 * step:.1f} | {1e3 * cpu:.1f} | {1 / step:.1f} |"
             )
     return rows
 
