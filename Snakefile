@@ -20,6 +20,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/inputs.smk"
 include: "workflow/rules/surface.smk"
 include: "workflow/rules/models.smk"
+include: "workflow/rules/fluid.smk"
 include: "workflow/rules/qc.smk"
 
 

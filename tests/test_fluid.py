@@ -3,6 +3,8 @@
 Numbers quoted in reports/fluid.md come from tests/fluid_cases.py (same functions).
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from fluid_cases import (
@@ -396,16 +398,29 @@ def test_fluid_command_writes_animation_diagnostics_and_report(mesh_sphere, tmp_
     V, F, _, _ = mesh_sphere
     save_surface(tmp_path / "lh.surf.gii", Surface(V, F), hemi="L")
     parametrize((V, F)).save(tmp_path / "p.npz")
-    gif, rep = tmp_path / "flow.gif", tmp_path / "flow.json"
+    # the names the workflow's `fluid` rule gives them, so the QC page finds them
+    stem = tmp_path / "sub-01_hemi-L_desc-fluid"
+    gif, rep = Path(f"{stem}_dye.gif"), Path(f"{stem}_dye.json")
+    tsv = Path(f"{stem}_diagnostics.tsv")
     args = ["fluid", str(tmp_path / "lh.surf.gii"), "--param", str(tmp_path / "p.npz")]
     rc = main(args + ["-o", str(gif), "--report", str(rep), "--steps", "4", "--frames", "2",
-                      "--size", "32", "--force", "gravity"])  # fmt: skip
+                      "--size", "32", "--force", "gravity", "--diagnostics", str(tsv)])  # fmt: skip
     assert rc == 0
     assert Image.open(gif).n_frames == 2
-    assert len(gif.with_suffix(".tsv").read_text().splitlines()) == 1 + 4
+    assert len(tsv.read_text().splitlines()) == 1 + 4
     r = sidecars.read(rep, "fluid")
     assert r.parameters.force == "gravity" and r.metrics.frames == 2
     assert r.metrics.max_divergence_rel < 1e-11
+    # the subject's QC page shows the animation and a diagnostics plot when they exist
+    from corticonf.qc.derivatives import HemiData
+    from corticonf.qc.subject import _fluid_html, fluid_figure
+
+    data = HemiData("01", "L", tmp_path)
+    fig = fluid_figure(data)
+    assert fig is not None and fig.png[:4] == b"\x89PNG" and "gravity" in fig.caption
+    assert "data:image/gif;base64," in _fluid_html(data)
+    assert fluid_figure(HemiData("02", "L", tmp_path)) is None  # rule off: nothing
+    assert _fluid_html(HemiData("02", "L", tmp_path)) == ""
     assert main(args + ["-o", str(tmp_path / "x.mp4"), "--report", str(rep)]) == 2
     assert main(args + ["-o", str(gif), "--report", str(rep), "--dt", "0"]) == 2
 

@@ -45,3 +45,13 @@ inpaint:
   tol: 1.0e-4         # stop when the relative max change per step is below this
   max_num_iter: 300
   kappa_scale: null   # mm; null: half the median edge length; 0: no smoothing
+# surface fluid demonstration (issue 12; corticonf fluid), off by default: an animation of a
+# dye carried by incompressible flow on each hemisphere, with per-step diagnostics
+fluid:
+  enabled: false
+  force: s-shape      # s-shape (the paper's S force) or gravity (dye settling: falling snow)
+  strength: 0.5       # mm/s^2
+  nu: 1.0             # viscosity, mm^2/s
+  dt: 0.5             # time step, s
+  steps: 100
+  frames: 100         # at 10 frames per second

@@ -124,6 +124,8 @@ def hemi_outputs(stem, hemi):
     for kind in ("curv", "sulc"):
         if e.get(kind):
             paths.append(deriv(f"desc-freesurfer_{kind}.shape.gii").format(**fill))
+    if config["fluid"]["enabled"]:  # optional surface flow (workflow/rules/fluid.smk)
+        paths += [deriv(n).format(**fill) for n in ("desc-fluid_dye.gif", "desc-fluid_dye.json")]
     return paths
 
 

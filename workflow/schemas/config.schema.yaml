@@ -115,3 +115,15 @@ properties:
         minimum: 0
         default: null
         description: smoothing length (mm) before the isophote curvature; null = half the median edge
+  fluid:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      enabled: {type: boolean, default: false, description: run `corticonf fluid` per hemisphere (animation + diagnostics on the QC page)}
+      force: {type: string, enum: [s-shape, gravity, none], default: s-shape}
+      strength: {type: number, default: 0.5, description: force magnitude, mm/s^2}
+      nu: {type: number, minimum: 0, default: 1.0, description: viscosity, mm^2/s}
+      dt: {type: number, exclusiveMinimum: 0, default: 0.5, description: time step, s}
+      steps: {type: integer, minimum: 1, default: 100}
+      frames: {type: integer, minimum: 1, default: 100}
