@@ -6,10 +6,11 @@
     five stable-fluid steps (``scheme="paper"``).
 :mod:`corticonf.fluid.linear`
     :class:`AtlasLinearSystem`: the Laplacian on the evolved cells of all charts as one system
-    (the sphere's ghosts tied by the exchange's weights), factorised once.
+    (the sphere's ghosts tied by the exchange's weights), factorised once
+    (:class:`SeamCapacitanceSolver` on the sphere: per-chart Cholesky + a dense seam system).
 :mod:`corticonf.fluid.fields`
-    Sampling scalars and tangent vectors at surface points across chart seams, stream-function
-    velocity, curl, divergence.
+    Stream-function velocity, curl, divergence (sampling at surface points across seams is the
+    atlas layer's :class:`corticonf.grid.AtlasSampler`, re-exported).
 :mod:`corticonf.fluid.particles`
     Passive particles that move on the surface and cross seams.
 :mod:`corticonf.fluid.diagnostics`
@@ -21,7 +22,7 @@
     The paper's S-shaped force and gravity down the surface.
 :mod:`corticonf.fluid.animate`
     A forced flow on a parametrized mesh as a GIF plus per-step diagnostics
-    (``corticonf fluid``).
+    (``corticonf fluid``; the frames from a ``render`` callable of the stage layer).
 """
 
 from corticonf.fluid.animate import FORCES, animate_surface_flow

@@ -66,7 +66,7 @@ __all__ = ["JACOBI_BELOW", "AtlasLinearSystem", "SeamCapacitanceSolver"]
 JACOBI_BELOW = 0.05
 
 # columns of D^{-1} B solved at once while the capacitance matrix is built
-_CHUNK = 128
+_CHUNK = 32
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
