@@ -51,7 +51,9 @@ def main() -> None:
     rows = []
     for label, isolated in (("CDD everywhere", False), ("default: isolated -> harmonic", True)):
         t0 = time.perf_counter()
-        atlas, transfer = build_atlas(V, F, param, cell_fraction=CDD_CELL_FRACTION)
+        atlas, transfer = build_atlas(
+            V, F, param, cell_fraction=CDD_CELL_FRACTION, transfer_mode="linear"
+        )
         res = cdd_on_surface(
             V,
             F,

@@ -188,7 +188,9 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
         # sharpened sulc (the kind of image CDD was designed for), same patches. CDD runs on
         # its own finer atlas (CDD_CELL_FRACTION), as `corticonf inpaint` does.
         sulc = data[h]["sulc"]
-        cdd_atlas, cdd_tr = build_atlas(V, F, param, cell_fraction=CDD_CELL_FRACTION)
+        cdd_atlas, cdd_tr = build_atlas(
+            V, F, param, cell_fraction=CDD_CELL_FRACTION, transfer_mode="linear"
+        )
         rng = np.random.default_rng(3)
         centres = rng.choice(V.shape[0], n_patches, replace=False)
         cases = [("sulc", sulc, r, None) for r in (5.0, 8.0, 12.0)]
@@ -236,7 +238,9 @@ def surface_checks(n_patches: int) -> tuple[list[str], list[str], list[str], lis
                 cv = chan_vese_on_surface(V, F, R.values, atlas=atlas, transfer=tr, mu=MU)
                 tc = time.perf_counter()
                 # as `corticonf inpaint`: build CDD's own atlas, then inpaint
-                a2, t2_ = build_atlas(V, F, param, cell_fraction=CDD_CELL_FRACTION)
+                a2, t2_ = build_atlas(
+                    V, F, param, cell_fraction=CDD_CELL_FRACTION, transfer_mode="linear"
+                )
                 cdd_on_surface(V, F, sulc, reg, atlas=a2, transfer=t2_, **CDD_OPTIONS)
                 td = time.perf_counter()
                 runs.append((tb - ta, tc - tb, td - tc, td - ta))
