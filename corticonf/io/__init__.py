@@ -114,13 +114,21 @@ def load_map(path: str | os.PathLike, n_vertices: int | None = None) -> np.ndarr
     return values
 
 
-def save_map(path: str | os.PathLike, values: np.ndarray, hemi: str | None = None) -> None:
-    """Write a per-vertex map: .shape.gii / .func.gii (GIFTI), .npy, else FreeSurfer morph."""
+def save_map(
+    path: str | os.PathLike,
+    values: np.ndarray,
+    hemi: str | None = None,
+    meta: dict[str, str] | None = None,
+) -> None:
+    """Write a per-vertex map: .shape.gii / .func.gii (GIFTI), .npy, else FreeSurfer morph.
+
+    ``meta``: file-level metadata entries (GIFTI only; e.g. corticonf.provenance.GIFTI_KEY).
+    """
     name = os.fspath(path).lower()
     if name.endswith(".func.gii"):
-        gifti.write_map(path, values, hemi=hemi, intent="func")
+        gifti.write_map(path, values, hemi=hemi, intent="func", meta=meta)
     elif name.endswith(".gii"):
-        gifti.write_map(path, values, hemi=hemi, intent="shape")
+        gifti.write_map(path, values, hemi=hemi, intent="shape", meta=meta)
     elif name.endswith(".npy"):
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:
             np.save(fh, np.asarray(values))
@@ -157,11 +165,17 @@ def save_mask(
     name: str = "mask",
     hemi: str | None = None,
     vertices: np.ndarray | None = None,
+    meta: dict[str, str] | None = None,
 ) -> None:
-    """Write a boolean mask as .label.gii (0 = ``???``, 1 = ``name``) or FreeSurfer .label."""
+    """Write a boolean mask as .label.gii (0 = ``???``, 1 = ``name``) or FreeSurfer .label.
+
+    ``meta``: file-level metadata entries (GIFTI only).
+    """
     mask = np.asarray(mask, dtype=bool)
     if os.fspath(path).lower().endswith(".gii"):
-        gifti.write_label_map(path, mask.astype(np.int32), {0: "???", 1: name}, hemi=hemi)
+        gifti.write_label_map(
+            path, mask.astype(np.int32), {0: "???", 1: name}, hemi=hemi, meta=meta
+        )
     else:
         if vertices is None:
             raise ValueError("writing a FreeSurfer .label needs the surface vertices")

@@ -29,11 +29,16 @@ def _load(path: str | os.PathLike) -> GiftiImage:
     return img
 
 
-def _image_meta(hemi: str | None) -> GiftiMetaData:
-    meta = {}
+def _image_meta(hemi: str | None, extra: dict[str, str] | None = None) -> GiftiMetaData:
+    meta = dict(extra or {})
     if hemi in STRUCTURE:
         meta["AnatomicalStructurePrimary"] = STRUCTURE[hemi]
     return GiftiMetaData(meta)
+
+
+def read_meta(path: str | os.PathLike) -> dict[str, str]:
+    """The file-level metadata of a GIFTI file (e.g. corticonf.provenance.GIFTI_KEY)."""
+    return dict(_load(path).meta)
 
 
 def read_surface(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -81,20 +86,32 @@ def read_map(path: str | os.PathLike) -> np.ndarray:
     return data
 
 
-def write_map(path, values: np.ndarray, hemi: str | None = None, intent: str = "shape") -> None:
+def write_map(
+    path,
+    values: np.ndarray,
+    hemi: str | None = None,
+    intent: str = "shape",
+    meta: dict[str, str] | None = None,
+) -> None:
+    """Write a per-vertex float32 map; ``meta``: extra file-level metadata entries."""
     code = INTENT_SHAPE if intent == "shape" else INTENT_NONE
     arr = GiftiDataArray(
         np.asarray(values, dtype=np.float32), intent=code, datatype="NIFTI_TYPE_FLOAT32"
     )
-    img = GiftiImage(darrays=[arr], meta=_image_meta(hemi))
+    img = GiftiImage(darrays=[arr], meta=_image_meta(hemi, meta))
     with atomic_path(path) as tmp:
         nib.save(img, tmp)
 
 
 def write_label_map(
-    path, labels: np.ndarray, names: dict[int, str], hemi: str | None = None
+    path,
+    labels: np.ndarray,
+    names: dict[int, str],
+    hemi: str | None = None,
+    meta: dict[str, str] | None = None,
 ) -> None:
-    """Write integer ``labels`` with a label table ``{key: name}``."""
+    """Write integer ``labels`` with a label table ``{key: name}``; ``meta``: extra
+    file-level metadata entries."""
     table = GiftiLabelTable()
     palette = [(0.0, 0.0, 0.0, 0.0), (0.85, 0.33, 0.1, 1.0), (0.0, 0.45, 0.74, 1.0)]
     for k, name in sorted(names.items()):
@@ -105,7 +122,7 @@ def write_label_map(
     arr = GiftiDataArray(
         np.asarray(labels, dtype=np.int32), intent=INTENT_LABEL, datatype="NIFTI_TYPE_INT32"
     )
-    img = GiftiImage(darrays=[arr], labeltable=table, meta=_image_meta(hemi))
+    img = GiftiImage(darrays=[arr], labeltable=table, meta=_image_meta(hemi, meta))
     with atomic_path(path) as tmp:
         nib.save(img, tmp)
 
