@@ -17,6 +17,7 @@ through deletion and compaction, so the map is read back exactly, not guessed fr
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -28,7 +29,17 @@ from scipy.spatial import cKDTree
 
 from corticonf.errors import SurfaceInputError
 from corticonf.surface import Surface, face_areas, topology
-from corticonf.vertexmap import VertexMap
+from corticonf.vertexmap import (
+    SOURCE_DUPLICATED,
+    SOURCE_HOLE_FILL,
+    SOURCE_MERGED,
+    SOURCE_NAMES,
+    SOURCE_NEAR_REMOVED,
+    SOURCE_NEW,
+    VertexMap,
+)
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["CleanResult", "clean_surface"]
 
@@ -48,7 +59,8 @@ class CleanResult:
         JSON-ready summary: ``changes`` (a count per repair kind), ``steps`` (vertex and face
         counts around every filter), ``topology_before`` / ``topology_after``
         (:func:`corticonf.surface.topology`), ``unchanged``, ``pymeshlab_version``,
-        ``parameters``.
+        ``parameters``, ``sources`` (cleaned vertices per kind of change, the bits of
+        ``vertex_map.clean_source``; a vertex may count under several).
     """
 
     surface: Surface
@@ -132,6 +144,7 @@ class _Pipeline:
             "faces_after": nf2,
         }
         self.steps.append(step)
+        logger.debug("pymeshlab %s: %d -> %d vertices, %d -> %d faces", name, nv, nv2, nf, nf2)
         return step
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -435,8 +448,64 @@ def clean_surface(
         "parameters": parameters,
     }
     if unchanged:
+        report["sources"] = {name: 0 for name in SOURCE_NAMES.values()}
+        logger.info("cleaned %s: nothing to repair (%d vertices)", path or "surface", n_in)
         return CleanResult(surface, VertexMap.identity(n_in), report)
 
+    source = _clean_source(F, fq, vq, has_origin, F_in, dropped, merged, merged_to)
+    report["sources"] = {
+        name: int(((source & bit) > 0).sum()) for bit, name in SOURCE_NAMES.items()
+    }
+    logger.info(
+        "cleaned %s: %d -> %d vertices, %d -> %d faces; vertices changed: %s",
+        path or "surface",
+        n_in,
+        len(V),
+        len(F_in),
+        len(F),
+        ", ".join(f"{k} {v}" for k, v in report["sources"].items()),
+    )
     cleaned = Surface(V, F, path=path, meta=dict(surface.meta))
-    vmap = VertexMap(input_to_clean, clean_to_input, dropped)
+    vmap = VertexMap(input_to_clean, clean_to_input, dropped, clean_source=source)
     return CleanResult(cleaned, vmap, report)
+
+
+def _clean_source(
+    F: np.ndarray,
+    fq: np.ndarray,
+    vq: np.ndarray,
+    has_origin: np.ndarray,
+    F_in: np.ndarray,
+    dropped: np.ndarray,
+    merged: np.ndarray,
+    merged_to: np.ndarray,
+) -> np.ndarray:
+    """Per cleaned vertex, the ``SOURCE_*`` bits of :mod:`corticonf.vertexmap`.
+
+    ``F`` / ``fq``: cleaned faces and their input face (-1: added by a filter, i.e. by hole
+    closing); ``vq`` / ``has_origin``: each cleaned vertex's input vertex; ``dropped``,
+    ``merged``: input vertices without a cleaned vertex of their own, and those of them merged
+    into ``merged_to`` (a cleaned vertex).
+    """
+    n = len(vq)
+    source = np.zeros(n, dtype=np.uint8)
+    source[~has_origin] |= SOURCE_NEW
+    source[merged_to[merged]] |= SOURCE_MERGED
+    origin = vq[has_origin]
+    copies = np.bincount(origin, minlength=int(origin.max()) + 1 if origin.size else 0)
+    shared = np.zeros(n, dtype=bool)
+    shared[has_origin] = copies[origin] > 1
+    source[shared] |= SOURCE_DUPLICATED
+    source[np.unique(F[fq < 0])] |= SOURCE_HOLE_FILL
+    removed = dropped & ~merged
+    if removed.any():
+        # the cleaned vertices of the input faces around a removed input vertex
+        corners = F_in[removed[F_in].any(axis=1)].ravel()
+        corners = corners[~removed[corners]]
+        first = np.full(len(dropped), -1, dtype=np.int64)
+        kept = np.flatnonzero(has_origin)
+        first[vq[kept[::-1]]] = kept[::-1]
+        first[np.flatnonzero(merged)] = merged_to[merged]
+        near = first[corners]
+        source[near[near >= 0]] |= SOURCE_NEAR_REMOVED
+    return source

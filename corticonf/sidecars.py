@@ -184,6 +184,9 @@ steps              list[record]    -      the pymeshlab filters run, in order
 topology_before    dict            -      corticonf.surface.topology() of the input surface
 topology_after     dict            -      corticonf.surface.topology() of the cleaned surface
 pymeshlab_version  str|null        -      pymeshlab version
+sources            dict[str, int]?  vertices  cleaned vertices per kind of change (the bits of
+    the vertex map's clean_source, corticonf.vertexmap.SOURCE_*): new, merged, duplicated,
+    hole_fill, near_removed; a vertex may count under several
 """,
     steps=table(
         """
@@ -289,15 +292,22 @@ grid                           dict?   -          the chart grid every later sta
 )
 
 UNTRUSTED = _stage(
-    ("the spike test (corticonf.trust.untrusted_vertices)", "the mask"),
+    ("the region's definition (corticonf.trust.untrusted_region)", "the mask"),
     """
-z_threshold  float  1  robust z-score (corticonf.stats.robust_z) above which a value is a spike
+z_threshold   float  1  robust z-score (corticonf.stats.robust_z) above which a value is a spike
+vertex_space  str?   -  'clean': the mask has one value per cleaned vertex (absent: input
+    vertices, files written before)
 """,
     """
-n_untrusted  int    vertices  vertices marked untrusted (spikes or dropped by the cleaning)
-n_dropped    int    vertices  input vertices the cleaning merged or removed
-fraction     float  1         fraction of vertices marked
-""",
+n_untrusted       int              vertices  vertices marked untrusted (the union of sources)
+n_dropped         int              vertices  input vertices the cleaning merged or removed
+fraction          float            1         fraction of vertices marked
+n_vertices_clean  int?             vertices  vertices of the cleaned surface (the mask's length)
+sources           dict[str, int]?  vertices  marked vertices per source: new, merged,
+    duplicated, hole_fill, near_removed (what the cleaning changed, the vertex map's
+    clean_source) and spike (robust z above z_threshold); a vertex may count under several
+"""
+    + _SECONDS.replace("float", "float?"),
 )
 
 INPAINT = _stage(
@@ -310,9 +320,18 @@ tol             float  1            relative max change per step to stop
 max_num_iter    int    iterations   iteration limit
 kappa_scale_mm  float  mm           smoothing length of the isophote curvature
 cell_fraction   float  1            refinement of the stored grid's cell size
+region_space    str?   -            vertex order --region was read in: 'auto', 'input' or
+    'clean'
 """,
     """
-n_region_vertices                   int     vertices    vertices in --region (refilled)
+n_region_vertices                   int     vertices    vertices in --region (refilled), on the
+    cleaned surface
+refilled                            bool?   -           CDD ran (false: the region was empty and
+    the map passed through unchanged)
+region_sources                      dict[str, int]?  vertices  the region's vertices per source
+    (the untrusted sidecar's metrics.sources: new, merged, duplicated, hole_fill, near_removed,
+    spike)
+n_changed_vertices                  int?    vertices    cleaned vertices whose value changed
 iterations                          int     iterations  iterations run (0: empty region)
 converged                           bool    -           the tolerance was reached
 n_cdd_vertices                      int?    vertices    vertices whose value the grid solve set

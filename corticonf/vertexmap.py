@@ -4,6 +4,11 @@ Stages run on the cleaned mesh but users load results on their original surface,
 per-vertex output is written back in the INPUT vertex order with :meth:`VertexMap.to_input`,
 and per-vertex inputs given in input order are brought to the cleaned mesh with
 :meth:`VertexMap.to_clean`.
+
+:attr:`VertexMap.clean_source` says, per cleaned vertex, what the cleaning did there (bits
+:data:`SOURCE_NEW`, :data:`SOURCE_MERGED`, :data:`SOURCE_DUPLICATED`, :data:`SOURCE_HOLE_FILL`,
+:data:`SOURCE_NEAR_REMOVED`): the part of the cleaned surface whose per-vertex values were not
+measured on the input's geometry, which :func:`corticonf.trust.untrusted_region` hands to CDD.
 """
 
 from __future__ import annotations
@@ -15,6 +20,25 @@ import numpy as np
 
 from corticonf.errors import SurfaceInputError
 from corticonf.io.atomic import atomic_path
+
+#: ``clean_source`` bits: a vertex that a filter created (no input vertex of its own)
+SOURCE_NEW = 1
+#: the image of one or more input vertices merged into it (duplicates)
+SOURCE_MERGED = 2
+#: one of several cleaned copies of one input vertex (a non-manifold vertex split)
+SOURCE_DUPLICATED = 4
+#: a corner of a face added to close a hole (the hole re-triangulated)
+SOURCE_HOLE_FILL = 8
+#: shares an input face with an input vertex the cleaning removed (a removed piece or flap)
+SOURCE_NEAR_REMOVED = 16
+#: bit -> name, as the sidecars count them
+SOURCE_NAMES = {
+    SOURCE_NEW: "new",
+    SOURCE_MERGED: "merged",
+    SOURCE_DUPLICATED: "duplicated",
+    SOURCE_HOLE_FILL: "hole_fill",
+    SOURCE_NEAR_REMOVED: "near_removed",
+}
 
 
 @dataclass
@@ -31,16 +55,36 @@ class VertexMap:
         vertex the cleaning created).
     dropped : (n_input,) bool
         Input vertices that have no cleaned vertex of their own (merged or removed).
+    clean_source : (n_clean,) uint8 or None
+        Per cleaned vertex, an OR of the ``SOURCE_*`` bits of this module: what the cleaning
+        changed there (0: an input vertex kept as it was). None for a map written before
+        corticonf recorded it; :meth:`sources` then reconstructs what it can.
     """
 
     input_to_clean: np.ndarray
     clean_to_input: np.ndarray
     dropped: np.ndarray
+    clean_source: np.ndarray | None = None
 
     @classmethod
     def identity(cls, n: int) -> VertexMap:
         idx = np.arange(n, dtype=np.int64)
-        return cls(idx, idx.copy(), np.zeros(n, dtype=bool))
+        return cls(
+            idx, idx.copy(), np.zeros(n, dtype=bool), clean_source=np.zeros(n, dtype=np.uint8)
+        )
+
+    def sources(self) -> np.ndarray:
+        """``clean_source``, or for an older map without it the part the map itself tells:
+        images of dropped input vertices (:data:`SOURCE_MERGED`) and cleaned vertices sharing
+        one input vertex (:data:`SOURCE_DUPLICATED`)."""
+        if self.clean_source is not None:
+            return np.asarray(self.clean_source, dtype=np.uint8)
+        out = np.zeros(self.n_clean, dtype=np.uint8)
+        out[self.input_to_clean[self.dropped]] |= SOURCE_MERGED
+        counts = np.bincount(self.clean_to_input, minlength=self.n_input)
+        out[counts[self.clean_to_input] > 1] |= SOURCE_DUPLICATED
+        return out
+
 
     @classmethod
     def for_surface(cls, path: str | os.PathLike | None, surface) -> VertexMap:
@@ -89,15 +133,29 @@ class VertexMap:
                 input_to_clean=self.input_to_clean,
                 clean_to_input=self.clean_to_input,
                 dropped=self.dropped,
+                **(
+                    {"clean_source": np.asarray(self.clean_source, dtype=np.uint8)}
+                    if self.clean_source is not None
+                    else {}
+                ),
             )
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> VertexMap:
         try:
             with np.load(path, allow_pickle=False) as z:
-                vm = cls(z["input_to_clean"], z["clean_to_input"], z["dropped"])
+                source = z["clean_source"] if "clean_source" in z.files else None
+                vm = cls(
+                    z["input_to_clean"], z["clean_to_input"], z["dropped"], clean_source=source
+                )
         except FileNotFoundError as exc:
             raise SurfaceInputError(path, "file not found") from exc
         except Exception as exc:
             raise SurfaceInputError(path, f"not a corticonf vertex map (.npz): {exc}") from exc
+        if vm.clean_source is not None and vm.clean_source.shape != vm.clean_to_input.shape:
+            raise SurfaceInputError(
+                path,
+                f"clean_source has {vm.clean_source.shape[0]} entries for "
+                f"{vm.clean_to_input.shape[0]} cleaned vertices",
+            )
         return vm

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import logging
+
+logger = logging.getLogger(__name__)
+
 
 def add_parser(sub):
     p = sub.add_parser(
@@ -9,13 +13,28 @@ def add_parser(sub):
         help="CDD (curvature-driven diffusion) inpainting of a map inside a region",
         description="Curvature-driven diffusion inpainting (Lui, Wang & Chan 2005, eq. 25-31; "
         "Chan & Shen 2001) on the conformal chart grids of --param, started from the mesh "
-        "harmonic fill. Vertices outside --region keep their input values exactly. MAP, --region "
-        "and the output are in the INPUT vertex order when --vertex-map is given.",
+        "harmonic fill. Vertices outside --region keep their input values exactly. MAP, "
+        "--region and the output are in the INPUT vertex order when --vertex-map is given; "
+        "--region may also be on the cleaned surface (corticonf untrusted's mask, "
+        "--region-space). An empty region passes the map through unchanged (the report says "
+        "refilled: false).",
     )
     p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
     p.add_argument("map", help="per-vertex map to inpaint")
     p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
-    p.add_argument("--region", required=True, help="region to inpaint (.label or .label.gii)")
+    p.add_argument("--region", required=True, help="region to inpaint (.label or a 0/1 .label.gii)")
+    p.add_argument(
+        "--region-space",
+        choices=("auto", "input", "clean"),
+        default="auto",
+        help="vertex order of --region: 'clean' (one value per cleaned vertex, as `corticonf "
+        "untrusted` writes it), 'input', or 'auto' (by its length; default)",
+    )
+    p.add_argument(
+        "--region-report",
+        help="the region's JSON report (`corticonf untrusted --report`): its counts per source "
+        "are copied into this report",
+    )
     p.add_argument("-o", "--output", required=True, help="inpainted map (*.shape.gii)")
     p.add_argument("--report", required=True, help="JSON report")
     p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
@@ -48,9 +67,10 @@ def run(args) -> None:
     import numpy as np
 
     from corticonf import sidecars
+    from corticonf.cli._masks import load_region
     from corticonf.cli._models import build, grid_summary, load_model_inputs
     from corticonf.errors import InputError
-    from corticonf.io import guess_hemi, load_mask, save_map
+    from corticonf.io import guess_hemi, save_map
     from corticonf.models import cdd_on_surface
     from corticonf.models.surface import CDD_CELL_FRACTION, default_kappa_scale
 
@@ -69,10 +89,21 @@ def run(args) -> None:
     if not (np.isfinite(args.p) and args.p >= 0):
         raise InputError(f"--p must be >= 0, got {args.p}")
     surface, vmap, param, values = load_model_inputs(args)
-    region_in = load_mask(args.region, vmap.n_input)
-    region = vmap.to_clean(region_in)
+    logger.info(
+        "read %s (%d vertices), %s, %s and %s",
+        args.surface,
+        surface.n_vertices,
+        args.param,
+        args.map,
+        args.vertex_map or "no vertex map",
+    )
+    region = load_region(args.region, vmap, args.region_space)
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
-    metrics = {"n_region_vertices": int(region.sum())}
+    metrics = {"n_region_vertices": int(region.sum()), "refilled": bool(region.any())}
+    if args.region_report:
+        region_sources = sidecars.read(args.region_report, "untrusted").metrics.sources
+        if region_sources is not None:
+            metrics["region_sources"] = dict(region_sources)
     energy: list[float] = []
     kappa_scale = args.kappa_scale
     if kappa_scale is None:
@@ -82,6 +113,7 @@ def run(args) -> None:
         # nothing untrusted: the map passes through unchanged (a valid, common case)
         out_clean = values
         metrics.update({"iterations": 0, "converged": True})
+        logger.info("the region is empty: nothing to refill, the map passes through unchanged")
     elif region.all():
         raise InputError("the region covers every vertex; nothing to inpaint from", args.region)
     else:
@@ -105,6 +137,13 @@ def run(args) -> None:
         )
         out_clean = res.values
         energy = res.grid.energy
+        logger.info(
+            "CDD on %d region vertices (%d by the grid solve): %d iterations, %s",
+            int(region.sum()),
+            res.grid.info["n_cdd_vertices"],
+            res.grid.n_iter,
+            "converged" if res.grid.converged else f"not converged (tol {args.tol})",
+        )
         harm = res.grid.info["harmonic_start"]
         metrics.update(
             {
@@ -121,10 +160,17 @@ def run(args) -> None:
             }
         )
     metrics["seconds"] = time.perf_counter() - start
-    save_map(args.output, vmap.to_input(out_clean), hemi=hemi)
-    sources = [args.surface, args.map, args.param, args.region] + (
-        [args.vertex_map] if args.vertex_map else []
+    metrics["n_changed_vertices"] = int((out_clean != values).sum())
+    logger.info(
+        "inpaint took %.2f s; %d vertices changed",
+        metrics["seconds"],
+        metrics["n_changed_vertices"],
     )
+    save_map(args.output, vmap.to_input(out_clean), hemi=hemi)
+    logger.info("wrote %s", args.output)
+    sources = [args.surface, args.map, args.param, args.region] + [
+        p for p in (args.vertex_map, args.region_report) if p
+    ]
     sidecars.write(
         args.report,
         "inpaint",
@@ -139,7 +185,9 @@ def run(args) -> None:
             "max_num_iter": args.max_num_iter,
             "kappa_scale_mm": kappa_scale,
             "cell_fraction": args.cell_fraction,
+            "region_space": args.region_space,
         },
         metrics=metrics,
         energy=energy,
     )
+    logger.info("wrote %s", args.report)

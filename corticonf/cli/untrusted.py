@@ -2,57 +2,110 @@
 
 from __future__ import annotations
 
+import logging
+
+logger = logging.getLogger(__name__)
+
 
 def add_parser(sub):
     p = sub.add_parser(
         "untrusted",
-        help="mask of vertices whose map value is a spike or was not measured (for inpaint)",
-        description="Writes a .label.gii (1 = untrusted) marking vertices whose value has a "
-        "robust z-score above --z-threshold, and input vertices that cleaning merged or "
-        "removed (from --vertex-map).",
+        help="mask, on the cleaned surface, of the vertices whose map value was not measured "
+        "(cleaning changed them) or is a spike (for inpaint)",
+        description="Writes a .label.gii (1 = untrusted) with one value per CLEANED vertex: "
+        "every vertex the cleaning created, merged duplicates into, split, re-triangulated "
+        "around a closed hole or left next to a removed piece (from --vertex-map), and every "
+        "vertex whose map value has a robust z-score above --z-threshold on the cleaned "
+        "surface. MAP is in the input vertex order. The JSON report counts the vertices of "
+        "each source.",
     )
-    p.add_argument("map", help="per-vertex map in the input vertex order")
+    p.add_argument("map", help="per-vertex map in the input vertex order (e.g. mean curvature)")
     p.add_argument("-o", "--output", required=True, help="output mask (.label.gii)")
     p.add_argument("--report", help="JSON report")
     p.add_argument("--vertex-map", help="vertex map (.npz) from corticonf clean")
+    p.add_argument(
+        "--surface",
+        help="cleaned surface, to check the vertex map against (and for a FreeSurfer .label)",
+    )
     p.add_argument("--z-threshold", type=float, default=6.0)
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> None:
+    import time
+
     from corticonf import sidecars
-    from corticonf.errors import InputError
-    from corticonf.io import guess_hemi, load_map, save_mask
-    from corticonf.trust import untrusted_vertices
+    from corticonf.errors import InputError, SurfaceInputError
+    from corticonf.io import guess_hemi, load_map, load_surface, save_mask
+    from corticonf.trust import untrusted_region
     from corticonf.vertexmap import VertexMap
 
     if not args.z_threshold > 0:
         raise InputError(f"--z-threshold must be > 0, got {args.z_threshold}")
     values = load_map(args.map)
-    dropped = None
+    surface = load_surface(args.surface) if args.surface else None
     if args.vertex_map:
-        vmap = VertexMap.load(args.vertex_map)
-        if vmap.n_input != values.shape[0]:
-            from corticonf.errors import SurfaceInputError
-
-            raise SurfaceInputError(
-                args.map,
-                f"map has {values.shape[0]} values but the vertex map expects "
-                f"{vmap.n_input} input vertices",
-            )
-        dropped = vmap.dropped
-    mask = untrusted_vertices(values, dropped, args.z_threshold)
-    save_mask(args.output, mask, name="untrusted", hemi=guess_hemi(args.map))
+        vmap = VertexMap.for_surface(args.vertex_map, surface) if surface else None
+        vmap = vmap or VertexMap.load(args.vertex_map)
+    else:
+        vmap = VertexMap.identity(surface.n_vertices if surface else values.shape[0])
+    if vmap.n_input != values.shape[0]:
+        raise SurfaceInputError(
+            args.map,
+            f"map has {values.shape[0]} values but the vertex map expects "
+            f"{vmap.n_input} input vertices",
+        )
+    logger.info(
+        "read %s (%d values) and %s (%d input -> %d cleaned vertices)",
+        args.map,
+        values.shape[0],
+        args.vertex_map or "no vertex map",
+        vmap.n_input,
+        vmap.n_clean,
+    )
+    if vmap.clean_source is None and args.vertex_map:
+        logger.warning(
+            "%s records no clean_source (written by an older corticonf): only merged and "
+            "duplicated vertices are known, not hole fills or removed pieces",
+            args.vertex_map,
+        )
+    start = time.perf_counter()
+    region = untrusted_region(vmap.to_clean(values), vmap.sources(), args.z_threshold)
+    seconds = time.perf_counter() - start
+    counts = region.counts
+    mask = region.mask
+    logger.info(
+        "untrusted: %d of %d cleaned vertices (%s) in %.3f s",
+        int(mask.sum()),
+        vmap.n_clean,
+        ", ".join(f"{k} {v}" for k, v in counts.items()),
+        seconds,
+    )
+    if not mask.any():
+        logger.info("nothing untrusted: inpaint will pass the map through unchanged")
+    hemi = guess_hemi(args.map)
+    save_mask(
+        args.output,
+        mask,
+        name="untrusted",
+        hemi=hemi,
+        vertices=surface.vertices if surface is not None else None,
+    )
+    logger.info("wrote %s", args.output)
     if args.report:
         sidecars.write(
             args.report,
             "untrusted",
-            Sources=[args.map] + ([args.vertex_map] if args.vertex_map else []),
-            parameters={"z_threshold": args.z_threshold},
+            Sources=[args.map] + [p for p in (args.vertex_map, args.surface) if p],
+            parameters={"z_threshold": args.z_threshold, "vertex_space": "clean"},
             metrics={
                 "n_untrusted": int(mask.sum()),
-                "n_dropped": int(dropped.sum()) if dropped is not None else 0,
-                "fraction": float(mask.mean()),
+                "n_dropped": int(vmap.dropped.sum()),
+                "fraction": float(mask.mean()) if mask.size else 0.0,
+                "n_vertices_clean": vmap.n_clean,
+                "sources": counts,
+                "seconds": seconds,
             },
         )
+        logger.info("wrote %s", args.report)

@@ -1,11 +1,13 @@
 # PDE models on the conformal charts: CDD inpainting of untrusted curvature, ROF denoising,
-# Chan-Vese sulci.
+# Chan-Vese sulci. The untrusted region is on the cleaned surface (what the cleaning changed,
+# from the vertex map, plus curvature spikes); inpaint reads it as such (--region-space clean).
 
 
 rule untrusted:
     input:
         curv=rules.curvature.output.curv,
         vertex_map=rules.clean.output.vertex_map,
+        surface=rules.clean.output.surface,
     output:
         mask=deriv("desc-untrusted_mask.label.gii"),
         report=deriv("desc-untrusted_mask.json"),
@@ -27,7 +29,8 @@ rule untrusted:
         runtime=5,
     shell:
         "{params.cli} untrusted {input.curv:q} -o {output.mask:q} --report {output.report:q} "
-        "--vertex-map {input.vertex_map:q} --z-threshold {params.z} > {log:q} 2>&1"
+        "--vertex-map {input.vertex_map:q} --surface {input.surface:q} "
+        "--z-threshold {params.z} > {log:q} 2>&1"
 
 
 rule inpaint:
@@ -36,6 +39,7 @@ rule inpaint:
         curv=rules.curvature.output.curv,
         param=rules.parametrize.output.param,
         region=rules.untrusted.output.mask,
+        region_report=rules.untrusted.output.report,
         vertex_map=rules.clean.output.vertex_map,
     output:
         curv=deriv("desc-inpainted_curv.shape.gii"),
@@ -58,7 +62,8 @@ rule inpaint:
         runtime=15,
     shell:
         "{params.cli} inpaint {input.surface:q} {input.curv:q} --param {input.param:q} "
-        "--region {input.region:q} -o {output.curv:q} --report {output.report:q} "
+        "--region {input.region:q} --region-space clean --region-report {input.region_report:q} "
+        "-o {output.curv:q} --report {output.report:q} "
         "--vertex-map {input.vertex_map:q} {params.cdd} > {log:q} 2>&1"
 
 
