@@ -5,7 +5,9 @@ from __future__ import annotations
 
 def load_surface_and_param(args):
     """The cleaned surface ``args.surface`` and its parametrization ``args.param`` (same
-    vertex count, else a SurfaceInputError naming the parametrization)."""
+    vertex count and, when the file records one, the same surface fingerprint, else a
+    SurfaceInputError naming the parametrization and the surface)."""
+    from corticonf import provenance
     from corticonf.conformal import Parametrization
     from corticonf.errors import SurfaceInputError
     from corticonf.io import load_surface
@@ -18,11 +20,19 @@ def load_surface_and_param(args):
             f"parametrization is for {param.n_vertices} vertices but {args.surface} has "
             f"{surface.n_vertices}",
         )
+    provenance.check(
+        args.param,
+        param.metrics.get(provenance.NPZ_KEY),
+        provenance.of_surface(surface),
+        args.surface,
+    )
     return surface, param
 
 
 def load_model_inputs(args, need_map: bool = True):
-    """Surface, vertex map, parametrization and (clean-order) map of a model stage."""
+    """Surface, vertex map, parametrization and (clean-order) map of a model stage; each
+    input that records a surface fingerprint must record that of ``args.surface``."""
+    from corticonf import provenance
     from corticonf.io import load_map
     from corticonf.vertexmap import VertexMap
 
@@ -30,6 +40,7 @@ def load_model_inputs(args, need_map: bool = True):
     vmap = VertexMap.for_surface(args.vertex_map, surface)
     values = None
     if need_map:
+        provenance.check_file(args.map, provenance.of_surface(surface), args.surface)
         values = vmap.to_clean(load_map(args.map, n_vertices=vmap.n_input))
     return surface, vmap, param, values
 

@@ -40,10 +40,12 @@ def add_parser(sub):
 def run(args) -> None:
     import time
 
-    from corticonf import sidecars
+    from corticonf import provenance, sidecars
     from corticonf.clean import clean_surface
     from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_surface, save_surface
+    from corticonf.io.atomic import atomic_group
+    from corticonf.io.bids import source_uris
 
     if args.max_hole_edges < 0:
         raise InputError(f"--max-hole-edges must be >= 0, got {args.max_hole_edges}")
@@ -62,24 +64,31 @@ def run(args) -> None:
     report = result.report
     before, after = report["topology_before"], report["topology_after"]
 
-    # bad input fails above, before the first output is written, so none is left half-done
+    # bad input fails above, before the first output is written; the three outputs are one
+    # set (atomic_group): all are replaced or none, also when the folder is not writable
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
-    save_surface(args.output, result.surface, hemi=hemi)
-    result.vertex_map.save(args.vertex_map)
-    sidecars.write(
-        args.report,
-        "clean",
-        Sources=[args.surface],
-        parameters=report["parameters"],
-        metrics={
-            "unchanged": report["unchanged"],
-            "n_vertices_input": surface.n_vertices,
-            "n_vertices_clean": result.surface.n_vertices,
-            "n_faces_input": surface.n_faces,
-            "n_faces_clean": result.surface.n_faces,
-            "genus_before": before["genus"],
-            "genus_after": after["genus"],
-            "seconds": seconds,
-        },
-        **{k: v for k, v in report.items() if k not in ("parameters", "unchanged")},
-    )
+    fingerprint = provenance.of_surface(result.surface)
+    input_fingerprint = provenance.of_surface(surface)
+    result.vertex_map.provenance = {"surface": fingerprint, "input": input_fingerprint}
+    with atomic_group():
+        save_surface(args.output, result.surface, hemi=hemi)
+        result.vertex_map.save(args.vertex_map)
+        sidecars.write(
+            args.report,
+            "clean",
+            Sources=source_uris([args.surface], args.report),
+            parameters=report["parameters"],
+            metrics={
+                "unchanged": report["unchanged"],
+                "n_vertices_input": surface.n_vertices,
+                "n_vertices_clean": result.surface.n_vertices,
+                "n_faces_input": surface.n_faces,
+                "n_faces_clean": result.surface.n_faces,
+                "genus_before": before["genus"],
+                "genus_after": after["genus"],
+                "seconds": seconds,
+            },
+            **{k: v for k, v in report.items() if k not in ("parameters", "unchanged")},
+            SurfaceFingerprint=fingerprint,
+            InputSurfaceFingerprint=input_fingerprint,
+        )

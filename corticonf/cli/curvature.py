@@ -60,10 +60,12 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import sidecars
+    from corticonf import provenance, sidecars
     from corticonf.curvature import mean_curvature, smooth_curvature
     from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_map, load_surface, save_map
+    from corticonf.io.atomic import atomic_group
+    from corticonf.io.bids import source_uris
     from corticonf.vertexmap import VertexMap
 
     if args.smoothing_steps < 0:
@@ -73,6 +75,8 @@ def run(args) -> None:
         raise InputError(f"--sigma must be lengths in mm >= 0, got {bad}")
     sigma = [float(s) for s in args.sigma if s > 0]
     surface = load_surface(args.surface)
+    fingerprint = provenance.of_surface(surface)
+    # a vertex map recording another surface's fingerprint is refused here
     vmap = VertexMap.for_surface(args.vertex_map, surface)
     reference = None
     if args.reference_curv:
@@ -89,7 +93,6 @@ def run(args) -> None:
     curv = vmap.to_input(curv_clean)
 
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
-    save_map(args.output, curv, hemi=hemi)
 
     metrics = {
         "n_vertices_clean": surface.n_vertices,
@@ -115,9 +118,16 @@ def run(args) -> None:
                 float(np.corrcoef(fs_scale, reference)[0, 1]) if ok else None
             )
     sources = [args.surface] + [p for p in (args.vertex_map, args.reference_curv) if p]
+    with atomic_group():  # the map and its report: both or neither
+        save_map(args.output, curv, hemi=hemi, meta={provenance.GIFTI_KEY: fingerprint})
+        _report(args, sidecars, source_uris(sources, args.report), sigma, metrics, fingerprint)
+
+
+def _report(args, sidecars, sources, sigma, metrics, fingerprint) -> None:
     sidecars.write(
         args.report,
         "curvature",
+        SurfaceFingerprint=fingerprint,
         Sources=sources,
         parameters={
             "method": "cotangent mean-curvature normal, mixed Voronoi area "

@@ -37,10 +37,12 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import sidecars
+    from corticonf import provenance, sidecars
     from corticonf.cli._models import load_model_inputs
     from corticonf.errors import InputError
     from corticonf.io import guess_hemi, save_map
+    from corticonf.io.atomic import atomic_group
+    from corticonf.io.bids import source_uris
 
     if not (np.isfinite(args.weight) and args.weight >= 0):
         raise InputError(f"--weight must be >= 0, got {args.weight}")
@@ -76,7 +78,7 @@ def run(args) -> None:
     seconds = time.perf_counter() - start
     out = vmap.to_input(denoised)
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
-    save_map(args.output, out, hemi=hemi)
+    fingerprint = provenance.of_surface(surface)
     norm = float(np.linalg.norm(values))
     metrics = {
         "pass_through": pass_through,
@@ -89,9 +91,16 @@ def run(args) -> None:
         **grid_info,
     }
     sources = [args.surface, args.map, args.param] + ([args.vertex_map] if args.vertex_map else [])
+    with atomic_group():  # the map and its report: both or neither
+        save_map(args.output, out, hemi=hemi, meta={provenance.GIFTI_KEY: fingerprint})
+        _report(args, sidecars, source_uris(sources, args.report), metrics, energy, fingerprint)
+
+
+def _report(args, sidecars, sources, metrics, energy, fingerprint) -> None:
     sidecars.write(
         args.report,
         "denoise",
+        SurfaceFingerprint=fingerprint,
         Sources=sources,
         parameters={
             "model": "ROF on conformal charts (Lui, Wang & Chan 2005, eq. 20-24), "

@@ -59,10 +59,12 @@ def add_parser(sub):
 
 def run(args) -> None:
 
-    from corticonf import sidecars
+    from corticonf import provenance, sidecars
     from corticonf.conformal import parametrize
     from corticonf.errors import InputError
     from corticonf.io import load_mask, load_surface
+    from corticonf.io.atomic import atomic_group
+    from corticonf.io.bids import source_uris
     from corticonf.transfer import build_atlas
     from corticonf.vertexmap import VertexMap
 
@@ -71,8 +73,10 @@ def run(args) -> None:
     if args.max_cells is not None and args.max_cells < 1024:
         raise InputError(f"--max-cells must be >= 1024, got {args.max_cells}")
     surface = load_surface(args.surface)
+    fingerprint = provenance.of_surface(surface)
     mask = None
     if args.mask:
+        provenance.check_file(args.mask, fingerprint, args.surface)
         vmap = VertexMap.for_surface(args.vertex_map, surface)
         mask = vmap.to_clean(load_mask(args.mask, vmap.n_input))
     try:
@@ -109,11 +113,20 @@ def run(args) -> None:
             for c in atlas.charts
         ],
     }
-    param.save(args.output)
     sources = [args.surface] + [x for x in (args.mask, args.vertex_map) if x]
+    # the .npz records the surface it belongs to; the sidecar says it at its top level
+    metrics = dict(param.metrics)
+    param.metrics[provenance.NPZ_KEY] = fingerprint
+    with atomic_group():  # the map and its report: both or neither
+        param.save(args.output)
+        _report(args, sidecars, param, transfer, source_uris(sources, args.report), metrics)
+
+
+def _report(args, sidecars, param, transfer, sources, metrics) -> None:
     sidecars.write(
         args.report,
         "parametrize",
+        SurfaceFingerprint=param.metrics["surface_fingerprint"],
         Sources=sources,
         parameters={
             "method": param.method,
@@ -135,5 +148,5 @@ def run(args) -> None:
                 "torus": "holomorphic 1-form (Gu & Yau 2003)",
             }[param.method],
         },
-        metrics=param.metrics,
+        metrics=metrics,
     )

@@ -92,10 +92,12 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import sidecars
+    from corticonf import provenance, sidecars
     from corticonf.cli._models import build, grid_summary, load_model_inputs
     from corticonf.errors import InputError
     from corticonf.io import guess_hemi, load_map, save_map, save_mask
+    from corticonf.io.atomic import atomic_group
+    from corticonf.io.bids import source_uris
     from corticonf.meshops import mass_matrix
     from corticonf.models import chan_vese_on_surface
     from corticonf.models.surface import coarsening_for_cell_mm
@@ -149,8 +151,7 @@ def run(args) -> None:
     mask = vmap.to_input(res.mask)
     levelset = vmap.to_input(res.values)
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
-    save_mask(args.output, mask, name="sulci", hemi=hemi)
-    save_map(args.levelset, levelset, hemi=hemi)
+    fingerprint = provenance.of_surface(surface)
 
     area = np.asarray(mass_matrix(surface.vertices, surface.faces).diagonal())
     metrics = {
@@ -174,9 +175,18 @@ def run(args) -> None:
     sources = [args.surface, args.map, args.param] + [
         p for p in (args.vertex_map, args.reference_sulc) if p
     ]
+    stamp = {provenance.GIFTI_KEY: fingerprint}
+    with atomic_group():  # mask, level set and report: all or none
+        save_mask(args.output, mask, name="sulci", hemi=hemi, meta=stamp)
+        save_map(args.levelset, levelset, hemi=hemi, meta=stamp)
+        _report(args, sidecars, source_uris(sources, args.report), metrics, res, fingerprint)
+
+
+def _report(args, sidecars, sources, metrics, res, fingerprint) -> None:
     sidecars.write(
         args.report,
         "sulci",
+        SurfaceFingerprint=fingerprint,
         Sources=sources,
         parameters={
             "model": "Chan-Vese on conformal charts (Lui, Wang & Chan 2005, eq. 15-18), "

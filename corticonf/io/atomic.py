@@ -1,13 +1,37 @@
-"""Write-to-temporary-then-rename, so a failed write never leaves a half-written file."""
+"""Write-to-temporary-then-rename, so a failed write never leaves a half-written file.
+
+Every writer in corticonf goes through :func:`atomic_path`: the data go to a temporary file
+beside the target, renamed over it only when complete, so a killed or failed run leaves
+either the old file or the new one under the target's name, never a truncated one.
+
+A stage that writes several companion files (``clean``: surface, vertex map and report) writes
+them inside :func:`atomic_group`: every file is first written to its temporary, and only when
+all are complete are they renamed, together; if any write or rename fails, the temporaries are
+removed and the files already renamed are put back as they were, so an older set is never
+left half-replaced.
+
+An output that cannot be written (a folder that cannot be created or written to, a target that
+is a folder) raises :class:`~corticonf.errors.InputError` naming the folder or target: the
+command line prints one line and exits with status 2.
+"""
 
 from __future__ import annotations
 
+import contextvars
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+from corticonf.errors import InputError
+
+#: the (temporary, target) pairs of the innermost open atomic_group, None outside one
+_GROUP: contextvars.ContextVar[list[tuple[str, Path]] | None] = contextvars.ContextVar(
+    "corticonf_atomic_group", default=None
+)
 
 
 def _suffix(name: str) -> str:
@@ -16,26 +40,137 @@ def _suffix(name: str) -> str:
     return dot + rest if stem else name
 
 
-@contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[str]:
-    """Yield a temporary path beside ``path``; rename it over ``path`` only on success."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.", suffix=".tmp" + _suffix(path.name), dir=path.parent
-    )
+def _cannot_write(where: Path, exc: OSError) -> InputError:
+    err = InputError(f"cannot write here: {exc.strerror or type(exc).__name__}", where)
+    err.__cause__ = exc
+    return err
+
+
+def _temporary(path: Path) -> str:
+    """A new empty temporary file beside ``path`` (InputError naming the folder if it cannot
+    be made)."""
+    if path.is_dir():
+        raise InputError("cannot write a file here: it is a folder", path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        err = InputError(
+            f"cannot create the output folder: {exc.strerror or type(exc).__name__}",
+            path.parent,
+        )
+        raise err from exc
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{path.name}.", suffix=".tmp" + _suffix(path.name), dir=path.parent
+        )
+    except OSError as exc:
+        raise _cannot_write(path.parent, exc) from exc
     os.close(fd)
     # mkstemp creates 0600; give the result the permissions a plain open() would
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)
+    return tmp
+
+
+def _replace(tmp: str, path: Path) -> None:
+    try:
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise _cannot_write(path, exc) from exc
+
+
+def _unlink(path: str | os.PathLike) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[str]:
+    """Yield a temporary path beside ``path``; rename it over ``path`` only on success.
+
+    Inside :func:`atomic_group` the rename waits for the end of the group. Raises
+    :class:`~corticonf.errors.InputError` naming the folder when ``path`` cannot be written.
+    """
+    path = Path(path)
+    tmp = _temporary(path)
+    group = _GROUP.get()
     try:
         yield tmp
-        os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _unlink(tmp)
         raise
+    if group is not None:
+        group.append((tmp, path))
+        return
+    try:
+        _replace(tmp, path)
+    except BaseException:
+        _unlink(tmp)
+        raise
+
+
+def _backup(path: Path) -> str | None:
+    """A hard link (or copy) of the existing file ``path`` beside it; None if there is none."""
+    if not path.is_file():
+        return None
+    fd, bak = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent)
+    os.close(fd)
+    os.unlink(bak)
+    try:
+        os.link(path, bak)
+    except OSError:
+        shutil.copy2(path, bak)
+    return bak
+
+
+@contextmanager
+def atomic_group() -> Iterator[None]:
+    """Write every :func:`atomic_path` file opened inside as one set: all or none.
+
+    Each file is written to its temporary; at the end of the block all are renamed over their
+    targets. If the block raises, or a rename fails, no target is changed: the temporaries are
+    removed and the targets already renamed get their earlier file back (or are removed when
+    there was none). Groups nest: an inner group commits with the outermost one.
+    """
+    outer = _GROUP.get()
+    if outer is not None:
+        yield
+        return
+    pending: list[tuple[str, Path]] = []
+    token = _GROUP.set(pending)
+    try:
+        yield
+    except BaseException:
+        for tmp, _ in pending:
+            _unlink(tmp)
+        raise
+    finally:
+        _GROUP.reset(token)
+    done: list[tuple[Path, str | None]] = []
+    try:
+        for i, (tmp, path) in enumerate(pending):
+            if path.is_dir():
+                raise InputError("cannot write a file here: it is a folder", path)
+            bak = _backup(path)
+            done.append((path, bak))
+            _replace(tmp, path)
+            pending[i] = ("", path)
+    except BaseException:
+        for path, bak in reversed(done):
+            if bak is not None:
+                os.replace(bak, path)
+            elif path.is_file():
+                _unlink(path)
+        for tmp, _ in pending:
+            if tmp:
+                _unlink(tmp)
+        raise
+    for _, bak in done:
+        if bak is not None:
+            _unlink(bak)
 
 
 def write_json(path: str | os.PathLike, payload: dict) -> None:

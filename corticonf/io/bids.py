@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 from corticonf import __version__
 from corticonf.errors import InputError
@@ -120,13 +124,123 @@ def bids_name(
     return "_".join(parts) + f"_{suffix}{extension}"
 
 
-def write_dataset_description(root: str | os.PathLike, sources: list[str] | None = None) -> None:
-    payload = {
+DESCRIPTION = "dataset_description.json"
+_LOCK = ".dataset_description.lock"
+#: folders of a FreeSurfer subject: a file in one lies in the subject folder's dataset
+_FREESURFER_FOLDERS = ("surf", "label", "mri", "stats", "scripts")
+
+
+def _default_description() -> dict:
+    return {
         "Name": "corticonf derivatives",
         "BIDSVersion": "1.9.0",
         "DatasetType": "derivative",
         "GeneratedBy": [{"Name": "corticonf", "Version": __version__}],
     }
-    if sources:
-        payload["SourceDatasets"] = [{"URL": s} for s in sources]
-    write_json(os.path.join(os.fspath(root), "dataset_description.json"), payload)
+
+
+@contextmanager
+def _locked_description(root: Path) -> Iterator[dict]:
+    """The derivatives' dataset_description.json (its default when absent), read and written
+    back under an exclusive lock: parallel jobs adding DatasetLinks never lose one."""
+    import fcntl
+
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / _LOCK, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        path = root / DESCRIPTION
+        try:
+            payload = json.loads(path.read_text()) if path.is_file() else {}
+        except ValueError:
+            payload = {}  # an unreadable description is rewritten
+        if not isinstance(payload, dict):
+            payload = {}
+        payload = {**_default_description(), **payload}
+        before = json.dumps(payload, sort_keys=True)
+        yield payload
+        if json.dumps(payload, sort_keys=True) != before or not path.is_file():
+            write_json(path, payload)
+
+
+def write_dataset_description(root: str | os.PathLike, sources: list[str] | None = None) -> None:
+    """Write the derivatives' ``dataset_description.json`` (keeping the ``DatasetLinks`` the
+    stages registered, see :func:`source_uris`); ``sources``: ``SourceDatasets`` URLs."""
+    with _locked_description(Path(root)) as payload:
+        payload.update(_default_description())
+        if sources:
+            payload["SourceDatasets"] = [{"URL": s} for s in sources]
+
+
+def dataset_root(path: str | os.PathLike) -> Path | None:
+    """The root of the BIDS dataset (or FreeSurfer subjects folder) a file lies in.
+
+    Going up from ``path``: the first folder that holds a ``dataset_description.json``, or
+    holds the ``sub-<label>`` folder just passed; else, for a file in a FreeSurfer
+    subject's ``surf/``, ``label/``, ... folder, the folder holding the subject (the
+    ``SUBJECTS_DIR``); else None.
+    """
+    path = Path(os.path.abspath(os.fspath(path)))
+    parents = list(path.parents)
+    for folder in parents:  # nearest first: a derivatives folder inside a raw dataset
+        if (folder / DESCRIPTION).is_file():
+            return folder
+        if folder.name.startswith("sub-") and is_label(folder.name[4:]):
+            return folder.parent
+    if path.parent.name in _FREESURFER_FOLDERS and len(parents) >= 3:
+        return parents[2]
+    return None
+
+
+def _link_name(payload: dict, root: Path, here: Path) -> str:
+    """The name of ``root`` in ``payload["DatasetLinks"]`` of the dataset at ``here``, added
+    as ``raw`` (``raw2``, ...) when absent: a path relative to ``here`` when ``root`` lies
+    inside it (``sourcedata/freesurfer``), else a ``file://`` URI."""
+    links = payload.setdefault("DatasetLinks", {})
+    if root.is_relative_to(here):
+        uri = root.relative_to(here).as_posix()
+    else:
+        uri = root.as_uri()
+    for name, target in links.items():
+        if target == uri:
+            return name
+    name, i = "raw", 1
+    while name in links:
+        i += 1
+        name = f"raw{i}"
+    links[name] = uri
+    return name
+
+
+def bids_uri(dataset: str, root: Path, path: str | os.PathLike) -> str:
+    """``bids:<dataset>:<path relative to root>`` (``dataset`` '' for the current dataset)."""
+    rel = Path(os.path.relpath(os.path.abspath(os.fspath(path)), root)).as_posix()
+    return f"bids:{dataset}:{rel}"
+
+
+def source_uris(sources: list[str | os.PathLike], output: str | os.PathLike) -> list[str]:
+    """``sources`` of a stage writing ``output``, as BIDS URIs (the sidecar's ``Sources``).
+
+    A source in the same dataset as ``output`` (the derivatives, :func:`dataset_root`) is
+    ``bids::<path>``; one in another dataset is ``bids:<name>:<path>``, ``<name>`` the entry
+    of that dataset in the derivatives' ``dataset_description.json`` ``DatasetLinks`` (added,
+    as ``raw``, a ``file://`` URI of its root, when missing). Outside any dataset, or when
+    ``output`` lies in none, a source is kept as given.
+    """
+    here = dataset_root(output)
+    if here is None:
+        return [os.fspath(s) for s in sources]
+    out: list[str] = []
+    roots = [dataset_root(s) for s in sources]
+    names: dict[Path, str] = {}
+    others = sorted({r for r in roots if r is not None and r != here}, key=str)
+    if others:
+        with _locked_description(here) as payload:
+            names = {r: _link_name(payload, r, here) for r in others}
+    for src, root in zip(sources, roots, strict=True):
+        if root is None:
+            out.append(os.fspath(src))
+        elif root == here:
+            out.append(bids_uri("", here, src))
+        else:
+            out.append(bids_uri(names[root], root, src))
+    return out
