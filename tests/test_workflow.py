@@ -156,7 +156,7 @@ def test_cortex_mask_switch_parametrizes_the_cortex_as_a_disk(tmp_path):
     side = json.loads(Path(f"{stem}_desc-conformal_param.json").read_text())
     assert side["parameters"]["method"] == "disk"
     assert side["metrics"]["n_masked_out_vertices"] == int((~cortex).sum())
-    assert str(label) in side["Sources"]
+    assert f"bids:raw:{label.relative_to(bids).as_posix()}" in side["Sources"]  # a BIDS URI
     assert load_mask(f"{stem}_desc-sulci_mask.label.gii", len(V)).any()
     error = (out / "failures" / "sub-nolabel_hemi-L.validate.error.txt").read_text()
     assert "cortex_mask" in error and "sub-nolabel_hemi-L_white.surf.gii" in error
