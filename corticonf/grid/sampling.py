@@ -18,15 +18,20 @@ dye).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 import numpy as np
 from scipy import ndimage
 
+from corticonf.grid import _sampling_kernels as _kernels
 from corticonf.grid.charts import ChartAtlas, nearest_inside_index
 from corticonf.grid.exchange import chart_change, chart_change_derivative, covector_change_factor
 
-__all__ = ["AtlasSampler", "SamplePoints"]
+__all__ = ["BACKENDS", "AtlasSampler", "SamplePoints"]
+
+#: interpolation back ends of :class:`AtlasSampler`
+BACKENDS = ("auto", "numba", "scipy")
 
 
 class SamplePoints:
@@ -34,12 +39,19 @@ class SamplePoints:
     indices), to read several fields there.
 
     Made by :meth:`AtlasSampler.at`; :meth:`scalar` and :meth:`vector` read prepared fields
-    (:meth:`AtlasSampler.prepare`) there.
+    (:meth:`AtlasSampler.prepare`) there. With the compiled kernels
+    (:mod:`corticonf.grid._sampling_kernels`, the sampler's ``backend="numba"``) the points are
+    located in one pass and every read is one pass over all points with one stencil for both
+    components of a vector; with ``backend="scipy"`` each chart's points are read by
+    :func:`scipy.ndimage.map_coordinates`. The two agree to round-off.
     """
 
     def __init__(self, sampler: AtlasSampler, k, u, v) -> None:
         self.sampler = sampler
         self.k = np.asarray(k, dtype=np.int64)
+        if sampler.backend == "numba":
+            self._locate_compiled(u, v)
+            return
         kk, uu, vv = sampler.locate(self.k, u, v)
         self.n = uu.size
         moved = kk != self.k
@@ -52,10 +64,35 @@ class SamplePoints:
             if idx.size:
                 self.parts.append((j, idx, c.fractional_index(uu[idx], vv[idx])))
 
+    def _locate_compiled(self, u, v) -> None:
+        s = self.sampler
+        k = np.ascontiguousarray(np.broadcast_to(self.k, np.shape(u)).ravel())
+        u = np.ascontiguousarray(u, dtype=np.float64).ravel()
+        v = np.ascontiguousarray(v, dtype=np.float64).ravel()
+        if not (k.size == u.size == v.size):
+            raise ValueError("k, u and v must have one length")
+        self.n = u.size
+        self.kk = np.empty(self.n, np.int64)
+        self.fy = np.empty(self.n)
+        self.fx = np.empty(self.n)
+        moved = np.empty(self.n, np.bool_)
+        _kernels.locate(s._kind, k, u, v, s._geom, self.kk, self.fy, self.fx, moved)
+        self.moved = np.flatnonzero(moved)
+        self.w = chart_change(u[self.moved] + 1j * v[self.moved])
+        self.parts = None
+
+    def _charts(self, coeffs):
+        c = [np.ascontiguousarray(a, dtype=np.float64) for a in coeffs]
+        return (c[0], c[0]) if len(c) == 1 else (c[0], c[1])
+
     def scalar(self, coeffs) -> np.ndarray:
         """A prepared scalar field at the points."""
         out = np.empty(self.n)
         s = self.sampler
+        if self.parts is None:
+            c0, c1 = self._charts(coeffs)
+            _kernels.interp(c0, c1, self.kk, self.fy, self.fx, s.order, s._code, out)
+            return out
         for j, idx, fi in self.parts:
             c = s.atlas.charts[j]
             out[idx] = ndimage.map_coordinates(
@@ -67,7 +104,14 @@ class SamplePoints:
         """A prepared tangent field at the points, in the coordinate basis of each point's
         own chart ``k`` (moved through the chart change where it was read from the other
         chart: contravariant by ``dz/dw``, covariant by ``conj(dw/dz)``)."""
-        a, b = self.scalar(coeffs1), self.scalar(coeffs2)
+        if self.parts is None:
+            s = self.sampler
+            a, b = np.empty(self.n), np.empty(self.n)
+            a0, a1 = self._charts(coeffs1)
+            b0, b1 = self._charts(coeffs2)
+            _kernels.interp2(a0, a1, b0, b1, self.kk, self.fy, self.fx, s.order, s._code, a, b)
+        else:
+            a, b = self.scalar(coeffs1), self.scalar(coeffs2)
         if self.moved.size:
             w = self.w
             factor = covector_change_factor(w) if covariant else chart_change_derivative(w)
@@ -86,18 +130,50 @@ class AtlasSampler:
         Bilinear, or cubic B-spline (with the spline prefilter of each chart's field, the
         field first extended from ``inside`` by nearest-inside copies on a sphere; a wall's
         outside is 0).
+    backend : {"auto", "numba", "scipy"}, optional
+        ``"numba"``: the compiled kernels of :mod:`corticonf.grid._sampling_kernels` (the
+        ``fluid`` extra); ``"scipy"``: :func:`scipy.ndimage.map_coordinates` per chart (the
+        same values to round-off, ~5x slower). ``"auto"`` (default): numba when it is
+        installed and the environment variable ``CORTICONF_NUMBA`` is not ``0``.
     """
 
-    def __init__(self, atlas: ChartAtlas, order: int = 3) -> None:
+    def __init__(self, atlas: ChartAtlas, order: int = 3, backend: str = "auto") -> None:
         if not isinstance(atlas, ChartAtlas):
             raise ValueError(
                 f"atlas must be a corticonf.grid.ChartAtlas, got {type(atlas).__name__}"
             )
         if order not in (1, 3):
             raise ValueError(f"order must be 1 or 3, got {order!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if backend == "numba" and not _kernels.AVAILABLE:
+            raise ValueError(
+                "backend='numba' needs numba (pip install 'corticonf[fluid]'); use 'scipy'"
+            )
         self.atlas = atlas
         self.order = order
         self.sphere = atlas.kind == "sphere"
+        n_charts = len(atlas.charts)
+        compiled_layout = (self.sphere and n_charts == 2) or (not self.sphere and n_charts == 1)
+        if backend == "auto":
+            use = _kernels.AVAILABLE and os.environ.get("CORTICONF_NUMBA", "1") != "0"
+            backend = "numba" if use and compiled_layout else "scipy"
+        elif backend == "numba" and not compiled_layout:
+            raise ValueError(
+                f"backend='numba' needs a two-chart sphere or a one-chart atlas, got a "
+                f"{atlas.kind!r} atlas of {n_charts} charts"
+            )
+        self.backend = backend
+        c0 = atlas.charts[0]
+        if self.sphere:
+            self._kind = _kernels.SPHERE
+        else:
+            self._kind = _kernels.PERIODIC if c0.periodic else _kernels.WALLED
+        self._code = _kernels.MODES[self._mode(c0)]
+        self._geom = np.array(
+            [[c.u0, c.v0, c.hx, c.hy, c.shape[1], c.shape[0]] for c in atlas.charts],
+            dtype=np.float64,
+        )
         self._fill = []
         for c in atlas.charts:
             if c.inside.all() or not self.sphere:

@@ -1,0 +1,192 @@
+"""Compiled point-interpolation kernels of :class:`corticonf.grid.AtlasSampler` (numba).
+
+Optional: with numba installed (the ``fluid`` extra) :data:`AVAILABLE` is True and the sampler
+locates points and interpolates every field there in one compiled pass each; without it the
+sampler uses :func:`scipy.ndimage.map_coordinates`, which these kernels reproduce
+(``prefilter=False``, ``cval=0``; ``tests/test_fluid_kernels.py`` compares the two to 1e-12):
+
+``mode="nearest"`` (:data:`NEAREST`)
+    the grid extended by its edge values; interpolation everywhere (stencil indices clamped).
+``mode="grid-wrap"`` (:data:`WRAP`)
+    periodic with period ``n`` cells (stencil indices modulo ``n``).
+``mode="constant"`` (:data:`CONSTANT`)
+    a point outside ``[0, n - 1]`` on either axis reads 0; inside, a stencil index past the
+    edge is mirrored (``-1 -> 1``, ``n -> n - 2``), as SciPy does.
+
+Orders 1 (bilinear) and 3 (cubic B-spline on prefiltered coefficients; weights of the nodes
+``floor(x) - 1 .. floor(x) + 2``). Points are fractional array indices ``(iy, ix)`` and a chart
+number ``kk`` in ``{0, 1}`` (two coefficient arrays; a one-chart atlas passes its array twice).
+Serial loops: on the shared 2-core machine a ``prange`` version was not faster.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # the optional ``fluid`` extra
+    import numba
+except ImportError:  # pragma: no cover - exercised by the lean-core check
+    numba = None
+
+__all__ = ["AVAILABLE", "CONSTANT", "NEAREST", "WRAP", "MODES"]
+
+#: whether the compiled kernels can be used (numba importable)
+AVAILABLE = numba is not None
+
+NEAREST, WRAP, CONSTANT = 0, 1, 2
+#: :func:`scipy.ndimage.map_coordinates` mode name -> kernel mode code
+MODES = {"nearest": NEAREST, "grid-wrap": WRAP, "constant": CONSTANT}
+
+#: kind of atlas for :func:`locate`
+SPHERE, PERIODIC, WALLED = 0, 1, 2
+
+if AVAILABLE:
+    _jit = numba.njit(cache=True, nogil=True, fastmath=False)
+
+    _inline = numba.njit(cache=True, nogil=True, inline="always")
+
+    @_inline
+    def _map_index(i, n, mode):
+        if mode == NEAREST:
+            return min(max(i, 0), n - 1)
+        if mode == WRAP:
+            r = i % n
+            return r + n if r < 0 else r
+        # constant (inside the array): mirror about the edge cells
+        if n <= 1:
+            return 0
+        s2 = 2 * n - 2
+        i = abs(i) % s2
+        return s2 - i if i > n - 1 else i
+
+    @_inline
+    def _start(x, n, mode):
+        """``(reads, floor, t)`` of a coordinate along one axis (``reads`` False: the point
+        reads 0, constant mode outside ``[0, n - 1]``)."""
+        if mode == CONSTANT:
+            if not (x >= 0.0 and x <= n - 1.0):
+                return False, 0, 0.0
+        elif mode == WRAP:
+            x = x - n * np.floor(x / n)
+        else:  # nearest: every index past -2 / n + 1 reads the edge value
+            x = min(max(x, -2.0), n + 1.0)
+        f = np.floor(x)
+        return True, np.int64(f), x - f
+
+    @_inline
+    def _linear(x, n, mode):
+        ok, s, t = _start(x, n, mode)
+        if s >= 0 and s <= n - 2:
+            return ok, s, s + 1, 1.0 - t, t
+        return ok, _map_index(s, n, mode), _map_index(s + 1, n, mode), 1.0 - t, t
+
+    @_inline
+    def _cubic(x, n, mode):
+        ok, s, t = _start(x, n, mode)
+        z = 1.0 - t
+        w0 = z * z * z / 6.0
+        w1 = (t * t * (t - 2.0) * 3.0 + 4.0) / 6.0
+        w2 = (z * z * (z - 2.0) * 3.0 + 4.0) / 6.0
+        w3 = t * t * t / 6.0
+        if s >= 1 and s <= n - 3:  # the whole stencil inside the array
+            return ok, (s - 1, s, s + 1, s + 2), (w0, w1, w2, w3)
+        i0 = _map_index(s - 1, n, mode)
+        i1 = _map_index(s, n, mode)
+        i2 = _map_index(s + 1, n, mode)
+        i3 = _map_index(s + 2, n, mode)
+        return ok, (i0, i1, i2, i3), (w0, w1, w2, w3)
+
+    @_inline
+    def _row4(c, r, ix, wx):
+        return wx[0] * c[r, ix[0]] + wx[1] * c[r, ix[1]] + wx[2] * c[r, ix[2]] + wx[3] * c[r, ix[3]]
+
+    @_inline
+    def _read1(c, y, x, mode):
+        ny, nx = c.shape
+        oky, y0, y1, vy0, vy1 = _linear(y, ny, mode)
+        okx, x0, x1, vx0, vx1 = _linear(x, nx, mode)
+        if not (oky and okx):
+            return 0.0
+        return vy0 * (vx0 * c[y0, x0] + vx1 * c[y0, x1]) + vy1 * (vx0 * c[y1, x0] + vx1 * c[y1, x1])
+
+    @_inline
+    def _read3(c, y, x, mode):
+        ny, nx = c.shape
+        oky, iy, wy = _cubic(y, ny, mode)
+        okx, ix, wx = _cubic(x, nx, mode)
+        if not (oky and okx):
+            return 0.0
+        return (
+            wy[0] * _row4(c, iy[0], ix, wx)
+            + wy[1] * _row4(c, iy[1], ix, wx)
+            + wy[2] * _row4(c, iy[2], ix, wx)
+            + wy[3] * _row4(c, iy[3], ix, wx)
+        )
+
+    @_jit
+    def interp(c0, c1, kk, fy, fx, order, mode, out):
+        """``out[p]`` = field ``c_kk[p]`` at fractional index ``(fy[p], fx[p])``."""
+        if order == 1:
+            for p in range(kk.size):
+                out[p] = _read1(c0 if kk[p] == 0 else c1, fy[p], fx[p], mode)
+        else:
+            for p in range(kk.size):
+                out[p] = _read3(c0 if kk[p] == 0 else c1, fy[p], fx[p], mode)
+
+    @_jit
+    def interp2(a0, a1, b0, b1, kk, fy, fx, order, mode, outa, outb):
+        """Two fields ``a``, ``b`` at the same points (as :func:`interp`; the index arithmetic
+        is shared by the compiler)."""
+        if order == 1:
+            for p in range(kk.size):
+                if kk[p] == 0:
+                    outa[p] = _read1(a0, fy[p], fx[p], mode)
+                    outb[p] = _read1(b0, fy[p], fx[p], mode)
+                else:
+                    outa[p] = _read1(a1, fy[p], fx[p], mode)
+                    outb[p] = _read1(b1, fy[p], fx[p], mode)
+        else:
+            for p in range(kk.size):
+                if kk[p] == 0:
+                    outa[p] = _read3(a0, fy[p], fx[p], mode)
+                    outb[p] = _read3(b0, fy[p], fx[p], mode)
+                else:
+                    outa[p] = _read3(a1, fy[p], fx[p], mode)
+                    outb[p] = _read3(b1, fy[p], fx[p], mode)
+
+    @_jit
+    def locate(kind, k, u, v, geom, kk, fy, fx, moved):
+        """Canonical chart and fractional indices of points ``(k, u, v)`` (as
+        :meth:`corticonf.grid.AtlasSampler.locate` then ``ChartGrid.fractional_index``).
+
+        ``geom[c] = (u0, v0, hx, hy, nx, ny)`` of chart ``c``. Sphere: ``|z| > 1`` moves to the
+        other chart at ``w = 1 / z`` (``moved[p]``; the point's ``w`` is then ``fx, fy`` mapped
+        back by the caller); periodic: wrapped into one period; walled: clamped."""
+        for p in range(k.size):
+            c = k[p]
+            x = u[p]
+            y = v[p]
+            moved[p] = False
+            if kind == SPHERE:
+                r2 = x * x + y * y
+                if r2 > 1.0:
+                    # 1 / z = conj(z) / |z|^2 (complex division, as numpy's 1.0 / z)
+                    w = 1.0 / complex(x, y)
+                    x = w.real
+                    y = w.imag
+                    c = 1 - c
+                    moved[p] = True
+            else:
+                u0, v0, hx, hy, nx, ny = geom[0]
+                if kind == PERIODIC:
+                    px = nx * hx
+                    py = ny * hy
+                    x = u0 - 0.5 * hx + np.mod(x - u0 + 0.5 * hx, px)
+                    y = v0 - 0.5 * hy + np.mod(y - v0 + 0.5 * hy, py)
+                else:
+                    x = min(max(x, u0), u0 + (nx - 1) * hx)
+                    y = min(max(y, v0), v0 + (ny - 1) * hy)
+            g = geom[c]
+            kk[p] = c
+            fy[p] = (y - g[1]) / g[3]
+            fx[p] = (x - g[0]) / g[2]
