@@ -583,7 +583,58 @@ def write(path: str | os.PathLike, stage: str, **fields: Any) -> None:
 
     if "GeneratedBy" not in fields and any(f.name == "GeneratedBy" for f in _fields(stage)):
         fields = {**fields, "GeneratedBy": generated_by(stage)}
-    write_json(path, check(stage, fields))
+    plain = check(stage, fields)
+    write_json(path, plain)
+    _log_summary(stage, plain)
+
+
+#: metrics a stage's log line repeats from its sidecar (INFO); DEBUG lists every scalar one
+LOGGED_METRICS = (
+    "iterations",
+    "converged",
+    "stopping_criterion",
+    "refilled",
+    "n_region_vertices",
+    "n_untrusted",
+    "pass_through",
+    "unchanged",
+    "n_vertices_clean",
+    "sulcal_fraction_area",
+    "dice_vs_reference_sulc",
+    "angle_distortion_deg_mean",
+    "n_flipped_faces",
+    "pearson_r",
+    "seconds",
+)
+
+
+def _log_summary(stage: str, plain: dict) -> None:
+    """Log the run's key figures (iterations, convergence, timing) from the sidecar's metrics."""
+    import logging
+
+    log = logging.getLogger(__name__)
+    metrics = plain.get("metrics")
+    if not isinstance(metrics, dict):
+        return
+
+    def show(v):
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    key = [f"{k} {show(metrics[k])}" for k in LOGGED_METRICS if k in metrics]
+    if key:
+        log.info("%s: %s", stage, ", ".join(key))
+    rest = [
+        f"{k} {show(v)}"
+        for k, v in metrics.items()
+        if k not in LOGGED_METRICS and isinstance(v, bool | int | float | str)
+    ]
+    if rest:
+        log.debug("%s metrics: %s", stage, ", ".join(rest))
+    energy = plain.get("energy")
+    if isinstance(energy, list) and energy:
+        log.debug(
+            "%s energy: %d values, first %s, last %s", stage, len(energy), energy[0], energy[-1]
+        )
 
 
 # --- reading --------------------------------------------------------------------------------

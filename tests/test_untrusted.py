@@ -289,3 +289,65 @@ def test_empty_region_says_nothing_was_refilled(pipeline, tmp_path):
     m = json.loads(rep.read_text())["metrics"]
     assert m["refilled"] is False and m["n_region_vertices"] == 0 and m["iterations"] == 0
     assert np.array_equal(load_map(tmp_path / "x.shape.gii"), load_map(p["curv"]))
+
+
+@pytest.mark.slow
+def test_workflow_refills_a_defective_input(tmp_path):
+    """The workflow, on a FreeSurfer subject whose white surface has a duplicated vertex and
+    a hole: its inpaint stage refilled the repaired region by CDD, and only there."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    V, F = bumpy_sphere()
+    V2, F2, _ = defective(V, F)
+    surf = tmp_path / "subjects" / "sub-01" / "surf"
+    surf.mkdir(parents=True)
+    freesurfer.write_geometry(surf / "lh.white", V2, F2)
+    anat = tmp_path / "out" / "sub-01" / "anat"
+    target = anat / "sub-01_hemi-L_desc-inpainted_curv.json"
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "-s",
+        str(repo / "Snakefile"),
+        "--directory",
+        str(tmp_path),
+        "--cores",
+        "2",
+        "--config",
+        "freesurfer_dir=subjects",
+        "output_dir=out",
+        "hemispheres=[L]",
+    ]
+    run = subprocess.run(
+        [*cmd, "--", str(target.relative_to(tmp_path))],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    stem = anat / "sub-01_hemi-L"
+    mask_json = json.loads(Path(f"{stem}_desc-untrusted_mask.json").read_text())
+    assert mask_json["metrics"]["sources"]["merged"] == 1
+    assert mask_json["metrics"]["sources"]["hole_fill"] == 6
+    m = json.loads(target.read_text())["metrics"]
+    assert m["refilled"] is True and m["iterations"] > 0
+    assert m["n_region_vertices"] == mask_json["metrics"]["n_untrusted"] >= 7
+    assert m["region_sources"] == mask_json["metrics"]["sources"]
+    assert m["max_change_outside_region"] == 0.0
+    vm = VertexMap.load(f"{stem}_desc-clean_vertexmap.npz")
+    region = load_mask(f"{stem}_desc-untrusted_mask.label.gii", vm.n_clean)
+    before = load_map(f"{stem}_desc-mean_curv.shape.gii")
+    after = load_map(f"{stem}_desc-inpainted_curv.shape.gii")
+    inside = region[vm.input_to_clean]
+    assert np.array_equal(before[~inside], after[~inside])
+    assert (np.abs(after - before)[inside] > 1e-6).mean() > 0.8
+    # the stage logged what it did into the rule's log
+    log = (tmp_path / "out" / "logs" / "inpaint" / "sub-01" / "sub-01_hemi-L.log").read_text()
+    assert "CDD on" in log and "wrote" in log

@@ -10,6 +10,11 @@ with one line ``corticonf <stage>: error: <file>: <problem>`` on stderr and no t
 anything else, a bug in corticonf, with the full traceback on stderr (the Snakemake rules write
 it to the rule's log) and a line asking to report it. A plain ``ValueError`` from the library is
 a bug here too: the stages check the user's values before they call it.
+
+Logging (:mod:`corticonf.cli._logging`): every stage logs what it read, what it did (iterations,
+convergence), how long it took and what it wrote, one line per event on stderr (so into the
+rule's ``log:`` file); ``--verbose`` adds the DEBUG lines. Stages print nothing to stdout
+except ``sample``, ``validate`` and ``qc``, whose result is that output.
 """
 
 from __future__ import annotations
@@ -57,6 +62,13 @@ def build_parser() -> argparse.ArgumentParser:
         "lists its failed subjects, e.g. PREFIX = failures/sub-01_hemi-L); on success, remove "
         "that stage's record if an earlier run left one",
     )
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="log DEBUG lines too (every filter, iteration summaries, timings) on stderr; "
+        "default: one INFO line per event (what was read, done, how long, what was written)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="<stage>")
     for stage in STAGES:
         importlib.import_module(f"corticonf.cli.{stage}").add_parser(sub)
@@ -69,6 +81,15 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT
+    import logging
+    import time
+
+    from corticonf.cli._logging import configure
+
+    log = configure(args.command, verbose=args.verbose)
+    log.debug("corticonf %s, %s", __version__, " ".join(sys.argv[1:] if argv is None else argv))
+    start = time.perf_counter()
+    files_before = _path_states(args)
     try:
         args.func(args)
     except Exception as exc:
@@ -93,7 +114,49 @@ def main(argv: list[str] | None = None) -> int:
         _record(args, f"corticonf {args.command}: {type(exc).__name__}: {exc}")
         raise
     _record(args, None)
+    _log_files(args, files_before)
+    logging.getLogger("corticonf.cli").info("done in %.2f s", time.perf_counter() - start)
     return 0
+
+
+def _path_args(args: argparse.Namespace) -> list[str]:
+    """Every string argument (or list item) that names a path, in argument order."""
+    out = []
+    for key, value in vars(args).items():
+        if key in ("command", "record_failure", "func"):
+            continue
+        for item in value if isinstance(value, (list, tuple)) else [value]:
+            if isinstance(item, (str, os.PathLike)) and os.fspath(item):
+                out.append(os.fspath(item))
+    return out
+
+
+def _path_states(args: argparse.Namespace) -> dict[str, int | None]:
+    """``{path: mtime_ns or None}`` of the path arguments that are files (or absent)."""
+    out: dict[str, int | None] = {}
+    for path in _path_args(args):
+        try:
+            st = os.stat(path)
+        except OSError:
+            out[path] = None
+            continue
+        if os.path.isfile(path):
+            out[path] = st.st_mtime_ns
+    return out
+
+
+def _log_files(args: argparse.Namespace, before: dict[str, int | None]) -> None:
+    """One INFO line with the files a stage read, one with those it wrote (by their mtimes)."""
+    import logging
+
+    log = logging.getLogger("corticonf.cli")
+    after = _path_states(args)
+    read = [p for p, t in before.items() if t is not None and after.get(p) == t]
+    wrote = [p for p, t in after.items() if t is not None and before.get(p) != t]
+    if read:
+        log.info("read %s", ", ".join(read))
+    if wrote:
+        log.info("wrote %s", ", ".join(wrote))
 
 
 def _input_error(args: argparse.Namespace, exc: Exception) -> str | None:
