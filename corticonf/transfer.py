@@ -78,11 +78,16 @@ factor.
 
 Torus lattices
 --------------
-An axis-aligned periodic grid needs a rectangular lattice ``p1 = (P1, 0)``, ``p2 = (a, P2)``. A
-lattice skewed by discretisation error only (``|a| / P2 <= skew_tol``, default 0.05; a jittered
-64 x 32 ring torus has ``a / P2 ~ 0.008``) is accepted: the chart is sheared,
-``u' = u - (a / P2) v``, which makes the lattice rectangular and leaves a metric off-diagonal term
-of relative size ``a / P2`` (recorded as ``torus_shear`` in the spec).
+The lattice of a genus-1 map is Gauss-reduced, ``p1 = (P1, 0)``, ``p2 = (a, P2)`` with
+``|a| <= P1 / 2`` (:func:`corticonf.conformal.torus.torus_map`; ``tau = p2 / p1``). The chart is
+the rectangle ``[0, P1) x [0, P2)``, periodic in ``u`` and identified across ``v`` with the
+shift ``a``: ``(u, v + P2) ~ (u - a, v)`` (:attr:`corticonf.grid.ChartGrid.shift`, the
+shifted periodic wrap of :mod:`corticonf.grid.charts`), so a sheared lattice needs no
+approximation and keeps the metric conformal; a rectangular one has ``a = 0``. Faces are
+rasterised in the strip ``0 <= v < P2`` (each face moved there by a multiple of ``p2``, and
+copied across the seam where it straddles it); the restriction and ``to_mesh`` use the
+chart's wrapped bilinear stencil; the smoothing solve uses the chart's wrap matrix. The spec
+records ``torus_shift`` (``a``), ``torus_tau`` and ``torus_shear`` (``a / P2``).
 """
 
 from __future__ import annotations
@@ -358,16 +363,23 @@ def _screened(chart: ChartGrid, length: float, other: ChartGrid | None) -> _Scre
     diag = chart.lam.ravel()[idx].copy()
     g_rows, g_cells, g_vals = [], [], []
     e_rows, e_cols, e_vals = [], [], []
+    if chart.periodic:
+        # a torus chart (all cells inside): (lam - l^2 L) with L the 5-point stencil through
+        # the chart's wrap (grid.ChartGrid.roll_matrix; symmetric, sheared lattices included)
+        if not chart.inside.all():
+            raise ValueError("a periodic chart for the smoothing must have every cell inside")
+        L = sp.csr_matrix((ny * nx, ny * nx))
+        eye = sp.identity(ny * nx, format="csr")
+        for axis, h in ((1, chart.hx), (0, chart.hy)):
+            L = L + (chart.roll_matrix(-1, axis) + chart.roll_matrix(1, axis) - 2 * eye) / h**2
+        A = (sp.diags(chart.lam.ravel()) - length**2 * L).tocsr()
+        return _Screened(A, 1.0 / A.diagonal(), idx)
     for axis, h in ((1, chart.hx), (0, chart.hy)):
-        if chart.periodic:
-            a = grid_idx.ravel()
-            b = np.roll(grid_idx, -1, axis=axis).ravel()
-        else:
-            sl = [slice(None), slice(None)]
-            sl[axis] = slice(0, -1)
-            a = grid_idx[tuple(sl)].ravel()
-            sl[axis] = slice(1, None)
-            b = grid_idx[tuple(sl)].ravel()
+        sl = [slice(None), slice(None)]
+        sl[axis] = slice(0, -1)
+        a = grid_idx[tuple(sl)].ravel()
+        sl[axis] = slice(1, None)
+        b = grid_idx[tuple(sl)].ravel()
         w = length**2 / h**2
         ok = inside[a] & inside[b]
         pa, pb = pos[a[ok]], pos[b[ok]]
@@ -376,25 +388,24 @@ def _screened(chart: ChartGrid, length: float, other: ChartGrid | None) -> _Scre
         vals += [np.full(len(pa), -w)] * 2
         np.add.at(diag, pa, w)
         np.add.at(diag, pb, w)
-        if not chart.periodic:
-            for i, o, step in ((a, b, b - a), (b, a, a - b)):
-                sel = inside[i] & ~inside[o]
-                np.add.at(diag, pos[i[sel]], w)
-                if other is not None:
-                    g_rows.append(pos[i[sel]])
-                    g_cells.append(o[sel])
-                    g_vals.append(np.full(int(sel.sum()), w))
-                    continue
-                # the cell behind i (away from the boundary face), when inside and in the array
-                ii = i[sel]
-                i2 = ii - step[sel]
-                ok2 = (i2 >= 0) & (i2 < ny * nx)
-                ok2[ok2] &= inside[i2[ok2]]
-                if axis == 1:  # stay on the same row
-                    ok2 &= (i2 // nx) == (ii // nx)
-                e_rows += [pos[ii], pos[ii[ok2]]]
-                e_cols += [ii, i2[ok2]]
-                e_vals += [np.where(ok2, 2.0 * w, w), np.full(int(ok2.sum()), -w)]
+        for i, o, step in ((a, b, b - a), (b, a, a - b)):
+            sel = inside[i] & ~inside[o]
+            np.add.at(diag, pos[i[sel]], w)
+            if other is not None:
+                g_rows.append(pos[i[sel]])
+                g_cells.append(o[sel])
+                g_vals.append(np.full(int(sel.sum()), w))
+                continue
+            # the cell behind i (away from the boundary face), when inside and in the array
+            ii = i[sel]
+            i2 = ii - step[sel]
+            ok2 = (i2 >= 0) & (i2 < ny * nx)
+            ok2[ok2] &= inside[i2[ok2]]
+            if axis == 1:  # stay on the same row
+                ok2 &= (i2 // nx) == (ii // nx)
+            e_rows += [pos[ii], pos[ii[ok2]]]
+            e_cols += [ii, i2[ok2]]
+            e_vals += [np.where(ok2, 2.0 * w, w), np.full(int(ok2.sum()), -w)]
     A = sp.coo_matrix(
         (
             np.concatenate(vals + [diag]),
@@ -424,9 +435,12 @@ def _rasterise(
     v0: float,
     h: tuple[float, float],
     shape: tuple[int, int],
-    periodic: bool = False,
+    periodic: bool | str = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cells whose centres fall in each triangle ``P`` (k, 3, 2), vectorised over faces.
+
+    ``periodic``: ``True`` wraps both axes, ``"u"`` only ``u`` (a torus chart whose faces were
+    moved into the strip by :func:`_torus_strip_faces`), ``False`` clips to the array.
 
     Returns flat cell indices, the local face index and barycentric weights (first hit kept).
     """
@@ -438,9 +452,12 @@ def _rasterise(
     ix1 = np.floor((hi[:, 0] - u0) / hx + 1e-9).astype(np.int64)
     iy0 = np.ceil((lo[:, 1] - v0) / hy - 1e-9).astype(np.int64)
     iy1 = np.floor((hi[:, 1] - v0) / hy + 1e-9).astype(np.int64)
-    if not periodic:
-        ix0, iy0 = np.maximum(ix0, 0), np.maximum(iy0, 0)
-        ix1, iy1 = np.minimum(ix1, nx - 1), np.minimum(iy1, ny - 1)
+    wrap_u = bool(periodic)
+    wrap_v = periodic is True
+    if not wrap_u:
+        ix0, ix1 = np.maximum(ix0, 0), np.minimum(ix1, nx - 1)
+    if not wrap_v:
+        iy0, iy1 = np.maximum(iy0, 0), np.minimum(iy1, ny - 1)
     wx = np.maximum(ix1 - ix0 + 1, 0)
     wy = np.maximum(iy1 - iy0 + 1, 0)
     counts = wx * wy
@@ -467,8 +484,10 @@ def _rasterise(
     b0 = 1.0 - b1 - b2
     tol = -1e-9
     hit = np.flatnonzero((b0 >= tol) & (b1 >= tol) & (b2 >= tol) & np.isfinite(b1))
-    if periodic:
-        ix, iy = ix % nx, iy % ny
+    if wrap_u:
+        ix = ix % nx
+    if wrap_v:
+        iy = iy % ny
     flat = iy[hit] * nx + ix[hit]
     # first hit per cell: candidates come in face order, so the smallest candidate index wins
     owner = np.full(nx * ny, hit.size, dtype=np.int64)
@@ -479,6 +498,30 @@ def _rasterise(
     w = np.column_stack([b0[sel], b1[sel], b2[sel]])
     w = np.clip(w, 0.0, 1.0)
     return cells, face[sel], w / w.sum(1)[:, None]
+
+
+def _torus_strip_faces(
+    P: np.ndarray, shift: float, P2: float, hy: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Torus faces (k, 3, 2) moved into the strip ``0 <= v < P2`` by multiples of the period
+    ``p2 = (shift, P2)``, plus a copy moved by ``-/+ p2`` of every face that reaches past the
+    strip's bottom or top (the rasteriser then wraps ``u`` only, so cells across the sheared
+    ``v`` seam are found at their true ``u``). Returns the faces and their indices into ``P``."""
+    m = np.floor(P[:, :, 1].mean(axis=1) / P2)
+    Q = P.copy()
+    Q[:, :, 0] -= m[:, None] * shift
+    Q[:, :, 1] -= m[:, None] * P2
+    lo, hi = Q[:, :, 1].min(axis=1), Q[:, :, 1].max(axis=1)
+    ids = [np.arange(len(P))]
+    parts = [Q]
+    for sel, k in ((lo < hy, 1.0), (hi > P2 - hy, -1.0)):
+        j = np.flatnonzero(sel)
+        C = Q[j].copy()
+        C[:, :, 0] += k * shift
+        C[:, :, 1] += k * P2
+        ids.append(j)
+        parts.append(C)
+    return np.concatenate(parts), np.concatenate(ids)
 
 
 def _nearest_fill(covered: np.ndarray) -> np.ndarray:
@@ -567,7 +610,6 @@ def build_atlas(
     min_resolution: int | None = None,
     max_cells: int | None = None,
     max_resolution: int | None = None,
-    skew_tol: float | None = None,
     transfer_mode: str | None = None,
     smooth_edges: float | None = None,
     smooth_corrections: int | None = None,
@@ -598,8 +640,6 @@ def build_atlas(
         Memory budget: cells of all charts together (``DEFAULT_MAX_CELLS``); caps any resolution.
     max_resolution : int, optional
         An extra cap on the resolution.
-    skew_tol : float
-        Largest ``|a| / P2`` of a torus lattice ``p2 = (a, P2)`` accepted (by shearing the chart).
     transfer_mode : {"smooth", "average", "linear"}
         Default mode of :meth:`MeshGridTransfer.to_grids`.
     smooth_edges : float
@@ -616,7 +656,8 @@ def build_atlas(
     Raises
     ------
     ValueError
-        When ``param`` does not match ``(V, F)``, on a skewed torus lattice, or bad options.
+        When ``param`` does not match ``(V, F)``, or bad options (an unreduced torus lattice:
+        :class:`~corticonf.errors.InputError`).
     """
     # explicit arguments win over the spec, the spec over the defaults
     opts = dict(_DEFAULTS)
@@ -629,7 +670,6 @@ def build_atlas(
         "edge_percentile": edge_percentile,
         "min_resolution": min_resolution,
         "max_cells": max_cells,
-        "skew_tol": skew_tol,
         "transfer_mode": transfer_mode,
         "smooth_edges": smooth_edges,
         "smooth_corrections": smooth_corrections,
@@ -639,7 +679,6 @@ def build_atlas(
     edge_percentile = float(opts["edge_percentile"])
     min_resolution = int(opts["min_resolution"])
     max_cells = int(opts["max_cells"])
-    skew_tol = float(opts["skew_tol"])
     transfer_mode = str(opts["transfer_mode"])
     smooth_edges = float(opts["smooth_edges"])
     smooth_corrections = int(opts["smooth_corrections"])
@@ -663,7 +702,7 @@ def build_atlas(
     def edge_lengths(P: np.ndarray) -> np.ndarray:
         return np.linalg.norm(P - np.roll(P, -1, axis=1), axis=2).ravel()
 
-    shear = 0.0
+    shear = torus_shift = 0.0
     kind = param.method
     if kind == "sphere":
         fchart = (param.sphere[Fp, 2].mean(axis=1) < 0).astype(int)
@@ -680,19 +719,14 @@ def build_atlas(
     elif kind == "torus":
         p = np.asarray(param.periods, dtype=np.float64)
         P1, P2 = float(p[0, 0]), float(p[1, 1])
-        shear = float(p[1, 0]) / P2
-        if abs(shear) > skew_tol or abs(p[0, 1]) > 1e-9 * abs(P1):
+        if not (P1 > 0 and P2 > 0) or abs(p[0, 1]) > 1e-9 * abs(P1):
             raise InputError(
-                f"the torus lattice is skewed (Re(p2/p1) = {p[1, 0] / P1:.3g}, shear "
-                f"{shear:.3g} > skew_tol {skew_tol}); an axis-aligned periodic grid needs a "
-                "(nearly) rectangular lattice"
+                f"the torus lattice {p.tolist()} is not in reduced form (p1 = (P1, 0), "
+                "p2 = (a, P2), P1, P2 > 0); run `corticonf parametrize` again"
             )
-        if shear:
-            fu = corners[0].copy()
-            fu[..., 0] -= shear * fu[..., 1]
-            corners = [fu]
-            uv = uv.copy()
-            uv[:, 0] = np.mod(uv[:, 0] - shear * uv[:, 1], P1)
+        # a sheared lattice: the chart's v wrap carries the u shift a (module docstring)
+        torus_shift = float(p[1, 0])
+        shear = torus_shift / P2
         lengths = edge_lengths(corners[0])
         span, box, ratio = P1, (P1, P2), P2 / P1
     else:
@@ -775,11 +809,15 @@ def build_atlas(
         u0, v0 = hx / 2, hy / 2
         shape = (ny, nres)
         idx = np.arange(len(Fp))
-        lam, raster = _chart_lambda(corners[0], Fp, idx, logrho, u0, v0, (hx, hy), shape, True)
+        Pt, rep = _torus_strip_faces(corners[0], torus_shift, P2, hy)
+        lam, raster = _chart_lambda(Pt, Fp[rep], rep, logrho, u0, v0, (hx, hy), shape, "u")
         ones = np.ones(shape, dtype=bool)
-        charts.append(ChartGrid("torus", lam, ones, ones.copy(), hx, hy, u0, v0, periodic=True))
+        charts.append(
+            ChartGrid(
+                "torus", lam, ones, ones.copy(), hx, hy, u0, v0, periodic=True, shift=torus_shift
+            )
+        )
         rasters.append(raster)
-        cts.append((corners[0], Fp, u0, v0, shape, True, "torus"))
 
     # restriction: vertex quadrature of the tent average where the tent holds enough vertices,
     # the piecewise-linear value at the centre where it does not
@@ -815,7 +853,6 @@ def build_atlas(
         "cell_fraction": float(cell_fraction),
         "min_resolution": int(min_resolution),
         "max_cells": int(max_cells),
-        "skew_tol": float(skew_tol),
         "transfer_mode": transfer_mode,
         "smooth_edges": float(smooth_edges),
         "smooth_corrections": int(smooth_corrections),
@@ -828,6 +865,8 @@ def build_atlas(
         "h": [[float(c.hx), float(c.hy)] for c in charts],
         "fraction_of_edges_at_least_one_cell": float(np.mean(pos >= h_native)),
         "torus_shear": float(shear),
+        "torus_shift": float(torus_shift),
+        "torus_tau": ([float(p[1, 0] / P1), float(p[1, 1] / P1)] if kind == "torus" else None),
     }
     tr = MeshGridTransfer(
         atlas,
@@ -873,22 +912,27 @@ def _restriction(
     value where it is smaller (there the field is linear across the cell and the two agree)."""
     ny, nx = chart.shape
     idx = np.flatnonzero(ok)
-    fi = chart.fractional_index(pts[idx, 0], pts[idx, 1])
-    i0 = np.floor(fi).astype(np.int64)
-    t = fi - i0
     rows, cols, vals = [], [], []
-    for dy in (0, 1):
-        for dx in (0, 1):
-            iy, ix = i0[0] + dy, i0[1] + dx
-            w = (t[0] if dy else 1 - t[0]) * (t[1] if dx else 1 - t[1])
-            if chart.periodic:
-                iy, ix = iy % ny, ix % nx
-                keep = w > 0
-            else:
+    if chart.periodic:
+        # the chart's wrapped bilinear stencil (across a sheared seam too): the adjoint of
+        # to_mesh's interpolation
+        cells, wts = chart.bilinear_stencil(pts[idx, 0], pts[idx, 1])
+        keep = wts > 0
+        rows.append(cells[keep])
+        cols.append(np.broadcast_to(idx[:, None], cells.shape)[keep])
+        vals.append(wts[keep])
+    else:
+        fi = chart.fractional_index(pts[idx, 0], pts[idx, 1])
+        i0 = np.floor(fi).astype(np.int64)
+        t = fi - i0
+        for dy in (0, 1):
+            for dx in (0, 1):
+                iy, ix = i0[0] + dy, i0[1] + dx
+                w = (t[0] if dy else 1 - t[0]) * (t[1] if dx else 1 - t[1])
                 keep = (w > 0) & (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
-            rows.append(iy[keep] * nx + ix[keep])
-            cols.append(idx[keep])
-            vals.append(w[keep])
+                rows.append(iy[keep] * nx + ix[keep])
+                cols.append(idx[keep])
+                vals.append(w[keep])
     rows_, cols_, phi = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
     count = np.bincount(rows_, weights=phi, minlength=ny * nx)
     mass = np.bincount(rows_, weights=phi * varea[cols_], minlength=ny * nx)

@@ -140,15 +140,15 @@ def test_torus_skewed_by_discretisation_is_accepted():
     p = parametrize((V, F))
     assert abs(p.metrics["lattice_skew"]) > 1e-2  # refused before (skew_tol 1e-2)
     atlas, tr = build_atlas(V, F, p)
+    # the lattice is kept as it is: the chart's v wrap carries its u shift (exact, no shear)
     assert 0 < abs(tr.spec["torus_shear"]) <= 0.05
+    assert atlas.charts[0].shift == pytest.approx(p.periods[1][0])
     m = np.asarray(mass_matrix(V, F).diagonal())
     phi = np.arctan2(V[:, 1], V[:, 0])
     f = np.cos(phi) + 0.5 * V[:, 2]
     assert _rel(tr.to_mesh(tr.to_grids(f, mode="average")), f, m) < 0.01
     # the smooth transfer on 2,048 vertices smooths over one (coarse) edge
     assert _rel(tr.to_mesh(tr.to_grids(f)), f, m) < 0.02
-    with pytest.raises(ValueError, match="skewed"):
-        build_atlas(V, F, p, skew_tol=1e-4)
 
 
 def test_parametrize_resolution_reaches_the_model_stages(tmp_path):

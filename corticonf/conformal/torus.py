@@ -64,7 +64,10 @@ def torus_map(V: np.ndarray, F: np.ndarray) -> dict:
         ``uv`` (n, 2) per-vertex coordinates reduced into the fundamental cell,
         ``face_uv`` (m, 3, 2) per-corner coordinates continuous on each face,
         ``periods`` (2, 2) the lattice vectors, ``p1`` along +u, ``p2`` with positive v and
-        ``|Re(p2/p1)| <= 1/2`` (Gauss-reduced), and ``skew`` = ``Re(p2/p1)``.
+        ``|Re(p2/p1)| <= 1/2`` (Gauss-reduced), ``skew`` = ``Re(p2/p1)`` and ``tau`` =
+        ``p2/p1``, the conformal modulus in the fundamental domain (:func:`reduce_modulus`).
+        A sheared lattice (``skew != 0``) is a chart ``[0, |p1|) x [0, Im p2)`` identified
+        across ``v`` with the shift ``Re p2`` (:attr:`corticonf.grid.ChartGrid.shift`).
 
     Raises
     ------
@@ -196,6 +199,7 @@ def torus_map(V: np.ndarray, F: np.ndarray) -> dict:
         "face_uv": fuv,
         "periods": np.array([[p1.real, p1.imag], [p2.real, p2.imag]]),
         "skew": float((p2 / p1).real),
+        "tau": complex(p2 / p1),
     }
 
 
@@ -226,4 +230,25 @@ def _reduce_lattice(a: complex, b: complex) -> tuple[complex, complex]:
     return a, b
 
 
-__all__ = ["torus_map", "dirichlet_solve"]
+def reduce_modulus(tau: complex) -> complex:
+    """The modulus ``tau`` of the lattice ``{1, tau}`` moved into the fundamental domain of the
+    modular group: ``Im tau > 0``, ``|Re tau| <= 1/2``, ``|tau| >= 1`` (Gauss reduction; ``tau``
+    and ``-conj(tau)``, the mirror image, are different tori unless ``Re tau`` is 0 or 1/2).
+
+    Parameters
+    ----------
+    tau : complex
+        ``p2 / p1`` of any lattice basis (``Im tau != 0``).
+
+    Returns
+    -------
+    complex
+    """
+    tau = complex(tau)
+    if not (np.isfinite(tau.real) and np.isfinite(tau.imag)) or tau.imag == 0:
+        raise ValueError(f"tau must be finite with Im tau != 0, got {tau}")
+    a, b = _reduce_lattice(1.0 + 0j, tau)
+    return complex(b / a)
+
+
+__all__ = ["reduce_modulus", "torus_map", "dirichlet_solve"]

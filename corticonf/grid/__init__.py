@@ -6,7 +6,9 @@ One place per idea:
     :class:`ChartGrid` (one conformal chart on a regular cell-centred grid, metric
     ``lam (du^2 + dv^2)``), :class:`ChartAtlas` (the charts of one surface), the sphere grid
     layout (:func:`sphere_grid_layout`: the grid specification of a sphere chart) and the
-    analytic atlases (plane, sphere, ring torus) that the tests use.
+    analytic atlases (plane, sphere, ring torus, flat sheared torus) that the tests use;
+    the periodic wrap of a torus chart, sheared lattices included (:meth:`ChartGrid.roll`,
+    :meth:`ChartGrid.roll_matrix`, :meth:`ChartGrid.bilinear_stencil`).
 :mod:`corticonf.grid.exchange`
     The chart change ``w = 1/z`` of the sphere, its Jacobian, and THE exchange of overlap
     values, for scalars and tangent vectors, with its options (``order`` 1 or 3,
@@ -36,6 +38,7 @@ from corticonf.grid.charts import (
     analytic_torus_atlas,
     fill_outside,
     flat_atlas,
+    flat_torus_atlas,
     nearest_inside_index,
     ring_torus_conformal_v,
     ring_torus_theta,
@@ -80,6 +83,7 @@ __all__ = [
     "exchange_vectors",
     "fill_outside",
     "flat_atlas",
+    "flat_torus_atlas",
     "grid_spec",
     "integrate",
     "interpolation_from_other_chart",

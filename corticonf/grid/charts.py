@@ -14,7 +14,20 @@ charts that covers a surface with the fewest charts its topology allows:
     cubic, outer or full ring); integrals use the smooth partition of unity of
     :mod:`corticonf.grid.quadrature`;
 ``torus``
-    one chart periodic in both axes, spanning exactly one period each way;
+    one chart periodic in both axes, spanning exactly one period each way. A torus whose
+    lattice is not rectangular, ``p1 = (P1, 0)``, ``p2 = (a, P2)`` (``tau = p2 / p1`` Gauss-
+    reduced, :func:`corticonf.conformal.torus.reduce_modulus`), keeps the rectangular chart
+    ``[0, P1) x [0, P2)`` and is identified across ``v`` with a shift, ``(u, v + P2) ~
+    (u - a, v)`` (a *shifted periodic*, Lees-Edwards, wrap; :attr:`ChartGrid.shift` = ``a``).
+    That wrap is implemented once, here: :meth:`ChartGrid.roll` (a neighbour array),
+    :meth:`ChartGrid.roll_matrix` (its sparse matrix) and :meth:`ChartGrid.bilinear_stencil`
+    (point sampling, :meth:`ChartGrid.sample`). Rows that cross the ``v`` seam are read at
+    ``u -/+ a`` by 4-point cubic Lagrange interpolation along the row (periodic in ``u``): the
+    interpolation is circulant, sums to one and its matrix for ``+a`` is the transpose of the
+    one for ``-a``, so a 5-point Laplacian stays symmetric and conservative (constants in its
+    null space), and its ghost error ``O(h^4)`` divided by ``h^2`` keeps the stencil second
+    order. When ``a`` is a whole number of cells the weights are one cell's: the wrap is exact.
+    A rectangular lattice has ``a = 0`` (a plain periodic wrap);
 ``flat``
     one chart with ``lam == 1`` (the plane; every operator must reduce to its 2D form).
 
@@ -28,6 +41,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from scipy import ndimage
 
 from corticonf.grid import exchange as _exchange
@@ -57,6 +71,11 @@ class ChartGrid:
         Parameter coordinates of the centre of cell ``[0, 0]``.
     periodic : bool
         Wrap both axes (torus); then the grid spans exactly one period each way.
+    shift : float
+        Sheared (non-rectangular) torus lattice: the ``u`` component ``a`` of the second
+        period ``p2 = (a, ny hy)``, so a point moved up past the top row by one period is at
+        ``u - a`` on the bottom row: ``(u, v + P2) ~ (u - a, v)`` (module docstring). 0 for a
+        rectangular lattice. Only on a periodic chart.
     weight : (ny, nx) ndarray, optional
         Quadrature weight of every cell in [0, 1] (:mod:`corticonf.grid.quadrature`); ``None``
         until the chart joins an atlas, which sets it (a sphere: its partition of unity; one
@@ -76,7 +95,143 @@ class ChartGrid:
     v0: float
     periodic: bool = False
     weight: np.ndarray | None = field(default=None, repr=False, compare=False)
+    shift: float = 0.0
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self.shift = float(self.shift)
+        if not np.isfinite(self.shift):
+            raise ValueError(f"shift must be finite, got {self.shift}")
+        if self.shift and not self.periodic:
+            raise ValueError("a shifted (sheared) wrap needs a periodic chart")
+
+    @property
+    def sheared(self) -> bool:
+        """Whether the ``v`` wrap carries a ``u`` shift (a non-rectangular torus lattice)."""
+        return self.periodic and self.shift != 0.0
+
+    # ------------------------------------------------------------------ the periodic wrap
+
+    def _seam_weights(self, crossings: int) -> tuple[np.ndarray, np.ndarray]:
+        """Column offsets (4,) and weights (4,) that read a row at ``u - crossings * shift``:
+        value at column ``ix`` is ``sum_k w_k f[(ix + off_k) % nx]`` (cubic Lagrange)."""
+        key = ("seam", crossings)
+        if key not in self._cache:
+            s = -crossings * self.shift / self.hx
+            j0 = np.floor(s)
+            t = s - j0
+            if t > 1.0 - 1e-12:  # round-off next to a whole cell
+                j0, t = j0 + 1.0, 0.0
+            w = np.array(
+                [
+                    -t * (t - 1.0) * (t - 2.0) / 6.0,
+                    (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0,
+                    -(t + 1.0) * t * (t - 2.0) / 2.0,
+                    (t + 1.0) * t * (t - 1.0) / 6.0,
+                ]
+            )
+            off = int(j0) + np.arange(-1, 3)
+            keep = np.abs(w) > 1e-14
+            self._cache[key] = (off[keep], w[keep])
+        return self._cache[key]
+
+    def _read_rows(self, rows: np.ndarray, crossings: int) -> np.ndarray:
+        """Rows (k, nx) read across the ``v`` seam ``crossings`` times (+1: up past the top)."""
+        off, w = self._seam_weights(crossings)
+        if rows.dtype == bool:
+            # a mask: inside only where every cell the interpolation reads is inside
+            out = np.ones_like(rows)
+            for o in off:
+                out &= np.roll(rows, -o, axis=1)
+            return out
+        out = np.zeros(rows.shape, dtype=np.result_type(rows, np.float64))
+        for o, wk in zip(off, w, strict=True):
+            out += wk * np.roll(rows, -o, axis=1)
+        return out
+
+    def roll(self, f: np.ndarray, steps: int, axis: int) -> np.ndarray:
+        """``np.roll(f, steps, axis)`` with this chart's identification of the array edges.
+
+        ``roll(f, -1, 1)[iy, ix]`` is the east neighbour ``f[iy, ix + 1]``, ``roll(f, -1, 0)``
+        the north one. Periodic charts wrap (rows that cross the ``v`` seam of a sheared chart
+        are read at ``u -/+ shift``, module docstring); on a non-periodic chart the wrapped
+        rows/columns are what :func:`numpy.roll` gives (callers mask them: the array edge is a
+        boundary there). Works for float and bool arrays (a bool row read across the seam is
+        the AND of the cells it reads).
+        """
+        f = np.asarray(f)
+        out = np.roll(f, steps, axis=axis)
+        if axis % 2 == 1 or not self.sheared or steps == 0:
+            return out
+        ny = self.shape[0]
+        k = int(steps)
+        if abs(k) >= ny:
+            raise ValueError(f"a sheared chart rolls by less than one period, got {steps}")
+        if out.dtype != bool:
+            out = out.astype(np.result_type(out, np.float64))
+        if k < 0:
+            # the top -k rows now hold rows 0..-k-1 from above the top: read at u - shift
+            out[ny + k :] = self._read_rows(f[:-k], +1)
+        else:
+            # the bottom k rows hold the top rows from below the bottom: read at u + shift
+            out[:k] = self._read_rows(f[ny - k :], -1)
+        return out
+
+    def roll_matrix(self, steps: int, axis: int) -> sp.csr_matrix:
+        """Sparse ``(ny nx, ny nx)`` matrix of :meth:`roll` on C-order flattened fields:
+        ``roll(f, steps, axis).ravel() == roll_matrix(steps, axis) @ f.ravel()`` (float)."""
+        key = ("roll_matrix", int(steps), int(axis))
+        if key not in self._cache:
+            ny, nx = self.shape
+            idx = np.arange(ny * nx).reshape(ny, nx)
+            src = np.roll(idx, steps, axis=axis)
+            rows, cols, vals = [idx.ravel()], [src.ravel()], [np.ones(ny * nx)]
+            if axis % 2 == 0 and self.sheared and steps:
+                k = int(steps)
+                if abs(k) >= ny:
+                    raise ValueError(f"a sheared chart rolls by less than one period, got {steps}")
+                wrapped = np.arange(ny + k, ny) if k < 0 else np.arange(k)
+                src_rows = np.arange(-k) if k < 0 else np.arange(ny - k, ny)
+                keep = np.ones((ny, nx), dtype=bool)
+                keep[wrapped] = False
+                rows, cols = [idx[keep]], [src[keep]]
+                vals = [np.ones(int(keep.sum()))]
+                off, w = self._seam_weights(+1 if k < 0 else -1)
+                ix = np.arange(nx)
+                for r_out, r_in in zip(wrapped, src_rows, strict=True):
+                    for o, wk in zip(off, w, strict=True):
+                        rows.append(idx[r_out])
+                        cols.append(idx[r_in, (ix + o) % nx])
+                        vals.append(np.full(nx, wk))
+            M = sp.coo_matrix(
+                (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                shape=(ny * nx, ny * nx),
+            ).tocsr()
+            self._cache[key] = M
+        return self._cache[key]
+
+    def bilinear_stencil(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat cell indices (k, 4) and weights (k, 4) of bilinear interpolation at points of a
+        periodic chart, any ``(u, v)`` (wrapped into the chart; across a sheared seam the row
+        above or below is read at ``u -/+ shift``, linearly along the row)."""
+        if not self.periodic:
+            raise ValueError("bilinear_stencil wraps: it needs a periodic chart")
+        ny, nx = self.shape
+        fi = self.fractional_index(u, v)
+        y0 = np.floor(fi[0])
+        ty = fi[0] - y0
+        cells, wts = [], []
+        for dy, wy in ((0, 1.0 - ty), (1, ty)):
+            iy = y0.astype(np.int64) + dy
+            crossings = np.floor_divide(iy, ny)
+            fx = fi[1] - crossings * (self.shift / self.hx)
+            x0 = np.floor(fx)
+            tx = fx - x0
+            row = np.mod(iy, ny) * nx
+            for dx, wx in ((0, 1.0 - tx), (1, tx)):
+                cells.append(row + np.mod(x0.astype(np.int64) + dx, nx))
+                wts.append(wy * wx)
+        return np.stack(cells, axis=1), np.stack(wts, axis=1)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -103,7 +258,12 @@ class ChartGrid:
         return np.vstack([(np.asarray(v) - self.v0) / self.hy, (np.asarray(u) - self.u0) / self.hx])
 
     def sample(self, field: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Bilinear interpolation of a grid ``field`` at parameter points ``(u, v)``."""
+        """Bilinear interpolation of a grid ``field`` at parameter points ``(u, v)`` (a periodic
+        chart wraps, across a sheared seam too; otherwise the edge value extends outwards)."""
+        if self.sheared:
+            cells, w = self.bilinear_stencil(np.ravel(u), np.ravel(v))
+            out = np.sum(np.asarray(field, dtype=np.float64).ravel()[cells] * w, axis=1)
+            return out.reshape(np.shape(u))
         mode = "grid-wrap" if self.periodic else "nearest"
         return ndimage.map_coordinates(
             field, self.fractional_index(u, v), order=1, mode=mode, prefilter=False
@@ -275,4 +435,38 @@ def analytic_torus_atlas(R: float = 2.0, r: float = 1.0, nu: int = 128) -> Chart
     lam = (R + r * np.cos(ring_torus_theta(V, R, r))) ** 2
     ones = np.ones_like(lam, dtype=bool)
     chart = ChartGrid("torus", lam, ones, ones.copy(), hx, hy, u0, v0, periodic=True)
+    return ChartAtlas("torus", [chart])
+
+
+def flat_torus_atlas(tau: complex, n: int = 64, period: float = 1.0) -> ChartAtlas:
+    """The flat torus ``C / (period Z + period tau Z)`` on its (sheared) periodic chart.
+
+    ``lam == 1``; ``tau`` with ``Im tau > 0`` is first reduced to the fundamental domain
+    (:func:`corticonf.conformal.torus.reduce_modulus`), the chart is ``[0, period) x [0,
+    period Im tau)`` with ``n`` cells along ``u`` and the ``v`` wrap shifted by
+    ``period Re tau`` (:attr:`ChartGrid.shift`). Its Laplacian eigenvalues are exactly
+    ``4 pi^2 |k|^2`` over the dual lattice: the test bed of the shifted wrap.
+    """
+    from corticonf.conformal.torus import reduce_modulus
+
+    tau = complex(reduce_modulus(complex(tau)))
+    if n < 4:
+        raise ValueError(f"n must be >= 4, got {n}")
+    hx = period / n
+    P2 = period * tau.imag
+    ny = max(4, int(round(P2 / hx)))
+    hy = P2 / ny
+    ones = np.ones((ny, n), dtype=bool)
+    chart = ChartGrid(
+        "torus",
+        np.ones((ny, n)),
+        ones,
+        ones.copy(),
+        hx,
+        hy,
+        hx / 2,
+        hy / 2,
+        periodic=True,
+        shift=period * tau.real,
+    )
     return ChartAtlas("torus", [chart])

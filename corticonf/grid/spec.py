@@ -4,9 +4,11 @@
 same atlas from it (:func:`corticonf.transfer.build_atlas` with ``spec=``). It holds the chosen
 resolution (cells across the unit disk for a sphere, across the chart for a disk, along the first
 period for a torus) and the options below; ``build_atlas`` adds what it measured (the rule's and
-the cap's resolutions, the shapes, spacings, cell counts). The sphere charts' layout for a
-resolution is :func:`corticonf.grid.sphere_grid_layout`. The rule that picks the resolution from
-a mesh lives with the mesh, in :mod:`corticonf.transfer`.
+the cap's resolutions, the shapes, spacings, cell counts, a torus's lattice). A stored
+specification's ``skew_tol`` (the tolerance of the old approximate shear of nearly rectangular
+tori, before sheared lattices got their exact shifted wrap) is ignored. The sphere charts'
+layout for a resolution is :func:`corticonf.grid.sphere_grid_layout`. The rule that picks the
+resolution from a mesh lives with the mesh, in :mod:`corticonf.transfer`.
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ SPEC_OPTIONS = (
     "edge_percentile",
     "min_resolution",
     "max_cells",
-    "skew_tol",
     "transfer_mode",
     "smooth_edges",
     "smooth_corrections",
@@ -46,7 +47,6 @@ SPEC_DEFAULTS = {
     "edge_percentile": 1.0,
     "min_resolution": 32,
     "max_cells": DEFAULT_MAX_CELLS,
-    "skew_tol": 0.05,
     "transfer_mode": "smooth",
     "smooth_edges": 1.0,
     "smooth_corrections": 0,

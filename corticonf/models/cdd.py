@@ -182,11 +182,36 @@ def _crop(c: ChartGrid, r: np.ndarray, margin: int = 4):
 
 
 def _stencil(c: ChartGrid, unknown: np.ndarray):
-    """Neighbour indices (E, W, N, S; a ghost neighbour is the cell itself) of the unknown cells
-    of a crop, and each cell's position among the unknowns (-1: known)."""
+    """Neighbours (E, W, N, S) of the unknown cells of a crop, each as ``(index, weight)``
+    arrays (n, K): the neighbour value is ``sum_j weight[:, j] q[index[:, j]]`` (one cell,
+    ``K = 1``, except across the ``v`` seam of a sheared torus, where the chart's wrap reads a
+    row at ``u -/+ shift``: :meth:`~corticonf.grid.ChartGrid.roll_matrix`); a ghost (Neumann)
+    neighbour is the cell itself with weight 1. Also each cell's position among the unknowns
+    (-1: known)."""
     flat_index = np.arange(unknown.size, dtype=np.float64).reshape(unknown.shape)
     cells = np.flatnonzero(unknown)
-    nbs = [nb.ravel()[cells].astype(np.int64) for nb in operators.neighbours(flat_index, c)]
+    nbs = []
+    for d, nb in enumerate(operators.neighbours(flat_index, c)):
+        idx = nb.ravel()[cells].astype(np.int64)[:, None]
+        w = np.ones_like(idx, dtype=np.float64)
+        if c.sheared and d >= 2:
+            # rows read across the seam: a combination of cells (where all are inside)
+            steps = -1 if d == 2 else 1
+            R = c.roll_matrix(steps, 0)[cells]
+            open_ = c.roll(c.inside, steps, 0).ravel()[cells]
+            counts = np.diff(R.indptr)
+            seam = np.flatnonzero(open_ & (counts > 1))
+            if seam.size:
+                K = int(counts.max())
+                idx = np.repeat(idx, K, axis=1)
+                w = np.concatenate([w, np.zeros((len(cells), K - 1))], axis=1)
+                for i in seam:
+                    a, b = R.indptr[i], R.indptr[i + 1]
+                    idx[i, : b - a] = R.indices[a:b]
+                    idx[i, b - a :] = cells[i]
+                    w[i, : b - a] = R.data[a:b]
+                    w[i, b - a :] = 0.0
+        nbs.append((idx, w))
     position = np.full(unknown.size, -1, dtype=np.int64)
     position[cells] = np.arange(cells.size)
     return cells, nbs, position
@@ -201,7 +226,9 @@ def _implicit_step(q, lam, conductances, system, dt):
     ``(lam + dt sum K) q_new_i - dt sum K q_new_j = lam q_i``. It is a diagonally dominant
     M-matrix, so every step obeys the maximum principle for any ``dt``;
     unlike a pointwise (Jacobi) update it moves information across the whole region in one
-    step, which is what lets the slow connecting part of CDD converge.
+    step, which is what lets the slow connecting part of CDD converge. (Across the seam of a
+    sheared torus the neighbour is a cubic interpolation along the row, whose small negative
+    weights make the matrix nearly, not exactly, an M-matrix there.)
     """
     cells, nbs, position = system
     flat = q.ravel()
@@ -213,18 +240,20 @@ def _implicit_step(q, lam, conductances, system, dt):
     diag = lam_cells.copy()
     rhs = lam_cells * flat[cells]
     rows, cols, vals = [], [], []
-    for nb, k in zip(nbs, conductances, strict=True):
+    for (nb, wt), k in zip(nbs, conductances, strict=True):
         kc = dt * k.ravel()[cells]
-        real = nb != cells  # a ghost (Neumann) neighbour carries no flux
+        real = (nb[:, 0] != cells) | (wt[:, 0] != 1.0)  # a ghost (Neumann) carries no flux
         kc = np.where(real, kc, 0.0)
         diag += kc
-        pos = position[nb]
-        free = real & (pos >= 0)
-        rows.append(np.flatnonzero(free))
-        cols.append(pos[free])
-        vals.append(-kc[free])
-        fixed = real & (pos < 0)
-        rhs[fixed] += kc[fixed] * flat[nb[fixed]]
+        for j in range(nb.shape[1]):
+            nbj, kw = nb[:, j], kc * wt[:, j]
+            pos = position[nbj]
+            free = real & (pos >= 0) & (kw != 0.0)
+            rows.append(np.flatnonzero(free))
+            cols.append(pos[free])
+            vals.append(-kw[free])
+            fixed = real & (pos < 0)
+            rhs[fixed] += kw[fixed] * flat[nbj[fixed]]
     rows.append(np.arange(n))
     cols.append(np.arange(n))
     vals.append(diag)

@@ -141,7 +141,7 @@ def rof(
     for c, (mx, my) in zip(charts, masks, strict=True):
         for m, ax in ((mx, 1), (my, 0)):
             if m.any():
-                nb = np.roll(c.lam, -1, axis=ax)
+                nb = c.roll(c.lam, -1, axis=ax)  # the chart's wrap (masked to open faces)
                 r = np.maximum(c.lam / nb, nb / c.lam)[m]
                 ratio = max(ratio, float(r.max()))
     tau = min(min(c.hx, c.hy) ** 2 for c in charts) / (4.0 * ratio)

@@ -237,6 +237,11 @@ def laplace_beltrami(f: np.ndarray, chart: ChartGrid) -> np.ndarray:
     # differences. Equivalent to neighbours()-based ghosts, with fewer temporaries.
     out = np.zeros_like(f)
     for axis, h in ((1, chart.hx), (0, chart.hy)):
+        if chart.sheared and axis == 0:
+            # across a sheared v seam the two sides read each other through interpolation
+            # (transposes of each other), not one shared face value: neighbour form
+            out += (chart.roll(f, -1, axis=0) + chart.roll(f, 1, axis=0) - 2.0 * f) / h**2
+            continue
         if chart.periodic:
             d = np.roll(f, -1, axis=axis) - f  # face between a cell and its + neighbour
             d *= 1.0 / h**2
@@ -315,6 +320,22 @@ def laplace_beltrami_matrix(
         (0, 1, chart.hy),
         (0, -1, chart.hy),
     ):
+        if chart.sheared and axis == 0:
+            # the v seam of a sheared torus: the neighbour is a combination of cells
+            # (grid.ChartGrid.roll_matrix); a sheared chart has no boundary
+            # (inside only where all the cells it reads are: grid.ChartGrid.roll of a mask)
+            R = chart.roll_matrix(-shift, axis).tocoo()
+            valid = inside_rows & chart.roll(inside, -shift, axis)
+            w = np.broadcast_to(scale / h**2, (ny, nx))
+            sel = valid.ravel()[R.row]
+            r_.append(R.row[sel])
+            cols.append(R.col[sel])
+            vals.append(R.data[sel] * w.ravel()[R.row[sel]])
+            if dirichlet:
+                diag[inside_rows] -= w[inside_rows]
+            else:
+                diag[valid] -= w[valid]
+            continue
         nb_idx = np.roll(idx, -shift, axis=axis)
         nb_inside = np.roll(inside, -shift, axis=axis)
         valid = inside_rows & nb_inside

@@ -5,7 +5,9 @@ Every operator of :mod:`corticonf.operators` and every model reads neighbour val
 :func:`neighbours` (central and one-sided differences, face conductances) or differences across
 faces through :func:`forward_gradient` / :func:`backward_divergence` (Chambolle-type schemes):
 
-* a periodic chart wraps;
+* a periodic chart wraps, through the chart's own identification of its edges
+  (:meth:`corticonf.grid.ChartGrid.roll`: a sheared torus reads the rows across its ``v``
+  seam at ``u -/+ shift``);
 * otherwise a neighbour outside ``chart.inside`` or past the array edge is a ghost cell holding
   the centre cell's value for a scalar (homogeneous Neumann) and minus it for the normal
   component of a flux (zero flux through the face);
@@ -89,7 +91,15 @@ def pad(f: np.ndarray, chart: ChartGrid, width: int = 1) -> np.ndarray:
         raise ValueError(f"field has shape {f.shape} but chart {chart.name!r} has {chart.shape}")
     if width < 1:
         raise ValueError(f"width must be >= 1, got {width}")
-    return np.pad(f, width, mode="wrap" if chart.periodic else "edge")
+    if not chart.sheared:
+        return np.pad(f, width, mode="wrap" if chart.periodic else "edge")
+    ny = chart.shape[0]
+    if width >= ny:
+        raise ValueError(f"width must be < {ny} on a sheared chart, got {width}")
+    # rows past the v seam through the chart's shifted wrap, then the plain u wrap
+    below = chart.roll(f, width, axis=0)[:width]
+    above = chart.roll(f, -width, axis=0)[ny - width :]
+    return np.pad(np.concatenate([below, f, above], axis=0), ((0, 0), (width, width)), "wrap")
 
 
 def _closed(chart: ChartGrid) -> tuple[np.ndarray, ...] | None:
@@ -99,7 +109,9 @@ def _closed(chart: ChartGrid) -> tuple[np.ndarray, ...] | None:
     if key not in chart._cache:
         ins = chart.inside
         if chart.periodic:
-            masks = tuple(~np.roll(ins, s, axis=a) for a, s in ((1, -1), (1, 1), (0, -1), (0, 1)))
+            masks = tuple(
+                ~chart.roll(ins, s, axis=a) for a, s in ((1, -1), (1, 1), (0, -1), (0, 1))
+            )
             masks = None if ins.all() else masks
         else:
             e = np.ones_like(ins)
@@ -143,7 +155,7 @@ def neighbours(
     f = check_field(f, chart)
     if chart.periodic:
         east, west = np.roll(f, -1, axis=1), np.roll(f, 1, axis=1)
-        north, south = np.roll(f, -1, axis=0), np.roll(f, 1, axis=0)
+        north, south = chart.roll(f, -1, axis=0), chart.roll(f, 1, axis=0)
     else:
         east, west, north, south = (np.empty_like(f) for _ in range(4))
         east[:, :-1] = f[:, 1:]
@@ -177,7 +189,7 @@ def face_masks(chart: ChartGrid) -> tuple[np.ndarray, np.ndarray]:
         ins = chart.inside
         if chart.periodic:
             mx = ins & np.roll(ins, -1, axis=1)
-            my = ins & np.roll(ins, -1, axis=0)
+            my = ins & chart.roll(ins, -1, axis=0)
         else:
             mx = np.zeros_like(ins)
             my = np.zeros_like(ins)
@@ -187,10 +199,10 @@ def face_masks(chart: ChartGrid) -> tuple[np.ndarray, np.ndarray]:
     return chart._cache[key]
 
 
-def _backward_shift(f: np.ndarray, axis: int, periodic: bool) -> np.ndarray:
+def _backward_shift(f: np.ndarray, axis: int, chart: ChartGrid) -> np.ndarray:
     """``f[i-1]`` along ``axis`` (zero at index 0 unless periodic)."""
-    if periodic:
-        return np.roll(f, 1, axis=axis)
+    if chart.periodic:
+        return chart.roll(f, 1, axis=axis)
     s = np.zeros_like(f)
     if axis == 1:
         s[:, 1:] = f[:, :-1]
@@ -210,7 +222,7 @@ def forward_gradient(f: np.ndarray, chart: ChartGrid) -> tuple[np.ndarray, np.nd
     out = []
     for axis, shut, h in ((1, closed[0], chart.hx), (0, closed[1], chart.hy)):
         if chart.periodic:
-            d = np.roll(f, -1, axis=axis)
+            d = chart.roll(f, -1, axis=axis)
             d -= f
         else:
             d = np.empty_like(f, dtype=np.float64)
@@ -240,6 +252,6 @@ def backward_divergence(Px: np.ndarray, Py: np.ndarray, chart: ChartGrid) -> np.
     mx, my = face_masks(chart)
     qx = np.where(mx, Px, 0.0)
     qy = np.where(my, Py, 0.0)
-    return (qx - _backward_shift(qx, 1, chart.periodic)) / chart.hx + (
-        qy - _backward_shift(qy, 0, chart.periodic)
+    return (qx - _backward_shift(qx, 1, chart)) / chart.hx + (
+        qy - _backward_shift(qy, 0, chart)
     ) / chart.hy
