@@ -388,8 +388,12 @@ rescale         str    -           intensity normalisation: 'std' or 'range'
 labels          dict   -           {label value: meaning} of the mask
 """,
     """
-sulcal_fraction_area      float   1  sulci's area fraction of the cleaned surface
-sulcal_fraction_vertices  float   1  fraction of vertices in the sulci (input order)
+sulcal_fraction_area      float   1  sulci's area fraction of the cleaned surface (of its cortex
+    with --cortex)
+sulcal_fraction_vertices  float   1  fraction of vertices in the sulci (input order; of the cortex
+    vertices with --cortex)
+n_medial_wall_vertices    int?    vertices  input vertices outside --cortex (label 2 in the mask,
+    left out of the fractions and the Dice)
 iterations                int     iterations  iterations run
 converged                 bool    -  the stopping rule was met
 stopping_criterion        str     -  the rule that was applied
@@ -405,7 +409,7 @@ grid_coarsening           float   1  cell-size factor applied to the stored grid
     + _GRID.format(q="")
     + """
 dice_vs_reference_sulc    float|null?  1  Dice (corticonf.stats.dice) of the mask vs
-    --reference-sulc > 0, input vertex order (null: both empty)
+    --reference-sulc > 0, input vertex order, over the cortex with --cortex (null: both empty)
 reference_sulcal_fraction_vertices  float?  1  fraction of vertices with --reference-sulc > 0
 """,
     _ENERGY,

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import logging
+
+logger = logging.getLogger(__name__)
+
 #: default Chan-Vese cell size where the map squeezes most, mm (reports/native_pipeline.md)
 SULCI_CELL_MM = 2.5
 
@@ -25,6 +29,12 @@ def add_parser(sub):
     p.add_argument("--report", required=True, help="JSON report")
     p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
     p.add_argument("--reference-sulc", help="reference sulcal depth (e.g. FreeSurfer ?h.sulc)")
+    p.add_argument(
+        "--cortex",
+        help="cortex mask (FreeSurfer ?h.cortex.label or a 0/1 .label.gii, input vertex "
+        "order): only cortex vertices are labelled sulci (1) or gyri (0); the rest (the medial "
+        "wall) gets 2 = 'medial wall', and the fractions and Dice are over the cortex",
+    )
     p.add_argument(
         "--mu",
         type=float,
@@ -93,9 +103,10 @@ def run(args) -> None:
     import numpy as np
 
     from corticonf import provenance, sidecars
+    from corticonf.cli._masks import load_binary_mask
     from corticonf.cli._models import build, grid_summary, load_model_inputs
-    from corticonf.errors import InputError
-    from corticonf.io import guess_hemi, load_map, save_map, save_mask
+    from corticonf.errors import InputError, SurfaceInputError
+    from corticonf.io import gifti, guess_hemi, load_map, save_map, save_mask
     from corticonf.io.atomic import atomic_group
     from corticonf.io.bids import source_uris
     from corticonf.meshops import mass_matrix
@@ -123,6 +134,19 @@ def run(args) -> None:
         if not (np.isfinite(value) and value >= 0):
             raise InputError(f"{flag} must be >= 0, got {value}")
     surface, vmap, param, values = load_model_inputs(args)
+    cortex = None
+    if args.cortex:
+        cortex_in = load_binary_mask(args.cortex, vmap.n_input, "cortex mask")
+        if not cortex_in.any():
+            raise SurfaceInputError(args.cortex, "the cortex mask selects no vertex")
+        cortex = vmap.to_clean(cortex_in)
+        logger.info(
+            "read %s: %d of %d cleaned vertices are cortex (%d medial wall)",
+            args.cortex,
+            int(cortex.sum()),
+            cortex.size,
+            int((~cortex).sum()),
+        )
     reference = None
     if args.reference_sulc:
         reference = load_map(args.reference_sulc, n_vertices=vmap.n_input)
@@ -148,15 +172,26 @@ def run(args) -> None:
         energy_window=args.energy_window,
     )
     seconds = time.perf_counter() - start
-    mask = vmap.to_input(res.mask)
+    logger.info(
+        "Chan-Vese: %d iterations, %s (%s criterion), %.2f s",
+        res.grid.n_iter,
+        "converged" if res.grid.converged else "not converged",
+        res.grid.info["criterion"],
+        seconds,
+    )
+    sulci_clean = res.mask if cortex is None else res.mask & cortex
+    mask = vmap.to_input(sulci_clean)
     levelset = vmap.to_input(res.values)
+    # the input vertices the statistics run over: all, or the cortex
+    on = np.ones(vmap.n_input, bool) if cortex is None else vmap.to_input(cortex)
+    on_clean = np.ones(surface.n_vertices, bool) if cortex is None else cortex
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
     fingerprint = provenance.of_surface(surface)
 
     area = np.asarray(mass_matrix(surface.vertices, surface.faces).diagonal())
     metrics = {
-        "sulcal_fraction_area": float(area[res.mask].sum() / area.sum()),
-        "sulcal_fraction_vertices": float(mask.mean()),
+        "sulcal_fraction_area": float(area[sulci_clean].sum() / area[on_clean].sum()),
+        "sulcal_fraction_vertices": float(mask[on].mean()),
         "iterations": res.grid.n_iter,
         "converged": res.grid.converged,
         "stopping_criterion": res.grid.info["criterion"],
@@ -169,15 +204,22 @@ def run(args) -> None:
     }
     if reference is not None:
         ref = reference > 0
-        d = dice(mask, ref)
+        d = dice(mask[on], ref[on])
         metrics["dice_vs_reference_sulc"] = d if np.isfinite(d) else None
-        metrics["reference_sulcal_fraction_vertices"] = float(ref.mean())
+        metrics["reference_sulcal_fraction_vertices"] = float(ref[on].mean())
+    if cortex is not None:
+        metrics["n_medial_wall_vertices"] = int((~on).sum())
     sources = [args.surface, args.map, args.param] + [
-        p for p in (args.vertex_map, args.reference_sulc) if p
+        p for p in (args.vertex_map, args.reference_sulc, args.cortex) if p
     ]
     stamp = {provenance.GIFTI_KEY: fingerprint}
     with atomic_group():  # mask, level set and report: all or none
-        save_mask(args.output, mask, name="sulci", hemi=hemi, meta=stamp)
+        if cortex is not None and args.output.lower().endswith(".gii"):
+            labels = np.where(on, mask.astype(np.int32), 2).astype(np.int32)
+            table = {0: "gyri", 1: "sulci", 2: "medial wall"}
+            gifti.write_label_map(args.output, labels, table, hemi=hemi, meta=stamp)
+        else:
+            save_mask(args.output, mask, name="sulci", hemi=hemi, meta=stamp)
         save_map(args.levelset, levelset, hemi=hemi, meta=stamp)
         _report(args, sidecars, source_uris(sources, args.report), metrics, res, fingerprint)
 
@@ -204,7 +246,8 @@ def _report(args, sidecars, sources, metrics, res, fingerprint) -> None:
             "cell_mm": args.cell_mm,
             "init_level_set": args.init,
             "rescale": args.rescale,
-            "labels": {"0": "gyri / other", "1": "sulci"},
+            "labels": {"0": "gyri / other", "1": "sulci"}
+            | ({"2": "medial wall (outside --cortex)"} if args.cortex else {}),
         },
         metrics=metrics,
         energy=res.grid.energy,

@@ -334,9 +334,18 @@ def load_hemi(derivatives: str | os.PathLike, subject: str, hemi: str) -> HemiDa
                     mk = load_mask(data.paths["mask"], size)
                 except SurfaceInputError:
                     mk = load_mask(data.paths["mask"], n)
+                wall = None
+                if data.paths["mask"].name.endswith(".gii"):
+                    from corticonf.io import gifti
+
+                    # label 2: the medial wall (outside the cortex, `corticonf sulci --cortex`)
+                    raw = gifti.read_map(data.paths["mask"])
+                    mk, wall = mk & (raw == 1), raw == 2
                 mk = to_clean(mk.astype(float), "mask")
                 if mk is not None:
                     data.maps["mask"] = mk > 0.5
+                    if wall is not None and wall.any():
+                        data.maps["medial_wall"] = to_clean(wall.astype(float), "mask") > 0.5
             except SurfaceInputError as exc:
                 data.warnings.append(str(exc))
         if "param" in data.paths:

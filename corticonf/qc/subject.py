@@ -114,12 +114,13 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
     if "mask" in maps:
         under = maps.get("fs_sulc", maps.get("curv"))
         col = render.mask_color(F, maps["mask"], under)
+        legend = [("sulci (mask = 1)", (0.86, 0.2, 0.12)), ("gyri", (0.7, 0.7, 0.7))]
+        wall = maps.get("medial_wall")
+        if wall is not None:
+            col = _with_medial_wall(F, col, wall, under)
+            legend.append(("medial wall (not cortex, mask = 2)", MEDIAL_WALL_RGB))
         views = render.render_views(V, F, h, col, size=size, cache=cache)
-        png = figures.multiview_figure(
-            views,
-            f"{tag}: sulci mask",
-            legend=[("sulci (mask = 1)", (0.86, 0.2, 0.12)), ("gyri", (0.7, 0.7, 0.7))],
-        )
+        png = figures.multiview_figure(views, f"{tag}: sulci mask", legend=legend)
         figs.append(
             Figure(
                 "sulci",
@@ -127,7 +128,13 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
                 png,
                 "Chan-Vese sulci mask (red) over the surface, shaded by "
                 + ("FreeSurfer sulc" if "fs_sulc" in maps else "mean curvature")
-                + " (darker = deeper).",
+                + " (darker = deeper)."
+                + (
+                    f" The medial wall (blue, {int(wall.sum())} vertices outside the cortex "
+                    "label) is not segmented."
+                    if wall is not None
+                    else ""
+                ),
             )
         )
     if "rof" in maps:
@@ -144,14 +151,8 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
             else "Mean curvature after ROF total-variation denoising on the charts (eq. 21-24).",
         )
     if "inpainted" in maps:
-        scalar(
-            "inpainted",
-            "CDD-inpainted curvature",
-            maps["inpainted"],
-            "RdBu_r",
-            "H (1/mm)",
-            "Curvature with the inpainting region filled by CDD (eq. 29-31).",
-        )
+        title, caption = _inpaint_text(data.sidecars.get("inpainted_json"))
+        scalar("inpainted", title, maps["inpainted"], "RdBu_r", "H (1/mm)", caption)
     p = data.param
     if p is not None:
         face_uv, face_chart = face_coordinates(F, p)
@@ -243,6 +244,51 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
             )
         )
     return figs
+
+
+#: colour of the medial wall (label 2 of the sulci mask) on the sulci figure
+MEDIAL_WALL_RGB = (0.25, 0.45, 0.85)
+
+
+def _with_medial_wall(F, col, wall, under):
+    """``col`` (the sulci mask colouring) with the medial wall drawn in :data:`MEDIAL_WALL_RGB`:
+    each mask colouring is the grey underlay except inside its mask, and the two masks are
+    disjoint, so their sum minus the plain underlay shows both."""
+    other = render.mask_color(F, wall, under, color=MEDIAL_WALL_RGB, alpha=0.85)
+    grey = render.mask_color(F, np.zeros(len(wall)), under)
+
+    def fn(raster):
+        return col(raster) + other(raster) - grey(raster)
+
+    fn.at_hits = lambda r: col.at_hits(r) + other.at_hits(r) - grey.at_hits(r)
+    return fn
+
+
+def _inpaint_text(side) -> tuple[str, str]:
+    """Title and caption of the CDD figure: what was refilled, and from which sources; an
+    empty region says so (the map is then the curvature unchanged)."""
+    m = side.metrics if side is not None else None
+    if m is None:
+        return "CDD-inpainted curvature", "Curvature with the untrusted region refilled by CDD."
+    n = m.n_region_vertices
+    if not n or m.refilled is False:
+        return (
+            "curvature (nothing refilled: empty region)",
+            "Nothing was refilled: the untrusted region is empty (the cleaning changed no "
+            "vertex and no curvature spike was found), so CDD did not run and this is the mean "
+            "curvature unchanged.",
+        )
+    where = ""
+    if m.region_sources:
+        parts = [f"{k.replace('_', ' ')} {v}" for k, v in m.region_sources.items() if v]
+        where = " (" + ", ".join(parts) + "; a vertex may count twice)"
+    state = "converged" if m.converged else "not converged"
+    return (
+        f"CDD-inpainted curvature ({n} vertices refilled)",
+        f"Curvature with the untrusted region, {n} vertices of the cleaned surface{where}, "
+        f"refilled by CDD (eq. 29-31): {m.iterations} iterations, {state}; every other "
+        "vertex keeps its value.",
+    )
 
 
 def _cleaning_html(data: HemiData) -> str:

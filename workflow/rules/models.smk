@@ -1,6 +1,19 @@
 # PDE models on the conformal charts: CDD inpainting of untrusted curvature, ROF denoising,
 # Chan-Vese sulci. The untrusted region is on the cleaned surface (what the cleaning changed,
 # from the vertex map, plus curvature spikes); inpaint reads it as such (--region-space clean).
+# The sulci are restricted to the cortex when the hemisphere has a cortex label (the medial
+# wall gets label 2 in the mask).
+
+
+def cortex_label_input(wildcards):
+    """The hemisphere's cortex label, when it has one (FreeSurfer ?h.cortex.label, BIDS
+    *_desc-cortex_mask.label.gii)."""
+    label = entry(wildcards).get("cortex_label")
+    return [label] if label else []
+
+
+def cortex_label_flag(wildcards, input):
+    return f"--cortex {q(input.cortex[0])}" if input.cortex else ""
 
 
 rule untrusted:
@@ -105,6 +118,7 @@ rule sulci:
         param=rules.parametrize.output.param,
         vertex_map=rules.clean.output.vertex_map,
         reference=reference("sulc"),
+        cortex=cortex_label_input,
     output:
         mask=deriv("desc-sulci_mask.label.gii"),
         levelset=deriv("desc-sulci_levelset.shape.gii"),
@@ -112,6 +126,7 @@ rule sulci:
     params:
         cli=stage_cli,
         reference=reference_flag("--reference-sulc", "sulc"),
+        cortex=cortex_label_flag,
         mu=config["sulci"]["mu_mm"],
         nu=config["sulci"]["nu"],
         energy_tol=config["sulci"]["energy_tol"],
@@ -135,4 +150,4 @@ rule sulci:
         "-o {output.mask:q} --levelset {output.levelset:q} --report {output.report:q} "
         "--vertex-map {input.vertex_map:q} --mu {params.mu} --nu {params.nu} "
         "--energy-tol {params.energy_tol} --max-num-iter {params.iters} "
-        "--cell-mm {params.cell_mm} {params.reference} > {log:q} 2>&1"
+        "--cell-mm {params.cell_mm} {params.reference} {params.cortex} > {log:q} 2>&1"
