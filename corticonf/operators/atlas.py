@@ -12,13 +12,20 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from corticonf.grid import ChartAtlas, ChartGrid, partition_of_unity
-from corticonf.operators.calculus import dirac, gradient
+from corticonf.grid import (
+    ChartAtlas,
+    ChartGrid,
+    exchange_cells,
+    interpolation_from_other_chart,
+    partition_of_unity,
+)
+from corticonf.operators.calculus import dirac, gradient, laplace_beltrami_matrix
 from corticonf.operators.stencils import check_field as _check_field
 
 __all__ = [
     "exchange",
     "integrate",
+    "laplace_beltrami_eigenvalues",
     "level_set_length",
     "on_atlas",
     "partition_of_unity",
@@ -132,3 +139,89 @@ def on_atlas(
         raise ValueError(f"atlas has {len(atlas.charts)} charts but got {len(fields)} fields")
     fields = exchange(atlas, fields)
     return [op(f, c, **kwargs) for f, c in zip(fields, atlas.charts, strict=True)]
+
+
+def laplace_beltrami_eigenvalues(atlas: ChartAtlas, k: int = 11) -> np.ndarray:
+    """The ``k`` smallest eigenvalues ``mu`` of ``-Delta_M u = mu u`` with the grid operators.
+
+    ``Delta_M = (1/lam) L`` (eq. 8, ``L`` the Euclidean 5-point stencil of
+    :func:`~corticonf.operators.laplace_beltrami_matrix`: Neumann at a mask or array edge,
+    the chart's wrap on a torus, sheared lattices included).
+
+    One chart: the symmetric generalised problem ``-L u = mu diag(lam) u`` (``lam L`` is
+    symmetric), by :func:`scipy.sparse.linalg.eigsh` in shift-invert mode.
+    Sphere: the unknowns are the cells each chart evolves (``inside`` less the ring the
+    default exchange refreshes); a refreshed neighbour is the exchange's bilinear value from the
+    other chart's evolved cells, so the operator is ``A = A_own + A_ring W``, not symmetric:
+    :func:`scipy.sparse.linalg.eigs` in shift-invert mode, real parts (the imaginary parts are
+    at round-off or interpolation level).
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+    k : int, optional
+        How many (the zero eigenvalue of a closed or Neumann surface included).
+
+    Returns
+    -------
+    (k,) ndarray
+        Ascending, in 1 / surface area units.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import eigs, eigsh
+
+    if not isinstance(atlas, ChartAtlas):
+        raise ValueError(f"atlas must be a corticonf.grid.ChartAtlas, got {type(atlas).__name__}")
+    if int(k) < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    k = int(k)
+    area = atlas.integrate([np.ones(c.shape) for c in atlas.charts])
+    sigma = -0.01 * 4.0 * np.pi / area  # below the (zero) bottom of the spectrum
+    if len(atlas.charts) == 1:
+        c = atlas.charts[0]
+        idx = np.flatnonzero(c.inside)
+        L = laplace_beltrami_matrix(c, euclidean=True)[idx][:, idx]
+        M = sp.diags(c.lam.ravel()[idx])
+        mu = eigsh((-L).tocsc(), k=k, M=M.tocsc(), sigma=sigma, which="LM")[0]
+        return np.sort(mu)
+    if atlas.kind != "sphere":
+        raise ValueError(f"unsupported atlas kind {atlas.kind!r}")
+    evolved = [c.inside & ~exchange_cells(atlas, j) for j, c in enumerate(atlas.charts)]
+    pos = []
+    offset = 0
+    for e in evolved:
+        p = np.full(e.size, -1, dtype=np.int64)
+        p[np.flatnonzero(e)] = offset + np.arange(int(e.sum()))
+        offset += int(e.sum())
+        pos.append(p)
+    blocks_r, blocks_c, blocks_v = [], [], []
+    for j, c in enumerate(atlas.charts):
+        ring = np.flatnonzero(exchange_cells(atlas, j))
+        A = laplace_beltrami_matrix(c, rows=evolved[j]).tocoo()  # (1/lam) L on evolved rows
+        own = pos[j][A.col] >= 0
+        blocks_r.append(pos[j][A.row[own]])
+        blocks_c.append(pos[j][A.col[own]])
+        blocks_v.append(-A.data[own])
+        # neighbours in the refreshed ring: bilinear values from the other chart
+        W = interpolation_from_other_chart(atlas, j, ring, order=1).matrix.tocsr()
+        ring_pos = np.full(c.lam.size, -1, dtype=np.int64)
+        ring_pos[ring] = np.arange(ring.size)
+        sel = ~own
+        if np.any(ring_pos[A.col[sel]] < 0):
+            raise ValueError("an evolved cell has a neighbour neither evolved nor refreshed")
+        B = sp.coo_matrix(
+            (A.data[sel], (pos[j][A.row[sel]], ring_pos[A.col[sel]])), shape=(offset, ring.size)
+        )
+        BW = (B @ W).tocoo()  # columns: the other chart's cells
+        other = pos[1 - j][BW.col]
+        if np.any(other < 0):
+            raise ValueError("the exchange reads a cell the other chart does not evolve")
+        blocks_r.append(BW.row)
+        blocks_c.append(other)
+        blocks_v.append(-BW.data)
+    A = sp.coo_matrix(
+        (np.concatenate(blocks_v), (np.concatenate(blocks_r), np.concatenate(blocks_c))),
+        shape=(offset, offset),
+    ).tocsc()
+    mu = eigs(A, k=k, sigma=sigma, which="LM")[0]
+    return np.sort(mu.real)
