@@ -25,6 +25,7 @@ import os
 import numpy as np
 
 __all__ = [
+    "hopf_torus",
     "jittered_icosphere",
     "loop_fsaverage5",
     "marching_cubes_sphere",
@@ -207,3 +208,102 @@ def ring_torus_test_field(
     rho = R + r * np.cos(th)
     exact = (-np.cos(th) + r * np.sin(th) ** 2 / rho) / r**2 - 2.0 * np.cos(2 * phi) / rho**2
     return V, F, f, exact
+
+
+def hopf_torus(
+    n_t: int = 64,
+    n_theta: int = 48,
+    alpha0: float = 1.2,
+    wiggle: tuple[float, float] = (0.35, 0.25),
+    jitter: float = 0.0,
+    random_diagonals: bool = False,
+    seed: int = 0,
+) -> dict:
+    """A torus in R^3 with a sheared conformal lattice known exactly: a Hopf torus (Pinkall 1985).
+
+    The preimage in ``S^3`` of a closed curve ``gamma`` on ``S^2`` under the Hopf map is a
+    *flat* torus (Pinkall, "Hopf tori in S^3", Invent. Math. 81, 1985); stereographic projection
+    ``S^3 -> R^3`` is conformal, so the embedded torus in ``R^3`` has the same conformal modulus.
+    With ``gamma(t)`` at polar angle ``alpha(t) = alpha0 + w1 cos t + w2 sin 2t`` and azimuth
+    ``t``, its lift ``sigma(t) = (cos(alpha/2) e^{it}, sin(alpha/2))`` and the torus
+    ``X(t, theta) = e^{i theta} sigma(t)``, the metric is
+    ``(|gamma'|/2)^2 dt^2 + (d theta + cos^2(alpha/2) dt)^2``: flat in
+    ``w = s(t) + i (theta + C(t))`` (``s' = |gamma'| / 2``, ``C' = cos^2(alpha/2)``), with periods
+    ``omega1 = 2 pi i`` (the fibre) and ``omega2 = L + i C_tot`` (once around ``gamma``),
+    ``L = int |gamma'| / 2 dt``, ``C_tot = int cos^2(alpha/2) dt``: a sheared lattice unless
+    ``gamma`` is a circle of latitude. ``L`` and ``C_tot`` are integrals of smooth periodic
+    functions, computed by the trapezoidal rule on 4096 points (exponentially accurate).
+
+    Parameters
+    ----------
+    n_t, n_theta : int
+        Vertices along ``t`` and around the fibre ``theta``.
+    alpha0 : float
+        Mean polar angle of ``gamma``, in ``(0, pi)``.
+    wiggle : (w1, w2)
+        Amplitudes of ``cos t`` and ``sin 2t`` in ``alpha``; ``alpha`` must stay in ``(0, pi)``.
+    jitter : float
+        Move every vertex in ``(t, theta)`` by up to this fraction of a grid step (< 0.5).
+    random_diagonals : bool
+        Split each grid quad along a random diagonal (an irregular triangulation); default
+        the shorter one.
+    seed : int
+
+    Returns
+    -------
+    dict
+        ``V`` (n, 3), ``F`` (m, 3) (counter-clockwise in ``(t, theta)``), ``periods`` (2,)
+        complex ``(omega1, omega2)`` in the orientation of ``F``, ``tau`` the modulus
+        ``omega2 / omega1`` reduced to the fundamental domain
+        (:func:`corticonf.conformal.torus.reduce_modulus`).
+    """
+    from corticonf.conformal.torus import reduce_modulus
+
+    w1, w2 = (float(w) for w in wiggle)
+    if n_t < 8 or n_theta < 8:
+        raise ValueError(f"n_t and n_theta must be >= 8, got {n_t}, {n_theta}")
+    if not 0 <= jitter < 0.5:
+        raise ValueError(f"jitter must be in [0, 0.5), got {jitter}")
+
+    def alpha(t):
+        return alpha0 + w1 * np.cos(t) + w2 * np.sin(2 * t)
+
+    def dalpha(t):
+        return -w1 * np.sin(t) + 2 * w2 * np.cos(2 * t)
+
+    tq = np.linspace(0.0, 2 * np.pi, 4096, endpoint=False)
+    aq = alpha(tq)
+    if aq.min() <= 0.05 or aq.max() >= np.pi - 0.05:
+        raise ValueError("alpha(t) must stay inside (0, pi): reduce wiggle or move alpha0")
+    L = float(np.mean(0.5 * np.sqrt(dalpha(tq) ** 2 + np.sin(aq) ** 2)) * 2 * np.pi)
+    C = float(np.mean(np.cos(aq / 2) ** 2) * 2 * np.pi)
+    rng = np.random.default_rng(seed)
+    i, j = np.meshgrid(np.arange(n_t), np.arange(n_theta), indexing="ij")
+    t = (i + jitter * rng.uniform(-1, 1, i.shape)) * (2 * np.pi / n_t)
+    th = (j + jitter * rng.uniform(-1, 1, j.shape)) * (2 * np.pi / n_theta)
+    a = alpha(t)
+    z1 = np.exp(1j * (th + t)) * np.cos(a / 2)
+    z2 = np.exp(1j * th) * np.sin(a / 2)
+    X4 = np.stack([z1.real, z1.imag, z2.real, z2.imag], axis=-1).reshape(-1, 4)
+    V = X4[:, :3] / (1.0 - X4[:, 3:4])  # stereographic projection from (0, 0, 0, 1)
+    vid = np.arange(n_t * n_theta).reshape(n_t, n_theta)
+    a00 = vid
+    a10 = np.roll(vid, -1, axis=0)
+    a11 = np.roll(np.roll(vid, -1, axis=0), -1, axis=1)
+    a01 = np.roll(vid, -1, axis=1)
+    if random_diagonals:
+        flip = rng.random(vid.shape) < 0.5
+    else:  # the shorter diagonal of each quad (the grid is sheared in the flat metric)
+        d11 = np.linalg.norm(V[a00] - V[a11], axis=-1)
+        d01 = np.linalg.norm(V[a10] - V[a01], axis=-1)
+        flip = d01 < d11
+    f1 = np.where(flip[..., None], np.stack([a00, a10, a01], -1), np.stack([a00, a10, a11], -1))
+    f2 = np.where(flip[..., None], np.stack([a10, a11, a01], -1), np.stack([a00, a11, a01], -1))
+    F = np.concatenate([f1.reshape(-1, 3), f2.reshape(-1, 3)])
+    omega1, omega2 = 2j * np.pi, complex(L, C)
+    return {
+        "V": V,
+        "F": F,
+        "periods": np.array([omega1, omega2]),
+        "tau": reduce_modulus(omega2 / omega1),
+    }
