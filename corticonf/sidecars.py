@@ -626,7 +626,7 @@ def _log_summary(stage: str, plain: dict) -> None:
 
     key = [f"{k} {show(metrics[k])}" for k in LOGGED_METRICS if k in metrics]
     if key:
-        log.info("%s: %s", stage, ", ".join(key))
+        log.info("%s", ", ".join(key))
     rest = [
         f"{k} {show(v)}"
         for k, v in metrics.items()

@@ -167,7 +167,6 @@ def run(args) -> None:
         metrics["n_changed_vertices"],
     )
     save_map(args.output, vmap.to_input(out_clean), hemi=hemi)
-    logger.info("wrote %s", args.output)
     sources = [args.surface, args.map, args.param, args.region] + [
         p for p in (args.vertex_map, args.region_report) if p
     ]
@@ -190,4 +189,3 @@ def run(args) -> None:
         metrics=metrics,
         energy=energy,
     )
-    logger.info("wrote %s", args.report)

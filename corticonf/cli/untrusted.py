@@ -92,7 +92,6 @@ def run(args) -> None:
         hemi=hemi,
         vertices=surface.vertices if surface is not None else None,
     )
-    logger.info("wrote %s", args.output)
     if args.report:
         sidecars.write(
             args.report,
@@ -108,4 +107,3 @@ def run(args) -> None:
                 "seconds": seconds,
             },
         )
-        logger.info("wrote %s", args.report)
