@@ -196,3 +196,21 @@ def test_inpaint_figure_says_when_nothing_was_refilled(tmp_path):
     title, caption = _inpaint_text(sidecars.read(full, "inpaint"))
     assert "7 vertices refilled" in title
     assert "merged 1, hole fill 6;" in caption and "not converged" in caption
+
+
+def test_parametrize_refuses_a_curvature_map_as_mask(stages, capsys):
+    d, p, _ = stages
+    rc = main(
+        [
+            "parametrize",
+            p["surface"],
+            "-o",
+            str(d / "bad.npz"),
+            "--report",
+            str(d / "bad.json"),
+            "--mask",
+            p["curv"],
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2 and p["curv"] in err and "not a mask" in err

@@ -62,7 +62,7 @@ def run(args) -> None:
     from corticonf import provenance, sidecars
     from corticonf.conformal import parametrize
     from corticonf.errors import InputError
-    from corticonf.io import load_mask, load_surface
+    from corticonf.io import load_surface
     from corticonf.io.atomic import atomic_group
     from corticonf.io.bids import source_uris
     from corticonf.transfer import build_atlas
@@ -78,7 +78,9 @@ def run(args) -> None:
     if args.mask:
         provenance.check_file(args.mask, fingerprint, args.surface)
         vmap = VertexMap.for_surface(args.vertex_map, surface)
-        mask = vmap.to_clean(load_mask(args.mask, vmap.n_input))
+        from corticonf.cli._masks import load_binary_mask
+
+        mask = vmap.to_clean(load_binary_mask(args.mask, vmap.n_input, "mask"))
     try:
         param = parametrize(surface, mask=mask, method=args.method)
     except InputError as exc:  # the surface's topology; any other error is a bug
