@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from corticonf.io import load_map, load_mask, load_surface, save_map, save_mask, save_surface
+from corticonf.io import gifti, load_map, load_mask, load_surface, save_map, save_mask, save_surface
 from corticonf.sample import fsaverage5
 from corticonf.surface import Surface
 
@@ -158,6 +158,9 @@ def test_cortex_mask_switch_parametrizes_the_cortex_as_a_disk(tmp_path):
     assert side["metrics"]["n_masked_out_vertices"] == int((~cortex).sum())
     assert f"bids:raw:{label.relative_to(bids).as_posix()}" in side["Sources"]  # a BIDS URI
     assert load_mask(f"{stem}_desc-sulci_mask.label.gii", len(V)).any()
+    # the sulci are restricted to the cortex: the medial wall is label 2, never sulci
+    labels = gifti.read_map(f"{stem}_desc-sulci_mask.label.gii").astype(int)
+    assert np.array_equal(labels == 2, ~cortex) and (labels[cortex] == 1).any()
     error = (out / "failures" / "sub-nolabel_hemi-L.validate.error.txt").read_text()
     assert "cortex_mask" in error and "sub-nolabel_hemi-L_white.surf.gii" in error
     assert "sub-nolabel" in (reports / "summary.html").read_text()
