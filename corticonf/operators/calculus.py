@@ -277,7 +277,8 @@ def laplace_beltrami_matrix(
     non-periodic array edge) is handled by ``boundary``: ``"neumann"`` (default) drops it, the
     zero-flux condition of :func:`neighbours`; ``"dirichlet"`` makes it a zero ghost (the
     diagonal keeps all four ``-1/h^2``: a wall where the field vanishes, as the fluid's stream
-    function and vorticity do). ``lam * A`` is symmetric (Neumann, or Dirichlet on all of
+    function and vorticity do; refused on a sheared torus chart, see Raises). ``lam * A`` is
+    symmetric (Neumann, or Dirichlet on all of
     ``inside``), so ``A`` is self-adjoint in the ``dS = lam dx dy`` inner product.
 
     Parameters
@@ -295,11 +296,25 @@ def laplace_beltrami_matrix(
     Returns
     -------
     (ny * nx, ny * nx) scipy.sparse.csr_matrix
+
+    Raises
+    ------
+    ValueError
+        ``boundary="dirichlet"`` on a sheared torus chart (:attr:`ChartGrid.shift` != 0): the
+        surface fluid, which asks for it, does not know the shifted wrap.
     """
     if not isinstance(chart, ChartGrid):
         raise ValueError(f"chart must be a corticonf.grid.ChartGrid, got {type(chart).__name__}")
     if boundary not in ("neumann", "dirichlet"):
         raise ValueError(f"boundary must be 'neumann' or 'dirichlet', got {boundary!r}")
+    if boundary == "dirichlet" and chart.sheared:
+        # its caller, the surface fluid (corticonf.fluid), differences and samples with a plain
+        # periodic wrap; refuse here rather than let it run on the wrong identification
+        raise ValueError(
+            "boundary='dirichlet' (the surface fluid's walls) is not supported on a sheared "
+            f"torus chart (shift {chart.shift:.4g}): corticonf.fluid wraps without the lattice "
+            "shift; the fluid runs on rectangular-lattice tori, spheres and single charts only"
+        )
     ny, nx = chart.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
     inside = chart.inside
