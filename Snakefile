@@ -51,5 +51,6 @@ onerror:
             os.utime(f"{REPORTS}/{stem}.html", (1, 1))  # (0 reads as "no time")
     shell(
         f"{CORTICONF} summary --derivatives {q(OUT)} --failures {q(FAILURES)} "
-        f"-o {q(f'{REPORTS}/summary.html')} > {q(f'{OUT}/logs/summary.log')} 2>&1 || true"
+        f"{VERDICT_OPTIONS} -o {q(f'{REPORTS}/summary.html')} "
+        f"> {q(f'{OUT}/logs/summary.log')} 2>&1 || true"
     )

@@ -1,4 +1,5 @@
-"""Small statistics shared by the stages and QC: one robust z-score, one Dice coefficient."""
+"""Small statistics shared by the stages and QC: a robust z-score, a Dice coefficient, and the
+trend of an energy history."""
 
 from __future__ import annotations
 
@@ -6,20 +7,39 @@ import numpy as np
 
 #: MAD -> standard deviation of a normal distribution is MAD / 0.6745 (Iglewicz & Hoaglin 1993)
 MAD_Z = 0.6745
+#: MAD -> standard deviation of a normal distribution: sd = 1.4826 MAD (= 1 / 0.6745)
+MAD_SCALE = 1.4826
 #: mean absolute deviation -> standard deviation of a normal distribution (sqrt(pi / 2))
 MEAN_AD_SCALE = 1.2533
 
 
-def robust_z(x: np.ndarray) -> np.ndarray:
-    """Modified z-score ``0.6745 (x - median) / MAD`` (Iglewicz & Hoaglin 1993).
+def robust_scale(x: np.ndarray) -> float:
+    """``1.4826 MAD`` of the finite entries of ``x``: a standard deviation that a few wild
+    values cannot inflate (NaN when there is no finite entry)."""
+    x = np.asarray(x, dtype=np.float64)
+    v = x[np.isfinite(x)]
+    if not v.size:
+        return float("nan")
+    return float(np.median(np.abs(v - np.median(v))) / MAD_Z)
+
+
+def robust_z(x: np.ndarray, min_scale: float | None = None) -> np.ndarray:
+    """Modified z-score ``(x - median) / (1.4826 MAD)`` = ``0.6745 (x - median) / MAD``
+    (Iglewicz & Hoaglin 1993).
 
     A few wild values cannot inflate it. NaN entries stay NaN and are left out of the median
-    and MAD. When the MAD is 0 (more than half the values equal) the mean absolute deviation
-    times 1.2533 stands in for ``MAD / 0.6745``; when that is 0 too every z is 0.
+    and MAD.
 
     Parameters
     ----------
     x : (n,) array of float
+    min_scale : float, optional
+        A floor on the scale, in the units of ``x``: ``(x - median) / max(1.4826 MAD,
+        min_scale)``. A batch whose values hardly differ (or are mostly equal: MAD 0) then does
+        not turn a difference smaller than ``min_scale`` into a large z; every z is 0 when the
+        scale is 0. Without it, when the MAD is 0 (more than half the values equal) the mean
+        absolute deviation times 1.2533 stands in for ``1.4826 MAD``; when that is 0 too every
+        z is 0.
 
     Returns
     -------
@@ -28,6 +48,8 @@ def robust_z(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 1:
         raise ValueError(f"x must be 1-D, got shape {x.shape}")
+    if min_scale is not None and not (np.isfinite(min_scale) and min_scale >= 0):
+        raise ValueError(f"min_scale must be a number >= 0, got {min_scale!r}")
     z = np.full(x.shape, np.nan)
     ok = np.isfinite(x)
     if not ok.any():
@@ -35,7 +57,10 @@ def robust_z(x: np.ndarray) -> np.ndarray:
     v = x[ok]
     med = np.median(v)
     mad = np.median(np.abs(v - med))
-    if mad > 0:
+    if min_scale is not None:
+        scale = max(float(mad) / MAD_Z, float(min_scale))
+        z[ok] = (v - med) / scale if scale > 0 else 0.0
+    elif mad > 0:
         z[ok] = MAD_Z * (v - med) / mad
     else:
         mean_ad = np.mean(np.abs(v - med))
@@ -53,3 +78,33 @@ def dice(a: np.ndarray, b: np.ndarray) -> float:
         raise ValueError(f"masks differ in shape: {a.shape} and {b.shape}")
     s = int(a.sum()) + int(b.sum())
     return float(2 * np.logical_and(a, b).sum() / s) if s else float("nan")
+
+
+def energy_trend(energy, window: int) -> float:
+    """Relative energy change per iteration at the end of a run: the least-squares slope of
+    the last ``window + 1`` energies divided by ``|E_last|`` (negative: still falling).
+
+    A line through many iterations, unlike the difference of two iterates, is not fooled by
+    a scheme that is not monotone (a few cells of a Chan-Vese segmentation flipping back and
+    forth make single steps rise and fall while the energy keeps sinking). Uses every
+    iteration when there are fewer; 0 with fewer than 3 energies or ``E_last = 0``.
+
+    Parameters
+    ----------
+    energy : sequence of float
+        One energy per iterate (the initial first), e.g. a model sidecar's ``energy``.
+    window : int
+        Iterations the line is fitted over (>= 2).
+
+    Returns
+    -------
+    float
+    """
+    if isinstance(window, bool) or not isinstance(window, int | np.integer) or window < 2:
+        raise ValueError(f"window must be an integer >= 2, got {window!r}")
+    e = np.asarray(energy, dtype=np.float64).ravel()
+    e = e[-(window + 1) :]
+    if e.size < 3 or not np.isfinite(e).all() or e[-1] == 0:
+        return 0.0
+    slope = np.polyfit(np.arange(e.size, dtype=np.float64), e, 1)[0]
+    return float(slope / abs(e[-1]))

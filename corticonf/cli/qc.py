@@ -47,7 +47,9 @@ def add_parser(sub):
         "summary",
         help="write the study summary page (HTML)",
         description="One row per subject and hemisphere with the key QC metrics, sortable, "
-        "outliers flagged by robust z-score (|z| > 3.5), links to the subject pages, and the "
+        "a verdict per row (pass / review / fail, with the reasons: robust z against the batch "
+        "for angle distortion, flipped faces, repairs, sulcal fraction and Dice, plus hard "
+        "limits), filter buttons per verdict, links to the subject pages, and the "
         "failed subjects from --failures (files sub-S[_ses-X..]_hemi-H[.stage].error.txt or "
         ".error.json; source-<name>.validate.error.json for a folder without a BIDS name), "
         "counted once per hemisphere; input warnings from <derivatives>/inputs.json.",
@@ -57,6 +59,44 @@ def add_parser(sub):
     s.add_argument("--failures", help="directory of sub-S_hemi-H.error.{txt,json} records")
     s.add_argument(
         "--pages-dir", help="where the subject pages sub-S.html are (default: beside --output)"
+    )
+    from corticonf.qc.verdict import METRICS, VerdictConfig
+
+    d = VerdictConfig()
+    v = s.add_argument_group("verdict (workflow config qc: verdict:)")
+    v.add_argument(
+        "--review-z",
+        type=float,
+        default=d.review_z,
+        help=f"robust |z| against the batch above which a row is 'review' (default {d.review_z})",
+    )
+    v.add_argument(
+        "--fail-z",
+        type=float,
+        default=d.fail_z,
+        help=f"robust |z| above which it is 'fail' (default {d.fail_z})",
+    )
+    v.add_argument(
+        "--min-subjects",
+        type=int,
+        default=d.min_subjects,
+        help="fewest values of a metric for it to be scored against the batch; smaller "
+        f"batches get the hard limits only (default {d.min_subjects})",
+    )
+    v.add_argument(
+        "--max-flipped-faces",
+        type=int,
+        default=d.max_flipped_faces,
+        help=f"hard limit: more flipped faces fail (default {d.max_flipped_faces})",
+    )
+    v.add_argument(
+        "--min-spread",
+        action="append",
+        default=[],
+        metavar="METRIC=VALUE",
+        help="floor on a metric's robust scale, in its units (repeatable; metrics: "
+        + ", ".join(f"{k} (default {d.min_spread[k]:g})" for k in METRICS)
+        + ")",
     )
     s.set_defaults(func=run_summary)
     return p
@@ -85,7 +125,39 @@ def run_qc(args) -> None:
     )
 
 
+def verdict_config(args):
+    """The :class:`corticonf.qc.verdict.VerdictConfig` of the summary's options (InputError
+    naming the option when one is out of range)."""
+    from corticonf.errors import InputError
+    from corticonf.qc.verdict import DEFAULT_MIN_SPREAD, VerdictConfig
+
+    spread = dict(DEFAULT_MIN_SPREAD)
+    for item in args.min_spread:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError("expected METRIC=VALUE")
+            spread[key.strip()] = float(value)
+        except ValueError as exc:
+            raise InputError(f"--min-spread {item!r}: {exc}") from None
+    try:
+        return VerdictConfig(
+            review_z=args.review_z,
+            fail_z=args.fail_z,
+            min_subjects=args.min_subjects,
+            max_flipped_faces=args.max_flipped_faces,
+            min_spread=spread,
+        )
+    except ValueError as exc:
+        raise InputError(f"corticonf summary: verdict options: {exc}") from None
+
+
 def run_summary(args) -> None:
     from corticonf.qc.summary import study_summary
 
-    print(study_summary(args.derivatives, args.output, args.failures, args.pages_dir))
+    config = verdict_config(args)
+    print(
+        study_summary(
+            args.derivatives, args.output, args.failures, args.pages_dir, verdict_config=config
+        )
+    )

@@ -33,6 +33,18 @@ font-size:13px}
 .ok{background:#eaf7ee;border-left:4px solid #2e8b57;padding:6px 10px;margin:4px 0;font-size:13px}
 .missing{color:#a35a00;font-size:13px;margin:6px 0}
 .outlier{background:#ffd9d4;font-weight:600}
+.verdict{white-space:normal;min-width:9em;max-width:26em;font-size:12px}
+.verdict b{display:inline-block;min-width:4em;padding:0 4px;border-radius:3px;color:#fff}
+.verdict-pass b{background:#2e8b57} .verdict-review b{background:#d08000}
+.verdict-fail b{background:#c0392b}
+.verdict .why{color:#444}
+#verdict-filter button{font-size:13px;margin-right:4px;cursor:pointer}
+#verdict-filter button.active{outline:2px solid #24364b}
+.verdict-banner{font-size:15px;padding:8px 12px;margin:8px 0;border-left:6px solid #888;
+background:#f3f4f6}
+.verdict-banner.verdict-pass{border-color:#2e8b57;background:#eaf7ee}
+.verdict-banner.verdict-review{border-color:#d08000;background:#fff4e5}
+.verdict-banner.verdict-fail{border-color:#c0392b;background:#fdecea}
 .caption{font-size:12px;color:#555;margin:0 0 10px}
 .row{display:flex;flex-wrap:wrap;gap:28px;align-items:flex-start}
 pre{background:#f3f4f6;padding:6px;font-size:12px;overflow-x:auto;white-space:pre-wrap}

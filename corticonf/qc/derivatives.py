@@ -364,6 +364,37 @@ def _at_least(data: HemiData, key: str, value, target: float, what: str) -> None
         data.warnings.append(f"{what} {value:.3f} (target >= {target})")
 
 
+#: iterations of the energy trend that checks a Chan-Vese "converged" (x its energy_window)
+TREND_WINDOWS = 5
+
+
+def _chan_vese_convergence(data: HemiData, rec: sidecars.Record) -> None:
+    """Metric ``sulci_converged``: the sidecar's ``converged`` unless the energy still falls.
+
+    The stopping rule compares two energies ``energy_window`` iterations apart; the scheme is
+    not monotone (cells flip back and forth), so it can fire while the energy still sinks
+    steadily. The least-squares trend over the last ``TREND_WINDOWS * energy_window``
+    iterations (:func:`corticonf.stats.energy_trend`) falling faster than ``energy_tol`` per
+    iteration means: not converged (a warning says by how much).
+    """
+    from corticonf.stats import energy_trend
+
+    sm, par = rec.metrics, rec.parameters
+    converged = bool(sm.converged)
+    if converged and par.criterion == "energy" and rec.energy and par.energy_tol is not None:
+        window = max(2, TREND_WINDOWS * int(par.energy_window))
+        trend = energy_trend(rec.energy, window)
+        if -trend > par.energy_tol:
+            converged = False
+            data.warnings.append(
+                f"Chan-Vese not converged: its stopping rule was met after {sm.iterations} "
+                f"iterations, but the energy still falls {-trend:.2g} per iteration (least-"
+                f"squares trend over the last {min(window, len(rec.energy) - 1)} iterations), "
+                f"more than energy_tol {par.energy_tol:g}"
+            )
+    data.metrics["sulci_converged"] = converged
+
+
 def _metrics(data: HemiData) -> None:
     """The key metrics from the sidecars (see the module docstring) and their warnings."""
     m = data.metrics
@@ -371,6 +402,7 @@ def _metrics(data: HemiData) -> None:
     if "mask_json" in sc:
         sm = sc["mask_json"].metrics
         m["sulcal_fraction_vertices"] = sm.sulcal_fraction_vertices
+        _chan_vese_convergence(data, sc["mask_json"])
         _at_least(
             data,
             "dice_vs_reference_sulc",
@@ -404,11 +436,8 @@ def _metrics(data: HemiData) -> None:
             data.warnings.append(
                 f"conformal map has {pm.n_flipped_faces} flipped faces (expected 0)"
             )
-        a = pm.angle_distortion_deg_mean
-        if a > ANGLE_TARGET_DEG:
-            data.warnings.append(
-                f"mean angle distortion {a:.2f} deg exceeds the target {ANGLE_TARGET_DEG} deg"
-            )
+        # the mean angle distortion is judged against the study by the summary's verdict
+        # (corticonf.qc.verdict); ANGLE_TARGET_DEG is the method's goal, not a QC threshold
     if data.param is not None and data.V is not None:
         data.angle_errors = corner_angle_errors(data.V, data.param)
     g = m.get("genus")

@@ -431,8 +431,10 @@ def _fluid_html(data: HemiData) -> str:
     return (
         f'<h3 id="fluid-{h}">surface flow</h3>'
         f'<img src="data:image/gif;base64,{b64}" alt="surface flow animation, hemi-{h}">'
-        '<p class="caption">A dye carried by incompressible flow on the surface through its '
-        "conformal charts (`corticonf fluid`, Lui, Wang &amp; Chan 2005 section 4).</p>"
+        '<p class="caption">A dye (colour) and passive particles (white dots, the paper\'s '
+        '"snow") carried by incompressible flow on the surface through its conformal charts '
+        "(`corticonf fluid`, Lui, Wang &amp; Chan 2005 section 4); with the gravity force both "
+        "also settle down the surface.</p>"
     )
 
 
@@ -563,6 +565,10 @@ def subject_report(
             f'<p class="toc"><a id="back-to-summary" href="{_page.esc(href)}">'
             "&larr; study summary</a></p>"
         )
+        from corticonf.qc.verdict import banner_html  # the summary's verdict, at the top
+
+        js = os.path.relpath(Path(summary).parent / "verdicts.js", Path(output).parent)
+        sections.append(banner_html(label, js.replace(os.sep, "/")))
     if failed:
         rows = "".join(
             f'<tr class="failure"><td>{_page.esc(f["hemi"] or "all")}</td>'

@@ -8,12 +8,15 @@ derivatives module docstring says which field); the summary computes none itself
 Clicking a column header sorts by it (a few lines of inline JavaScript, no CDN). Each row
 links to the subject page ``sub-<S>.html#hemi-<H>``.
 
-Outliers
-    A value is flagged when its robust z-score (:func:`corticonf.stats.robust_z`:
-    |z| = 0.6745 |x - median| / MAD, Iglewicz & Hoaglin 1993) exceeds 3.5, per column over all
-    rows with a value; when the MAD is 0 the mean absolute deviation times 1.2533 stands in (and
-    z = 0 when that is 0 too). λ range is scored on log10(λ_max / λ_min). Columns with fewer
-    than 3 values are not scored.
+Verdict
+    Each row says pass / review / fail with the reasons (:mod:`corticonf.qc.verdict`, the one
+    place verdicts are computed): a robust z-score against the batch for angle distortion,
+    flipped faces, repairs, sulcal fraction and Dice (when a reference exists), plus hard
+    limits (a failed stage, too many flipped faces). The cells that raised a flag are red.
+    Buttons above the table show only the rows of one verdict; the verdict column sorts by
+    severity. The verdicts are also written beside the page (``verdicts.json``, and
+    ``verdicts.js`` which the subject pages read to show theirs at the top). Run time is shown
+    but is no flag: it measures the machine, not the subject.
 
 Run time
     The sum over the Snakemake ``benchmark:`` TSV files under ``<derivatives>/benchmarks/``
@@ -41,22 +44,20 @@ import numpy as np
 from corticonf.io.bids import STEM_PATTERN
 from corticonf.qc import _page
 from corticonf.qc.derivatives import find_hemis, find_subjects, load_hemi
-from corticonf.stats import robust_z
+from corticonf.qc.verdict import LEVELS, VerdictConfig, compute_verdicts, explain, write_verdicts
 
-Z_THRESHOLD = 3.5
-
-#: (key, header, digits, scored for outliers)
+#: (key, header, digits); the verdict flags are corticonf.qc.verdict.METRICS
 COLUMNS = [
-    ("vertices", "vertices", 6, True),
-    ("repairs", "repairs", 4, True),
-    ("genus", "genus", 3, False),
-    ("angle_distortion_deg_mean", "angle distortion (deg, mean)", 3, True),
-    ("n_flipped_faces", "flipped faces", 4, False),
-    ("lambda_range", "λ range (min – max)", 3, True),
-    ("sulcal_fraction_vertices", "sulcal fraction", 3, True),
-    ("dice_vs_reference_sulc", "Dice vs sulc", 3, True),
-    ("curv_pearson_r", "r(curv, FS curv)", 3, True),
-    ("run_time_s", "run time (s)", 4, True),
+    ("vertices", "vertices", 6),
+    ("repairs", "repairs", 4),
+    ("genus", "genus", 3),
+    ("angle_distortion_deg_mean", "angle distortion (deg, mean)", 3),
+    ("n_flipped_faces", "flipped faces", 4),
+    ("lambda_range", "λ range (min – max)", 3),
+    ("sulcal_fraction_vertices", "sulcal fraction", 3),
+    ("dice_vs_reference_sulc", "Dice vs sulc", 3),
+    ("curv_pearson_r", "r(curv, FS curv)", 3),
+    ("run_time_s", "run time (s)", 4),
 ]
 
 
@@ -221,6 +222,19 @@ document.querySelectorAll('th.sortable').forEach(function(th){
     rows.forEach(function(r){ body.appendChild(r); });
   });
 });
+document.querySelectorAll('#verdict-filter button').forEach(function(b){
+  b.addEventListener('click', function(){
+    var want = b.dataset.filter, shown = 0;
+    document.querySelectorAll('#verdict-filter button').forEach(function(o){
+      o.classList.toggle('active', o === b);
+    });
+    document.querySelectorAll('#summary tbody tr').forEach(function(r){
+      var show = want === 'all' || r.dataset.verdict === want;
+      r.hidden = !show; shown += show ? 1 : 0;
+    });
+    document.getElementById('n-shown').textContent = shown;
+  });
+});
 """
 
 
@@ -241,8 +255,11 @@ def summary_report(
     pages_dir: str | os.PathLike | None = None,
     derivatives: str | os.PathLike | None = None,
     input_warnings: list[tuple[str, str, str]] | None = None,
+    verdict_config: VerdictConfig | None = None,
 ) -> Path:
-    """Write the study summary page from ``rows`` (as :func:`collect_rows` returns).
+    """Write the study summary page from ``rows`` (as :func:`collect_rows` returns), and the
+    verdicts beside it (``verdicts.json`` and ``verdicts.js``,
+    :func:`corticonf.qc.verdict.write_verdicts`).
 
     Parameters
     ----------
@@ -259,6 +276,8 @@ def summary_report(
         Shown in the header.
     input_warnings : list of (subject, hemi, warning), optional
         What validation dropped (a reference map) without failing the hemisphere.
+    verdict_config : VerdictConfig, optional
+        Thresholds of the verdicts (default: :class:`corticonf.qc.verdict.VerdictConfig`).
     """
     from corticonf.io import atomic_path
 
@@ -266,11 +285,7 @@ def summary_report(
     pages_dir = Path(pages_dir) if pages_dir is not None else output.parent
     failures = failures or []
     rows = sorted(rows, key=lambda r: (str(r["subject"]), str(r["hemi"])))
-    z = {}
-    for key, _, _, scored in COLUMNS:
-        vals = np.array([_score_value(r, key) for r in rows])
-        if scored and np.isfinite(vals).sum() >= 3:
-            z[key] = robust_z(vals)
+    study = compute_verdicts(rows, failures, verdict_config)
     sessions = any(r.get("session") for r in rows) or any(f.get("session") for f in failures)
     head = "".join(
         f'<th class="sortable">{_page.esc(h)}</th>'
@@ -278,15 +293,17 @@ def summary_report(
             "subject",
             *(["session"] if sessions else []),
             "hemi",
+            "verdict",
             *[c[1] for c in COLUMNS],
             "warnings",
         ]
     )
     body = []
-    n_out = n_partial = 0
+    n_partial = 0
     failed = failed_units(failures)
-    for i, r in enumerate(rows):
+    for r in rows:
         s, h = str(r["subject"]), str(r["hemi"])
+        v = study.rows[(s, h)]
         href = os.path.relpath(pages_dir / f"sub-{s}.html", output.parent).replace(os.sep, "/")
         cells = [
             f'<td data-value="{_page.esc(s)}"><a href="{_page.esc(href)}#hemi-{_page.esc(h)}">'
@@ -296,8 +313,13 @@ def summary_report(
             ses = str(r.get("session") or "")
             cells.append(f'<td data-value="{_page.esc(ses)}">{_page.esc(ses)}</td>')
         cells.append(f'<td data-value="{_page.esc(h)}">{_page.esc(h)}</td>')
-        flagged = False
-        for key, _, digits, _ in COLUMNS:
+        # (a pass says why only on hover: 400 rows of the same words slow the page down)
+        why = f' <span class="why">{_page.esc(v.text())}</span>' if v.reasons else ""
+        cells.append(
+            f'<td class="verdict verdict-{v.level}" data-value="{v.rank}" '
+            f'title="{_page.esc(v.text())}"><b>{v.level}</b>{why}</td>'
+        )
+        for key, _, digits in COLUMNS:
             sv = _score_value(r, key)
             if key == "lambda_range":
                 lo, hi = r.get("vertex_lambda_min"), r.get("vertex_lambda_max")
@@ -305,42 +327,49 @@ def summary_report(
             else:
                 text = _page.fmt(r.get(key), digits)
             dv = "" if not np.isfinite(sv) else repr(sv)
-            zi = z.get(key, [np.nan] * len(rows))[i]
-            if np.isfinite(zi) and abs(zi) > Z_THRESHOLD:
-                flagged = True
+            if key in v.flags:
                 cells.append(
-                    f'<td class="num outlier" title="robust z = {zi:.2f}" '
+                    f'<td class="num outlier" title="robust z = {v.z[key]:.2f}" '
                     f'data-value="{_page.esc(dv)}">{_page.esc(text)}</td>'
                 )
             else:
                 cells.append(f'<td class="num" data-value="{_page.esc(dv)}">{_page.esc(text)}</td>')
         nw = r.get("n_warnings", "")
         cells.append(f'<td class="num" data-value="{_page.esc(nw)}">{_page.esc(nw)}</td>')
-        n_out += flagged
-        cls = "subject outlier-row" if flagged else "subject"
+        cls = "subject"
         if (s, h) in failed:
             cls += " failed-row"  # outputs of the stages before the one that failed
             n_partial += 1
         body.append(
-            f'<tr class="{cls}" data-subject="sub-{_page.esc(s)} hemi-{_page.esc(h)}">'
-            + "".join(cells)
-            + "</tr>"
+            f'<tr class="{cls}" data-verdict="{v.level}" '
+            f'data-subject="sub-{_page.esc(s)} hemi-{_page.esc(h)}">' + "".join(cells) + "</tr>"
         )
+    counts = study.counts()
     n_subj = len({str(r["subject"]).split("_")[0] for r in rows})
     n_units = len({r["subject"] for r in rows})
     n_failed = len(failed)
     partial = f" ({n_partial} of them incomplete: failed, listed below)" if n_partial else ""
     what = f"{n_subj} subjects" + (f" ({n_units} sessions / runs)" if n_units != n_subj else "")
+    buttons = [f'<button type="button" data-filter="all" class="active">all ({len(rows)})</button>']
+    buttons += [
+        f'<button type="button" data-filter="{lv}" class="f-{lv}">{lv} ({counts[lv]})</button>'
+        for lv in LEVELS
+    ]
+    small = "" if study.calibrated else ' class="warn" id="small-batch"'
     parts = [
         '<section id="table"><h2>Subjects</h2>',
-        f"<p>{len(rows)} hemispheres of {what}{partial}; {n_out} rows with an outlier; "
-        f'<span id="n-failed">{n_failed}</span> failed (hemispheres, or folders and requested '
-        "subjects that could not be processed). Click a column header to sort.</p>",
-        '<p class="caption">Outliers (red cells): robust z-score |z| = 0.6745 |x − median| / MAD '
-        f"&gt; {Z_THRESHOLD} per column (Iglewicz &amp; Hoaglin); λ range scored on "
-        "log10(λmax/λmin); columns with fewer than 3 values are not scored. "
+        f"<p>{len(rows)} hemispheres of {what}{partial}; verdicts: "
+        + ", ".join(f'<span id="n-{lv}">{counts[lv]}</span> {lv}' for lv in LEVELS)
+        + f'; <span id="n-failed">{n_failed}</span> failed (hemispheres, or folders and '
+        "requested subjects that could not be processed, listed below). Click a column header "
+        "to sort.</p>",
+        f"<p{small}>{_page.esc(explain(study))}</p>",
+        '<p class="caption">Red cells: the value that raised a flag (hover: its robust z). '
         "Dice: sulci mask vs FreeSurfer sulc &gt; 0. Run time: sum of the Snakemake benchmark "
-        "TSVs for the subject and hemisphere.</p>",
+        "TSVs for the subject and hemisphere (shown, not a flag). Verdicts also in "
+        '<a href="verdicts.json">verdicts.json</a>.</p>',
+        '<p id="verdict-filter">show: ' + " ".join(buttons) + ' · <span id="n-shown">'
+        f"{len(rows)}</span> rows shown</p>",
         f'<table id="summary"><thead><tr>{head}</tr></thead><tbody>',
         "".join(body),
         "</tbody></table></section>",
@@ -389,6 +418,7 @@ def summary_report(
         "".join(parts),
         script=_SORT_JS,
     )
+    write_verdicts(study, output.parent)
     with atomic_path(output) as tmp:
         Path(tmp).write_text(html, encoding="utf-8")
     return output
@@ -399,8 +429,10 @@ def study_summary(
     output: str | os.PathLike,
     failures: str | os.PathLike | None = None,
     pages_dir: str | os.PathLike | None = None,
+    verdict_config: VerdictConfig | None = None,
 ) -> Path:
-    """Collect every subject/hemisphere under ``derivatives`` and write the summary page."""
+    """Collect every subject/hemisphere under ``derivatives`` and write the summary page
+    (and the verdicts beside it)."""
     root = Path(derivatives)
     if not root.is_dir():
         from corticonf.errors import SurfaceInputError
@@ -412,7 +444,13 @@ def study_summary(
     recorded += unaccounted(inputs, rows, recorded)
     warnings = [(e.stem[4:], e.hemi, w) for e in inputs if e.stem for w in (e.warnings or [])]
     return summary_report(
-        rows, output, recorded, pages_dir, derivatives=root, input_warnings=warnings
+        rows,
+        output,
+        recorded,
+        pages_dir,
+        derivatives=root,
+        input_warnings=warnings,
+        verdict_config=verdict_config,
     )
 
 

@@ -38,6 +38,20 @@ untrusted:
   z_threshold: 6.0
 qc:
   size: 300           # pixels across a rendered view on the QC pages
+  # a verdict per subject on the study summary (pass / review / fail; corticonf.qc.verdict):
+  # robust z = (x - median) / max(1.4826 MAD, min_spread) against the batch, calibrated on
+  # perturbed copies of the sample (reports/batch.md "Verdicts"); run time is no flag
+  verdict:
+    review_z: 3.5           # |z| above this: review
+    fail_z: 7.0             # |z| above this: fail
+    min_subjects: 5         # fewer values of a metric: not scored (hard limits only)
+    max_flipped_faces: 50   # hard limit, any batch size: more flipped faces fail
+    min_spread:             # floors on the robust scale, in each metric's units
+      angle_distortion_deg_mean: 0.02
+      n_flipped_faces: 1.0
+      repairs: 1.0
+      sulcal_fraction_vertices: 0.01
+      dice_vs_reference_sulc: 0.005
 # CDD inpainting of the untrusted region (paper eq. 25-31)
 inpaint:
   p: 1.0              # exponent of g(s) = s^p
@@ -55,3 +69,4 @@ fluid:
   dt: 0.5             # time step, s
   steps: 100
   frames: 100         # at 10 frames per second
+  particles: 300      # passive particles drawn as white dots (the paper's snow); 0: none

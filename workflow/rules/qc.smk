@@ -1,5 +1,17 @@
 # QC: one self-contained HTML page per subject (per session when there are sessions), one
-# study summary.
+# study summary with a verdict per subject (its verdicts.js is read by the subject pages).
+
+
+# the summary's verdict options from config qc: verdict: (the onerror summary uses them too)
+_VERDICT = config["qc"]["verdict"]
+VERDICT_OPTIONS = " ".join(
+    [
+        f"--review-z {_VERDICT['review_z']} --fail-z {_VERDICT['fail_z']}",
+        f"--min-subjects {_VERDICT['min_subjects']}",
+        f"--max-flipped-faces {_VERDICT['max_flipped_faces']}",
+        *[f"--min-spread {q(f'{k}={x}')}" for k, x in sorted(_VERDICT["min_spread"].items())],
+    ]
+)
 
 
 rule qc:
@@ -63,10 +75,13 @@ rule summary:
             caption="../report/summary.rst",
             category="Study",
         ),
+        verdicts=f"{REPORTS}/verdicts.json",
+        verdicts_js=f"{REPORTS}/verdicts.js",
     params:
         cli=CORTICONF,
         derivatives=lambda wc, input: q(os.path.dirname(input.table)),
         failures=q(FAILURES),
+        verdict=VERDICT_OPTIONS,
     log:
         f"{OUT}/logs/summary.log",
     benchmark:
@@ -79,4 +94,4 @@ rule summary:
         runtime=5,
     shell:
         "{params.cli} summary --derivatives {params.derivatives} --failures {params.failures} "
-        "-o {output.page:q} > {log:q} 2>&1"
+        "{params.verdict} -o {output.page:q} > {log:q} 2>&1"

@@ -1,0 +1,215 @@
+"""Verdicts per subject (corticonf.qc.verdict) and their study summary; robust z with a floor;
+the energy trend behind "converged". Small in-code batches, no pipeline runs."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from corticonf.cli import main
+from corticonf.qc.summary import summary_report
+from corticonf.qc.verdict import (
+    DEFAULT_MIN_SPREAD,
+    JS_GLOBAL,
+    METRICS,
+    VerdictConfig,
+    banner_html,
+    compute_verdicts,
+    read_verdicts,
+)
+from corticonf.stats import MAD_SCALE, energy_trend, robust_scale, robust_z
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def batch(n: int = 20, seed: int = 1) -> list[dict]:
+    """``n`` ordinary hemispheres: the metrics spread about as across perturbed copies of the
+    sample (reports/batch.md "Verdicts")."""
+    rng = np.random.default_rng(seed)
+    return [
+        {
+            "subject": f"{i:03d}",
+            "hemi": "L",
+            "vertices": 10242,
+            "repairs": 0,
+            "genus": 0,
+            "angle_distortion_deg_mean": float(rng.normal(0.60, 0.02)),
+            "n_flipped_faces": 0,
+            "sulcal_fraction_vertices": float(rng.normal(0.53, 0.01)),
+            "dice_vs_reference_sulc": float(rng.normal(0.91, 0.004)),
+            "run_time_s": float(rng.normal(30.0, 3.0)),
+        }
+        for i in range(n)
+    ]
+
+
+# --- statistics ---------------------------------------------------------------------------
+
+
+def test_robust_z_scale_and_floor():
+    x = np.array([1.0, 2.0, 3.0, 4.0, 100.0])
+    # median 3, MAD 1: z = (x - 3) / 1.4826, the outlier does not move the scale
+    np.testing.assert_allclose(robust_z(x), (x - 3.0) / MAD_SCALE, rtol=1e-4)  # 0.6745
+    assert robust_scale(x) == pytest.approx(MAD_SCALE, rel=1e-4)
+    # mostly equal values (MAD 0): the floor is the scale
+    y = np.array([0.0] * 9 + [3.0])
+    np.testing.assert_allclose(robust_z(y, min_scale=1.0), y)
+    # a floor below 1.4826 MAD changes nothing; the NaN stays NaN
+    np.testing.assert_allclose(robust_z(x, min_scale=0.1), robust_z(x))
+    assert np.isnan(robust_z(np.array([1.0, np.nan, 2.0]), min_scale=1.0)[1])
+    assert np.all(robust_z(np.zeros(4), min_scale=0.0) == 0)
+    with pytest.raises(ValueError, match="min_scale"):
+        robust_z(x, min_scale=-1.0)
+
+
+def test_energy_trend_sees_a_steady_fall_that_two_iterates_miss():
+    k = np.arange(201, dtype=float)
+    line = 1000.0 - 0.5 * k
+    assert energy_trend(line, 50) == pytest.approx(-0.5 / line[-1])
+    # a plateau with cells flipping: trend about 0
+    rng = np.random.default_rng(0)
+    flat = 900.0 + rng.normal(0.0, 3.0, 201)
+    assert abs(energy_trend(flat, 50)) < 1e-4
+    # falling 2.5 per iteration under noise of +-5, ending where the last 10 steps cancel:
+    # the stopping rule's two-iterate difference reads ~0, the trend reads the fall
+    e = 9000.0 - 2.5 * k + rng.normal(0.0, 5.0, 201)
+    e[-1] = e[-11]
+    assert abs(e[-11] - e[-1]) / (10 * abs(e[-1])) < 1e-4
+    assert energy_trend(e, 50) == pytest.approx(-2.5 / e[-1], rel=0.15)
+    assert energy_trend([5.0, 4.0], 10) == 0.0  # too short to say
+    with pytest.raises(ValueError, match="window"):
+        energy_trend(e, 1)
+
+
+# --- verdicts -----------------------------------------------------------------------------
+
+
+def test_verdicts_flag_outliers_hard_limits_and_failures():
+    rows = batch()
+    rows[3]["angle_distortion_deg_mean"] = 0.60 + 0.02 * 5.0  # 5 sd: review
+    rows[4]["angle_distortion_deg_mean"] = 0.60 + 0.02 * 12.0  # 12 sd: fail
+    rows[5]["angle_distortion_deg_mean"] = 0.40  # less distortion is no problem
+    rows[6]["dice_vs_reference_sulc"] = 0.85  # low: fail (one-sided)
+    rows[7]["dice_vs_reference_sulc"] = 0.95  # high Dice: pass
+    rows[8]["sulcal_fraction_vertices"] = 0.58  # either way: review
+    rows[9]["n_flipped_faces"] = 80  # above the hard limit
+    rows[10]["run_time_s"] = 3000.0  # the machine, not the subject
+    rows[11]["repairs"] = 40  # 40 repairs in a batch of none
+    del rows[12]["dice_vs_reference_sulc"]  # no reference: not judged on Dice
+    failures = [
+        {"subject": "013", "hemi": "L", "stage": "sulci", "error": "boom\nmore"},
+        {"subject": "099", "hemi": "R", "stage": "parametrize", "error": "2 components"},
+    ]
+    v = compute_verdicts(rows, failures)
+    level = {s: x.level for (s, _), x in v.rows.items()}
+    expect = {"003": "review", "004": "fail", "006": "fail", "008": "review", "009": "fail"}
+    expect |= {"011": "fail", "013": "fail"}
+    assert {s: lv for s, lv in level.items() if lv != "pass"} == expect
+    assert "angle distortion 0.7" in v.rows[("003", "L")].text()
+    assert "80 flipped faces (hard limit 50)" in v.rows[("009", "L")].text()
+    assert v.rows[("009", "L")].flags == {"n_flipped_faces"}
+    assert "sulci failed: boom" in v.rows[("013", "L")].text()
+    assert "dice_vs_reference_sulc" not in v.rows[("012", "L")].z
+    # subjects: the worst hemisphere, and a failed hemisphere without outputs
+    assert v.subjects["004"].level == "fail" and v.subjects["000"].level == "pass"
+    assert v.subjects["099"].level == "fail"
+    assert "hemi-R parametrize failed: 2 components" in v.subjects["099"].text()
+    assert v.counts() == {"pass": 13, "review": 2, "fail": 5}
+
+
+def test_small_batch_uses_hard_limits_only():
+    rows = batch(4)
+    rows[0]["angle_distortion_deg_mean"] = 5.0  # would be an outlier in a study
+    rows[1]["n_flipped_faces"] = 51
+    v = compute_verdicts(rows)
+    assert not v.calibrated and v.rows[("000", "L")].level == "pass"
+    assert v.rows[("001", "L")].level == "fail"
+    from corticonf.qc.verdict import explain
+
+    assert "Small batch" in explain(v) and "hard limits only" in explain(v)
+    # with 5 the angle is scored
+    rows = batch(5)
+    rows[0]["angle_distortion_deg_mean"] = 5.0
+    assert compute_verdicts(rows).rows[("000", "L")].level == "fail"
+
+
+def test_verdict_config_checks():
+    with pytest.raises(ValueError, match="fail_z"):
+        VerdictConfig(review_z=4.0, fail_z=3.0)
+    with pytest.raises(ValueError, match="unknown metric"):
+        VerdictConfig(min_spread={"run_time_s": 1.0})
+    with pytest.raises(ValueError, match="min_subjects"):
+        VerdictConfig(min_subjects=2)
+
+
+def test_workflow_config_matches_library_defaults():
+    cfg = yaml.safe_load((REPO / "workflow/config/config.yaml").read_text())["qc"]["verdict"]
+    d = VerdictConfig()
+    assert cfg["review_z"] == d.review_z and cfg["fail_z"] == d.fail_z
+    assert cfg["min_subjects"] == d.min_subjects
+    assert cfg["max_flipped_faces"] == d.max_flipped_faces
+    assert cfg["min_spread"] == DEFAULT_MIN_SPREAD and set(cfg["min_spread"]) == set(METRICS)
+    schema = yaml.safe_load((REPO / "workflow/schemas/config.schema.yaml").read_text())
+    props = schema["properties"]["qc"]["properties"]["verdict"]["properties"]
+    assert {k: props[k]["default"] for k in ("review_z", "fail_z", "min_subjects")} == {
+        "review_z": d.review_z,
+        "fail_z": d.fail_z,
+        "min_subjects": d.min_subjects,
+    }
+    spread = props["min_spread"]["properties"]
+    assert {k: spread[k]["default"] for k in spread} == DEFAULT_MIN_SPREAD
+
+
+# --- the summary page and its verdict files ------------------------------------------------
+
+
+def test_summary_page_verdict_column_filter_and_files(tmp_path):
+    rows = batch()
+    rows[4]["angle_distortion_deg_mean"] = 0.9
+    rows[10]["run_time_s"] = 3000.0
+    out = summary_report(rows, tmp_path / "reports" / "summary.html")
+    text = out.read_text()
+    found = re.findall(r'data-verdict="(\w+)" data-subject="sub-(\d+) hemi-L"', text)
+    verdicts = {s: lv for lv, s in found}
+    assert len(verdicts) == 20 and verdicts["004"] == "fail"
+    assert verdicts["010"] == "pass"  # run time is shown, not judged
+    assert set(verdicts.values()) == {"pass", "fail"}
+    assert 'data-filter="fail"' in text and 'id="verdict-filter"' in text
+    # only the flagging cell is red, and it says its z
+    assert len(re.findall(r'class="num outlier" title="robust z = ', text)) == 1
+    j = read_verdicts(out.parent / "verdicts.json")
+    assert j["counts"] == {"pass": 19, "review": 0, "fail": 1} and j["calibrated"]
+    assert j["subjects"]["004"]["verdict"] == "fail"
+    js = (out.parent / "verdicts.js").read_text()
+    assert js.startswith(f"window.{JS_GLOBAL} = ") and js.rstrip().endswith(";")
+    payload = json.loads(js.split(" = ", 1)[1].rstrip().rstrip(";"))
+    assert payload == j
+    # small batch: the page says the hard limits alone decided
+    small = summary_report(batch(3), tmp_path / "small" / "summary.html").read_text()
+    assert 'id="small-batch"' in small and "hard limits only" in small
+
+
+def test_summary_cli_verdict_options(tmp_path, capsys):
+    deriv = tmp_path / "deriv"
+    deriv.mkdir()
+    out = tmp_path / "summary.html"
+    base = ["summary", "--derivatives", str(deriv), "-o", str(out)]
+    assert main([*base, "--fail-z", "1", "--review-z", "2"]) == 2
+    assert "fail_z" in capsys.readouterr().err
+    assert main([*base, "--min-spread", "repairs"]) == 2
+    assert "METRIC=VALUE" in capsys.readouterr().err
+    assert main([*base, "--min-spread", "nope=1"]) == 2
+    assert "unknown metric" in capsys.readouterr().err
+    assert main([*base, "--review-z", "3", "--min-spread", "repairs=2"]) == 0
+    assert read_verdicts(tmp_path / "verdicts.json")["config"]["min_spread"]["repairs"] == 2.0
+
+
+def test_banner_script_is_safe_and_points_at_the_summary():
+    html = banner_html("01_ses-2", "../verdicts.js")
+    assert '<script src="../verdicts.js"></script>' in html
+    assert '"01_ses-2"' in html and 'id="verdict-banner"' in html
