@@ -351,3 +351,15 @@ def test_workflow_refills_a_defective_input(tmp_path):
     # the stage logged what it did into the rule's log
     log = (tmp_path / "out" / "logs" / "inpaint" / "sub-01" / "sub-01_hemi-L.log").read_text()
     assert "CDD on" in log and "wrote" in log
+
+
+def test_untrusted_freesurfer_label_needs_the_surface(pipeline, tmp_path, capsys):
+    p = pipeline
+    out = tmp_path / "lh.untrusted.label"
+    argv = ["untrusted", str(p["curv"]), "-o", str(out), "--vertex-map", str(p["vmap"])]
+    assert main(argv) == 2
+    assert "needs --surface" in capsys.readouterr().err
+    assert main([*argv, "--surface", str(p["surface"])]) == 0
+    idx = freesurfer.read_label(out)
+    n = load_surface(p["surface"]).n_vertices
+    assert np.array_equal(np.sort(idx), np.flatnonzero(load_mask(p["mask"], n)))

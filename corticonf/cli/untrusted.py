@@ -43,6 +43,10 @@ def run(args) -> None:
 
     if not args.z_threshold > 0:
         raise InputError(f"--z-threshold must be > 0, got {args.z_threshold}")
+    if not args.output.lower().endswith(".gii") and not args.surface:
+        raise InputError(
+            f"{args.output}: a FreeSurfer .label output needs --surface (its vertex coordinates)"
+        )
     values = load_map(args.map)
     surface = load_surface(args.surface) if args.surface else None
     if args.vertex_map:
