@@ -111,9 +111,13 @@ def parametrize(
     ``shape="free"`` keeps the free-boundary LSCM shape); a closed genus-0 surface gets a spherical
     conformal map (:func:`~corticonf.conformal.sphere.sphere_map`) and the two stereographic
     charts of :mod:`corticonf.grid`; a genus-1 surface one periodic chart from a holomorphic
-    1-form (:func:`~corticonf.conformal.torus.torus_map`). **Default for whole cortical
-    hemispheres** (closed genus 0, like FreeSurfer's ``?h.white``): the sphere with two charts;
-    with a cortex mask (medial wall removed) the same surface becomes disk-type: one chart.
+    1-form (:func:`~corticonf.conformal.torus.torus_map`), whatever its lattice: a sheared
+    (non-rectangular) one, ``tau = p2 / p1`` reduced to the fundamental domain, gets the
+    rectangle ``[0, |p1|) x [0, Im p2)`` identified across ``v`` with the shift ``Re p2``
+    (``metrics["lattice_skew"]`` is ``Re tau``; :attr:`corticonf.grid.ChartGrid.shift`).
+    **Default for whole cortical hemispheres** (closed genus 0, like FreeSurfer's
+    ``?h.white``): the sphere with two charts; with a cortex mask (medial wall removed) the
+    same surface becomes disk-type: one chart.
 
     Parameters
     ----------
