@@ -210,6 +210,207 @@ def ring_torus_test_field(
     return V, F, f, exact
 
 
+def octagon_translation_surface(
+    n: int = 6, jitter: float = 0.0, seed: int = 0, grading: float = 1.0
+) -> dict:
+    """The regular octagon with opposite sides glued: a genus-2 translation surface.
+
+    The octagon has corners ``zeta^k`` (``zeta = exp(i pi / 4)``), side ``k`` from ``zeta^k`` to
+    ``zeta^(k+1)`` is glued to side ``k + 4`` by the translation ``T_k = -(zeta^k + zeta^(k+1))``;
+    all eight corners become one cone point of angle ``6 pi`` (the double zero of ``dz``). It is
+    the Bolza curve ``y^2 = x^5 - x``. Each of the eight centre-to-side fan triangles is cut into
+    ``n^2`` triangles; ``jitter`` moves the interior vertices by up to that fraction of ``1/n``.
+
+    The mesh is abstract: its metric is the flat one given by the side lengths ``ell``; ``face_z``
+    are each face's corners in the octagon's plane (complex), so ``dz`` on a side is the
+    difference of its ends there (the same from both faces, up to the gluing translation).
+
+    Returns
+    -------
+    dict
+        ``F`` (m, 3), ``ell`` (m, 3) side lengths opposite each corner, ``face_z`` (m, 3)
+        complex, ``cone_vertex`` the id of the glued corner.
+    """
+    if n < 3:
+        raise ValueError(f"n must be >= 3 (fewer leave multiple edges after gluing), got {n}")
+    if not 0 <= jitter < 0.4:
+        raise ValueError(f"jitter must be in [0, 0.4), got {jitter}")
+    zeta = np.exp(1j * np.pi / 4)
+    pts: dict[tuple[int, int], int] = {}
+    pos: list[complex] = []
+
+    def pid(z: complex) -> int:
+        key = (round(z.real * 1e9), round(z.imag * 1e9))
+        if key not in pts:
+            pts[key] = len(pos)
+            pos.append(z)
+        return pts[key]
+
+    idx = {}
+    for k in range(8):
+        A, B = zeta**k, zeta ** (k + 1)
+        for i in range(n + 1):
+            for j in range(n + 1 - i):
+                idx[k, i, j] = pid((i * A + j * B) / n)
+    tris = []
+    for k in range(8):
+        for i in range(n):
+            for j in range(n - i):
+                tris.append((idx[k, i, j], idx[k, i + 1, j], idx[k, i, j + 1]))
+                if i + j < n - 1:
+                    tris.append((idx[k, i + 1, j], idx[k, i + 1, j + 1], idx[k, i, j + 1]))
+    P = np.array(pos)
+    T = np.array(tris, dtype=np.int64)
+    # glue side k (i + j = n, parameter j / n) to side k + 4 at parameter 1 - j / n
+    parent = np.arange(len(P))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for k in range(4):
+        for j in range(n + 1):
+            a, b = find(idx[k, n - j, j]), find(idx[k + 4, j, n - j])
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+    root = np.array([find(a) for a in range(len(P))])
+    uniq, vid = np.unique(root, return_inverse=True)
+    # a point is on the boundary when it lies on a side: its class has more than one member
+    boundary = np.bincount(vid, minlength=len(uniq))[vid] > 1
+    if jitter > 0:
+        rng = np.random.default_rng(seed)
+        move = (rng.uniform(-1, 1, len(P)) + 1j * rng.uniform(-1, 1, len(P))) * (jitter / n)
+        P = np.where(boundary, P, P + move * (np.abs(P) > 1e-12))
+    if grading != 1.0:
+        # move points radially towards their nearest corner inside a disk of radius rho0:
+        # rho -> rho0 (rho / rho0)^grading (keeps sides straight and the gluing consistent)
+        corners = zeta ** np.arange(8)
+        dist = np.abs(P[:, None] - corners[None, :])
+        near = np.argmin(dist, axis=1)
+        rho = dist[np.arange(len(P)), near]
+        rho0 = 0.5 * abs(zeta - 1)
+        inside = rho < rho0
+        scale = np.where(inside, (np.minimum(rho, rho0) / rho0) ** (grading - 1.0), 1.0)
+        P = corners[near] + (P - corners[near]) * scale
+    F = vid[T]
+    Z = P[T]
+    ell = np.abs(np.column_stack([Z[:, 2] - Z[:, 1], Z[:, 0] - Z[:, 2], Z[:, 1] - Z[:, 0]]))
+    return {"F": F, "ell": ell, "face_z": Z, "cone_vertex": int(vid[idx[0, n, 0]])}
+
+
+def double_torus(
+    n_minor: int = 24,
+    R: float = 1.2,
+    r: float = 0.5,
+    gap: float = 0.6,
+    hole: float = 0.35,
+    jitter: float = 0.0,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Two ring tori joined by a straight tube: a closed genus-2 mesh with known cycles.
+
+    Torus 1 (centre ``x = -(R + r + gap / 2)``, axis z) and its mirror image in ``x = 0``; on
+    each, the quads of a window of half-size ``hole`` (arc length) around the point nearest the
+    other torus are removed, and the two square holes are joined by a tube of ``gap`` length.
+    ``n_minor`` vertices go round each tube circle, about as many per unit length the other way;
+    ``jitter`` moves the torus vertices in their parameters by up to that fraction of a step.
+
+    Returns
+    -------
+    V, F : ndarrays
+        Consistently oriented closed mesh.
+    loops : dict
+        Vertex walks ``a1``, ``b1``, ``a2``, ``b2``: the meridian (round the tube) and the
+        longitude (round the axis, on the inner equator) of torus 1 and of torus 2, away from
+        the holes (oriented arbitrarily; intersection numbers are +-1 between ``ai`` and ``bi``).
+    """
+    import trimesh
+
+    if not (R > r > 0 and gap > 0 and 0 < hole < r and n_minor >= 8):
+        raise ValueError(
+            f"need R > r > hole > 0, gap > 0, n_minor >= 8; got R={R}, r={r}, hole={hole}, "
+            f"gap={gap}, n_minor={n_minor}"
+        )
+    nv = int(n_minor)
+    nu = int(round(nv * (R + r) / r))
+    ku = max(1, int(round(hole / (2 * np.pi * (R + r) / nu))))
+    kv = max(1, int(round(hole / (2 * np.pi * r / nv))))
+    cx = -(R + r + gap / 2)
+    rng = np.random.default_rng(seed)
+    ii, jj = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    ii, jj = ii.ravel(), jj.ravel()
+    # signed offsets from the hole centre (index 0, 0)
+    si = (ii + nu // 2) % nu - nu // 2
+    sj = (jj + nv // 2) % nv - nv // 2
+    removed = (np.abs(si) < ku) & (np.abs(sj) < kv)
+
+    def torus_vertices(mirror: bool) -> np.ndarray:
+        du = jitter * rng.uniform(-1, 1, nu * nv) * (np.abs(si) > ku + 1)
+        dv = jitter * rng.uniform(-1, 1, nu * nv) * (np.abs(sj) > kv + 1)
+        u = 2 * np.pi * (ii + du) / nu
+        v = 2 * np.pi * (jj + dv) / nv
+        X = np.column_stack(
+            [(R + r * np.cos(v)) * np.cos(u) + cx, (R + r * np.cos(v)) * np.sin(u), r * np.sin(v)]
+        )
+        if mirror:
+            X[:, 0] *= -1
+        return X
+
+    def vid(i, j):
+        return (np.asarray(i) % nu) * nv + (np.asarray(j) % nv)
+
+    quads = []
+    for i in range(nu):
+        for j in range(nv):
+            oi = (i + nu // 2) % nu - nu // 2
+            oj = (j + nv // 2) % nv - nv // 2
+            if -ku <= oi < ku and -kv <= oj < kv:
+                continue
+            quads.append((vid(i, j), vid(i + 1, j), vid(i + 1, j + 1), vid(i, j + 1)))
+    Q = np.array(quads, dtype=np.int64)
+    tri1 = np.vstack([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]])
+    # hole boundary walk
+    ring = (
+        [(i, -kv) for i in range(-ku, ku)]
+        + [(ku, j) for j in range(-kv, kv)]
+        + [(i, kv) for i in range(ku, -ku, -1)]
+        + [(-ku, j) for j in range(kv, -kv, -1)]
+    )
+    L = np.array([vid(i, j) for i, j in ring], dtype=np.int64)
+    N1 = nu * nv
+    X1, X2 = torus_vertices(False), torus_vertices(True)
+    n_rings = max(1, int(round(gap / (2 * np.pi * r / nv))))
+    rings = [L]
+    Vt = []
+    base = 2 * N1
+    for s in range(1, n_rings):
+        t = s / n_rings
+        Vt.append((1 - t) * X1[L] + t * X2[L])
+        rings.append(base + (s - 1) * len(L) + np.arange(len(L)))
+    rings.append(N1 + L)
+    tube = []
+    q = np.arange(len(L))
+    for a, b in zip(rings[:-1], rings[1:], strict=True):
+        tube.append(np.column_stack([a[q], a[(q + 1) % len(L)], b[(q + 1) % len(L)]]))
+        tube.append(np.column_stack([a[q], b[(q + 1) % len(L)], b[q]]))
+    F = np.vstack([tri1, tri1[:, ::-1] + N1] + tube)
+    V = np.vstack([X1, X2] + Vt)
+    keep = np.ones(len(V), dtype=bool)
+    keep[np.flatnonzero(removed)] = False
+    keep[N1 + np.flatnonzero(removed)] = False
+    new = np.cumsum(keep) - 1
+    V, F = V[keep], new[F]
+    mesh = trimesh.Trimesh(V, F, process=False)
+    mesh.fix_normals()
+    F = np.asarray(mesh.faces, dtype=np.int64)
+    a1 = vid(nu // 2, np.arange(nv))
+    b1 = vid(np.arange(nu), nv // 2)
+    loops = {"a1": new[a1], "b1": new[b1], "a2": new[N1 + a1], "b2": new[N1 + b1]}
+    return np.asarray(mesh.vertices, dtype=np.float64), F, loops
+
+
 def hopf_torus(
     n_t: int = 64,
     n_theta: int = 48,
