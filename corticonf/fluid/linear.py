@@ -44,11 +44,14 @@ Null space
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import lu_factor, lu_solve
 from scipy.sparse.linalg import splu
 
+from corticonf.fluid import _kernels
 from corticonf.grid import (
     ChartAtlas,
     chart_change,
@@ -348,10 +351,16 @@ class AtlasLinearSystem:
         """Solver of a strictly diagonally dominant ``A x = b`` by Jacobi iterations to a
         relative residual ``tol`` (converges: the dominance ratio bounds the contraction)."""
         inv = 1.0 / d
+        A = sp.csr_matrix(A)
+        compiled = _kernels.AVAILABLE and os.environ.get("CORTICONF_NUMBA", "1") != "0"
 
         def solve(b: np.ndarray) -> np.ndarray:
+            b = np.ascontiguousarray(b, dtype=np.float64)
             x = b * inv
             stop = tol * tol * _dot(b, b)
+            if compiled:  # the same iteration, one pass over A each (fluid/_kernels.py)
+                _kernels.jacobi_csr(A.indptr, A.indices, A.data, inv, b, x, stop, max_iter)
+                return x
             for _ in range(max_iter):
                 r = b - A @ x
                 if _dot(r, r) <= stop:

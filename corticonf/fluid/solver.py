@@ -149,6 +149,11 @@ class SurfaceFluid:
         for c, f in zip(atlas.charts, self.system.flat, strict=True):
             U, V = c.centres()
             self._cells.append((U.ravel()[f], V.ravel()[f]))
+        self._cells_flat = (
+            np.concatenate([np.full(U.shape, k, np.int64) for k, (U, _) in enumerate(self._cells)]),
+            np.concatenate([U for U, _ in self._cells]),
+            np.concatenate([V for _, V in self._cells]),
+        )
 
     # ------------------------------------------------------------------ set-up
 
@@ -280,18 +285,14 @@ class SurfaceFluid:
             self.linear_sampler.prepare([v[0] for v in vel_mid]),
             self.linear_sampler.prepare([v[1] for v in vel_mid]),
         )
-        kk = np.concatenate([np.full(U.shape, k) for k, (U, _) in enumerate(self._cells)])
-        U = np.concatenate([U for U, _ in self._cells])
-        V = np.concatenate([V for _, V in self._cells])
+        kk, U, V = self._cells_flat
         u1 = self.system.gather([v[0] for v in vel_mid])
         u2 = self.system.gather([v[1] for v in vel_mid])
-        if midpoint:
-            pts = self.linear_sampler.at(kk, U - 0.5 * dt * u1, V - 0.5 * dt * u2)
-            a, b = pts.vector(coeff[0], coeff[1])
-        else:
-            a, b = u1, u2
         # one set of departure points for all charts (cells of chart k start in chart k)
-        return (kk, U - dt * a, V - dt * b)
+        if midpoint:
+            du, dv = self.linear_sampler.backtrace(kk, U, V, u1, u2, coeff[0], coeff[1], dt)
+            return (kk, du, dv)
+        return (kk, U - dt * u1, V - dt * u2)
 
     def _points(self, deps):
         """Cubic weights at departure points, built once per set of points (omega, dye)."""

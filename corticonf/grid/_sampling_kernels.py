@@ -154,39 +154,63 @@ if AVAILABLE:
                     outa[p] = _read3(a1, fy[p], fx[p], mode)
                     outb[p] = _read3(b1, fy[p], fx[p], mode)
 
+    @_inline
+    def _locate1(kind, geom, c, x, y):
+        """One point: ``(chart, fy, fx, moved, w)`` (as :func:`locate`)."""
+        moved = False
+        w = complex(x, y)
+        if kind == SPHERE:
+            if x * x + y * y > 1.0:
+                # 1 / z (complex division, as numpy's 1.0 / z)
+                w = 1.0 / complex(x, y)
+                x = w.real
+                y = w.imag
+                c = 1 - c
+                moved = True
+        else:
+            u0, v0, hx, hy, nx, ny = geom[0]
+            if kind == PERIODIC:
+                x = u0 - 0.5 * hx + np.mod(x - u0 + 0.5 * hx, nx * hx)
+                y = v0 - 0.5 * hy + np.mod(y - v0 + 0.5 * hy, ny * hy)
+            else:
+                x = min(max(x, u0), u0 + (nx - 1) * hx)
+                y = min(max(y, v0), v0 + (ny - 1) * hy)
+        g = geom[c]
+        return c, (y - g[1]) / g[3], (x - g[0]) / g[2], moved, w
+
     @_jit
     def locate(kind, k, u, v, geom, kk, fy, fx, moved):
         """Canonical chart and fractional indices of points ``(k, u, v)`` (as
         :meth:`corticonf.grid.AtlasSampler.locate` then ``ChartGrid.fractional_index``).
 
         ``geom[c] = (u0, v0, hx, hy, nx, ny)`` of chart ``c``. Sphere: ``|z| > 1`` moves to the
-        other chart at ``w = 1 / z`` (``moved[p]``; the point's ``w`` is then ``fx, fy`` mapped
-        back by the caller); periodic: wrapped into one period; walled: clamped."""
+        other chart at ``w = 1 / z`` (``moved[p]``); periodic: wrapped into one period; walled:
+        clamped."""
         for p in range(k.size):
-            c = k[p]
-            x = u[p]
-            y = v[p]
-            moved[p] = False
-            if kind == SPHERE:
-                r2 = x * x + y * y
-                if r2 > 1.0:
-                    # 1 / z = conj(z) / |z|^2 (complex division, as numpy's 1.0 / z)
-                    w = 1.0 / complex(x, y)
-                    x = w.real
-                    y = w.imag
-                    c = 1 - c
-                    moved[p] = True
+            kk[p], fy[p], fx[p], moved[p], _ = _locate1(kind, geom, k[p], u[p], v[p])
+
+    @_jit
+    def backtrace(kind, geom, mode, k, U, V, g1, g2, a0, a1, b0, b1, dt, du, dv):
+        """Midpoint (RK2) departure points of cells ``(k, U, V)`` with velocity ``(g1, g2)``
+        there: ``x_m = x - dt/2 g``, ``a = u(x_m)`` (bilinear fields ``a``, ``b`` per chart;
+        read in the other chart at ``w`` on a sphere and pushed forward by ``dz/dw =
+        -1/w^2``), departure ``x - dt a`` in chart ``k`` (as
+        ``SurfaceFluid._departures`` with the sampler's scipy back end)."""
+        for p in range(k.size):
+            x = U[p]
+            y = V[p]
+            c, fy, fx, moved, w = _locate1(
+                kind, geom, k[p], x - 0.5 * dt * g1[p], y - 0.5 * dt * g2[p]
+            )
+            if c == 0:
+                va = _read1(a0, fy, fx, mode)
+                vb = _read1(b0, fy, fx, mode)
             else:
-                u0, v0, hx, hy, nx, ny = geom[0]
-                if kind == PERIODIC:
-                    px = nx * hx
-                    py = ny * hy
-                    x = u0 - 0.5 * hx + np.mod(x - u0 + 0.5 * hx, px)
-                    y = v0 - 0.5 * hy + np.mod(y - v0 + 0.5 * hy, py)
-                else:
-                    x = min(max(x, u0), u0 + (nx - 1) * hx)
-                    y = min(max(y, v0), v0 + (ny - 1) * hy)
-            g = geom[c]
-            kk[p] = c
-            fy[p] = (y - g[1]) / g[3]
-            fx[p] = (x - g[0]) / g[2]
+                va = _read1(a1, fy, fx, mode)
+                vb = _read1(b1, fy, fx, mode)
+            if moved:
+                xi = (-1.0 / (w * w)) * complex(va, vb)
+                va = xi.real
+                vb = xi.imag
+            du[p] = x - dt * va
+            dv[p] = y - dt * vb

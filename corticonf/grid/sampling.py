@@ -181,6 +181,15 @@ class AtlasSampler:
             else:
                 iy, ix = nearest_inside_index(c.inside)
                 self._fill.append((iy * c.shape[1] + ix).ravel())
+        # the cells the fill changes (outside ``inside``) and their sources: a copy with those
+        # cells assigned equals ``f.ravel().take(fill)`` and costs a fifth of it
+        self._fill_out = []
+        for fill in self._fill:
+            if fill is None:
+                self._fill_out.append(None)
+                continue
+            out_cells = np.flatnonzero(fill != np.arange(fill.size))
+            self._fill_out.append((out_cells, fill[out_cells]))
 
     def _mode(self, chart) -> str:
         if chart.periodic:
@@ -220,12 +229,16 @@ class AtlasSampler:
         if len(fields) != len(self.atlas.charts):
             raise ValueError(f"need one field per chart ({len(self.atlas.charts)})")
         out = []
-        for f, c, fill in zip(fields, self.atlas.charts, self._fill, strict=True):
+        for f, c, fill in zip(fields, self.atlas.charts, self._fill_out, strict=True):
             f = np.asarray(f, dtype=np.float64)
             if f.shape != c.shape:
                 raise ValueError(f"field for chart {c.name!r} has shape {f.shape}, not {c.shape}")
             if fill is not None:
-                f = f.ravel().take(fill).reshape(c.shape)
+                out_cells, sources = fill
+                flat = f.ravel()
+                g = flat.copy()
+                g[out_cells] = flat[sources]
+                f = g.reshape(c.shape)
             if self.order == 3:
                 f = ndimage.spline_filter(f, 3, output=np.float64, mode=self._mode(c))
             out.append(f)
@@ -235,6 +248,40 @@ class AtlasSampler:
         """Points ``(k, u, v)`` (any chart coordinates) located once, to read several fields."""
 
         return SamplePoints(self, k, u, v)
+
+    def backtrace(self, k, u, v, g1, g2, coeffs1, coeffs2, dt: float):
+        """Midpoint (RK2) departure points of points ``(k, u, v)`` moving with a velocity
+        field: ``x_m = x - (dt/2) g``, ``x_dep = x - dt X(x_m)`` in chart ``k``.
+
+        ``(g1, g2)`` is the velocity at the points themselves (contravariant, chart ``k``);
+        ``X`` is the field prepared per chart (``coeffs1``, ``coeffs2``) read at the midpoints
+        across seams (:meth:`SamplePoints.vector`). With the numba back end the whole backtrace
+        is one compiled pass; the scipy back end gives the same points to round-off.
+
+        Returns
+        -------
+        du, dv : (n,) ndarray
+            Departure coordinates in chart ``k`` (locate them with :meth:`at`).
+        """
+        dt = float(dt)
+        if self.backend == "numba":
+            k = np.ascontiguousarray(k, dtype=np.int64)
+            u = np.ascontiguousarray(u, dtype=np.float64)
+            v = np.ascontiguousarray(v, dtype=np.float64)
+            g1 = np.ascontiguousarray(g1, dtype=np.float64)
+            g2 = np.ascontiguousarray(g2, dtype=np.float64)
+            a = [np.ascontiguousarray(c, dtype=np.float64) for c in coeffs1]
+            b = [np.ascontiguousarray(c, dtype=np.float64) for c in coeffs2]
+            if len(a) == 1:
+                a, b = a * 2, b * 2
+            du, dv = np.empty(u.size), np.empty(u.size)
+            _kernels.backtrace(
+                self._kind, self._geom, self._code, k, u, v, g1, g2,
+                a[0], a[1], b[0], b[1], dt, du, dv,
+            )  # fmt: skip
+            return du, dv
+        a, b = self.at(k, u - 0.5 * dt * g1, v - 0.5 * dt * g2).vector(coeffs1, coeffs2)
+        return u - dt * a, v - dt * b
 
     def sample(self, coeffs, k, u, v) -> np.ndarray:
         """Scalar field (coefficients from :meth:`prepare`) at points ``(k, u, v)``."""

@@ -1,0 +1,48 @@
+"""Compiled kernels of the fluid's linear algebra (numba, the optional ``fluid`` extra).
+
+:func:`jacobi_csr` is the Jacobi iteration of
+:meth:`corticonf.fluid.linear.AtlasLinearSystem.helmholtz` for a strictly diagonally dominant
+CSR matrix, one pass over the matrix per iteration (residual, its norm and the update fused);
+without numba the same iteration runs in numpy (scipy's CSR product). :data:`AVAILABLE` says
+which.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # the optional ``fluid`` extra
+    import numba
+except ImportError:  # pragma: no cover - exercised by the lean-core check
+    numba = None
+
+__all__ = ["AVAILABLE", "jacobi_csr"]
+
+#: whether the compiled kernels can be used (numba importable)
+AVAILABLE = numba is not None
+
+if AVAILABLE:
+
+    @numba.njit(cache=True, nogil=True)
+    def jacobi_csr(indptr, indices, data, inv, b, x, stop, max_iter):  # pragma: no cover
+        """Jacobi iterations ``x += D^{-1} (b - A x)`` on ``x`` in place until
+        ``|b - A x|^2 <= stop``; returns the number of updates."""
+        n = b.size
+        r = np.empty(n)
+        for it in range(max_iter):
+            rr = 0.0
+            for i in range(n):
+                s = 0.0
+                for j in range(indptr[i], indptr[i + 1]):
+                    s += data[j] * x[indices[j]]
+                s = b[i] - s
+                r[i] = s
+                rr += s * s
+            if rr <= stop:
+                return it
+            for i in range(n):
+                x[i] += r[i] * inv[i]
+        return max_iter
+
+else:  # pragma: no cover
+    jacobi_csr = None
