@@ -454,6 +454,7 @@ settling  float  s       gravity: dye velocity relative to the fluid per unit fo
 nu        float  mm^2/s  kinematic viscosity (Hodge operator)
 dt        float  s       time step
 steps     int    steps   time steps run
+particles  int?   -       passive particles drawn (seeded uniformly by area; 0: none)
 """,
     """
 frames                int    frames  animation frames written
@@ -464,6 +465,9 @@ kinetic_energy_final  float  mm^4/s^2  kinetic energy (1/2) int |u|^2 dS after t
 kinetic_energy_max    float  mm^4/s^2  largest kinetic energy of any step
 max_divergence_rel    float  1       largest max |div_M u| / (max |u| / sqrt(area)) of any step
 cfl_max               float  1       largest CFL number dt max(|u^1|/hx + |u^2|/hy) of any step
+particle_charts_visited  int?  -     charts any particle was in at a frame
+particle_chart_changes   int?  -     particle moves between charts from frame to frame
+particle_height_change   float?  mm  mean change of the particles' height z, first to last frame
 diagnostics           str    -       the per-step TSV (step, time, energy, enstrophy, divergence,
     CFL)
 """

@@ -238,6 +238,37 @@ def test_particles_follow_a_tilted_solid_body_rotation_across_both_charts():
     assert np.abs(p - p0 @ Rm.T).max() < 1e-2  # O(h^2) velocity from the stream function
 
 
+def test_particles_settle_with_a_gravity_drift_at_the_analytic_rate():
+    """On the unit sphere gravity is a gradient (the fluid stays at rest); particles that drift
+    with ``s * g_tangential`` (``g = -grad_M z``) follow ``dz/dt = -s (1 - z^2)``, so
+    ``z(t) = tanh(artanh(z0) - s t)``, through both charts."""
+    from corticonf.fluid.forces import gravity_force
+
+    at = analytic_sphere_atlas(48)
+    heights = []
+    for k, c in enumerate(at.charts):
+        U, V = c.centres()
+        r2 = U**2 + V**2
+        heights.append((1 - r2) / (1 + r2) * (1 if k == 0 else -1))
+    g = gravity_force(at, heights, 1.0)
+    fl = SurfaceFluid(at, 0.1, 0.05)
+    ang = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    r = np.where(np.arange(16) % 2 == 0, 0.3, 0.8)
+    parts = fl.add_particles(np.zeros(16, dtype=int), r * np.cos(ang), r * np.sin(ang))
+    settling = 0.8
+    parts.set_drift([(settling * a, settling * b) for a, b in g])
+    z0 = sphere_positions(parts.chart, parts.u, parts.v)[:, 2]
+    while fl.t < 2.0 - 1e-9:
+        fl.step(force=g)
+    z = sphere_positions(parts.chart, parts.u, parts.v)[:, 2]
+    exact = np.tanh(np.arctanh(z0) - settling * fl.t)
+    assert set(parts.chart.tolist()) == {1} and (z0 > 0.2).all()  # all crossed the seam
+    assert np.abs(z - exact).max() < 5e-3  # 2.9e-3 at n = 48: O(h^2) gradient and sampling
+    parts.set_drift(None)
+    with pytest.raises(ValueError, match="drift"):
+        parts.set_drift([g[0]])
+
+
 # ----------------------------------------------------------------------------- torus, walls
 
 
@@ -353,6 +384,58 @@ def test_flow_on_a_mesh_built_atlas_and_vectors_back_on_the_mesh(mesh_sphere):
     assert np.isfinite(kinetic_energy(fl)) and kinetic_energy(fl) > 0
 
 
+def test_mesh_locator_inverts_the_parametrization_on_sphere_and_torus_meshes(mesh_sphere):
+    """Mesh point -> chart point (canonical chart) -> mesh point is the identity to round-off
+    on a two-chart sphere mesh (points moved to the other chart by 1/z) and on a periodic torus
+    mesh (points wrapped into the period)."""
+    import trimesh
+
+    from corticonf.conformal import parametrize
+    from corticonf.fluid.mesh import MeshLocator
+    from corticonf.transfer import build_atlas
+
+    V, F, atlas, tr = mesh_sphere
+    T = trimesh.creation.torus(major_radius=4.0, minor_radius=1.5, major_sections=40,
+                               minor_sections=20)  # fmt: skip
+    Vt, Ft = np.asarray(T.vertices, float), np.asarray(T.faces, np.int64)
+    pt = parametrize((Vt, Ft))
+    assert pt.method == "torus"
+    cases = [(V, F, atlas, tr), (Vt, Ft, *build_atlas(Vt, Ft, pt, resolution=40))]
+    for Vx, Fx, at, trx in cases:
+        loc = MeshLocator(trx, Vx, Fx)
+        face, bary = loc.sample(1500, np.random.default_rng(3))
+        P0 = np.einsum("nj,njd->nd", bary, Vx[Fx[face]])
+        k, u, v = AtlasSampler(at, order=1).locate(*loc.to_chart(face, bary))
+        if at.kind == "sphere":
+            assert set(k.tolist()) == {0, 1} and (u * u + v * v <= 1.0).all()
+        f2, b2, P = loc.to_mesh(k, u, v)
+        assert (f2 == face).all() and np.abs(P - P0).max() < 1e-12
+        assert np.allclose(b2.sum(1), 1.0) and (b2 >= 0).all()
+    # uniform by area: the mean of points on a unit sphere is near the centre
+    face, bary = MeshLocator(tr, V, F).sample(4000, np.random.default_rng(0))
+    assert np.linalg.norm(np.einsum("nj,njd->nd", bary, V[F[face]]).mean(0)) < 0.05
+    with pytest.raises(ValueError, match="chart"):
+        MeshLocator(tr, V, F).to_mesh([5], [0.0], [0.0])
+
+
+def test_projected_points_are_hidden_behind_the_surface(mesh_sphere):
+    """The z-buffer test of :func:`project_points`: on a sphere seen from the left, vertices
+    facing the camera are visible and those on the far side hidden; the nearest point is at the
+    image centre."""
+    from corticonf.qc.render import project_points, render_views, scalar_color
+
+    V, F, _, _ = mesh_sphere
+    cache: dict = {}
+    img = render_views(V, F, "L", scalar_color(F, V[:, 2]), views=["lateral"], size=64,
+                       cache=cache)["lateral"]  # fmt: skip
+    col, row, seen = project_points(V, F, "L", V, view="lateral", size=64, cache=cache)
+    facing = -V[:, 0] / np.linalg.norm(V, axis=1)  # the lateral view of a left hemi looks at +x
+    assert seen[facing > 0.15].all() and not seen[facing < -0.05].any()
+    front = np.argmax(facing)
+    h, w = img.shape[:2]
+    assert abs(col[front] - w / 2) < 1.0 and abs(row[front] - h / 2) < 1.0
+
+
 def test_animation_and_diagnostics_on_a_mesh(mesh_sphere, tmp_path):
     from PIL import Image
 
@@ -363,11 +446,27 @@ def test_animation_and_diagnostics_on_a_mesh(mesh_sphere, tmp_path):
     V, F, atlas, tr = mesh_sphere
     gif, tsv = tmp_path / "flow.gif", tmp_path / "flow.tsv"
     render = dye_renderer(V, F, "L", size=48)
-    m = animate_surface_flow(V, F, atlas, tr, gif, tsv, steps=6, frames=3, dt=0.2, render=render)
+    m = animate_surface_flow(V, F, atlas, tr, gif, tsv, steps=6, frames=3, dt=0.2, render=render,
+                             particles=0)  # fmt: skip
     assert Image.open(gif).n_frames == 3 == m["frames"]
     lines = tsv.read_text().splitlines()
     assert lines[0] + "\n" == TSV_HEADER and len(lines) == 1 + 6
     assert m["max_divergence_rel"] < 1e-11 and m["kinetic_energy_final"] > 0
+    # particles: drawn as white dots, the same dye otherwise; with gravity they settle (the
+    # height falls) and cross the seam between the two charts
+    dotted = tmp_path / "dots.gif"
+    m2 = animate_surface_flow(V, F, atlas, tr, dotted, tsv, steps=6, frames=3, dt=0.2,
+                              render=render, particles=200)  # fmt: skip
+    a = np.asarray(Image.open(gif).convert("RGB"), float)
+    b = np.asarray(Image.open(dotted).convert("RGB"), float)
+    white = (b > 240).all(-1) & ~(a > 240).all(-1)
+    assert white.sum() > 20 and m2["particles"] == 200
+    assert m2["max_divergence_rel"] < 1e-11
+    snow = animate_surface_flow(V, F, atlas, tr, tmp_path / "snow.gif", tsv, steps=20, frames=4,
+                                dt=0.2, force="gravity", strength=1.0, render=render,
+                                particles=200)  # fmt: skip
+    assert snow["particle_height_change"] < -0.1 and snow["particle_charts_visited"] == 2
+    assert snow["particle_chart_changes"] > 0
     # gravity is a surface gradient: no vorticity source, so the fluid stays at rest
     g = gravity_force(atlas, tr.to_grids(V[:, 2]), 1.0)
     fl = SurfaceFluid(atlas, 0.1, 0.2)
@@ -384,6 +483,36 @@ def test_animation_and_diagnostics_on_a_mesh(mesh_sphere, tmp_path):
     assert vmax < 1e-3 * gmax * fl.t
     with pytest.raises(ValueError, match="force"):
         animate_surface_flow(V, F, atlas, tr, gif, tsv, force="wind", render=render)
+    with pytest.raises(ValueError, match="particles"):
+        animate_surface_flow(V, F, atlas, tr, gif, tsv, particles=-1, render=render)
+
+
+def test_mp4_frames_through_matplotlib_ffmpeg_writer(tmp_path, monkeypatch):
+    """An .mp4 is H.264 video with every frame (counted by ffmpeg itself); without ffmpeg the
+    MP4 request is a clear InputError."""
+    import imageio_ffmpeg
+
+    from corticonf.errors import InputError
+    from corticonf.fluid.animate import write_frames
+
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (31, 45, 3), dtype=np.uint8) for _ in range(5)]
+    out = tmp_path / "a.mp4"
+    write_frames(frames, out, fps=10)
+    assert out.read_bytes()[4:8] == b"ftyp"
+    n, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert n == 5 and abs(secs - 0.5) < 0.11
+    assert not list(tmp_path.glob(".a.mp4.*"))  # the temporary file was renamed
+    with pytest.raises(ValueError, match="gif"):
+        write_frames(frames, tmp_path / "a.avi", fps=10)
+
+    def no_ffmpeg():
+        raise RuntimeError("no ffmpeg")
+
+    monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", no_ffmpeg)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(InputError, match="ffmpeg"):
+        write_frames(frames, tmp_path / "b.mp4", fps=10)
 
 
 def test_fluid_command_writes_animation_diagnostics_and_report(mesh_sphere, tmp_path):
@@ -421,7 +550,13 @@ def test_fluid_command_writes_animation_diagnostics_and_report(mesh_sphere, tmp_
     assert "data:image/gif;base64," in _fluid_html(data)
     assert fluid_figure(HemiData("02", "L", tmp_path)) is None  # rule off: nothing
     assert _fluid_html(HemiData("02", "L", tmp_path)) == ""
-    assert main(args + ["-o", str(tmp_path / "x.mp4"), "--report", str(rep)]) == 2
+    mp4 = tmp_path / "x.mp4"
+    argv = ["-o", str(mp4), "--report", str(tmp_path / "x.json"), "--steps", "2", "--frames", "2",
+            "--size", "32", "--particles", "20", "--cell-fraction", "2"]  # fmt: skip
+    assert main(args + argv) == 0 and mp4.read_bytes()[4:8] == b"ftyp"
+    assert sidecars.read(tmp_path / "x.json", "fluid").parameters.particles == 20
+    assert main(args + ["-o", str(tmp_path / "x.avi"), "--report", str(rep)]) == 2
+    assert main(args + ["-o", str(gif), "--report", str(rep), "--particles", "-1"]) == 2
     assert main(args + ["-o", str(gif), "--report", str(rep), "--dt", "0"]) == 2
 
 

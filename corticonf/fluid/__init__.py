@@ -17,12 +17,13 @@
     Kinetic energy, enstrophy, max surface divergence, CFL number, seam jump; analytic flows.
 :mod:`corticonf.fluid.mesh`
     Vorticity, dye and velocity back on the mesh vertices; 3D tangent vectors <-> chart
-    components at the vertices.
+    components at the vertices; :class:`MeshLocator`, chart points <-> mesh faces and 3D points
+    (particles drawn on the surface).
 :mod:`corticonf.fluid.forces`
     The paper's S-shaped force and gravity down the surface.
 :mod:`corticonf.fluid.animate`
-    A forced flow on a parametrized mesh as a GIF plus per-step diagnostics
-    (``corticonf fluid``; the frames from a ``render`` callable of the stage layer).
+    A forced flow on a parametrized mesh, dye and particles, as a GIF or MP4 plus per-step
+    diagnostics (``corticonf fluid``; the frames from a ``render`` callable of the stage layer).
 """
 
 from corticonf.fluid.animate import FORCES, animate_surface_flow
@@ -37,7 +38,13 @@ from corticonf.fluid.diagnostics import (
 from corticonf.fluid.fields import AtlasSampler, curl, divergence, stream_velocity
 from corticonf.fluid.forces import gravity_force, s_shaped_force
 from corticonf.fluid.linear import AtlasLinearSystem
-from corticonf.fluid.mesh import vectors_to_chart, vertex_frames, vertex_scalars, vertex_vectors
+from corticonf.fluid.mesh import (
+    MeshLocator,
+    vectors_to_chart,
+    vertex_frames,
+    vertex_scalars,
+    vertex_vectors,
+)
 from corticonf.fluid.particles import Particles, sphere_positions
 from corticonf.fluid.solver import SCHEMES, SurfaceFluid
 
@@ -46,6 +53,7 @@ __all__ = [
     "SCHEMES",
     "AtlasLinearSystem",
     "AtlasSampler",
+    "MeshLocator",
     "animate_surface_flow",
     "Particles",
     "SurfaceFluid",

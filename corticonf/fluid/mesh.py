@@ -15,7 +15,7 @@ import numpy as np
 
 from corticonf.fluid.fields import AtlasSampler
 
-__all__ = ["vertex_frames", "vertex_scalars", "vertex_vectors", "vectors_to_chart"]
+__all__ = ["MeshLocator", "vertex_frames", "vertex_scalars", "vertex_vectors", "vectors_to_chart"]
 
 
 def vertex_frames(transfer, V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -93,3 +93,198 @@ def vectors_to_chart(frames: np.ndarray, T: np.ndarray) -> np.ndarray:
     JtJ = np.einsum("nki,nkj->nij", frames, frames)
     JtT = np.einsum("nki,nk->ni", frames, T)
     return np.linalg.solve(JtJ, JtT[..., None])[..., 0]
+
+
+class MeshLocator:
+    """Points of the chart grids on the mesh and back: ``(chart, u, v) <-> (face, barycentric)``.
+
+    The transfer's vertex coordinates make every face a triangle in each chart that holds it
+    (on the sphere a corner stored in the other chart is moved by ``w = 1/z``, and faces with a
+    corner beyond ``|z| = 2`` are left out of that chart; on a torus the corners are unwrapped
+    next to the first one). A chart point lies in the triangle whose barycentric coordinates
+    are all >= 0; the candidates are the faces with the nearest centroids (a k-d tree per
+    chart, periodic on a torus). The 3D point is the same barycentric combination of the face's
+    mesh vertices: the inverse of the piecewise-linear parametrization, exact on the mesh.
+
+    Parameters
+    ----------
+    transfer : MeshGridTransfer
+        Of the atlas the particles move on (:func:`corticonf.transfer.build_atlas`).
+    V, F : arrays
+        The parametrized mesh.
+    candidates : int
+        Nearest face centroids tested per point.
+    """
+
+    def __init__(self, transfer, V: np.ndarray, F: np.ndarray, candidates: int = 12) -> None:
+        from scipy.spatial import cKDTree
+
+        V = np.asarray(V, dtype=np.float64)
+        F = np.asarray(F, dtype=np.int64)
+        if V.ndim != 2 or V.shape[1] != 3 or V.shape[0] != transfer.n_vertices:
+            raise ValueError(f"V must be ({transfer.n_vertices}, 3), got {V.shape}")
+        if F.ndim != 2 or F.shape[1] != 3 or F.size == 0 or F.max() >= V.shape[0]:
+            raise ValueError(f"F must be a non-empty (m, 3) index array into V, got {F.shape}")
+        if candidates < 1:
+            raise ValueError(f"candidates must be >= 1, got {candidates}")
+        self.V, self.F = V, F
+        self.atlas = transfer.atlas
+        self.sphere = self.atlas.kind == "sphere"
+        c0 = self.atlas.charts[0]
+        self.period = np.array([c0.shape[1] * c0.hx, c0.shape[0] * c0.hy]) if c0.periodic else None
+        chart = np.asarray(transfer.vertex_chart, dtype=np.int64)
+        z = transfer.vertex_uv[:, 0] + 1j * transfer.vertex_uv[:, 1]
+        zc, kc = z[F], chart[F]  # (m, 3)
+        self.home = kc[:, 0]
+        valid = np.all(kc >= 0, axis=1) & np.all(np.isfinite(zc), axis=1)
+        self.candidates = int(candidates)
+        self._corners, self._faces, self._trees = [], [], []
+        for k in range(len(self.atlas.charts)):
+            q = zc.copy()
+            if self.sphere:
+                other = kc != k
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    q[other] = 1.0 / q[other]
+            Q = np.stack([q.real, q.imag], axis=2)  # (m, 3, 2)
+            if self.period is not None:
+                d = Q - Q[:, :1]
+                Q = Q[:, :1] + d - self.period * np.round(d / self.period)
+            ok = valid & np.all(np.isfinite(Q).reshape(len(F), -1), axis=1)
+            if self.sphere:
+                ok &= np.all(np.sum(np.nan_to_num(Q, nan=9.0) ** 2, axis=2) <= 4.0, axis=1)
+            faces = np.flatnonzero(ok)
+            Qk = Q[faces]
+            cent = Qk.mean(axis=1)
+            if self.period is not None:
+                tree = cKDTree(np.mod(cent, self.period) % self.period, boxsize=self.period)
+            else:
+                tree = cKDTree(cent)
+            self._corners.append(Q)
+            self._faces.append(faces)
+            self._trees.append(tree)
+        if not any(f.size for f in self._faces):
+            raise ValueError("no face of the mesh lies in a chart (vertex_chart all -1?)")
+
+    def to_mesh(self, k, u, v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The mesh points of chart points ``(k, u, v)``.
+
+        Returns
+        -------
+        face : (n,) int
+            The face holding each point (the nearest candidate when none holds it exactly:
+            a point off the mesh's image, e.g. outside a disk chart's mask).
+        bary : (n, 3) float
+            Barycentric coordinates in that face (clipped to the face, summing to 1).
+        points : (n, 3) float
+            ``bary @ V[F[face]]``.
+        """
+        k = np.atleast_1d(np.asarray(k, dtype=np.int64))
+        P = np.stack([np.atleast_1d(u), np.atleast_1d(v)], axis=1).astype(np.float64)
+        if k.shape != (P.shape[0],):
+            raise ValueError("k, u and v must be 1D arrays of one length")
+        if np.any((k < 0) | (k >= len(self.atlas.charts))):
+            raise ValueError(f"chart indices must lie in [0, {len(self.atlas.charts)})")
+        face = np.zeros(k.size, dtype=np.int64)
+        bary = np.zeros((k.size, 3))
+        for c in range(len(self.atlas.charts)):
+            sel = np.flatnonzero(k == c)
+            if sel.size == 0:
+                continue
+            faces = self._faces[c]
+            if faces.size == 0:
+                raise ValueError(f"points in chart {c}, which holds no face of the mesh")
+            p = P[sel]
+            q = np.mod(p, self.period) if self.period is not None else p
+            nn = min(self.candidates, faces.size)
+            _, idx = self._trees[c].query(q, k=nn)
+            idx = idx.reshape(sel.size, nn)
+            cand = faces[idx]  # (s, nn)
+            Q = self._corners[c][cand]  # (s, nn, 3, 2)
+            d = p[:, None, :] - Q[:, :, 0]
+            if self.period is not None:
+                d -= self.period * np.round(d / self.period)
+            B = _barycentric_raw(Q[:, :, 0] + d, Q)
+            score = np.where(np.isfinite(B).all(-1), B.min(-1), -np.inf)
+            best = np.argmax(score, axis=1)
+            r = np.arange(sel.size)
+            b = _clip_to_face(B[r, best], np.full((sel.size, 3), 1.0 / 3.0))
+            face[sel] = cand[r, best]
+            bary[sel] = b
+        if self.sphere:
+            # barycentric coordinates in the chart of the face's first vertex, as
+            # :meth:`to_chart` uses (1/z is not linear: the two charts' triangles differ)
+            moved = np.flatnonzero(self.home[face] != k)
+            if moved.size:
+                z = 1.0 / (P[moved, 0] + 1j * P[moved, 1])
+                Q = self._corners_home(face[moved])
+                bary[moved] = _barycentric(np.stack([z.real, z.imag], 1), Q, bary[moved])
+        points = np.einsum("nj,njd->nd", bary, self.V[self.F[face]])
+        return face, bary, points
+
+    def _corners_home(self, face: np.ndarray) -> np.ndarray:
+        out = np.zeros((face.size, 3, 2))
+        for c in range(len(self.atlas.charts)):
+            sel = self.home[face] == c
+            out[sel] = self._corners[c][face[sel]]
+        return out
+
+    def to_chart(self, face, bary) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Chart points ``(k, u, v)`` of mesh points given by face and barycentric coordinates
+        (in the chart of the face's first vertex; :meth:`AtlasSampler.locate` canonicalises)."""
+        face = np.atleast_1d(np.asarray(face, dtype=np.int64))
+        bary = np.atleast_2d(np.asarray(bary, dtype=np.float64))
+        if bary.shape != (face.size, 3):
+            raise ValueError(f"bary must be ({face.size}, 3), got {bary.shape}")
+        if np.any((face < 0) | (face >= len(self.F))):
+            raise ValueError(f"face indices must lie in [0, {len(self.F)})")
+        k = self.home[face]
+        if np.any(k < 0):
+            raise ValueError("some faces have a vertex outside every chart")
+        uv = np.zeros((face.size, 2))
+        for c in range(len(self.atlas.charts)):
+            sel = k == c
+            uv[sel] = np.einsum("nj,njd->nd", bary[sel], self._corners[c][face[sel]])
+        return k, uv[:, 0], uv[:, 1]
+
+    def sample(self, n: int, rng: np.random.Generator | None = None):
+        """``n`` mesh points uniformly distributed by area over the faces inside the charts:
+        ``(face, bary)`` for :meth:`to_chart`."""
+        if n < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        rng = np.random.default_rng(0) if rng is None else rng
+        ok = np.flatnonzero(self.home >= 0)
+        E1 = self.V[self.F[ok, 1]] - self.V[self.F[ok, 0]]
+        E2 = self.V[self.F[ok, 2]] - self.V[self.F[ok, 0]]
+        area = 0.5 * np.linalg.norm(np.cross(E1, E2), axis=1)
+        face = ok[rng.choice(ok.size, size=n, p=area / area.sum())]
+        r1, r2 = rng.random(n), rng.random(n)
+        s = np.sqrt(r1)  # uniform in the triangle
+        bary = np.stack([1.0 - s, s * (1.0 - r2), s * r2], axis=1)
+        return face, bary
+
+
+def _barycentric_raw(p: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (..., 3) of points ``p`` (..., 2) in triangles ``Q`` (..., 3, 2);
+    NaN or infinite for a degenerate triangle."""
+    d = p - Q[..., 0, :]
+    e1, e2 = Q[..., 1, :] - Q[..., 0, :], Q[..., 2, :] - Q[..., 0, :]
+    det = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b1 = (d[..., 0] * e2[..., 1] - d[..., 1] * e2[..., 0]) / det
+        b2 = (e1[..., 0] * d[..., 1] - e1[..., 1] * d[..., 0]) / det
+    return np.stack([1.0 - b1 - b2, b1, b2], axis=-1)
+
+
+def _clip_to_face(B: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """(n, 3) barycentric coordinates clipped to the triangle (>= 0, sum 1); ``fallback``
+    where they are not finite."""
+    B = np.clip(B, 0.0, None)
+    s = B.sum(1, keepdims=True)
+    good = np.isfinite(B).all(1) & (s[:, 0] > 0)
+    return np.where(good[:, None], B / np.where(good[:, None], s, 1.0), fallback)
+
+
+def _barycentric(p: np.ndarray, Q: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates of points ``p`` (n, 2) in triangles ``Q`` (n, 3, 2), clipped to
+    the triangle; ``fallback`` where a triangle is degenerate or not finite."""
+    return _clip_to_face(_barycentric_raw(p, Q), fallback)

@@ -6,6 +6,10 @@ across seams by :class:`~corticonf.fluid.fields.AtlasSampler` (bilinear; vectors
 through the chart change). After the move a particle re-enters its canonical chart: on the
 sphere it changes chart when ``|z| > 1`` (``w = 1/z``), on a torus it wraps, at a wall it
 stops at the last cell centre. The paper's step 5 is the forward-Euler version of this.
+
+An optional drift (:meth:`Particles.set_drift`, a tangent field held in time) is added to the
+flow for the particles only, as :meth:`SurfaceFluid.set_dye` does for the dye: snow settling
+down the surface moves with ``u + drift``.
 """
 
 from __future__ import annotations
@@ -41,6 +45,26 @@ class Particles:
             raise ValueError("particle coordinates must be finite")
         self.sampler = sampler
         self.chart, self.u, self.v = sampler.locate(chart, u, v)
+        self._drift = None
+
+    def set_drift(self, drift) -> None:
+        """A velocity of the particles relative to the fluid (contravariant components per
+        chart, e.g. :attr:`SurfaceFluid.dye_drift`), added at every :meth:`advance`; ``None``
+        removes it."""
+        if drift is None:
+            self._drift = None
+            return
+        charts = self.sampler.atlas.charts
+        if len(drift) != len(charts):
+            raise ValueError(f"drift needs one (X^1, X^2) pair per chart ({len(charts)})")
+        for (a, b), c in zip(drift, charts, strict=True):
+            if np.shape(a) != c.shape or np.shape(b) != c.shape:
+                raise ValueError(f"drift components of chart {c.name!r} must have shape {c.shape}")
+            if not (np.isfinite(a[c.inside]).all() and np.isfinite(b[c.inside]).all()):
+                raise ValueError(f"drift has NaN or infinite values inside chart {c.name!r}")
+        s = self.sampler
+        self._drift = (s.prepare([np.asarray(a) for a, _ in drift]),
+                       s.prepare([np.asarray(b) for _, b in drift]))  # fmt: skip
 
     def __len__(self) -> int:
         return self.chart.size
@@ -49,7 +73,12 @@ class Particles:
         s = self.sampler
         c1 = s.prepare([a for a, _ in vel])
         c2 = s.prepare([b for _, b in vel])
-        return s.sample_vector(c1, c2, k, u, v)
+        pts = s.at(k, u, v)
+        a, b = pts.vector(c1, c2)
+        if self._drift is not None:
+            da, db = pts.vector(*self._drift)
+            a, b = a + da, b + db
+        return a, b
 
     def advance(self, vel_old, vel_new, dt: float) -> None:
         """Move every particle over one step of length ``dt`` (module docstring)."""

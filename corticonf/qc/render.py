@@ -402,13 +402,10 @@ def _full_image(at_hits):
     return fn
 
 
-def _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache):
-    if "normals" not in cache:
-        cache["normals"] = _vertex_normals(V, F)
-        cache["closed"] = _is_closed(F)
-    fn, vn = cache["normals"]
-    cull = cache["closed"] if cull is None else cull
-    # one mm-per-pixel for all views, so the views of a figure are to the same scale
+def _view_geometry(V, view, hemi, size, ssaa):
+    """Camera ``d, up``, raster size ``w, h`` (supersampled) and image-plane ``bounds`` of a
+    view in :func:`render_views`: one mm-per-pixel for all views, so the views of a figure are
+    to the same scale."""
     pad = 1.03
     mm = float(np.ptp(V, axis=0).max()) * pad / size
     d, up = camera(view, hemi)
@@ -418,7 +415,92 @@ def _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache):
     h = max(int(np.ceil(np.ptp(Y) * pad / mm)), 8) * ssaa
     cx, cy = (X.max() + X.min()) / 2, (Y.max() + Y.min()) / 2
     hw, hh = w / ssaa * mm / 2, h / ssaa * mm / 2
-    bounds = (cx - hw, cx + hw, cy - hh, cy + hh)
+    return d, up, w, h, (cx - hw, cx + hw, cy - hh, cy + hh)
+
+
+def project_points(
+    V: np.ndarray,
+    F: np.ndarray,
+    hemi: str,
+    points: np.ndarray,
+    faces: np.ndarray | None = None,
+    *,
+    view: str = "lateral",
+    size: int = 360,
+    ssaa: int = 2,
+    ambient: float = 0.35,
+    cull: bool | None = None,
+    cache: dict | None = None,
+    tolerance: float = 1.5,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where points on the surface appear in a :func:`render_views` image, and which are seen.
+
+    The points are projected with the view's camera; a point is visible when the z-buffer's
+    surface at its pixel (the raster's face and barycentric coordinates there, the nearest
+    fragment) is its own face, or is no nearer than the point by more than ``tolerance``
+    output pixels (in mm). Points behind the surface, on culled back faces or outside the
+    image are hidden.
+
+    Parameters
+    ----------
+    V, F, hemi, view, size, ssaa, ambient, cull, cache
+        As :func:`render_views` (the same ``cache`` reuses its raster).
+    points : (n, 3) float
+        Points on the surface (mm).
+    faces : (n,) int, optional
+        The face each point lies on.
+    tolerance : float
+        Depth slack in output pixels.
+
+    Returns
+    -------
+    col, row : (n,) float
+        Position in the output image, in pixels from its top-left corner.
+    visible : (n,) bool
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if faces is not None:
+        faces = np.asarray(faces, dtype=np.int64)
+        if faces.shape != (P.shape[0],):
+            raise ValueError(f"faces must be ({P.shape[0]},), got {faces.shape}")
+    if ssaa < 1 or size < 8 or not tolerance >= 0:
+        raise ValueError(f"need ssaa >= 1, size >= 8 and tolerance >= 0, got {ssaa}, {size}")
+    cache = {} if cache is None else cache
+    key = (view, hemi, size, ssaa, ambient, cull, V.shape, F.shape)
+    if key not in cache:
+        cache[key] = _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache)
+    raster = cache[key][0]
+    d, up, w, h, (xmin, xmax, ymin, ymax) = _view_geometry(V, view, hemi, size, ssaa)
+    right, true_up = _frame(d, up)
+    d = d / np.linalg.norm(d)
+    px = (P @ right - xmin) * (w / (xmax - xmin))
+    py = (ymax - P @ true_up) * (h / (ymax - ymin))
+    ix, iy = np.floor(px).astype(np.int64), np.floor(py).astype(np.int64)
+    inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h) & np.isfinite(px) & np.isfinite(py)
+    visible = np.zeros(P.shape[0], dtype=bool)
+    sel = np.flatnonzero(inside)
+    pf = raster.face[iy[sel], ix[sel]]
+    covered = pf >= 0
+    sel, pf = sel[covered], pf[covered]
+    # depth of the visible surface at those pixels (the z-buffer, from the raster)
+    depth = np.einsum("nk,nk->n", raster.bary[iy[sel], ix[sel]], (V @ d)[F[pf]])
+    mm = (xmax - xmin) / w * ssaa
+    seen = P[sel] @ d <= depth + tolerance * mm
+    if faces is not None:
+        seen |= faces[sel] == pf
+    visible[sel[seen]] = True
+    return px / ssaa, py / ssaa, visible
+
+
+def _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache):
+    if "normals" not in cache:
+        cache["normals"] = _vertex_normals(V, F)
+        cache["closed"] = _is_closed(F)
+    fn, vn = cache["normals"]
+    cull = cache["closed"] if cull is None else cull
+    d, up, w, h, bounds = _view_geometry(V, view, hemi, size, ssaa)
     raster = rasterize(V, F, d, up, w, h, bounds=bounds, cull=cull, face_normals=fn)
     n = interpolate(raster, F, vn)
     lam = np.abs(np.einsum("ijk,k->ij", np.nan_to_num(n), -d))

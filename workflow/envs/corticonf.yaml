@@ -23,6 +23,7 @@ dependencies:
       # [qc]
       - matplotlib==3.11.2
       - pillow==13.0.0
+      - imageio-ffmpeg==0.8.2
       # [sample]
       - nilearn==0.14.1
       # this repository (the env file lives in workflow/envs/)

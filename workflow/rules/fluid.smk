@@ -1,6 +1,6 @@
 # Optional (config fluid.enabled, off by default): incompressible flow on each hemisphere
-# through its conformal charts (issue 12), an animation of the dye and per-step diagnostics,
-# shown on the subject's QC page when present.
+# through its conformal charts (issue 12): an animation of the dye and the passive particles
+# ("snow"), and per-step diagnostics, shown on the subject's QC page when present.
 
 
 rule fluid:
@@ -31,4 +31,5 @@ rule fluid:
         "{params.cli} fluid {input.surface:q} --param {input.param:q} -o {output.gif:q} "
         "--diagnostics {output.tsv:q} --report {output.report:q} --force {params.c[force]} "
         "--strength {params.c[strength]} --nu {params.c[nu]} --dt {params.c[dt]} "
-        "--steps {params.c[steps]} --frames {params.c[frames]} > {log:q} 2>&1"
+        "--steps {params.c[steps]} --frames {params.c[frames]} --particles {params.c[particles]} "
+        "> {log:q} 2>&1"
