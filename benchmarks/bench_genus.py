@@ -1,0 +1,225 @@
+"""Genus >= 2 through holomorphic 1-forms (issue 13, item 3): accuracy, stability, speed.
+
+Usage: .venv/bin/python benchmarks/bench_genus.py [--repeats 3] [--n-minor 76]
+Prints the "## Genus >= 2" section of reports/topology.md (markdown) to stdout.
+
+- Octagon with opposite sides glued (Bolza curve, flat metric from edge lengths): the period
+  matrix against the exact one from the flat structure and the order-8 rotation
+  (tests/test_conformal_genus.py::octagon_reference), for the complex structure ``K`` (used)
+  and the plain Galerkin star ``S``.
+- Two tori joined by a tube (3D, induced metric): the period matrix on the geometric cycles
+  under refinement and jitter, the balanced form's zeros.
+- Speed on a ~40k-vertex double torus: tree-cotree + harmonic basis + star, period matrix,
+  balanced form, zeros (median of ``--repeats``, with the load average).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+from test_conformal_genus import octagon_reference, reduce_modulus  # noqa: E402
+
+from corticonf.conformal.holomorphic import (  # noqa: E402
+    balanced_form,
+    canonical_loops,
+    holomorphic_basis,
+    period_matrix,
+    zeros_of_form,
+)
+from corticonf.conformal.homology import tree_cotree  # noqa: E402
+from corticonf.meshgen import (  # noqa: E402
+    double_torus,
+    octagon_translation_surface,
+    ring_torus_test_field,
+)
+
+
+def _tau_with(b, S: np.ndarray, canonical: np.ndarray) -> np.ndarray:
+    g = b.genus
+    Pa, Pb = canonical[:g].astype(float), canonical[g:].astype(float)
+    X = np.linalg.solve(np.vstack([Pa, Pa @ S]), np.vstack([np.eye(g), np.zeros((g, g))]))
+    return Pb @ X + 1j * (Pb @ S @ X)
+
+
+def octagon_rows() -> list[str]:
+    rows = [
+        "### Octagon translation surface (exact reference)",
+        "",
+        "`octagon_translation_surface(n, jitter, grading)`: 8 n^2 faces; `jitter` moves the "
+        "interior vertices (breaks the mesh's 8-fold symmetry, which alone would force the "
+        "exact complex structure); `grading = 3` crowds vertices towards the 6 pi cone point. "
+        "Exact tau on the code's canonical basis from dz's periods (developed edge vectors) and "
+        "their Galois conjugates zeta -> zeta^3; relative Frobenius error.",
+        "",
+        "| n | jitter | grading | faces | error, K (used) | error, Galerkin S | max abs(S^2 + 1) |"
+        " asymmetry of tau from S | zeros of the balanced form (orders) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for n, jit, gr in [
+        (8, 0.0, 1.0),
+        (12, 0.25, 1.0),
+        (24, 0.25, 1.0),
+        (48, 0.25, 1.0),
+        (24, 0.25, 3.0),
+        (48, 0.25, 3.0),
+    ]:
+        o = octagon_translation_surface(n, jitter=jit, seed=1, grading=gr)
+        b = holomorphic_basis(o["F"], ell=o["ell"])
+        pm = period_matrix(b)
+        ref, _ = octagon_reference(b, o, pm["canonical"])
+        tS = _tau_with(b, b.star_galerkin, pm["canonical"])
+        eK = np.linalg.norm(pm["tau"] - ref) / np.linalg.norm(ref)
+        eS = np.linalg.norm(tS - ref) / np.linalg.norm(ref)
+        z = zeros_of_form(b, balanced_form(b, pm)["x"])
+        rows.append(
+            f"| {n} | {jit:g} | {gr:g} | {len(o['F']):,} | {eK:.2e} | {eS:.2e} | "
+            f"{b.star_defect:.3f} | {np.abs(tS - tS.T).max():.1e} | "
+            f"{len(z['orders'])} ({', '.join(map(str, z['orders']))}) |"
+        )
+    o = octagon_translation_surface(8)
+    b = holomorphic_basis(o["F"], ell=o["ell"])
+    pm = period_matrix(b)
+    ref, _ = octagon_reference(b, o, pm["canonical"])
+    t = ref
+    rows += [
+        "",
+        "Exact tau on the basis of the n = 8 mesh: "
+        f"[[{t[0, 0]:.6f}, {t[0, 1]:.6f}], [{t[1, 0]:.6f}, {t[1, 1]:.6f}]] "
+        "(= [[2/3 + i 2 sqrt(2)/3, -1/3 - i sqrt(2)/3], ...]).",
+        "",
+    ]
+    return rows
+
+
+def double_torus_rows() -> list[str]:
+    rows = [
+        "### Two tori joined by a tube (3D, induced metric)",
+        "",
+        "`double_torus(n_minor, jitter)`: R = 1.2, r = 0.5, gap 0.6; tau on the geometric "
+        "cycles (meridian a_i, inner longitude b_i of torus i; `canonical_loops`), compared "
+        "with the finest mesh.",
+        "",
+        "| n_minor | jitter | vertices | tau_11 | tau_12 | tau_22 | change vs finest |"
+        " zeros (orders) at x |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    cases = [(16, 0.0), (24, 0.0), (32, 0.0), (32, 0.25), (48, 0.0), (64, 0.0)]
+    res = []
+    for nm, jit in cases:
+        V, F, L = double_torus(nm, jitter=jit, seed=5)
+        b = holomorphic_basis(F, V=V)
+        C = canonical_loops(b, [L["a1"], L["a2"]], [L["b1"], L["b2"]])
+        tau = period_matrix(b, C)["tau"]
+        z = zeros_of_form(b, balanced_form(b)["x"])
+        res.append((nm, jit, len(V), tau, z, V))
+    ref = res[-1][3]
+    for nm, jit, nv, tau, z, V in res:
+        ch = np.linalg.norm(tau - ref) / np.linalg.norm(ref)
+        xs = ", ".join(f"{V[v, 0]:+.2f}" for v in z["vertices"])
+        rows.append(
+            f"| {nm} | {jit:g} | {nv:,} | {tau[0, 0]:.5f} | {tau[0, 1]:.5f} | {tau[1, 1]:.5f} | "
+            f"{ch:.2e} | {len(z['orders'])} ({', '.join(map(str, z['orders']))}) at {xs} |"
+        )
+    rows.append("")
+    return rows
+
+
+def torus_rows() -> list[str]:
+    from corticonf.conformal.torus import torus_map
+
+    V, F, _, _ = ring_torus_test_field(R=2.0, r=1.0, major_sections=96, minor_sections=48)
+    per = torus_map(V, F)["periods"]
+    t_ref = reduce_modulus(complex(*per[1]) / complex(*per[0]))
+    b = holomorphic_basis(F, V=V)
+    t = reduce_modulus(complex(period_matrix(b)["tau"][0, 0]))
+    exact = 1j * np.sqrt(3.0)
+    return [
+        "### Genus 1 against torus.py",
+        "",
+        "Ring torus R = 2, r = 1, 96 x 48 (exact modulus i sqrt 3 = 1.7320508i):",
+        "",
+        "| method | tau | relative error |",
+        "|---|---|---|",
+        f"| torus.py (Galerkin star) | {t_ref:.7f} | {abs(t_ref - exact) / abs(exact):.2e} |",
+        f"| holomorphic.py (complex structure K) | {t:.7f} | {abs(t - exact) / abs(exact):.2e} |",
+        "",
+    ]
+
+
+def speed_rows(n_minor: int, repeats: int) -> list[str]:
+    V, F, L = double_torus(n_minor)
+    stages = {
+        "tree-cotree": [],
+        "harmonic basis + star (incl. tree-cotree)": [],
+        "period matrix": [],
+        "balanced form": [],
+        "zeros": [],
+    }
+    loads = []
+    for _ in range(repeats):
+        loads.append(os.getloadavg()[0])
+        t0 = time.perf_counter()
+        tree_cotree(F, len(V))
+        t1 = time.perf_counter()
+        b = holomorphic_basis(F, V=V)
+        t2 = time.perf_counter()
+        pm = period_matrix(b)
+        t3 = time.perf_counter()
+        bf = balanced_form(b, pm)
+        t4 = time.perf_counter()
+        zeros_of_form(b, bf["x"])
+        t5 = time.perf_counter()
+        for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+            stages[k].append(v)
+    rows = [
+        f"### Speed: double torus, {len(V):,} vertices, {len(F):,} faces",
+        "",
+        f"Median of {repeats}; load average (1 min) at the runs: "
+        f"{', '.join(f'{x:.1f}' for x in loads)} on {os.cpu_count()} cores.",
+        "",
+        "| stage | seconds (median) | runs |",
+        "|---|---|---|",
+    ]
+    for k, v in stages.items():
+        rows.append(f"| {k} | {np.median(v):.3f} | {', '.join(f'{x:.2f}' for x in v)} |")
+    total = [sum(stages[k][i] for k in list(stages)[1:]) for i in range(repeats)]
+    rows.append(
+        f"| **basis + period matrix + balanced form + zeros** | **{np.median(total):.3f}** | "
+        f"{', '.join(f'{x:.2f}' for x in total)} |"
+    )
+    rows.append("")
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--n-minor", type=int, default=76)
+    args = ap.parse_args()
+    lines = [
+        "## Genus >= 2",
+        "",
+        "Command: `.venv/bin/python benchmarks/bench_genus.py` "
+        f"(machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}). Tests: `tests/test_conformal_genus.py`.",
+        "",
+    ]
+    lines += speed_rows(args.n_minor, args.repeats)
+    lines += octagon_rows()
+    lines += double_torus_rows()
+    lines += torus_rows()
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
