@@ -107,6 +107,8 @@ class HolomorphicBasis:
         Relative L2 norm of the part of ``J grad h`` outside the harmonic span.
     star_defect : float
         ``max |S^2 + 1|`` of the plain Galerkin star ``S = G^{-1} R`` (0 when exact).
+    star_galerkin : (2g, 2g) ndarray
+        That ``S`` (what ``torus.py`` uses for genus 1), kept for comparison.
     gradients : (m, 2g) ndarray of complex
         Per-face gradient of ``h_k`` in the face's local frame, as ``gx + i gy``.
     area : (m,) ndarray
@@ -123,6 +125,7 @@ class HolomorphicBasis:
     star: np.ndarray
     star_residual: float
     star_defect: float
+    star_galerkin: np.ndarray
     gradients: np.ndarray
     area: np.ndarray
     canonical: np.ndarray
@@ -233,6 +236,7 @@ def holomorphic_basis(
         star=K,
         star_residual=res,
         star_defect=defect,
+        star_galerkin=S,
         gradients=grads,
         area=area,
         canonical=P,
@@ -364,13 +368,14 @@ def _balance(p: np.ndarray, area: np.ndarray) -> float:
     return float(np.sum(a * np.log(mod)) - 0.5 * np.log(np.sum(a * mod**2)))
 
 
-def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: int = 3) -> dict:
+def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: int = 2) -> dict:
     """The holomorphic form with the most uniform density (see the module docstring).
 
     Maximises ``B = <log|phi|> - log <|phi|^2>^{1/2}`` (scale- and phase-invariant) over
-    ``phi = psi_j + sum_{l != j} t_l psi_l`` (complex ``t``, each chart ``j`` of projective
-    space in turn), with ``|phi| = |grad h|`` read from the form's real part ``h``, by
-    Nelder-Mead from ``t = 0`` and seeded random starts. ``g = 1`` has nothing to choose.
+    ``phi = psi_1 + sum_{l > 1} t_l psi_l`` (complex ``t``), with ``|phi| = |grad h|`` read
+    from the form's real part ``h``, by Nelder-Mead from ``t = 0`` and ``starts`` seeded random
+    starts; the forms outside that chart are represented by the basis forms ``psi_j``, ``j > 1``.
+    ``g = 1`` has nothing to choose.
 
     Returns
     -------
@@ -400,20 +405,20 @@ def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: i
 
     best_c, best = None, -np.inf
     rng = np.random.default_rng(0)
+    # chart c_1 = 1 by Nelder-Mead; the forms with c_1 = 0 (the other charts) are tried at the
+    # basis forms psi_j alone
+    inits = [np.zeros(2 * (g - 1))] + [rng.normal(size=2 * (g - 1)) for _ in range(starts)]
     for j in range(g):
 
         def cost(t: np.ndarray, j: int = j) -> float:
             c = coeffs(j, t)
             return -_balance(Dr @ c + 1j * (Di @ c), area)
 
-        inits = [np.zeros(2 * (g - 1))] + [rng.normal(size=2 * (g - 1)) for _ in range(starts)]
-        for t0 in inits:
-            if g == 1:
+        for t0 in inits if j == 0 else inits[:1]:
+            if g == 1 or j > 0:
                 val, cc = -cost(t0), coeffs(j, t0)
             else:
-                r = minimize(
-                    cost, t0, method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-10}
-                )
+                r = minimize(cost, t0, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-9})
                 val, cc = -r.fun, coeffs(j, r.x)
             if val > best:
                 best, best_c = val, cc

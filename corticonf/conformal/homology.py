@@ -168,8 +168,12 @@ def tree_cotree(F: np.ndarray, n: int | None = None) -> Homology:
         depth = _levels(forder, fpred)
         parent_edge = np.full(m, -1, dtype=np.int64)
         parent_edge[fchild] = cotree_edge
-        for d in range(int(depth.max()), 0, -1):
-            faces = fchild[depth[fchild] == d]
+        dch = depth[fchild]
+        srt = np.argsort(dch, kind="stable")
+        fs, ds = fchild[srt], dch[srt]
+        cuts = np.searchsorted(ds, np.arange(int(ds.max()) + 2))
+        for d in range(int(ds.max()), 0, -1):
+            faces = fs[cuts[d] : cuts[d + 1]]
             pe = parent_edge[faces]
             mine = fe[faces] == pe[:, None]
             s = sgn[faces] * ~mine
