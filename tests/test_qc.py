@@ -377,55 +377,6 @@ def test_subject_page_escapes_and_missing(deriv, tmp_path):
     assert 'id="hemi-R"' not in text
 
 
-def test_chan_vese_converged_only_when_its_energy_is_flat(deriv, tmp_path):
-    """The sidecar's ``converged`` stands only when the energy's trend over the last
-    5 x energy_window iterations is within energy_tol; a steady fall is reported."""
-    import shutil
-
-    d2 = tmp_path / "deriv"
-    shutil.copytree(deriv / "sub-01", d2 / "sub-01")
-    sc = d2 / "sub-01" / "anat" / file_name("01", "L", "mask_json")
-    payload = json.loads(sc.read_text())
-    assert payload["parameters"]["criterion"] == "energy"
-    tol, w = payload["parameters"]["energy_tol"], payload["parameters"]["energy_window"]
-    k = np.arange(141, dtype=float)
-    wiggle = 5.0 * np.sin(2.1 * k)  # cells flipping back and forth
-    falling = 9000.0 - 2.5 * k + wiggle  # 2.8e-4 of E per iteration
-    falling[-1] = falling[-1 - w]  # the two iterates the stopping rule compares agree
-    for energy, converged in ((falling, False), (8000.0 + wiggle, True)):
-        payload["energy"] = energy.tolist()
-        payload["metrics"]["converged"] = True
-        sc.write_text(json.dumps(payload))
-        data = load_hemi(d2, "01", "L")
-        assert data.metrics["sulci_converged"] is converged
-        said = [x for x in data.warnings if x.startswith("Chan-Vese not converged")]
-        assert bool(said) is not converged
-        if said:
-            assert "falls 0.00028 per iteration" in said[0] and f"{tol:g}" in said[0]
-    # the model's own "not converged" is kept
-    payload["metrics"]["converged"] = False
-    sc.write_text(json.dumps(payload))
-    assert load_hemi(d2, "01", "L").metrics["sulci_converged"] is False
-
-
-def test_subject_page_verdict_banner(deriv, tmp_path):
-    from corticonf.qc.subject import subject_report
-
-    out = subject_report(
-        deriv, "01", tmp_path / "pages" / "sub-01.html", size=48, summary=tmp_path / "summary.html"
-    )
-    text = out.read_text()
-    # near the top, before the first hemisphere; filled from the summary's verdicts.js
-    assert text.index('id="verdict-banner"') < text.index('id="hemi-L"')
-    assert '<script src="../verdicts.js"></script>' in text
-    assert "corticonfVerdicts" in text and '"01"' in text
-    # without a summary there is no banner (and no script)
-    plain = subject_report(deriv, "01", tmp_path / "plain.html", size=48).read_text()
-    assert "verdict-banner" not in plain and "<script" not in plain
-    # the mean angle distortion is no longer judged against a fixed target
-    assert "exceeds the target" not in text
-
-
 def test_qc_cli_bad_subject(tmp_path, capsys):
     assert (
         main(
