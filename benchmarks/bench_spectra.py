@@ -1,4 +1,11 @@
-"""Laplace-Beltrami spectra on every atlas: grid operators against a cotangent FEM eigen-solve.
+"""Sheared tori and Laplace-Beltrami spectra on every atlas (reports/topology.md).
+
+Part 1, sheared tori: the modulus ``tau`` that ``parametrize`` (method auto) recovers on Hopf
+tori with an exactly known sheared lattice (:func:`corticonf.meshgen.hopf_torus`), regular,
+jittered and randomly triangulated, at three resolutions; and the spectrum of the flat sheared
+torus chart (:func:`corticonf.grid.flat_torus_atlas`) against ``4 pi^2 |k|^2``.
+
+Part 2, spectra:
 
 For each surface the first ``K`` nonzero eigenvalues of ``-Delta_M`` come from the grid
 operators on the atlas that ``parametrize`` + ``build_atlas`` make
@@ -24,6 +31,8 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import eigsh
 
 from corticonf.conformal import parametrize
+from corticonf.conformal.torus import reduce_modulus
+from corticonf.grid import flat_torus_atlas
 from corticonf.meshgen import hopf_torus
 from corticonf.meshops import cotangent_laplacian, face_areas
 from corticonf.operators import laplace_beltrami_eigenvalues
@@ -146,6 +155,62 @@ def run_case(name, resolutions, build, exact):
     return rows
 
 
+def moduli(out) -> None:
+    """Part 1: tau recovered on Hopf tori, and the flat sheared chart's spectrum."""
+    hopf = {"alpha0": 1.0, "wiggle": (0.4, 0.6)}
+    out("### Modulus of Hopf tori (exact tau from the construction)")
+    out("")
+    out("| mesh | vertices | exact tau | recovered tau | rel. error | flipped | seconds |")
+    out("|---|---|---|---|---|---|---|")
+    errs = {}
+    for label, extra in (
+        ("regular", {}),
+        ("jitter 0.3", {"jitter": 0.3, "seed": 3}),
+        ("jitter 0.25 + random diagonals", {"jitter": 0.25, "random_diagonals": True}),
+    ):
+        for n_t, n_th in ((32, 48), (48, 72), (64, 96)):
+            m = hopf_torus(n_t, n_th, **hopf, **extra)
+            t0 = time.perf_counter()
+            p = parametrize((m["V"], m["F"]))
+            sec = time.perf_counter() - t0
+            P = np.asarray(p.periods)
+            tau = reduce_modulus(complex(*P[1]) / complex(*P[0]))
+            err = abs(tau - m["tau"]) / abs(m["tau"])
+            errs.setdefault(label, []).append(err)
+            out(
+                f"| {label}, {n_t} x {n_th} ({p.method}) | {len(m['V']):,} | "
+                f"{m['tau'].real:.5f} + {m['tau'].imag:.5f}i | {tau.real:.5f} + {tau.imag:.5f}i"
+                f" | {err:.2e} | {p.metrics['n_flipped_faces']} | {sec:.2f} |"
+            )
+    out("")
+    orders = ", ".join(
+        f"{label} {np.log(e[1] / e[2]) / np.log(64 / 48):.2f}" for label, e in errs.items()
+    )
+    out(f"Observed order of the error, 48 -> 64 vertices along t: {orders}.")
+    out("")
+    tau = 0.3 + 1.1j
+    B = np.linalg.inv(np.array([[1.0, tau.real], [0.0, tau.imag]])).T
+    mm = np.arange(-6, 7)
+    kk = np.stack(np.meshgrid(mm, mm), -1).reshape(-1, 2) @ B.T
+    exact = np.sort(4 * np.pi**2 * np.sum(kk**2, axis=1))[1 : K + 1]
+    out("### Flat sheared torus chart, tau = 0.3 + 1.1i (lam = 1): 10 eigenvalues vs 4 pi^2|k|^2")
+    out("")
+    out("| cells along u | grid | max rel. error |")
+    out("|---|---|---|")
+    prev = None
+    for n in (24, 48, 96):
+        a = flat_torus_atlas(tau, n)
+        mu = laplace_beltrami_eigenvalues(a, K + 1)[1:]
+        e = float(np.max(np.abs(mu / exact - 1)))
+        out(f"| {n} | {a.charts[0].shape} | {e:.2e} |")
+        if prev is not None:
+            last = np.log2(prev / e)
+        prev = e
+    out("")
+    out(f"Observed order (48 -> 96): {last:.2f}.")
+    out("")
+
+
 def order(rows, key):
     a, b = rows[-2], rows[-1]
     return np.log(a[key] / b[key]) / np.log(a["h"] / b["h"])
@@ -163,6 +228,12 @@ def main() -> None:
         f"{platform.python_version()}; load average {os.getloadavg()[0]:.2f} (1 min) at the start."
     )
     out("")
+    if not args.only:
+        out("## Part 1: sheared tori")
+        out("")
+        moduli(out)
+        out("## Part 2: spectra, grid operators vs cotangent FEM")
+        out("")
     for name, (resolutions, build, exact) in cases().items():
         if args.only and args.only not in name:
             continue
