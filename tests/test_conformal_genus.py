@@ -324,3 +324,28 @@ def test_input_errors():
     with pytest.raises(ValueError, match="canonical"):
         _, _, L = double_torus(12)
         canonical_loops(b, [L["a1"], L["b1"]], [L["b2"], L["a2"]])
+
+
+def test_integrated_form_orientation_preserving_away_from_zeros(dtorus):
+    from corticonf.conformal.holomorphic import integrate_form
+
+    V, F, loops, b = dtorus
+    bf = balanced_form(b)
+    r = integrate_form(b, bf["x"])
+    fz = r["face_z"]
+    # each face's image has its own edges' values of the form
+    phi = bf["x"] @ b.harmonic.T + 1j * ((b.star @ bf["x"]) @ b.harmonic.T)
+    side = np.roll(fz, -1, axis=1) - fz
+    assert np.abs(side - phi[b.hom.face_edges] * b.hom.face_sign).max() < 1e-10
+    # vertex values agree with the per-corner ones on tree-connected corners (corner 0)
+    assert np.abs(fz[:, 0] - r["z"][F[:, 0]]).max() == 0
+    # faces whose image is flipped all touch a zero of the form (the branch points)
+    a = np.imag(np.conj(fz[:, 1] - fz[:, 0]) * (fz[:, 2] - fz[:, 0]))
+    zv = set(zeros_of_form(b, bf["x"])["vertices"].tolist())
+    bad = np.flatnonzero(a <= 0)
+    assert r["flipped"] == len(bad) <= 2 * len(zv)
+    assert all(zv & set(F[f].tolist()) for f in bad)
+    # the flat octagon: none at all
+    o = octagon_translation_surface(12, jitter=0.25, seed=2)
+    b2 = holomorphic_basis(o["F"], ell=o["ell"])
+    assert integrate_form(b2, balanced_form(b2)["x"])["flipped"] == 0

@@ -61,6 +61,7 @@ __all__ = [
     "face_density",
     "balanced_form",
     "zeros_of_form",
+    "integrate_form",
 ]
 
 
@@ -479,4 +480,58 @@ def zeros_of_form(basis: HolomorphicBasis, x: np.ndarray) -> dict:
         "orders": orders[zv],
         "total": int(orders.sum()),
         "negative": int(np.sum(orders < 0)),
+    }
+
+
+def integrate_form(basis: HolomorphicBasis, x: np.ndarray) -> dict:
+    """Integrate ``phi = h(x) + i *h(x)`` (the seed's step 5, ``f(p) = int_gamma phi``).
+
+    The form is summed along the primal spanning tree from its root, which gives one value per
+    vertex on the surface cut open along the ``2g`` generator loops' complement (the cotree's
+    dual edges); per-corner values come from each face's own edges, so every face is mapped as
+    a whole triangle even where the vertex values jump by a period across the cut.
+
+    Returns
+    -------
+    dict
+        ``z`` (n,) complex vertex values, ``face_z`` (m, 3) per-corner values, ``flipped`` the
+        number of faces whose image is negatively oriented (0 for an orientation-preserving
+        map: a holomorphic form's integral is a branched cover, also at its zeros),
+        ``periods`` (2g,) complex periods over the tree-cotree loops ``gamma``.
+    """
+    hom = basis.hom
+    F = basis.F
+    phi = form_cochain(basis, x)
+    edges, fe, sgn = hom.edges, hom.face_edges, hom.face_sign
+    n = int(F.max()) + 1
+    vorder, vpred = hom.vertex_order, hom.vertex_pred
+    ne = len(edges)
+    eid = sp.coo_matrix((np.arange(ne) + 1.0, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+    eid = (eid + eid.T).tocsr()
+    z = np.zeros(n, dtype=complex)
+    child = vorder[1:]
+    e = np.asarray(eid[child, vpred[child]]).ravel().astype(np.int64) - 1
+    step = np.where(edges[e, 0] == vpred[child], phi[e], -phi[e])
+    # BFS order: every parent comes before its children, so one pass in that order suffices;
+    # done level by level to stay vectorised
+    from corticonf.conformal.torus import _levels
+
+    depth = _levels(vorder, vpred)
+    dch = depth[child]
+    srt = np.argsort(dch, kind="stable")
+    cs, ss, ds = child[srt], step[srt], dch[srt]
+    cuts = np.searchsorted(ds, np.arange(int(ds.max()) + 2))
+    for d in range(1, int(ds.max()) + 1):
+        vs = cs[cuts[d] : cuts[d + 1]]
+        z[vs] = z[vpred[vs]] + ss[cuts[d] : cuts[d + 1]]
+    fz = np.empty(F.shape, dtype=complex)
+    fz[:, 0] = z[F[:, 0]]
+    fz[:, 1] = fz[:, 0] + phi[fe[:, 0]] * sgn[:, 0]
+    fz[:, 2] = fz[:, 0] - phi[fe[:, 2]] * sgn[:, 2]
+    a = np.imag(np.conj(fz[:, 1] - fz[:, 0]) * (fz[:, 2] - fz[:, 0]))
+    return {
+        "z": z,
+        "face_z": fz,
+        "flipped": int(np.sum(a <= 0)),
+        "periods": hom.loops @ phi,
     }
