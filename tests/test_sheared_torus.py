@@ -84,6 +84,20 @@ def test_wrap_symmetric_conservative_and_consistent():
     assert np.allclose(P[1:-1, 2:], e) and np.allclose(P[1:-1, :-2], w)
 
 
+@pytest.mark.parametrize("shift_cells", [0.1, 0.37, 0.5, 0.83, 2.6])
+def test_seam_interpolation_is_a_contraction(shift_cells):
+    # |symbol| <= 1: the seam term |f_top|^2 + |f_0|^2 - 2 f_top W f_0 >= 0, so -L stays
+    # positive semi-definite (the smoothing's CG and the eigen-solves need it)
+    ny, nx, h = 8, 24, 1.0 / 24
+    ones = np.ones((ny, nx), dtype=bool)
+    c = ChartGrid("torus", np.ones((ny, nx)), ones, ones, h, h, 0, 0, True, shift=shift_cells * h)
+    W = c.roll_matrix(-1, 0).toarray()[(ny - 1) * nx :, :nx]  # the top row reads row 0
+    assert np.allclose(W.sum(axis=1), 1.0)
+    assert np.linalg.norm(W, 2) <= 1.0 + 1e-12
+    L = laplace_beltrami_matrix(c).toarray()
+    assert np.linalg.eigvalsh(-(L + L.T) / 2).min() > -1e-9
+
+
 def test_whole_cell_shift_is_an_exact_copy():
     ny, nx, h = 10, 16, 1.0 / 16
     ones = np.ones((ny, nx), dtype=bool)
