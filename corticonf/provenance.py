@@ -167,3 +167,13 @@ def check_file(
     None or records none)."""
     if artefact:
         check(artefact, recorded_fingerprint(artefact), expected, surface)
+
+
+def check_set(surface: str | os.PathLike, artefacts: list[str | os.PathLike]) -> None:
+    """Refuse the first of ``artefacts`` that records another surface than the file
+    ``surface`` (e.g. a hemisphere's derivatives before its QC page is drawn)."""
+    from corticonf.io import load_surface
+
+    expected = of_surface(load_surface(surface))
+    for artefact in artefacts:
+        check_file(artefact, expected, surface)

@@ -461,3 +461,22 @@ def test_two_runs_of_the_same_input_give_identical_outputs(study, tmp_path):
                         assert mx == _without_timing(json.loads(str(y[k]))), name
                     else:
                         assert np.array_equal(x[k], y[k]), (name, k)
+
+
+def test_qc_refuses_a_hemisphere_whose_files_were_swapped(study, tmp_path, capsys):
+    """The subject's L and R parametrization files swapped in the derivatives folder: the QC
+    page is refused (one line naming the file and the surface), not drawn from the wrong map."""
+    root, _ = study
+    deriv = tmp_path / "deriv"
+    shutil.copytree(root / "deriv", deriv)
+    anat = deriv / "sub-01" / "anat"
+    left = anat / "sub-01_hemi-L_desc-conformal_param.npz"
+    right = anat / "sub-01_hemi-R_desc-conformal_param.npz"
+    left.rename(tmp_path / "swap.npz")
+    right.rename(left)
+    (tmp_path / "swap.npz").rename(right)
+    out = tmp_path / "sub-01.html"
+    cmd = ["qc", "--derivatives", str(deriv), "--subject", "01", "-o", str(out)]
+    assert main(cmd) == 2
+    _one_line_error(capsys, "qc", left, anat / "sub-01_hemi-L_desc-clean_white.surf.gii")
+    assert not out.exists()
