@@ -110,6 +110,7 @@ def run_qc(args) -> None:
 
     if args.size < 32:
         raise InputError(f"--size must be >= 32, got {args.size}")
+    _check_provenance(args)
     print(
         subject_report(
             args.derivatives,
@@ -123,6 +124,33 @@ def run_qc(args) -> None:
             summary=args.summary,
         )
     )
+
+
+def _check_provenance(args) -> None:
+    """Refuse a hemisphere whose derivatives were not all made from its cleaned surface (a
+    parametrization or map of the other hemisphere, or of an earlier run): one line naming
+    the file and the surface (corticonf.provenance)."""
+    from pathlib import Path
+
+    from corticonf import provenance
+    from corticonf.errors import InputError
+    from corticonf.io.bids import stem_folder
+
+    stem = args.subject if args.subject.startswith("sub-") else f"sub-{args.subject}"
+    try:
+        anat = Path(args.derivatives) / stem_folder(stem) / "anat"
+    except InputError:
+        return  # not a stem: subject_report says what is wrong
+    for hemi in args.hemi or ("L", "R"):
+        surface = anat / f"{stem}_hemi-{hemi}_desc-clean_white.surf.gii"
+        if not surface.is_file():
+            continue  # a failed hemisphere: the page lists it
+        others = [
+            p
+            for p in sorted(anat.glob(f"{stem}_hemi-{hemi}_*"))
+            if p != surface and p.name.endswith((".gii", ".npz"))
+        ]
+        provenance.check_set(surface, others)
 
 
 def verdict_config(args):
