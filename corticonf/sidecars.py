@@ -136,10 +136,15 @@ def _stage(
     then the ``extra`` lines; ``metrics_<name>``: the fields of the metrics record ``<name>``,
     other keywords those of a top-level record."""
     top = f"""
-Sources      list[str]  -  the input files, as given on the command line
+Sources      list[str]  -  the input files: BIDS URIs bids:<dataset>:<path> when they lie in a
+    BIDS dataset (corticonf.io.bids.source_uris; the dataset named in the derivatives'
+    dataset_description.json DatasetLinks, '' the derivatives themselves), else as given
 GeneratedBy  record     -  the program that wrote the file (BIDS derivatives)
 parameters   record     -  {about[0]}
 metrics      record     -  {about[1]}
+SurfaceFingerprint  str|null?  -  corticonf.provenance.surface_fingerprint of the cleaned
+    surface the outputs belong to ('sha256:<hex>'; null: not known, e.g. untrusted without
+    --vertex-map and an unstamped map); the outputs record it too and every stage checks it
 """
     in_metrics = {k[8:]: v for k, v in nested.items() if k.startswith("metrics_")}
     top_level = {k: v for k, v in nested.items() if not k.startswith("metrics_")}
@@ -184,6 +189,8 @@ steps              list[record]    -      the pymeshlab filters run, in order
 topology_before    dict            -      corticonf.surface.topology() of the input surface
 topology_after     dict            -      corticonf.surface.topology() of the cleaned surface
 pymeshlab_version  str|null        -      pymeshlab version
+InputSurfaceFingerprint  str?       -      corticonf.provenance.surface_fingerprint of the input
+    surface (also in the vertex map)
 sources            dict[str, int]?  vertices  cleaned vertices per kind of change (the bits of
     the vertex map's clean_source, corticonf.vertexmap.SOURCE_*): new, merged, duplicated,
     hole_fill, near_removed; a vertex may count under several

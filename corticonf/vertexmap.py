@@ -13,8 +13,9 @@ measured on the input's geometry, which :func:`corticonf.trust.untrusted_region`
 
 from __future__ import annotations
 
+import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,12 +60,16 @@ class VertexMap:
         Per cleaned vertex, an OR of the ``SOURCE_*`` bits of this module: what the cleaning
         changed there (0: an input vertex kept as it was). None for a map written before
         corticonf recorded it; :meth:`sources` then reconstructs what it can.
+    provenance : dict
+        ``{"surface": fingerprint of the cleaned surface, "input": of the input surface}``
+        (:mod:`corticonf.provenance`; empty for an identity map or a file written before).
     """
 
     input_to_clean: np.ndarray
     clean_to_input: np.ndarray
     dropped: np.ndarray
     clean_source: np.ndarray | None = None
+    provenance: dict = field(default_factory=dict)
 
     @classmethod
     def identity(cls, n: int) -> VertexMap:
@@ -85,10 +90,12 @@ class VertexMap:
         out[counts[self.clean_to_input] > 1] |= SOURCE_DUPLICATED
         return out
 
-
     @classmethod
     def for_surface(cls, path: str | os.PathLike | None, surface) -> VertexMap:
-        """The vertex map at ``path`` checked against the cleaned ``surface``; identity if None."""
+        """The vertex map at ``path`` checked against the cleaned ``surface``; identity if None.
+
+        A map that records the fingerprint of its cleaned surface (:mod:`corticonf.provenance`)
+        must have been made for ``surface`` exactly, not merely for its vertex count."""
         if not path:
             return cls.identity(surface.n_vertices)
         vmap = cls.load(path)
@@ -97,6 +104,15 @@ class VertexMap:
                 path,
                 f"vertex map is for a cleaned surface of {vmap.n_clean} vertices but "
                 f"{surface.name} has {surface.n_vertices}",
+            )
+        if vmap.provenance.get("surface"):
+            from corticonf import provenance
+
+            provenance.check(
+                path,
+                vmap.provenance["surface"],
+                provenance.of_surface(surface),
+                surface.path or surface.name,
             )
         return vmap
 
@@ -133,6 +149,7 @@ class VertexMap:
                 input_to_clean=self.input_to_clean,
                 clean_to_input=self.clean_to_input,
                 dropped=self.dropped,
+                provenance=np.array(json.dumps(self.provenance)),
                 **(
                     {"clean_source": np.asarray(self.clean_source, dtype=np.uint8)}
                     if self.clean_source is not None
@@ -148,6 +165,8 @@ class VertexMap:
                 vm = cls(
                     z["input_to_clean"], z["clean_to_input"], z["dropped"], clean_source=source
                 )
+                if "provenance" in z.files:
+                    vm.provenance = json.loads(str(z["provenance"]))
         except FileNotFoundError as exc:
             raise SurfaceInputError(path, "file not found") from exc
         except Exception as exc:
