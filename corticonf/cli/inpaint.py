@@ -66,11 +66,13 @@ def run(args) -> None:
 
     import numpy as np
 
-    from corticonf import sidecars
+    from corticonf import provenance, sidecars
     from corticonf.cli._masks import load_region
     from corticonf.cli._models import build, grid_summary, load_model_inputs
     from corticonf.errors import InputError
     from corticonf.io import guess_hemi, save_map
+    from corticonf.io.atomic import atomic_group
+    from corticonf.io.bids import source_uris
     from corticonf.models import cdd_on_surface
     from corticonf.models.surface import CDD_CELL_FRACTION, default_kappa_scale
 
@@ -97,6 +99,8 @@ def run(args) -> None:
         args.map,
         args.vertex_map or "no vertex map",
     )
+    fingerprint = provenance.of_surface(surface)
+    provenance.check_file(args.region, fingerprint, args.surface)
     region = load_region(args.region, vmap, args.region_space)
     hemi = surface.meta.get("hemi") or guess_hemi(args.output)
     metrics = {"n_region_vertices": int(region.sum()), "refilled": bool(region.any())}
@@ -166,26 +170,33 @@ def run(args) -> None:
         metrics["seconds"],
         metrics["n_changed_vertices"],
     )
-    save_map(args.output, vmap.to_input(out_clean), hemi=hemi)
     sources = [args.surface, args.map, args.param, args.region] + [
         p for p in (args.vertex_map, args.region_report) if p
     ]
-    sidecars.write(
-        args.report,
-        "inpaint",
-        Sources=sources,
-        parameters={
-            "model": "CDD on conformal charts (Lui, Wang & Chan 2005, eq. 25-31), "
-            "linearly implicit lagged-diffusivity steps from the mesh harmonic fill, "
-            "isophote curvature of the map smoothed over kappa_scale_mm",
-            "p": args.p,
-            "dt": args.dt,
-            "tol": args.tol,
-            "max_num_iter": args.max_num_iter,
-            "kappa_scale_mm": kappa_scale,
-            "cell_fraction": args.cell_fraction,
-            "region_space": args.region_space,
-        },
-        metrics=metrics,
-        energy=energy,
-    )
+    with atomic_group():  # the map and its report: both or neither
+        save_map(
+            args.output,
+            vmap.to_input(out_clean),
+            hemi=hemi,
+            meta={provenance.GIFTI_KEY: fingerprint},
+        )
+        sidecars.write(
+            args.report,
+            "inpaint",
+            Sources=source_uris(sources, args.report),
+            SurfaceFingerprint=fingerprint,
+            parameters={
+                "model": "CDD on conformal charts (Lui, Wang & Chan 2005, eq. 25-31), "
+                "linearly implicit lagged-diffusivity steps from the mesh harmonic fill, "
+                "isophote curvature of the map smoothed over kappa_scale_mm",
+                "p": args.p,
+                "dt": args.dt,
+                "tol": args.tol,
+                "max_num_iter": args.max_num_iter,
+                "kappa_scale_mm": kappa_scale,
+                "cell_fraction": args.cell_fraction,
+                "region_space": args.region_space,
+            },
+            metrics=metrics,
+            energy=energy,
+        )
