@@ -369,7 +369,9 @@ def _balance(p: np.ndarray, area: np.ndarray) -> float:
     return float(np.sum(a * np.log(mod)) - 0.5 * np.log(np.sum(a * mod**2)))
 
 
-def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: int = 2) -> dict:
+def balanced_form(
+    basis: HolomorphicBasis, period: dict | None = None, starts: int = 2, sample: int = 8000
+) -> dict:
     """The holomorphic form with the most uniform density (see the module docstring).
 
     Maximises ``B = <log|phi|> - log <|phi|^2>^{1/2}`` (scale- and phase-invariant) over
@@ -394,8 +396,14 @@ def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: i
     area = basis.area
     # real parts of psi_l and of i psi_l, and their per-face gradients
     Rb = np.hstack([X, -K @ X])
-    D = _cdot(basis.gradients, Rb)  # (m, 2g)
+    # the search runs on at most `sample` faces drawn at random (a quadrature of the two area
+    # means); the returned balance is evaluated on all faces
+    rng = np.random.default_rng(0)
+    m = len(area)
+    sub = np.sort(rng.choice(m, sample, replace=False)) if m > sample else np.arange(m)
+    D = _cdot(basis.gradients[sub], Rb)  # (faces, 2g)
     Dr, Di = np.ascontiguousarray(D.real), np.ascontiguousarray(D.imag)
+    area_s = area[sub]
 
     def coeffs(j: int, t: np.ndarray) -> np.ndarray:
         c = np.zeros(g, dtype=complex)
@@ -405,7 +413,6 @@ def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: i
         return np.concatenate([c.real, c.imag])
 
     best_c, best = None, -np.inf
-    rng = np.random.default_rng(0)
     # chart c_1 = 1 by Nelder-Mead; the forms with c_1 = 0 (the other charts) are tried at the
     # basis forms psi_j alone
     inits = [np.zeros(2 * (g - 1))] + [rng.normal(size=2 * (g - 1)) for _ in range(starts)]
@@ -413,7 +420,7 @@ def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: i
 
         def cost(t: np.ndarray, j: int = j) -> float:
             c = coeffs(j, t)
-            return -_balance(Dr @ c + 1j * (Di @ c), area)
+            return -_balance(Dr @ c + 1j * (Di @ c), area_s)
 
         for t0 in inits if j == 0 else inits[:1]:
             if g == 1 or j > 0:
@@ -424,11 +431,12 @@ def balanced_form(basis: HolomorphicBasis, period: dict | None = None, starts: i
             if val > best:
                 best, best_c = val, cc
     x = Rb @ best_c
-    scale = np.sqrt(np.sum(area * np.abs(_cdot(basis.gradients, x)) ** 2) / area.sum())
+    p = _cdot(basis.gradients, x)
+    scale = np.sqrt(np.sum(area * np.abs(p) ** 2) / area.sum())
     return {
         "x": x / scale,
         "c": (best_c[:g] + 1j * best_c[g:]) / scale,
-        "balance": float(best),
+        "balance": _balance(p, area),
     }
 
 
