@@ -243,3 +243,29 @@ def test_fluid_refuses_a_sheared_torus():
 def test_atlas_of_one_sheared_chart_is_a_torus():
     c = flat_torus_atlas(TAU, 16).charts[0]
     assert ChartAtlas("torus", [c]).charts[0].sheared
+
+
+def test_cli_parametrize_and_denoise_a_sheared_torus(tmp_path):
+    import json
+
+    from corticonf.cli import main
+    from corticonf.conformal.parametrization import Parametrization
+    from corticonf.io import save_map, save_surface
+    from corticonf.surface import Surface
+
+    m = hopf_torus(**HOPF, n_t=32, n_theta=48)
+    surf = tmp_path / "sub-01_hemi-L_desc-clean_white.surf.gii"
+    save_surface(surf, Surface(m["V"], m["F"]), hemi="L")
+    vals = tmp_path / "sub-01_hemi-L_curv.shape.gii"
+    save_map(vals, m["V"][:, 2], hemi="L")
+    out, rep = tmp_path / "P.npz", tmp_path / "P.json"
+    assert main(["parametrize", str(surf), "-o", str(out), "--report", str(rep)]) == 0
+    p = Parametrization.load(out)
+    assert p.method == "torus"
+    assert p.metrics["grid"]["spec"]["torus_shift"] == pytest.approx(p.periods[1][0])
+    dn, dj = tmp_path / "dn.shape.gii", tmp_path / "dn.json"
+    cmd = ["denoise", str(surf), str(vals), "--param", str(out), "-o", str(dn)]
+    assert main(cmd + ["--report", str(dj), "--max-num-iter", "5", "--weight", "0.05"]) == 0
+    assert (
+        json.loads(dj.read_text())["metrics"]["grid_shapes"] == p.metrics["grid"]["spec"]["shapes"]
+    )
