@@ -25,24 +25,24 @@ if AVAILABLE:
 
     @numba.njit(cache=True, nogil=True)
     def jacobi_csr(indptr, indices, data, inv, b, x, stop, max_iter):  # pragma: no cover
-        """Jacobi iterations ``x += D^{-1} (b - A x)`` on ``x`` in place until
-        ``|b - A x|^2 <= stop``; returns the number of updates."""
+        """Jacobi iterations ``x <- x + D^{-1} (b - A x)`` from ``x`` until ``|b - A x|^2 <=
+        stop`` (or ``max_iter`` updates); one pass over ``A`` per iteration (the residual of
+        the current iterate and the next iterate together). Returns the last iterate."""
         n = b.size
-        r = np.empty(n)
-        for it in range(max_iter):
+        y = np.empty(n)
+        for it in range(max_iter + 1):
             rr = 0.0
             for i in range(n):
                 s = 0.0
                 for j in range(indptr[i], indptr[i + 1]):
                     s += data[j] * x[indices[j]]
                 s = b[i] - s
-                r[i] = s
                 rr += s * s
-            if rr <= stop:
-                return it
-            for i in range(n):
-                x[i] += r[i] * inv[i]
-        return max_iter
+                y[i] = x[i] + s * inv[i]
+            if rr <= stop or it == max_iter:
+                return x
+            x, y = y, x
+        return x
 
 else:  # pragma: no cover
     jacobi_csr = None

@@ -359,8 +359,7 @@ class AtlasLinearSystem:
             x = b * inv
             stop = tol * tol * _dot(b, b)
             if compiled:  # the same iteration, one pass over A each (fluid/_kernels.py)
-                _kernels.jacobi_csr(A.indptr, A.indices, A.data, inv, b, x, stop, max_iter)
-                return x
+                return _kernels.jacobi_csr(A.indptr, A.indices, A.data, inv, b, x, stop, max_iter)
             for _ in range(max_iter):
                 r = b - A @ x
                 if _dot(r, r) <= stop:

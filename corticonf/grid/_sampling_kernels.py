@@ -133,26 +133,53 @@ if AVAILABLE:
             for p in range(kk.size):
                 out[p] = _read3(c0 if kk[p] == 0 else c1, fy[p], fx[p], mode)
 
+    @_inline
+    def _read1x2(a, b, y, x, mode):
+        ny, nx = a.shape
+        oky, y0, y1, vy0, vy1 = _linear(y, ny, mode)
+        okx, x0, x1, vx0, vx1 = _linear(x, nx, mode)
+        if not (oky and okx):
+            return 0.0, 0.0
+        ra = vy0 * (vx0 * a[y0, x0] + vx1 * a[y0, x1]) + vy1 * (vx0 * a[y1, x0] + vx1 * a[y1, x1])
+        rb = vy0 * (vx0 * b[y0, x0] + vx1 * b[y0, x1]) + vy1 * (vx0 * b[y1, x0] + vx1 * b[y1, x1])
+        return ra, rb
+
+    @_inline
+    def _read3x2(a, b, y, x, mode):
+        ny, nx = a.shape
+        oky, iy, wy = _cubic(y, ny, mode)
+        okx, ix, wx = _cubic(x, nx, mode)
+        if not (oky and okx):
+            return 0.0, 0.0
+        ra = (
+            wy[0] * _row4(a, iy[0], ix, wx)
+            + wy[1] * _row4(a, iy[1], ix, wx)
+            + wy[2] * _row4(a, iy[2], ix, wx)
+            + wy[3] * _row4(a, iy[3], ix, wx)
+        )
+        rb = (
+            wy[0] * _row4(b, iy[0], ix, wx)
+            + wy[1] * _row4(b, iy[1], ix, wx)
+            + wy[2] * _row4(b, iy[2], ix, wx)
+            + wy[3] * _row4(b, iy[3], ix, wx)
+        )
+        return ra, rb
+
     @_jit
     def interp2(a0, a1, b0, b1, kk, fy, fx, order, mode, outa, outb):
-        """Two fields ``a``, ``b`` at the same points (as :func:`interp`; the index arithmetic
-        is shared by the compiler)."""
-        if order == 1:
-            for p in range(kk.size):
-                if kk[p] == 0:
-                    outa[p] = _read1(a0, fy[p], fx[p], mode)
-                    outb[p] = _read1(b0, fy[p], fx[p], mode)
-                else:
-                    outa[p] = _read1(a1, fy[p], fx[p], mode)
-                    outb[p] = _read1(b1, fy[p], fx[p], mode)
-        else:
-            for p in range(kk.size):
-                if kk[p] == 0:
-                    outa[p] = _read3(a0, fy[p], fx[p], mode)
-                    outb[p] = _read3(b0, fy[p], fx[p], mode)
-                else:
-                    outa[p] = _read3(a1, fy[p], fx[p], mode)
-                    outb[p] = _read3(b1, fy[p], fx[p], mode)
+        """Two fields ``a``, ``b`` (same shape per chart) at the same points, one stencil (as
+        :func:`interp`)."""
+        for p in range(kk.size):
+            if kk[p] == 0:
+                a, b = a0, b0
+            else:
+                a, b = a1, b1
+            if order == 1:
+                ra, rb = _read1x2(a, b, fy[p], fx[p], mode)
+            else:
+                ra, rb = _read3x2(a, b, fy[p], fx[p], mode)
+            outa[p] = ra
+            outb[p] = rb
 
     @_inline
     def _locate1(kind, geom, c, x, y):
@@ -203,11 +230,9 @@ if AVAILABLE:
                 kind, geom, k[p], x - 0.5 * dt * g1[p], y - 0.5 * dt * g2[p]
             )
             if c == 0:
-                va = _read1(a0, fy, fx, mode)
-                vb = _read1(b0, fy, fx, mode)
+                va, vb = _read1x2(a0, b0, fy, fx, mode)
             else:
-                va = _read1(a1, fy, fx, mode)
-                vb = _read1(b1, fy, fx, mode)
+                va, vb = _read1x2(a1, b1, fy, fx, mode)
             if moved:
                 xi = (-1.0 / (w * w)) * complex(va, vb)
                 va = xi.real
