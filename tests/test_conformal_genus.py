@@ -349,3 +349,21 @@ def test_integrated_form_orientation_preserving_away_from_zeros(dtorus):
     o = octagon_translation_surface(12, jitter=0.25, seed=2)
     b2 = holomorphic_basis(o["F"], ell=o["ell"])
     assert integrate_form(b2, balanced_form(b2)["x"])["flipped"] == 0
+
+
+def test_periodic_form_has_integer_imaginary_periods(dtorus):
+    from corticonf.conformal.holomorphic import form_cochain, periodic_form
+
+    V, F, loops, b = dtorus
+    pm = period_matrix(b)
+    y = np.array([1, 0, 0, 1])
+    r = periodic_form(b, y, pm)
+    phi = form_cochain(b, r["x"])
+    per = pm["canonical"] @ (b.hom.loops @ phi)
+    assert np.abs(per.imag - y).max() < 1e-10
+    assert np.abs(per.real).max() > 0.1  # a genuine complex form, not its imaginary part alone
+    z = zeros_of_form(b, r["x"])
+    assert z["total"] == 2 and z["negative"] == 0
+    assert r["balance"] <= balanced_form(b, pm)["balance"] + 1e-3
+    with pytest.raises(ValueError, match="integers"):
+        periodic_form(b, np.array([0.5, 0, 0, 0]), pm)

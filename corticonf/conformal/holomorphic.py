@@ -62,6 +62,7 @@ __all__ = [
     "balanced_form",
     "zeros_of_form",
     "integrate_form",
+    "periodic_form",
 ]
 
 
@@ -542,4 +543,35 @@ def integrate_form(basis: HolomorphicBasis, x: np.ndarray) -> dict:
         "face_z": fz,
         "flipped": int(np.sum(a <= 0)),
         "periods": hom.loops @ phi,
+    }
+
+
+def periodic_form(basis: HolomorphicBasis, y: np.ndarray, period: dict | None = None) -> dict:
+    """The holomorphic form whose imaginary part has the integer periods ``y``.
+
+    On the canonical basis ``a_1..a_g, b_1..b_g`` the imaginary part ``eta = Im phi`` gets
+    periods ``y`` (integers, not all 0); ``v = int eta`` is then a harmonic map to the circle
+    ``R / Z``, every horizontal leaf of ``phi`` (a level set of ``v``) is closed, and cutting
+    along the critical levels (those through the zeros) leaves finitely many cylinders, each a
+    periodic rectangle ``[0, c) x [v_0, v_1]`` in ``int phi``. A generic form (for instance the
+    :func:`balanced_form`) has no such property: its horizontal leaves can be dense, and the
+    critical trajectories then never end. ``phi = -*eta + i eta`` (``x = -K P^{-1} y``).
+
+    Returns
+    -------
+    dict
+        ``x`` (2g,) real coefficients of the real part (``phi = h(x) + i *h(x)``), ``balance``
+        (:func:`balanced_form`'s measure of uniformity), ``canonical`` the basis of ``y``.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    k = 2 * basis.genus
+    if y.shape != (k,) or not np.any(y) or np.any(y != np.rint(y)):
+        raise ValueError(f"y must be {k} integers, not all zero, got {y.tolist()}")
+    P = (period_matrix(basis) if period is None else period)["canonical"].astype(float)
+    w = np.linalg.solve(P, y)
+    x = -basis.star @ w
+    return {
+        "x": x,
+        "balance": _balance(_cdot(basis.gradients, x), basis.area),
+        "canonical": P.astype(np.int64),
     }
