@@ -43,12 +43,12 @@ def run(args) -> None:
 
     if not args.z_threshold > 0:
         raise InputError(f"--z-threshold must be > 0, got {args.z_threshold}")
-    if not args.output.lower().endswith(".gii") and not args.surface:
+    values = load_map(args.map)
+    surface = load_surface(args.surface) if args.surface else None
+    if not args.output.lower().endswith(".gii") and surface is None:
         raise InputError(
             f"{args.output}: a FreeSurfer .label output needs --surface (its vertex coordinates)"
         )
-    values = load_map(args.map)
-    surface = load_surface(args.surface) if args.surface else None
     if args.vertex_map:
         vmap = VertexMap.for_surface(args.vertex_map, surface) if surface else None
         vmap = vmap or VertexMap.load(args.vertex_map)
