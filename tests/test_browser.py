@@ -3,7 +3,9 @@
 Chromium is driven through the Chrome DevTools protocol over ``--remote-debugging-pipe``
 (NUL-separated JSON on file descriptors 3 and 4), so no driver or Python dependency is needed.
 Asserts: every image decoded (``complete`` and ``naturalWidth > 0``), no console error or
-uncaught exception, the summary table has the expected rows, sorting by a column works.
+uncaught exception, the summary table has the expected rows, sorting by a column works, and the
+surface-flow animation of ``corticonf fluid`` (a few steps on the sample's left hemisphere) is
+an animated GIF that the browser plays.
 Screenshots go to the test's temporary directory, or to ``$CORTICONF_SCREENSHOTS`` when set
 (``CORTICONF_QC_SIZE`` sets the render size; the committed screenshots used 300).
 """
@@ -11,6 +13,8 @@ Screenshots go to the test's temporary directory, or to ``$CORTICONF_SCREENSHOTS
 from __future__ import annotations
 
 import os
+import time
+from base64 import b64decode
 from pathlib import Path
 
 import pytest
@@ -30,6 +34,15 @@ def pages(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("browser")
     deriv = make_derivatives(root / "derivatives", "01")
+    # the optional surface flow (workflow rule `fluid`), under the rule's names: small and short
+    stem = deriv / "sub-01" / "anat" / "sub-01_hemi-L"
+    argv = ["fluid", f"{stem}_desc-clean_white.surf.gii", "--param",
+            f"{stem}_desc-conformal_param.npz", "-o", f"{stem}_desc-fluid_dye.gif",
+            "--report", f"{stem}_desc-fluid_dye.json",
+            "--diagnostics", f"{stem}_desc-fluid_diagnostics.tsv", "--steps", "4",
+            "--frames", "4", "--fps", "5", "--size", "80", "--particles", "80",
+            "--cell-fraction", "3"]  # fmt: skip
+    assert main(argv) == 0
     make_derivatives(deriv, "02", hemis=("L",), skip=("param", "mask"))
     fails = root / "failures"
     fails.mkdir()
@@ -72,7 +85,8 @@ def test_subject_page_in_browser(pages, browser, tmp_path):
     events = browser.navigate((pages / "sub-01.html").as_uri())
     assert console_errors(events) == []
     imgs = browser.evaluate(IMAGES_JS)
-    assert len(imgs) == 20 and all(i["ok"] for i in imgs), [i for i in imgs if not i["ok"]]
+    # 20 figures, the surface-flow animation and its diagnostics plot
+    assert len(imgs) == 22 and all(i["ok"] for i in imgs), [i for i in imgs if not i["ok"]]
     text = browser.evaluate("document.body.innerText")
     assert "missing: " not in text
     shot = _shot_dir(tmp_path) / "screenshot_subject.png"
@@ -114,6 +128,38 @@ def test_summary_page_in_browser(pages, browser, tmp_path):
     )
     nums = [float(v) for v in vals if v]
     assert len(nums) == 2 and nums == sorted(nums, reverse=True) and vals[-1] == ""
+
+
+FLOW_IMG = "document.querySelector('img[alt^=\"surface flow animation\"]')"
+
+
+def test_fluid_animation_plays_in_browser(pages, browser, tmp_path):
+    """The subject page's surface-flow GIF decodes, has several frames, and the browser plays
+    it: screenshots of the image taken over more than one frame period differ."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    gif = next((pages.parent / "derivatives").rglob("*_desc-fluid_dye.gif"))
+    assert Image.open(gif).n_frames == 4
+    events = browser.navigate((pages / "sub-01.html").as_uri())
+    assert console_errors(events) == []
+    info = browser.evaluate(
+        f"(function(){{var i={FLOW_IMG}; i.scrollIntoView(); var r=i.getBoundingClientRect();"
+        "return {ok: i.complete && i.naturalWidth > 0, w: i.naturalWidth, src: i.src.slice(0, 22),"
+        "x: r.left + window.scrollX, y: r.top + window.scrollY, cw: r.width, ch: r.height};})()"
+    )
+    assert info["ok"] and info["w"] > 0 and info["src"] == "data:image/gif;base64,"
+    clip = {"x": info["x"], "y": info["y"], "width": info["cw"], "height": info["ch"], "scale": 1}
+    shots = set()
+    for _ in range(8):  # 5 fps: 8 shots over ~1.2 s cover several frames
+        data = browser.send("Page.captureScreenshot", {"format": "png", "clip": clip,
+                                                       "captureBeyondViewport": True})  # fmt: skip
+        im = Image.open(BytesIO(b64decode(data["data"]))).convert("RGB")
+        shots.add(im.tobytes())
+        time.sleep(0.15)
+    assert len(shots) > 1
+    assert console_errors(browser.drain()) == []
 
 
 def test_harness_detects_broken_image_and_console_error(browser, tmp_path):
