@@ -236,6 +236,16 @@ def main() -> None:
         print("\n".join(validation()), "\n")
         print("\n".join(convergence()), "\n")
     if not args.skip_speed:
+        from corticonf.grid import AtlasSampler
+
+        backend = AtlasSampler(analytic_sphere_atlas(24)).backend
+        try:
+            import numba
+
+            version = f"numba {numba.__version__}"
+        except ImportError:
+            version = "numba not installed"
+        print(f"interpolation back end: {backend} ({version}; CORTICONF_NUMBA=0 forces scipy)\n")
         print("\n".join(speed(args.repeats, not args.skip_sample)))
     if args.animate:
         print("\n" + "\n".join(animation(args.animate, args.repeats)))
