@@ -367,3 +367,20 @@ def test_periodic_form_has_integer_imaginary_periods(dtorus):
     assert r["balance"] <= balanced_form(b, pm)["balance"] + 1e-3
     with pytest.raises(ValueError, match="integers"):
         periodic_form(b, np.array([0.5, 0, 0, 0]), pm)
+
+
+def test_best_periodic_form_cuts_double_torus_into_two_equal_cylinders(dtorus):
+    from corticonf.conformal.holomorphic import best_periodic_form, cylinder_decomposition
+
+    V, F, loops, b = dtorus
+    r = best_periodic_form(b)
+    d = cylinder_decomposition(b, r["x"])
+    comps = d["components"]
+    assert len(comps) == 2
+    assert all(c["euler"] == 0 for c in comps)  # annuli
+    areas = sorted(c["area"] for c in comps)
+    assert abs(areas[0] - areas[1]) < 0.02 and areas[0] > 0.45  # balanced: the mirror halves
+    assert d["strip_area"] < 0.06  # the cut strip along the critical levels is thin
+    # a generic (non-periodic) form is refused
+    with pytest.raises(ValueError, match="integers"):
+        cylinder_decomposition(b, balanced_form(b)["x"])

@@ -63,6 +63,8 @@ __all__ = [
     "zeros_of_form",
     "integrate_form",
     "periodic_form",
+    "cylinder_decomposition",
+    "best_periodic_form",
 ]
 
 
@@ -575,3 +577,114 @@ def periodic_form(basis: HolomorphicBasis, y: np.ndarray, period: dict | None = 
         "balance": _balance(_cdot(basis.gradients, x), basis.area),
         "canonical": P.astype(np.int64),
     }
+
+
+def cylinder_decomposition(basis: HolomorphicBasis, x: np.ndarray, min_area: float = 1e-3) -> dict:
+    """Faces of the surface between the critical levels of a periodic form (a first cut).
+
+    For ``phi`` from :func:`periodic_form` (imaginary periods integers) ``v = Im int phi`` is
+    defined mod 1 on the whole surface. The critical values are ``v`` at the zeros; the faces
+    whose ``v``-range contains one (mod 1) are the *critical strip* where the surface is to be
+    cut; the other faces fall into connected components, each between two consecutive critical
+    levels. For a cylinder decomposition every component with a noticeable area is an annulus
+    (Euler characteristic 0 as a face set), its flat area ``int |phi|^2`` its height (the gap
+    between its critical levels) times its circumference.
+
+    Parameters
+    ----------
+    basis : HolomorphicBasis
+    x : (2g,) ndarray
+        Real coefficients of the form (``periodic_form(...)["x"]``).
+    min_area : float
+        Components with less than this fraction of the flat area are reported as fragments
+        (pieces of the critical strip's ragged edge).
+
+    Returns
+    -------
+    dict
+        ``critical_values`` (sorted, mod 1), ``label`` (m,) component per face (-1 on the
+        critical strip), ``components`` list of dicts ``faces``, ``euler``, ``area`` (fraction of
+        the flat area), ``height``; ``fragments`` (count), ``strip_area`` (fraction).
+
+    Raises
+    ------
+    ValueError
+        When the form's imaginary periods are not integers.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    F, hom = basis.F, basis.hom
+    phi = form_cochain(basis, x)
+    per = hom.loops @ phi
+    if np.abs(per.imag - np.rint(per.imag)).max() > 1e-8:
+        raise ValueError("the form's imaginary periods are not integers: use periodic_form")
+    fz = integrate_form(basis, x)["face_z"]
+    zv = zeros_of_form(basis, x)["vertices"]
+    if len(zv) == 0:
+        raise ValueError("the form has no zeros at vertices")  # pragma: no cover - genus >= 2
+    where = {int(v): np.argwhere(F == v)[0] for v in zv}
+    crit = np.unique(np.round([fz[f, k].imag % 1.0 for f, k in where.values()], 12))
+    fv = fz.imag
+    lo, hi = fv.min(axis=1), fv.max(axis=1)
+    strip = np.zeros(len(F), dtype=bool)
+    for c in crit:
+        strip |= c + np.ceil(lo - c) <= hi
+    ef = hom.edge_faces
+    ok = ~strip[ef[:, 0]] & ~strip[ef[:, 1]]
+    m = len(F)
+    A = sp.coo_matrix((np.ones(int(ok.sum())), (ef[ok, 0], ef[ok, 1])), shape=(m, m))
+    _, lab = connected_components(A, directed=False)
+    lab[strip] = -1
+    flat = basis.area * np.abs(face_density(basis, x)) ** 2
+    total = flat.sum()
+    gaps = np.diff(np.r_[crit, crit[0] + 1.0])
+    band = np.searchsorted(crit, fv.mean(axis=1) % 1.0) % len(crit)
+    comps, fragments = [], 0
+    label = np.full(m, -1, dtype=np.int64)
+    for c in np.unique(lab[lab >= 0]):
+        fs = np.flatnonzero(lab == c)
+        area = float(flat[fs].sum() / total)
+        if area < min_area:
+            fragments += 1
+            continue
+        label[fs] = len(comps)
+        chi = len(np.unique(F[fs])) - len(np.unique(hom.face_edges[fs])) + len(fs)
+        comps.append(
+            {
+                "faces": fs,
+                "euler": int(chi),
+                "area": area,
+                "height": float(gaps[(band[fs[0]] - 1) % len(crit)]),
+            }
+        )
+    return {
+        "critical_values": crit,
+        "label": label,
+        "components": comps,
+        "fragments": fragments,
+        "strip_area": float(flat[strip].sum() / total),
+    }
+
+
+def best_periodic_form(basis: HolomorphicBasis, max_entry: int = 1) -> dict:
+    """The :func:`periodic_form` with the largest balance over the integer vectors ``y`` with
+    entries in ``[-max_entry, max_entry]`` (up to sign), the choice for cutting into cylinders.
+
+    Returns :func:`periodic_form`'s dict with ``y`` added.
+    """
+    import itertools
+
+    if max_entry < 1:
+        raise ValueError(f"max_entry must be >= 1, got {max_entry}")
+    pm = period_matrix(basis)
+    best = None
+    seen = set()
+    rng = range(-max_entry, max_entry + 1)
+    for y in itertools.product(rng, repeat=2 * basis.genus):
+        if not any(y) or tuple(-v for v in y) in seen:
+            continue
+        seen.add(y)
+        r = periodic_form(basis, np.array(y), pm)
+        if best is None or r["balance"] > best["balance"]:
+            best = dict(r, y=np.array(y))
+    return best
