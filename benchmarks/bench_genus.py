@@ -31,7 +31,9 @@ from test_conformal_genus import octagon_reference, reduce_modulus  # noqa: E402
 
 from corticonf.conformal.holomorphic import (  # noqa: E402
     balanced_form,
+    best_periodic_form,
     canonical_loops,
+    cylinder_decomposition,
     holomorphic_basis,
     period_matrix,
     zeros_of_form,
@@ -134,6 +136,36 @@ def double_torus_rows() -> list[str]:
     return rows
 
 
+def cylinder_rows() -> list[str]:
+    rows = [
+        "### Cylinders of the periodic form (first cut, double torus)",
+        "",
+        "`best_periodic_form`: the holomorphic form whose imaginary part has integer periods "
+        "`y` (entries in -1..1 on the tree-cotree canonical basis) with the largest balance; "
+        "`cylinder_decomposition`: faces off the critical levels, by connected component "
+        "(Euler characteristic 0 = annulus; area = fraction of the flat area int |phi|^2); "
+        "the strip is the faces the critical levels cross.",
+        "",
+        "| n_minor | faces | y | balance | components (euler, area) | fragments | strip area |"
+        " seconds (choice + cut) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for nm in (16, 24, 32, 48, 64):
+        V, F, _ = double_torus(nm)
+        b = holomorphic_basis(F, V=V)
+        t0 = time.perf_counter()
+        r = best_periodic_form(b)
+        d = cylinder_decomposition(b, r["x"])
+        dt = time.perf_counter() - t0
+        comps = ", ".join(f"({c['euler']}, {c['area']:.4f})" for c in d["components"])
+        rows.append(
+            f"| {nm} | {len(F):,} | {tuple(int(v) for v in r['y'])} | {r['balance']:.4f} | "
+            f"{comps} | {d['fragments']} | {d['strip_area']:.4f} | {dt:.2f} |"
+        )
+    rows.append("")
+    return rows
+
+
 def torus_rows() -> list[str]:
     from corticonf.conformal.torus import torus_map
 
@@ -217,6 +249,7 @@ def main() -> None:
     lines += speed_rows(args.n_minor, args.repeats)
     lines += octagon_rows()
     lines += double_torus_rows()
+    lines += cylinder_rows()
     lines += torus_rows()
     print("\n".join(lines))
 
