@@ -133,11 +133,31 @@ def test_summary_page_in_browser(pages, browser, tmp_path):
 FLOW_IMG = "document.querySelector('img[alt^=\"surface flow animation\"]')"
 
 
+def _distinct_shots(browser, img_js: str, shots: int = 8, pause: float = 0.15) -> int:
+    """Distinct screenshots of one image taken ``pause`` s apart: 1 for a still image, more for
+    one that the browser plays."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    r = browser.evaluate(
+        f"(function(){{var i={img_js}; i.scrollIntoView(); var r=i.getBoundingClientRect();"
+        "return {x: r.left + window.scrollX, y: r.top + window.scrollY, w: r.width,"
+        " h: r.height};})()"
+    )
+    clip = {"x": r["x"], "y": r["y"], "width": r["w"], "height": r["h"], "scale": 1}
+    seen = set()
+    for _ in range(shots):
+        data = browser.send("Page.captureScreenshot", {"format": "png", "clip": clip,
+                                                       "captureBeyondViewport": True})  # fmt: skip
+        seen.add(Image.open(BytesIO(b64decode(data["data"]))).convert("RGB").tobytes())
+        time.sleep(pause)
+    return len(seen)
+
+
 def test_fluid_animation_plays_in_browser(pages, browser, tmp_path):
     """The subject page's surface-flow GIF decodes, has several frames, and the browser plays
     it: screenshots of the image taken over more than one frame period differ."""
-    from io import BytesIO
-
     from PIL import Image
 
     gif = next((pages.parent / "derivatives").rglob("*_desc-fluid_dye.gif"))
@@ -145,21 +165,30 @@ def test_fluid_animation_plays_in_browser(pages, browser, tmp_path):
     events = browser.navigate((pages / "sub-01.html").as_uri())
     assert console_errors(events) == []
     info = browser.evaluate(
-        f"(function(){{var i={FLOW_IMG}; i.scrollIntoView(); var r=i.getBoundingClientRect();"
-        "return {ok: i.complete && i.naturalWidth > 0, w: i.naturalWidth, src: i.src.slice(0, 22),"
-        "x: r.left + window.scrollX, y: r.top + window.scrollY, cw: r.width, ch: r.height};})()"
+        f"(function(){{var i={FLOW_IMG};"
+        "return {ok: i.complete && i.naturalWidth > 0, w: i.naturalWidth,"
+        " src: i.src.slice(0, 22)};})()"
     )
     assert info["ok"] and info["w"] > 0 and info["src"] == "data:image/gif;base64,"
-    clip = {"x": info["x"], "y": info["y"], "width": info["cw"], "height": info["ch"], "scale": 1}
-    shots = set()
-    for _ in range(8):  # 5 fps: 8 shots over ~1.2 s cover several frames
-        data = browser.send("Page.captureScreenshot", {"format": "png", "clip": clip,
-                                                       "captureBeyondViewport": True})  # fmt: skip
-        im = Image.open(BytesIO(b64decode(data["data"]))).convert("RGB")
-        shots.add(im.tobytes())
-        time.sleep(0.15)
-    assert len(shots) > 1
+    assert _distinct_shots(browser, FLOW_IMG) > 1  # 5 fps: ~1.2 s cover several frames
     assert console_errors(browser.drain()) == []
+
+
+def test_play_check_tells_a_still_gif_from_an_animated_one(browser, tmp_path):
+    """The control for the check above: a one-frame GIF gives one distinct screenshot, a
+    two-frame GIF at 5 fps more."""
+    from PIL import Image
+
+    frames = [Image.new("RGB", (40, 30), c) for c in ((200, 30, 30), (30, 30, 200))]
+    frames[0].save(tmp_path / "still.gif")
+    frames[0].save(tmp_path / "moving.gif", save_all=True, append_images=frames[1:],
+                   duration=200, loop=0)  # fmt: skip
+    page = tmp_path / "gifs.html"
+    page.write_text('<!DOCTYPE html><html><body><img id="still" src="still.gif">'
+                    '<img id="moving" src="moving.gif"></body></html>')  # fmt: skip
+    assert console_errors(browser.navigate(page.as_uri())) == []
+    assert _distinct_shots(browser, "document.getElementById('still')") == 1
+    assert _distinct_shots(browser, "document.getElementById('moving')") > 1
 
 
 def test_harness_detects_broken_image_and_console_error(browser, tmp_path):
