@@ -166,6 +166,38 @@ def cylinder_rows() -> list[str]:
     return rows
 
 
+def figure(path: str) -> None:
+    """Double torus (24 divisions) coloured by the best periodic form's cylinders, the critical
+    strip in grey, the zeros of the form as black dots, seen from two sides."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    V, F, _ = double_torus(24)
+    b = holomorphic_basis(F, V=V)
+    r = best_periodic_form(b)
+    d = cylinder_decomposition(b, r["x"])
+    z = zeros_of_form(b, r["x"])
+    colours = np.array([[0.85, 0.85, 0.85, 1.0], [0.20, 0.45, 0.80, 1.0], [0.90, 0.50, 0.15, 1.0]])
+    fc = colours[np.minimum(d["label"] + 1, 2)]
+    fig = plt.figure(figsize=(12, 5))
+    for i, (elev, azim) in enumerate(((35, -60), (-35, 120))):
+        ax = fig.add_subplot(1, 2, i + 1, projection="3d", computed_zorder=False)
+        tri = ax.plot_trisurf(V[:, 0], V[:, 1], V[:, 2], triangles=F, linewidth=0, shade=True)
+        tri.set_facecolors(fc)
+        ax.scatter(*V[z["vertices"]].T, color="k", s=40, depthshade=False, zorder=10)
+        ax.set_box_aspect((np.ptp(V[:, 0]), np.ptp(V[:, 1]), np.ptp(V[:, 2])))
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_axis_off()
+    fig.suptitle(
+        f"best periodic form y = {tuple(int(v) for v in r['y'])}: "
+        f"{len(d['components'])} cylinders (blue, orange), critical strip (grey), zeros (black)"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def torus_rows() -> list[str]:
     from corticonf.conformal.torus import torus_map
 
@@ -237,7 +269,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--n-minor", type=int, default=76)
+    ap.add_argument("--figure", help="also write the cylinder figure (PNG) here")
     args = ap.parse_args()
+    if args.figure:
+        figure(args.figure)
     lines = [
         "## Genus >= 2",
         "",
