@@ -381,6 +381,53 @@ def test_best_periodic_form_cuts_double_torus_into_two_equal_cylinders(dtorus):
     areas = sorted(c["area"] for c in comps)
     assert abs(areas[0] - areas[1]) < 0.02 and areas[0] > 0.45  # balanced: the mirror halves
     assert d["strip_area"] < 0.06  # the cut strip along the critical levels is thin
+    # inside the cylinders the integrated form is orientation-preserving (no flipped images)
+    from corticonf.conformal.holomorphic import integrate_form
+
+    fz = integrate_form(b, r["x"])["face_z"]
+    a = np.imag(np.conj(fz[:, 1] - fz[:, 0]) * (fz[:, 2] - fz[:, 0]))
+    assert np.all(a[d["label"] >= 0] > 0)
     # a generic (non-periodic) form is refused
     with pytest.raises(ValueError, match="integers"):
         cylinder_decomposition(b, balanced_form(b)["x"])
+
+
+def _marching_cubes_double_torus(h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Union of two overlapping tori (R = 1, r = 0.4, centres x = +-1.1), marching cubes at
+    voxel size ``h`` on an offset grid: slivers, valence 3-9, no symmetric vertex layout."""
+    skm = pytest.importorskip("skimage.measure")
+    import trimesh
+
+    R, r, c = 1.0, 0.4, 1.1
+    x = np.arange(-c - R - r - 2 * h, c + R + r + 2 * h, h) + 0.37 * h
+    y = np.arange(-R - r - 2 * h, R + r + 2 * h, h) + 0.21 * h
+    z = np.arange(-r - 2 * h, r + 2 * h, h) + 0.13 * h
+    X, Y, Z = np.meshgrid(x, y, z, indexing="ij")
+
+    def torus(cx):
+        return np.hypot(np.hypot(X - cx, Y) - R, Z) - r
+
+    v, f, _, _ = skm.marching_cubes(np.minimum(torus(-c), torus(c)), 0.0, spacing=(h, h, h))
+    mesh = trimesh.Trimesh(v, f, process=True)
+    mesh = max(mesh.split(only_watertight=False), key=lambda q: len(q.faces))
+    mesh.fix_normals()
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+
+
+def test_marching_cubes_genus_two_body():
+    V, F = _marching_cubes_double_torus(0.07)
+    b = holomorphic_basis(F, V=V)
+    assert b.genus == 2
+    pm = period_matrix(b)
+    tau = pm["tau"]
+    assert np.abs(tau - tau.T).max() < 1e-10 * np.abs(tau).max()
+    assert np.all(np.linalg.eigvalsh(0.5 * (tau.imag + tau.imag.T)) > 0)
+    z = zeros_of_form(b, balanced_form(b, pm)["x"])
+    assert z["total"] == 2 and z["negative"] == 0
+    from corticonf.conformal.holomorphic import best_periodic_form, cylinder_decomposition
+
+    d = cylinder_decomposition(b, best_periodic_form(b)["x"])
+    # a cylinder decomposition of a genus-g surface has at most 3g - 3 = 3 cylinders
+    assert 1 <= len(d["components"]) <= 3 and all(c["euler"] == 0 for c in d["components"])
+    covered = sum(c["area"] for c in d["components"]) + d["strip_area"]
+    assert covered > 0.99 - 1e-3 * d["fragments"]
