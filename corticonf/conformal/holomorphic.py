@@ -33,6 +33,14 @@ resolution and no chart collapses onto a thin sliver of the surface. On a transl
 this picks its own ``dz``. It does not directly minimise the number of zeros (a double zero gives
 fewer critical trajectories than two simple ones); it reports them.
 
+Cutting (a first step, :func:`periodic_form`, :func:`best_periodic_form`,
+:func:`cylinder_decomposition`): a form whose imaginary part has integer periods makes
+``v = Im int phi`` a harmonic map to the circle, so every horizontal leaf is closed and the
+critical levels through the zeros cut the surface into finitely many cylinders (at most
+``3g - 3``); the integer class is chosen by the same balance measure. The faces the critical
+levels cross are returned as a strip, not yet split; chart grids and value exchange are not
+written. :func:`integrate_form` is the seed's step 5 (``f(p) = int_gamma phi``).
+
 Zeros (:func:`zeros_of_form`): per face the form is ``p dz_f`` in a local conformal coordinate
 (``p`` the C-linear part of the form's edge values); the index of the horizontal direction field
 ``conj(p)`` at each vertex (its winding relative to parallel transport, plus the angle defect)
