@@ -35,9 +35,11 @@ def add_parser(sub):
 def run(args) -> None:
     import time
 
-    from corticonf import sidecars
+    from corticonf import provenance, sidecars
     from corticonf.errors import InputError, SurfaceInputError
     from corticonf.io import guess_hemi, load_map, load_surface, save_mask
+    from corticonf.io.atomic import atomic_group
+    from corticonf.io.bids import source_uris
     from corticonf.trust import untrusted_region
     from corticonf.vertexmap import VertexMap
 
@@ -60,6 +62,17 @@ def run(args) -> None:
             f"map has {values.shape[0]} values but the vertex map expects "
             f"{vmap.n_input} input vertices",
         )
+    # the cleaned surface the mask belongs to: --surface, else the vertex map's record, else
+    # the map's; the map must have been made on it
+    fingerprint = provenance.of_surface(surface) if surface is not None else None
+    owner = args.surface
+    if fingerprint is None and vmap.provenance.get("surface"):
+        fingerprint, owner = vmap.provenance["surface"], args.vertex_map
+    recorded = provenance.recorded_fingerprint(args.map)
+    if fingerprint is None:
+        fingerprint = recorded
+    elif recorded is not None and recorded != fingerprint:
+        provenance.check(args.map, recorded, fingerprint, owner)
     logger.info(
         "read %s (%d values) and %s (%d input -> %d cleaned vertices)",
         args.map,
@@ -89,25 +102,29 @@ def run(args) -> None:
     if not mask.any():
         logger.info("nothing untrusted: inpaint will pass the map through unchanged")
     hemi = guess_hemi(args.map)
-    save_mask(
-        args.output,
-        mask,
-        name="untrusted",
-        hemi=hemi,
-        vertices=surface.vertices if surface is not None else None,
-    )
-    if args.report:
-        sidecars.write(
-            args.report,
-            "untrusted",
-            Sources=[args.map] + [p for p in (args.vertex_map, args.surface) if p],
-            parameters={"z_threshold": args.z_threshold, "vertex_space": "clean"},
-            metrics={
-                "n_untrusted": int(mask.sum()),
-                "n_dropped": int(vmap.dropped.sum()),
-                "fraction": float(mask.mean()) if mask.size else 0.0,
-                "n_vertices_clean": vmap.n_clean,
-                "sources": counts,
-                "seconds": seconds,
-            },
+    sources = [args.map] + [p for p in (args.vertex_map, args.surface) if p]
+    with atomic_group():  # the mask and its report: both or neither
+        save_mask(
+            args.output,
+            mask,
+            name="untrusted",
+            hemi=hemi,
+            vertices=surface.vertices if surface is not None else None,
+            meta={provenance.GIFTI_KEY: fingerprint} if fingerprint else None,
         )
+        if args.report:
+            sidecars.write(
+                args.report,
+                "untrusted",
+                Sources=source_uris(sources, args.report),
+                SurfaceFingerprint=fingerprint,
+                parameters={"z_threshold": args.z_threshold, "vertex_space": "clean"},
+                metrics={
+                    "n_untrusted": int(mask.sum()),
+                    "n_dropped": int(vmap.dropped.sum()),
+                    "fraction": float(mask.mean()) if mask.size else 0.0,
+                    "n_vertices_clean": vmap.n_clean,
+                    "sources": counts,
+                    "seconds": seconds,
+                },
+            )
