@@ -141,6 +141,36 @@ def test_model_stage_logs_iterations_and_convergence(tmp_path, white, capsys):
     assert re.search(r"CDD on \d+ region vertices .*: 7 iterations, not converged", err), err
     assert re.search(r"inpaint: iterations 7, converged False, refilled True", err), err
     assert re.search(r"wrote .*i\.shape\.gii", err)
+    # --verbose: progress every 50 iterations from the model's loop
+    assert (
+        main(
+            [
+                "--verbose",
+                "inpaint",
+                surf,
+                curv,
+                "--param",
+                param,
+                "--region",
+                str(tmp_path / "m.label.gii"),
+                "--region-space",
+                "clean",
+                "-o",
+                str(tmp_path / "i2.shape.gii"),
+                "--report",
+                str(tmp_path / "i2.json"),
+                "--vertex-map",
+                vmap,
+                "--max-num-iter",
+                "50",
+                "--tol",
+                "0",
+            ]
+        )
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert re.search(r"DEBUG corticonf\.models\.cdd: CDD iteration 50: max change", err), err
 
 
 def test_configure_replaces_its_handler():

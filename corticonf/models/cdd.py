@@ -52,6 +52,7 @@ for a plateau (convergence), not for a decrease.
 from __future__ import annotations
 
 import dataclasses
+import logging
 
 import numpy as np
 import scipy.sparse as sp
@@ -70,6 +71,8 @@ from corticonf.models._common import (
 )
 
 __all__ = ["cdd", "harmonic_fill"]
+
+logger = logging.getLogger(__name__)
 
 #: smallest smoothing width of the isophote-curvature regularisation, in grid cells
 KAPPA_MIN_CELLS = 2.0
@@ -435,6 +438,8 @@ def cdd(
         n_iter += 1
         changes.append(change)
         energy.append(_tv(z, pieces))
+        if n_iter % 50 == 0:
+            logger.debug("CDD iteration %d: max change %.3g, TV %.6g", n_iter, change, energy[-1])
         if change <= tol * span:
             converged = True
             break

@@ -64,6 +64,8 @@ reinitialisation ``|psi|`` grows where the data agree and ``delta(psi)`` then sl
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from corticonf.grid import ChartAtlas
@@ -80,6 +82,8 @@ from corticonf.models._common import (
 from corticonf.operators import neighbours, tv_conductances, tv_density
 
 __all__ = ["chan_vese", "chan_vese_energy"]
+
+logger = logging.getLogger(__name__)
 
 #: scikit-image's guard against 0/0 in the face gradient norms (its ``eta``): a floor under the
 #: squared gradient, in pixel units (so ``_GRAD_FLOOR / (hx hy)`` in chart units)
@@ -397,6 +401,10 @@ def chan_vese(
         rms.append(float(change))
         c1, c2, m_in = _region_means(moments, psi)
         energy.append(_energy(atlas, moments, m_in, psi, c1, c2, mu, nu, lambda1, lambda2))
+        if n_iter % 50 == 0:
+            logger.debug(
+                "Chan-Vese iteration %d: energy %.6g, RMS change %.3g", n_iter, energy[-1], change
+            )
         if energy_tol is None:
             if change <= tol:
                 converged = True

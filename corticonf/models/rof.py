@@ -35,6 +35,8 @@ other chart's solution there.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from corticonf.grid import ChartAtlas
@@ -49,6 +51,8 @@ from corticonf.models._common import (
 from corticonf.operators import backward_divergence, face_masks, forward_gradient, tv_density
 
 __all__ = ["rof", "rof_energy"]
+
+logger = logging.getLogger(__name__)
 
 
 def _energy(atlas, zeta, f, weight) -> float:
@@ -165,6 +169,8 @@ def rof(
         zeta = atlas.exchange(zeta)
         n_iter += 1
         energy.append(_energy(atlas, zeta, f, weight))
+        if n_iter % 50 == 0:
+            logger.debug("ROF iteration %d: energy %.6g", n_iter, energy[-1])
         if abs(energy[-2] - energy[-1]) < energy_tol * energy[0]:
             converged = True
             break
