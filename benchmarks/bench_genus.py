@@ -144,11 +144,14 @@ def cylinder_rows() -> list[str]:
         "`y` (entries in -1..1 on the tree-cotree canonical basis) with the largest balance; "
         "`cylinder_decomposition`: faces off the critical levels, by connected component "
         "(Euler characteristic 0 = annulus; area = fraction of the flat area int |phi|^2); "
-        "the strip is the faces the critical levels cross.",
+        "the strip is the faces the critical levels cross; circumference = the real period "
+        "of phi over a boundary loop of the component (its imaginary period is 0 exactly); "
+        "height = the gap between its critical levels.",
         "",
-        "| n_minor | faces | y | balance | components (euler, area) | fragments | strip area |"
+        "| n_minor | faces | y | balance | components (euler, area) | circumferences |"
+        " sum circumference x height / int abs(phi)^2 - 1 | fragments | strip area |"
         " seconds (choice + cut) |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for nm in (16, 24, 32, 48, 64):
         V, F, _ = double_torus(nm)
@@ -158,9 +161,13 @@ def cylinder_rows() -> list[str]:
         d = cylinder_decomposition(b, r["x"])
         dt = time.perf_counter() - t0
         comps = ", ".join(f"({c['euler']}, {c['area']:.4f})" for c in d["components"])
+        circ = [abs(c["boundary_periods"][0].real) for c in d["components"]]
+        full = sum(w * c["height"] for w, c in zip(circ, d["components"], strict=True))
         rows.append(
             f"| {nm} | {len(F):,} | {tuple(int(v) for v in r['y'])} | {r['balance']:.4f} | "
-            f"{comps} | {d['fragments']} | {d['strip_area']:.4f} | {dt:.2f} |"
+            f"{comps} | {', '.join(f'{w:.4f}' for w in circ)} | "
+            f"{full / d['total_flat_area'] - 1:+.2e} | {d['fragments']} | "
+            f"{d['strip_area']:.4f} | {dt:.2f} |"
         )
     rows.append("")
     return rows

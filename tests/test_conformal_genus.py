@@ -381,6 +381,14 @@ def test_best_periodic_form_cuts_double_torus_into_two_equal_cylinders(dtorus):
     areas = sorted(c["area"] for c in comps)
     assert abs(areas[0] - areas[1]) < 0.02 and areas[0] > 0.45  # balanced: the mirror halves
     assert d["strip_area"] < 0.06  # the cut strip along the critical levels is thin
+    # each annulus has two boundary loops with periods +-(its circumference), Im exactly 0 (a
+    # horizontal class), and the cylinders' circumference x height add up to int |phi|^2
+    full = 0.0
+    for c in comps:
+        bp = np.array(c["boundary_periods"])
+        assert len(bp) == 2 and abs(bp.sum()) < 1e-9 and np.abs(bp.imag).max() < 1e-9
+        full += abs(bp[0].real) * c["height"]
+    assert abs(full - d["total_flat_area"]) < 0.01 * d["total_flat_area"]
     # inside the cylinders the integrated form is orientation-preserving (no flipped images)
     from corticonf.conformal.holomorphic import integrate_form
 
@@ -431,3 +439,5 @@ def test_marching_cubes_genus_two_body():
     assert 1 <= len(d["components"]) <= 3 and all(c["euler"] == 0 for c in d["components"])
     covered = sum(c["area"] for c in d["components"]) + d["strip_area"]
     assert covered > 0.99 - 1e-3 * d["fragments"]
+    full = sum(abs(c["boundary_periods"][0].real) * c["height"] for c in d["components"])
+    assert abs(full - d["total_flat_area"]) < 0.02 * d["total_flat_area"]

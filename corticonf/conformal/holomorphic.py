@@ -612,7 +612,11 @@ def cylinder_decomposition(basis: HolomorphicBasis, x: np.ndarray, min_area: flo
     dict
         ``critical_values`` (sorted, mod 1), ``label`` (m,) component per face (-1 on the
         critical strip), ``components`` list of dicts ``faces``, ``euler``, ``area`` (fraction of
-        the flat area), ``height``; ``fragments`` (count), ``strip_area`` (fraction).
+        the flat area), ``flat_area``, ``height`` and ``boundary_periods`` (``int phi`` over each
+        boundary loop of the face set, oriented as its boundary: for a cylinder two, ``+-`` the
+        circumference, nearly real, and ``flat_area ~ circumference x height``);
+        ``fragments`` (count), ``strip_area`` (fraction), ``total_flat_area``
+        (``int |phi|^2``, which the cylinders' ``circumference x height`` should sum to).
 
     Raises
     ------
@@ -662,7 +666,9 @@ def cylinder_decomposition(basis: HolomorphicBasis, x: np.ndarray, min_area: flo
                 "faces": fs,
                 "euler": int(chi),
                 "area": area,
+                "flat_area": float(flat[fs].sum()),
                 "height": float(gaps[(band[fs[0]] - 1) % len(crit)]),
+                "boundary_periods": _boundary_periods(F, hom, phi, fs),
             }
         )
     return {
@@ -671,7 +677,27 @@ def cylinder_decomposition(basis: HolomorphicBasis, x: np.ndarray, min_area: flo
         "components": comps,
         "fragments": fragments,
         "strip_area": float(flat[strip].sum() / total),
+        "total_flat_area": float(total),
     }
+
+
+def _boundary_periods(F: np.ndarray, hom: Homology, phi: np.ndarray, fs: np.ndarray) -> list:
+    """``int phi`` over each connected loop of the boundary of the face set ``fs``."""
+    from scipy.sparse.csgraph import connected_components
+
+    fe, sg = hom.face_edges[fs].ravel(), hom.face_sign[fs].ravel()
+    cnt = np.bincount(fe, minlength=len(hom.edges))
+    on = cnt[fe] == 1
+    e, s = fe[on], sg[on]
+    if len(e) == 0:
+        return []
+    ends = hom.edges[e]
+    n = int(F.max()) + 1
+    A = sp.coo_matrix((np.ones(len(e)), (ends[:, 0], ends[:, 1])), shape=(n, n))
+    _, lab = connected_components(A, directed=False)
+    comp = lab[ends[:, 0]]
+    vals = s * phi[e]
+    return [complex(vals[comp == c].sum()) for c in np.unique(comp)]
 
 
 def best_periodic_form(basis: HolomorphicBasis, max_entry: int = 1) -> dict:
