@@ -5,17 +5,6 @@
 # wall gets label 2 in the mask).
 
 
-def cortex_label_input(wildcards):
-    """The hemisphere's cortex label, when it has one (FreeSurfer ?h.cortex.label, BIDS
-    *_desc-cortex_mask.label.gii)."""
-    label = entry(wildcards).get("cortex_label")
-    return [label] if label else []
-
-
-def cortex_label_flag(wildcards, input):
-    return f"--cortex {q(input.cortex[0])}" if input.cortex else ""
-
-
 rule untrusted:
     input:
         curv=rules.curvature.output.curv,
@@ -118,7 +107,8 @@ rule sulci:
         param=rules.parametrize.output.param,
         vertex_map=rules.clean.output.vertex_map,
         reference=reference("sulc"),
-        cortex=cortex_label_input,
+        # the hemisphere's cortex label, when it has one (?h.cortex.label, desc-cortex_mask)
+        cortex=lambda wc: [entry(wc)["cortex_label"]] if entry(wc).get("cortex_label") else [],
     output:
         mask=deriv("desc-sulci_mask.label.gii"),
         levelset=deriv("desc-sulci_levelset.shape.gii"),
@@ -126,7 +116,7 @@ rule sulci:
     params:
         cli=stage_cli,
         reference=reference_flag("--reference-sulc", "sulc"),
-        cortex=cortex_label_flag,
+        cortex=lambda wc, input: f"--cortex {q(input.cortex[0])}" if input.cortex else "",
         mu=config["sulci"]["mu_mm"],
         nu=config["sulci"]["nu"],
         energy_tol=config["sulci"]["energy_tol"],
