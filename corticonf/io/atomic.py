@@ -54,10 +54,10 @@ def _temporary(path: Path) -> str:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        err = InputError(
-            f"cannot create the output folder: {exc.strerror or type(exc).__name__}",
-            path.parent,
-        )
+        why = exc.strerror or type(exc).__name__
+        if isinstance(exc, FileExistsError | NotADirectoryError):
+            why = "a file is in the way"
+        err = InputError(f"cannot create the output folder: {why}", path.parent)
         raise err from exc
     try:
         fd, tmp = tempfile.mkstemp(
