@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import logging
+
+logger = logging.getLogger(__name__)
+
 
 def add_parser(sub):
     p = sub.add_parser(
@@ -63,10 +67,10 @@ def run(args) -> None:
         entry = {**item.as_dict(), **result}
         table.append(entry)
         for warning in result["warnings"]:
-            print(f"{item.key}: warning: {warning}")
+            logger.warning("%s: %s", item.key, warning)
         if result["ok"]:
             continue
-        print(f"{item.key}: not processed: {result['error']}")
+        logger.warning("%s: not processed: %s", item.key, result["error"])
         if item.stem:
             error_file = failures / f"{item.key}.validate.error.txt"
             with atomic_path(error_file) as tmp:
@@ -82,5 +86,5 @@ def run(args) -> None:
         if old.name not in written:
             os.unlink(old)
     n_ok = sum(e["ok"] for e in table)
-    print(f"{len(table)} entries: {n_ok} ok, {len(table) - n_ok} not processed")
+    logger.info("%d entries: %d ok, %d not processed", len(table), n_ok, len(table) - n_ok)
     sidecars.write(args.output, "validate", inputs=table)
