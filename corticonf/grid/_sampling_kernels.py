@@ -183,27 +183,27 @@ if AVAILABLE:
 
     @_inline
     def _locate1(kind, geom, c, x, y):
-        """One point: ``(chart, fy, fx, moved, w)`` (as :func:`locate`)."""
+        """One point: ``(chart, fy, fx, moved, Re w, Im w)`` (as :func:`locate`; ``w = 1/z``
+        where the point moved to the other chart)."""
         moved = False
-        w = complex(x, y)
         if kind == SPHERE:
-            if x * x + y * y > 1.0:
-                # 1 / z (complex division, as numpy's 1.0 / z)
-                w = 1.0 / complex(x, y)
-                x = w.real
-                y = w.imag
+            r2 = x * x + y * y
+            if r2 > 1.0:
+                x = x / r2  # 1 / z = conj(z) / |z|^2
+                y = -y / r2
                 c = 1 - c
                 moved = True
+        elif kind == PERIODIC:
+            u0 = geom[0, 0]
+            v0 = geom[0, 1]
+            hx = geom[0, 2]
+            hy = geom[0, 3]
+            x = u0 - 0.5 * hx + np.mod(x - u0 + 0.5 * hx, geom[0, 4] * hx)
+            y = v0 - 0.5 * hy + np.mod(y - v0 + 0.5 * hy, geom[0, 5] * hy)
         else:
-            u0, v0, hx, hy, nx, ny = geom[0]
-            if kind == PERIODIC:
-                x = u0 - 0.5 * hx + np.mod(x - u0 + 0.5 * hx, nx * hx)
-                y = v0 - 0.5 * hy + np.mod(y - v0 + 0.5 * hy, ny * hy)
-            else:
-                x = min(max(x, u0), u0 + (nx - 1) * hx)
-                y = min(max(y, v0), v0 + (ny - 1) * hy)
-        g = geom[c]
-        return c, (y - g[1]) / g[3], (x - g[0]) / g[2], moved, w
+            x = min(max(x, geom[0, 0]), geom[0, 0] + (geom[0, 4] - 1) * geom[0, 2])
+            y = min(max(y, geom[0, 1]), geom[0, 1] + (geom[0, 5] - 1) * geom[0, 3])
+        return c, (y - geom[c, 1]) / geom[c, 3], (x - geom[c, 0]) / geom[c, 2], moved, x, y
 
     @_jit
     def locate(kind, k, u, v, geom, kk, fy, fx, moved):
@@ -214,7 +214,7 @@ if AVAILABLE:
         other chart at ``w = 1 / z`` (``moved[p]``); periodic: wrapped into one period; walled:
         clamped."""
         for p in range(k.size):
-            kk[p], fy[p], fx[p], moved[p], _ = _locate1(kind, geom, k[p], u[p], v[p])
+            kk[p], fy[p], fx[p], moved[p], _, _ = _locate1(kind, geom, k[p], u[p], v[p])
 
     @_jit
     def backtrace(kind, geom, mode, k, U, V, g1, g2, a0, a1, b0, b1, dt, du, dv):
@@ -226,7 +226,7 @@ if AVAILABLE:
         for p in range(k.size):
             x = U[p]
             y = V[p]
-            c, fy, fx, moved, w = _locate1(
+            c, fy, fx, moved, wr, wi = _locate1(
                 kind, geom, k[p], x - 0.5 * dt * g1[p], y - 0.5 * dt * g2[p]
             )
             if c == 0:
@@ -234,6 +234,7 @@ if AVAILABLE:
             else:
                 va, vb = _read1x2(a1, b1, fy, fx, mode)
             if moved:
+                w = complex(wr, wi)
                 xi = (-1.0 / (w * w)) * complex(va, vb)
                 va = xi.real
                 vb = xi.imag
