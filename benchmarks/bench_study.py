@@ -17,10 +17,11 @@ Usage::
 
 Prints the median of ``--repeats`` runs of each step with the load average, as Markdown.
 
-Calibration of the verdict defaults (``--calibrate OUT MANIFEST``): on the workflow's outputs
-``OUT`` for a small study from ``make_study.py`` (its ``MANIFEST`` says which subjects are
-defective), the spread of every verdict metric across the ordinary subjects (median, 1.4826
-MAD, range), each subject's robust z against the others, and the verdicts with the defaults.
+Calibration of the verdict defaults (``--calibrate OUT MANIFEST [SUBJECTS_DIR]``): on the
+workflow's outputs ``OUT`` for a small study from ``make_study.py`` (its ``MANIFEST`` says
+which subjects are defective), the spread of every verdict metric across the ordinary subjects
+(median, 1.4826 MAD, range), each subject's robust z against the others, and the verdicts
+with the defaults.
 """
 
 from __future__ import annotations
@@ -54,19 +55,32 @@ def _jobs(log: str) -> str:
     return m.group(1) if m else "?"
 
 
-def calibrate(out: Path, manifest: Path) -> None:
-    """Print the spread of the verdict metrics over the ordinary subjects (see the docstring)."""
+def calibrate(out: Path, manifest: Path, subjects: Path | None = None) -> None:
+    """Print the spread of the verdict metrics over the ordinary subjects (see the docstring).
+
+    With ``subjects`` (the study's SUBJECTS_DIR) the Dice is recomputed from each sulci mask
+    (input vertex order) against that tree's ``lh.sulc > 0`` instead of read from the sidecar:
+    for a tree whose reference maps were rewritten after the run (the masks do not depend on
+    them).
+    """
     import csv
 
     import numpy as np
 
+    from corticonf.io import freesurfer, load_mask
     from corticonf.qc.summary import collect_rows, read_failures
     from corticonf.qc.verdict import METRICS, compute_verdicts
-    from corticonf.stats import robust_scale, robust_z
+    from corticonf.stats import dice, robust_scale, robust_z
 
     with open(manifest, newline="") as fh:
         defect = {r["subject"][4:]: r["defect"] for r in csv.DictReader(fh, delimiter="\t")}
     rows = collect_rows(out)
+    for r in rows if subjects is not None else []:
+        stem = f"sub-{r['subject']}"
+        sulc = freesurfer.read_morph(subjects / stem / "surf" / "lh.sulc")
+        mask = out / stem / "anat" / f"{stem}_hemi-L_desc-sulci_mask.label.gii"
+        if mask.is_file() and np.isfinite(sulc).all():
+            r["dice_vs_reference_sulc"] = dice(load_mask(mask, len(sulc)), sulc > 0)
     fails = read_failures(out / "failures") if (out / "failures").is_dir() else []
     ok = [r for r in rows if not defect.get(r["subject"])]
     print(f"{len(rows)} rows, {len(ok)} of ordinary subjects; failures: {len(fails)}\n")
@@ -108,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv is None:
         argv = sys.argv[1:]
     if argv and argv[0] == "--calibrate":
-        calibrate(Path(argv[1]), Path(argv[2]))
+        calibrate(Path(argv[1]), Path(argv[2]), Path(argv[3]) if len(argv) > 3 else None)
         return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--subjects", type=int, default=200)

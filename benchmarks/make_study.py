@@ -17,7 +17,9 @@ differ, so that the QC metrics spread as a study's would:
 * a smooth displacement along the vertex normals: six plane waves ``cos(k . x + phase)`` of
   wavelength 60-150 mm, amplitude 0.3-1.0 mm RMS (the shape differs between subjects; shorter
   waves would change the curvature as much as the folding does, not the depth ``sulc``);
-* ``sulc`` moved with it (``sulc - displacement``: outward is shallower), ``curv`` copied.
+* ``sulc`` and ``curv`` copied: waves this long move the surface and the hull that sulcal
+  depth is measured from together (fsaverage5's ``sulc`` has an SD of 0.58, so moving it by
+  the displacement would scramble the reference, not follow the anatomy).
 
 The defects, one subject each (spread evenly through the study), are problems the pipeline is
 meant to catch or repair: ``duplicates`` (2 % of the vertices duplicated, half of their faces
@@ -74,7 +76,7 @@ def perturb(
         "scale_z": scale[2],
         "displacement_rms_mm": amp,
     }
-    return W, sulc - disp, info
+    return W, sulc.copy(), info
 
 
 def apply_defect(kind: str, V, F, sulc, rng: np.random.Generator):

@@ -31,9 +31,10 @@ N_SUBJECTS = 200
 DEFECTS = {
     "008": ({"angle_distortion_deg_mean": 7.26}, "fail"),  # crumpled (1.5 mm vertex noise)
     "038": ({"repairs": 6}, "review"),  # a hole filled: z = 6 against a batch of no repairs
+    "048": ({"angle_distortion_deg_mean": 2.364}, "fail"),  # 20 spikes (as calibrated): z ~ 8
     "068": ({"n_flipped_faces": 120}, "fail"),  # above the hard limit
-    "098": ({"sulcal_fraction_vertices": 0.45}, "review"),
-    "128": ({"dice_vs_reference_sulc": 0.80}, "fail"),
+    "098": ({"sulcal_fraction_vertices": 0.38}, "review"),
+    "128": ({"dice_vs_reference_sulc": 0.60}, "fail"),
     "158": ({"run_time_s": 900.0}, "pass"),  # a slow machine is not a bad subject
 }
 #: a hemisphere with outputs and a failure record, and one that failed without outputs
@@ -59,12 +60,12 @@ def study_rows(n: int = N_SUBJECTS, seed: int = 0) -> list[dict]:
                 "vertices": 10242,
                 "repairs": 0,
                 "genus": 0,
-                "angle_distortion_deg_mean": float(rng.normal(1.92, 0.02)),
+                "angle_distortion_deg_mean": float(rng.normal(1.95, 0.05)),
                 "n_flipped_faces": 0,
                 "vertex_lambda_min": float(rng.normal(1560, 60)),
                 "vertex_lambda_max": float(rng.normal(1.2e5, 5e3)),
-                "sulcal_fraction_vertices": float(rng.normal(0.52, 0.015)),
-                "dice_vs_reference_sulc": float(rng.normal(0.90, 0.01)),
+                "sulcal_fraction_vertices": float(rng.normal(0.52, 0.03)),
+                "dice_vs_reference_sulc": float(rng.normal(0.89, 0.024)),
                 "curv_pearson_r": float(rng.normal(0.95, 0.003)),
                 "run_time_s": float(rng.normal(40.0, 4.0)),
                 "n_warnings": 0,
@@ -169,7 +170,7 @@ def test_study_summary_opens_fast_sorts_and_filters(study, browser, tmp_path):
     reason = browser.evaluate(
         "document.querySelector('tr[data-subject=\"sub-068 hemi-L\"] .why').textContent"
     )
-    assert "120 flipped faces (hard limit 50)" in reason
+    assert "120 flipped faces (hard limit 10)" in reason
     d = Path(os.environ.get("CORTICONF_SCREENSHOTS", tmp_path))
     d.mkdir(parents=True, exist_ok=True)
     shot = d / "screenshot_verdicts.png"

@@ -39,10 +39,10 @@ def batch(n: int = 20, seed: int = 1) -> list[dict]:
             "vertices": 10242,
             "repairs": 0,
             "genus": 0,
-            "angle_distortion_deg_mean": float(rng.normal(0.60, 0.02)),
+            "angle_distortion_deg_mean": float(rng.normal(1.95, 0.05)),
             "n_flipped_faces": 0,
-            "sulcal_fraction_vertices": float(rng.normal(0.53, 0.01)),
-            "dice_vs_reference_sulc": float(rng.normal(0.91, 0.004)),
+            "sulcal_fraction_vertices": float(rng.normal(0.52, 0.03)),
+            "dice_vs_reference_sulc": float(rng.normal(0.89, 0.024)),
             "run_time_s": float(rng.normal(30.0, 3.0)),
         }
         for i in range(n)
@@ -92,12 +92,12 @@ def test_energy_trend_sees_a_steady_fall_that_two_iterates_miss():
 
 def test_verdicts_flag_outliers_hard_limits_and_failures():
     rows = batch()
-    rows[3]["angle_distortion_deg_mean"] = 0.60 + 0.02 * 5.0  # 5 sd: review
-    rows[4]["angle_distortion_deg_mean"] = 0.60 + 0.02 * 12.0  # 12 sd: fail
-    rows[5]["angle_distortion_deg_mean"] = 0.40  # less distortion is no problem
-    rows[6]["dice_vs_reference_sulc"] = 0.85  # low: fail (one-sided)
-    rows[7]["dice_vs_reference_sulc"] = 0.95  # high Dice: pass
-    rows[8]["sulcal_fraction_vertices"] = 0.58  # either way: review
+    rows[3]["angle_distortion_deg_mean"] = 1.95 + 0.05 * 5.0  # 5 sd: review
+    rows[4]["angle_distortion_deg_mean"] = 1.95 + 0.05 * 12.0  # 12 sd: fail
+    rows[5]["angle_distortion_deg_mean"] = 1.0  # less distortion is no problem
+    rows[6]["dice_vs_reference_sulc"] = 0.65  # low: fail (one-sided)
+    rows[7]["dice_vs_reference_sulc"] = 0.99  # high Dice: pass
+    rows[8]["sulcal_fraction_vertices"] = 0.68  # either way: review
     rows[9]["n_flipped_faces"] = 80  # above the hard limit
     rows[10]["run_time_s"] = 3000.0  # the machine, not the subject
     rows[11]["repairs"] = 40  # 40 repairs in a batch of none
@@ -111,8 +111,8 @@ def test_verdicts_flag_outliers_hard_limits_and_failures():
     expect = {"003": "review", "004": "fail", "006": "fail", "008": "review", "009": "fail"}
     expect |= {"011": "fail", "013": "fail"}
     assert {s: lv for s, lv in level.items() if lv != "pass"} == expect
-    assert "angle distortion 0.7" in v.rows[("003", "L")].text()
-    assert "80 flipped faces (hard limit 50)" in v.rows[("009", "L")].text()
+    assert "angle distortion 2.2 deg" in v.rows[("003", "L")].text()
+    assert "80 flipped faces (hard limit 10)" in v.rows[("009", "L")].text()
     assert v.rows[("009", "L")].flags == {"n_flipped_faces"}
     assert "sulci failed: boom" in v.rows[("013", "L")].text()
     assert "dice_vs_reference_sulc" not in v.rows[("012", "L")].z
@@ -126,7 +126,7 @@ def test_verdicts_flag_outliers_hard_limits_and_failures():
 def test_small_batch_uses_hard_limits_only():
     rows = batch(4)
     rows[0]["angle_distortion_deg_mean"] = 5.0  # would be an outlier in a study
-    rows[1]["n_flipped_faces"] = 51
+    rows[1]["n_flipped_faces"] = 11
     v = compute_verdicts(rows)
     assert not v.calibrated and v.rows[("000", "L")].level == "pass"
     assert v.rows[("001", "L")].level == "fail"
@@ -258,7 +258,7 @@ def test_subject_page_verdict_banner(small, tmp_path):
 
 def test_summary_page_verdict_column_filter_and_files(tmp_path):
     rows = batch()
-    rows[4]["angle_distortion_deg_mean"] = 0.9
+    rows[4]["angle_distortion_deg_mean"] = 3.0
     rows[10]["run_time_s"] = 3000.0
     out = summary_report(rows, tmp_path / "reports" / "summary.html")
     text = out.read_text()

@@ -51,13 +51,15 @@ METRICS: dict[str, tuple[str, str, str]] = {
     "dice_vs_reference_sulc": ("Dice vs sulc", "", "low"),
 }
 
-#: floors on the robust scale (metric units): see reports/batch.md "Verdicts" for the data
+#: floors on the robust scale (metric units): the SD of each metric across 13 perturbed
+#: copies of the sample (benchmarks/bench_study.py --calibrate, reports/batch.md "Verdicts");
+#: counts: 1 (none of the copies had a repair or a flipped face)
 DEFAULT_MIN_SPREAD: dict[str, float] = {
-    "angle_distortion_deg_mean": 0.02,
+    "angle_distortion_deg_mean": 0.05,
     "n_flipped_faces": 1.0,
     "repairs": 1.0,
-    "sulcal_fraction_vertices": 0.01,
-    "dice_vs_reference_sulc": 0.005,
+    "sulcal_fraction_vertices": 0.03,
+    "dice_vs_reference_sulc": 0.025,
 }
 
 
@@ -68,7 +70,7 @@ class VerdictConfig:
     review_z: float = 3.5
     fail_z: float = 7.0
     min_subjects: int = 5
-    max_flipped_faces: int = 50
+    max_flipped_faces: int = 10
     min_spread: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_MIN_SPREAD))
 
     def __post_init__(self) -> None:
@@ -91,7 +93,8 @@ class VerdictConfig:
 
 @dataclass
 class Verdict:
-    """One row's (or subject's) verdict: ``level`` in :data:`LEVELS` and why."""
+    """One row's (or subject's) verdict: ``level`` in :data:`LEVELS` and why (each reason
+    ends with the level it raised, ``'... [review]'``)."""
 
     level: str = "pass"
     reasons: list[str] = field(default_factory=list)
@@ -102,7 +105,7 @@ class Verdict:
     def raise_to(self, level: str, reason: str) -> None:
         if LEVELS.index(level) > LEVELS.index(self.level):
             self.level = level
-        self.reasons.append(f"{level}: {reason}")
+        self.reasons.append(f"{reason} [{level}]")
 
     @property
     def rank(self) -> int:
@@ -208,8 +211,8 @@ def compute_verdicts(
     for (s, h), v in sorted(out.items()):
         sv = subjects.setdefault(s, Verdict())
         for reason in v.reasons:
-            level, _, why = reason.partition(": ")
-            sv.raise_to(level, f"hemi-{h} {why}")
+            why, _, level = reason.rpartition(" [")
+            sv.raise_to(level.rstrip("]"), f"hemi-{h} {why}")
     for (s, h), fs in sorted(by_unit.items()):
         if (s, h) in out or (h == "" and any(k[0] == s for k in out)):
             continue

@@ -45,13 +45,13 @@ qc:
     review_z: 3.5           # |z| above this: review
     fail_z: 7.0             # |z| above this: fail
     min_subjects: 5         # fewer values of a metric: not scored (hard limits only)
-    max_flipped_faces: 50   # hard limit, any batch size: more flipped faces fail
-    min_spread:             # floors on the robust scale, in each metric's units
-      angle_distortion_deg_mean: 0.02
+    max_flipped_faces: 10   # hard limit, any batch size: more flipped faces fail
+    min_spread:             # floors on the robust scale, in each metric's units: the SD
+      angle_distortion_deg_mean: 0.05   # across perturbed copies of the sample
       n_flipped_faces: 1.0
       repairs: 1.0
-      sulcal_fraction_vertices: 0.01
-      dice_vs_reference_sulc: 0.005
+      sulcal_fraction_vertices: 0.03
+      dice_vs_reference_sulc: 0.025
 # CDD inpainting of the untrusted region (paper eq. 25-31)
 inpaint:
   p: 1.0              # exponent of g(s) = s^p

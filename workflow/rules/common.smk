@@ -68,10 +68,25 @@ def bench_path(rule_name):
     return BENCH.replace("{rule}", rule_name)
 
 
+_TABLE_CACHE = {}
+
+
 def inputs_table():
-    """Entries of the validation checkpoint (one per subject/session and hemisphere)."""
-    with open(checkpoints.validate.get().output.table) as fh:
-        return json.load(fh)["inputs"]
+    """Entries of the validation checkpoint (one per subject/session and hemisphere), read
+    once per version of the file (every job's input functions ask: 3800 reads of a
+    200-subject table took a third of the dry run)."""
+    path = checkpoints.validate.get().output.table
+    st = os.stat(path)
+    key = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
+    if key not in _TABLE_CACHE:
+        with open(path) as fh:
+            entries = json.load(fh)["inputs"]
+        index = {}
+        for e in entries:
+            index.setdefault((e.get("stem"), e["hemi"]), e)  # the first, as a scan would
+        _TABLE_CACHE.clear()
+        _TABLE_CACHE[key] = (entries, index)
+    return _TABLE_CACHE[key][0]
 
 
 def good_inputs():
@@ -79,10 +94,11 @@ def good_inputs():
 
 
 def entry(wildcards):
-    for e in inputs_table():
-        if e.get("stem") == wildcards.stem and e["hemi"] == wildcards.hemi:
-            return e
-    raise ValueError(f"no input for {wildcards.stem} hemi-{wildcards.hemi}")
+    inputs_table()
+    e = next(iter(_TABLE_CACHE.values()))[1].get((wildcards.stem, wildcards.hemi))
+    if e is None:
+        raise ValueError(f"no input for {wildcards.stem} hemi-{wildcards.hemi}")
+    return e
 
 
 def reference(kind):

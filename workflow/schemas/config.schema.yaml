@@ -104,18 +104,18 @@ properties:
           review_z: {type: number, exclusiveMinimum: 0, default: 3.5, description: robust |z| against the batch above which a row is review}
           fail_z: {type: number, exclusiveMinimum: 0, default: 7.0, description: robust |z| above which it fails (>= review_z)}
           min_subjects: {type: integer, minimum: 3, default: 5, description: fewest values of a metric for it to be scored; smaller batches get the hard limits only}
-          max_flipped_faces: {type: integer, minimum: 0, default: 50, description: hard limit on flipped faces of the conformal map (fail above)}
+          max_flipped_faces: {type: integer, minimum: 0, default: 10, description: hard limit on flipped faces of the conformal map (fail above)}
           min_spread:
             type: object
             default: {}
             additionalProperties: false
             description: floors on each metric's robust scale (1.4826 MAD), in its units
             properties:
-              angle_distortion_deg_mean: {type: number, minimum: 0, default: 0.02}
+              angle_distortion_deg_mean: {type: number, minimum: 0, default: 0.05}
               n_flipped_faces: {type: number, minimum: 0, default: 1.0}
               repairs: {type: number, minimum: 0, default: 1.0}
-              sulcal_fraction_vertices: {type: number, minimum: 0, default: 0.01}
-              dice_vs_reference_sulc: {type: number, minimum: 0, default: 0.005}
+              sulcal_fraction_vertices: {type: number, minimum: 0, default: 0.03}
+              dice_vs_reference_sulc: {type: number, minimum: 0, default: 0.025}
   untrusted:
     type: object
     default: {}
