@@ -129,13 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--work", default="/tmp/corticonf-study")
     ap.add_argument("--snakefile", default=str(REPO / "Snakefile"))
+    ap.add_argument("--page-only", action="store_true", help="only step 5 (no study, no runs)")
     a = ap.parse_args(argv)
     work = Path(a.work)
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
     t = time.perf_counter()
-    rows = make_study(work / "subjects", a.subjects)
+    rows = [] if a.page_only else make_study(work / "subjects", a.subjects)
     t_make = time.perf_counter() - t
     n_bad = sum(1 for r in rows if r["defect"])
     smk = shutil.which("snakemake") or "snakemake"
@@ -159,14 +160,15 @@ def main(argv: list[str] | None = None) -> int:
         if keep:
             (work / keep).write_text(log)
 
-    step("`snakemake -n`, before discovery", [*base, "-n"], a.repeats, "dry_before.log")
-    step(
-        "`validate` checkpoint (reads every surface)",
-        [*base, "--cores", "2", "out/inputs.json"],
-        1,
-        "validate.log",
-    )
-    step("`snakemake -n`, whole DAG after discovery", [*base, "-n"], a.repeats, "dry_after.log")
+    if not a.page_only:
+        step("`snakemake -n`, before discovery", [*base, "-n"], a.repeats, "dry_before.log")
+        step(
+            "`validate` checkpoint (reads every surface)",
+            [*base, "--cores", "2", "out/inputs.json"],
+            1,
+            "validate.log",
+        )
+        step("`snakemake -n`, whole DAG after discovery", [*base, "-n"], a.repeats, "dry_after.log")
 
     # the summary page of the study
     from test_browser_study import FAILURES, study_rows
@@ -203,12 +205,13 @@ def main(argv: list[str] | None = None) -> int:
             f"Chromium load event end: median {statistics.median(ms):.0f} ms "
             f"({', '.join(f'{x:.0f}' for x in ms)}; load {', '.join(f'{x:.1f}' for x in loads)})"
         )
-    print(
-        f"Study: {a.subjects} subjects x 2 hemispheres ({n_bad} defective), written in "
-        f"{t_make:.1f} s under {work / 'subjects'}; {os.cpu_count()} cores.\n"
-    )
-    print("\n".join(out))
-    print()
+    if not a.page_only:
+        print(
+            f"Study: {a.subjects} subjects x 2 hemispheres ({n_bad} defective), written in "
+            f"{t_make:.1f} s under {work / 'subjects'}; {os.cpu_count()} cores.\n"
+        )
+        print("\n".join(out))
+        print()
     print("\n".join(page_lines))
     return 0
 
