@@ -1,8 +1,8 @@
-"""Study summary page: one row per subject and hemisphere, sortable, outliers flagged.
+"""Study summary page: one row per subject and hemisphere, sortable, with a verdict per row.
 
-Columns: vertices, repairs, genus, mean angle distortion, flipped faces, λ range (per vertex),
-sulcal fraction (of vertices), Dice vs FreeSurfer ``sulc > 0``, curvature correlation with
-FreeSurfer ``curv``, run time. Each number is a key metric of
+Columns: verdict (see below), vertices, repairs, genus, mean angle distortion, flipped faces,
+λ range (per vertex), sulcal fraction (of vertices), Dice vs FreeSurfer ``sulc > 0``,
+curvature correlation with FreeSurfer ``curv``, run time. Each number is a key metric of
 :func:`corticonf.qc.derivatives.load_hemi`, which reads it from the stage's sidecar (the
 derivatives module docstring says which field); the summary computes none itself.
 Clicking a column header sorts by it (a few lines of inline JavaScript, no CDN). Each row
