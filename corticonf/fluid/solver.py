@@ -11,7 +11,8 @@ Two schemes, selected by ``scheme``:
 
     1. departure points by a midpoint (RK2) backtrace in chart coordinates with the velocity
        extrapolated to ``t + dt/2``; a backtrace that leaves the chart continues in the other
-       one (:class:`~corticonf.fluid.fields.AtlasSampler`);
+       one (:meth:`corticonf.grid.AtlasSampler.backtrace`: one compiled pass with numba, the
+       ``fluid`` extra; :func:`scipy.ndimage.map_coordinates` without it, the same points);
     2. ``omega* = omega(x_dep)`` by cubic B-splines (semi-Lagrangian advection of the scalar
        vorticity: no Christoffel symbols are needed, the scalar is transported as is);
     3. viscosity, Crank-Nicolson (``theta = 1/2``) on the Hodge operator of the vorticity,

@@ -16,7 +16,7 @@ sampler uses :func:`scipy.ndimage.map_coordinates`, which these kernels reproduc
 Orders 1 (bilinear) and 3 (cubic B-spline on prefiltered coefficients; weights of the nodes
 ``floor(x) - 1 .. floor(x) + 2``). Points are fractional array indices ``(iy, ix)`` and a chart
 number ``kk`` in ``{0, 1}`` (two coefficient arrays; a one-chart atlas passes its array twice).
-Serial loops: on the shared 2-core machine a ``prange`` version was not faster.
+Serial loops (a ``prange`` version was not tried: the 2 cores here are shared).
 """
 
 from __future__ import annotations

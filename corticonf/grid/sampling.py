@@ -10,10 +10,14 @@ Periodic charts wrap; a walled (non-periodic single) chart clamps, its outside r
 
 This is the point-wise sibling of the exchange (:mod:`corticonf.grid.exchange`, fixed overlap
 cells, weights precomputed once): the points here move every call (semi-Lagrangian departure
-points, particles), so the weights are computed by :func:`scipy.ndimage.map_coordinates`
-(a sparse weight matrix built per call in numpy was slower). :meth:`AtlasSampler.at` locates
-a set of points once for every field read there (both components of a vector, vorticity and
-dye).
+points, particles), so the weights are computed at every read, by compiled kernels
+(:mod:`corticonf.grid._sampling_kernels`, numba, the ``fluid`` extra: one pass locates the
+points, one pass reads a scalar or both components of a vector with one stencil) or, without
+numba, by :func:`scipy.ndimage.map_coordinates` per chart (the same values to round-off; a
+sparse weight matrix built per call in numpy was slower than either).
+:meth:`AtlasSampler.at` locates a set of points once for every field read there (both
+components of a vector, vorticity and dye); :meth:`AtlasSampler.backtrace` is the midpoint
+(RK2) departure point of a semi-Lagrangian step.
 """
 
 from __future__ import annotations
