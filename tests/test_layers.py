@@ -18,6 +18,7 @@ LAYERS = {
     "surface": 1,
     "io": 1,
     "vertexmap": 1,
+    "provenance": 1,
     "meshops": 1,
     "linalg": 1,
     "stats": 1,
