@@ -129,6 +129,13 @@ def _every_output_loads(out: Path) -> int:
                 n += 1
         assert (out / "reports" / f"sub-{sub}.html").is_file()
     assert (out / "reports" / "summary.html").is_file()
+    # the sidecars name their input as a BIDS URI the derivatives' description resolves
+    links = json.loads((out / "dataset_description.json").read_text())["DatasetLinks"]
+    for sub in SUBJECTS:
+        side = out / f"sub-{sub}" / "anat" / f"sub-{sub}_hemi-L_desc-clean_white.json"
+        (uri,) = json.loads(side.read_text())["Sources"]
+        _, name, rel = uri.split(":", 2)
+        assert (Path(links[name].removeprefix("file://")) / rel).is_file(), uri
     failures = out / "failures"
     assert not failures.exists() or not list(failures.iterdir()), list(failures.iterdir())
     return n

@@ -296,11 +296,15 @@ def test_sources_are_bids_uris_resolved_by_the_dataset_description(study):
         assert sources and all(s.startswith("bids::sub-01/anat/") for s in sources), sources
         for uri in sources:
             assert _resolve(uri, deriv).is_file(), uri
-    # `corticonf describe` (the workflow's dataset_description rule) keeps the links
-    assert main(["describe", "-o", str(deriv)]) == 0
-    assert json.loads((deriv / "dataset_description.json").read_text())["DatasetLinks"] == {
-        "raw": (root / "raw").as_uri()
-    }
+    # `corticonf describe` (the workflow's dataset_description rule) keeps the links, also
+    # after Snakemake deleted the rule's old output before running it
+    for delete in (False, True):
+        if delete:
+            (deriv / "dataset_description.json").unlink()
+        assert main(["describe", "-o", str(deriv)]) == 0
+        assert json.loads((deriv / "dataset_description.json").read_text())["DatasetLinks"] == {
+            "raw": (root / "raw").as_uri()
+        }
 
 
 def test_source_uris_rules(tmp_path):

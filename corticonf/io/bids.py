@@ -126,6 +126,8 @@ def bids_name(
 
 DESCRIPTION = "dataset_description.json"
 _LOCK = ".dataset_description.lock"
+#: the DatasetLinks the stages registered (corticonf.io.bids.source_uris), beside the description
+_LINKS = ".dataset_links.json"
 #: folders of a FreeSurfer subject: a file in one lies in the subject folder's dataset
 _FREESURFER_FOLDERS = ("surf", "label", "mri", "stats", "scripts")
 
@@ -142,24 +144,37 @@ def _default_description() -> dict:
 @contextmanager
 def _locked_description(root: Path) -> Iterator[dict]:
     """The derivatives' dataset_description.json (its default when absent), read and written
-    back under an exclusive lock: parallel jobs adding DatasetLinks never lose one."""
+    back under an exclusive lock: parallel jobs adding DatasetLinks never lose one.
+
+    The links are also kept in :data:`_LINKS` beside it, a file no workflow rule owns:
+    Snakemake deletes a job's old outputs before it runs the job, so the description the
+    ``dataset_description`` rule writes gets back the links the stages registered earlier."""
     import fcntl
 
     root.mkdir(parents=True, exist_ok=True)
     with open(root / _LOCK, "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        path = root / DESCRIPTION
-        try:
-            payload = json.loads(path.read_text()) if path.is_file() else {}
-        except ValueError:
-            payload = {}  # an unreadable description is rewritten
-        if not isinstance(payload, dict):
-            payload = {}
+        path, registry = root / DESCRIPTION, root / _LINKS
+        payload, links = _read_json(path), _read_json(registry)
         payload = {**_default_description(), **payload}
+        merged = {**links, **(payload.get("DatasetLinks") or {})}
+        if merged:
+            payload["DatasetLinks"] = merged
         before = json.dumps(payload, sort_keys=True)
         yield payload
         if json.dumps(payload, sort_keys=True) != before or not path.is_file():
             write_json(path, payload)
+        if payload.get("DatasetLinks") and payload["DatasetLinks"] != links:
+            write_json(registry, payload["DatasetLinks"])
+
+
+def _read_json(path: Path) -> dict:
+    """A JSON object from ``path``; {} when absent or unreadable (it is rewritten)."""
+    try:
+        payload = json.loads(path.read_text()) if path.is_file() else {}
+    except ValueError:
+        payload = {}
+    return payload if isinstance(payload, dict) else {}
 
 
 def write_dataset_description(root: str | os.PathLike, sources: list[str] | None = None) -> None:
