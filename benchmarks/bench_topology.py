@@ -1,7 +1,7 @@
 """Rectangle charts for disk-type surfaces (issue 13, item 1): exact cases and the sample cortex.
 
 Usage: .venv/bin/python benchmarks/bench_topology.py
-Writes reports/topology.md.
+Writes the head of reports/topology.md (up to "## Sheared tori", which it keeps).
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ from test_conformal_rectangle import (  # noqa: E402
 from corticonf.conformal import parametrize  # noqa: E402
 from corticonf.conformal.metrics import distortion  # noqa: E402
 from corticonf.conformal.rectangle import rectangle_map  # noqa: E402
+
+FIRST_FOREIGN_SECTION = "## Sheared tori"
 
 
 def main() -> None:
@@ -110,16 +112,17 @@ def main() -> None:
                 f"{m['angle_distortion_deg_mean']:.3f} / {m['angle_distortion_deg_p99']:.2f} | "
                 f"{m['beltrami_abs_max']:.3f} | {mod} | {chk} | {ears} | {sec:.2f} |"
             )
-    lines += [
-        "",
-        "Not yet done (issue 13): sheared tori on a sheared periodic grid, genus >= 2 "
-        "(holomorphic 1-forms, zero points, cut into rectangles), the topology table in "
-        "`parametrize`'s docs and the workflow's method switch, QC charts per topology.",
-        "",
-    ]
+    lines.append("")
     out = REPO / "reports" / "topology.md"
-    out.write_text("\n".join(lines), encoding="utf-8")
-    print(out.read_text())
+    # this script owns the report's head up to the first section another benchmark writes
+    # (bench_spectra.py: sheared tori and spectra; bench_genus.py: genus >= 2); keep those
+    kept = ""
+    if out.exists():
+        old = out.read_text(encoding="utf-8")
+        start = old.find(FIRST_FOREIGN_SECTION)
+        kept = old[start:] if start >= 0 else ""
+    out.write_text("\n".join(lines) + kept, encoding="utf-8")
+    print("\n".join(lines))
 
 
 if __name__ == "__main__":
