@@ -88,8 +88,10 @@ def choose_method(topo: dict) -> str:
         return "disk"
     if g >= 2 or not float(g).is_integer():
         raise InputError(
-            f"genus {g} surfaces are not supported yet (needs holomorphic 1-forms "
-            "with zeros and several rectangles); only genus 0 and 1 are"
+            f"genus {g} surfaces are not supported yet as chart atlases (their "
+            "holomorphic 1-forms, period matrix and zeros are computed by "
+            "corticonf.conformal.holomorphic, but the cut into chart grids is not "
+            "built); only genus 0 and 1 are (see docs/TOPOLOGY.md)"
         )
     raise InputError(
         f"surfaces with genus {g} and {b} boundary loops are not supported: "
