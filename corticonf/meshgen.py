@@ -456,9 +456,9 @@ def hopf_torus(
         ``V`` (n, 3), ``F`` (m, 3) (counter-clockwise in ``(t, theta)``), ``periods`` (2,)
         complex ``(omega1, omega2)`` in the orientation of ``F``, ``tau`` the modulus
         ``omega2 / omega1`` reduced to the fundamental domain
-        (:func:`corticonf.conformal.torus.reduce_modulus`).
+        (:func:`corticonf.lattice.reduce_modulus`).
     """
-    from corticonf.conformal.torus import reduce_modulus
+    from corticonf.lattice import reduce_modulus
 
     w1, w2 = (float(w) for w in wiggle)
     if n_t < 8 or n_theta < 8:

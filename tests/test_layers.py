@@ -19,6 +19,7 @@ LAYERS = {
     "io": 1,
     "vertexmap": 1,
     "provenance": 1,
+    "lattice": 1,
     "meshops": 1,
     "linalg": 1,
     "stats": 1,

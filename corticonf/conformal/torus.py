@@ -23,6 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, shortest_path
 
+from corticonf.lattice import reduce_lattice, reduce_modulus
 from corticonf.linalg import dirichlet_solve
 from corticonf.meshops import cotangent_weights
 
@@ -180,7 +181,7 @@ def torus_map(V: np.ndarray, F: np.ndarray) -> dict:
         step = np.where(edges[e, 0] == vpred[vs], phi[e], -phi[e])
         z[vs] = z[vpred[vs]] + step
     per = z[edges[gens, 0]] + phi[gens] - z[edges[gens, 1]]
-    p1, p2 = _reduce_lattice(per[0], per[1])
+    p1, p2 = reduce_lattice(per[0], per[1])
     rot = np.conj(p1) / abs(p1)
     p1, p2 = p1 * rot, p2 * rot
     z = z * rot
@@ -214,41 +215,6 @@ def _pinned_solve(L: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
     g = np.zeros((n, b.shape[1]))
     g[free] = SPDSolver(L[free][:, free]).solve(b[free])
     return g
-
-
-def _reduce_lattice(a: complex, b: complex) -> tuple[complex, complex]:
-    """Gauss-reduce a lattice basis: ``|a| <= |b|``, ``|Re(b/a)| <= 1/2``, ``Im(b/a) > 0``."""
-    for _ in range(100):
-        if abs(b) < abs(a):
-            a, b = b, a
-        k = round((b / a).real)
-        if k == 0:
-            break
-        b = b - k * a
-    if (b / a).imag < 0:
-        b = -b
-    return a, b
-
-
-def reduce_modulus(tau: complex) -> complex:
-    """The modulus ``tau`` of the lattice ``{1, tau}`` moved into the fundamental domain of the
-    modular group: ``Im tau > 0``, ``|Re tau| <= 1/2``, ``|tau| >= 1`` (Gauss reduction; ``tau``
-    and ``-conj(tau)``, the mirror image, are different tori unless ``Re tau`` is 0 or 1/2).
-
-    Parameters
-    ----------
-    tau : complex
-        ``p2 / p1`` of any lattice basis (``Im tau != 0``).
-
-    Returns
-    -------
-    complex
-    """
-    tau = complex(tau)
-    if not (np.isfinite(tau.real) and np.isfinite(tau.imag)) or tau.imag == 0:
-        raise ValueError(f"tau must be finite with Im tau != 0, got {tau}")
-    a, b = _reduce_lattice(1.0 + 0j, tau)
-    return complex(b / a)
 
 
 __all__ = ["reduce_modulus", "torus_map", "dirichlet_solve"]
