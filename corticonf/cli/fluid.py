@@ -145,6 +145,8 @@ def run(args) -> None:
 
     _check(args)
     require_extra("qc", "PIL", "matplotlib", command="corticonf fluid")  # frames, MP4 writer
+    # the inputs first (cheap): a missing or unreadable input is the error a user sees first
+    surface, param = load_surface_and_param(args)
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise InputError(f"{args.output}: the animation is written as GIF (.gif) or MP4 (.mp4)")
@@ -152,7 +154,6 @@ def run(args) -> None:
 
     if suffix == ".mp4":
         ffmpeg_executable()  # InputError before the run when there is no ffmpeg
-    surface, param = load_surface_and_param(args)
 
     start = time.perf_counter()
     atlas, transfer = build(surface, param, args.param, cell_fraction=args.cell_fraction)
