@@ -171,7 +171,7 @@ def test_bids_sessions_give_separate_outputs_and_rows(tmp_path):
     assert "ses-1" in sizes[0] and "ses-2" in sizes[1]  # each session from its own input
     html = (out / "reports" / "summary.html").read_text()
     table = html[html.index('id="summary"') : html.index("</table>")]
-    rows = re.findall(r'<tr class="subject[^"]*" data-subject="([^"]+)"', table)
+    rows = re.findall(r'<tr class="subject[^"]*"[^>]*data-subject="([^"]+)"', table)
     assert rows == ["sub-01_ses-1 hemi-L", "sub-01_ses-2 hemi-L"]
     assert '<th class="sortable">session</th>' in table
     assert "sub-05" in html and "listed in subjects but not found" in html

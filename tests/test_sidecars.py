@@ -173,7 +173,7 @@ def test_summary_shows_the_dice_the_sulci_stage_wrote(tmp_path):
     assert main(["summary", "--derivatives", str(tmp_path / "deriv"), "-o", str(out)]) == 0
     text = out.read_text()
     headers = [htmllib.unescape(h) for h in re.findall(r'<th class="sortable">([^<]*)</th>', text)]
-    row = re.search(r'<tr class="subject[^"]*" data-subject="sub-01 hemi-L">(.*?)</tr>', text)
+    row = re.search(r'<tr class="subject[^"]*"[^>]*data-subject="sub-01 hemi-L">(.*?)</tr>', text)
     cells = re.findall(r'<td[^>]*data-value="([^"]*)"', row.group(1))
     assert float(cells[headers.index("Dice vs sulc")]) == written
     # the subject's key metrics carry the same number under the sidecar's name
