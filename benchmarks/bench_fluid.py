@@ -186,6 +186,49 @@ def speed(repeats: int, sample: bool) -> list[str]:
     return rows
 
 
+def step_parts(calls: int = 20) -> list[str]:
+    """CPU time of the parts of one default-scheme step on the sample's default atlas (min of
+    ``calls`` calls of each part on the same state: the load inflates a minimum least)."""
+    from corticonf.conformal import parametrize
+    from corticonf.sample import fsaverage5
+    from corticonf.transfer import build_atlas
+
+    Vx, F = fsaverage5()["lh"]["white"]
+    at, _ = build_atlas(Vx, F, parametrize((Vx, F)))
+    rng = np.random.default_rng(0)
+    fl = SurfaceFluid(at, 1e-3, 0.5)
+    fl.set_vorticity([rng.standard_normal(c.shape) * c.inside for c in at.charts])
+    fl.step()
+    fl.step()
+    s, vel = fl.system, fl.velocity
+    deps = fl._departures(vel)
+    pts = fl.sampler.at(*deps)
+    coeffs = fl.sampler.prepare(fl.omega)
+    rhs = s.lam * s.gather(fl.omega)
+    (helmholtz,) = s._helmholtz.values()
+    parts = {
+        "whole step": fl.step,
+        "backtrace (gathers, bilinear prepare, RK2 midpoint)": lambda: fl._departures(vel),
+        "locate the departure points": lambda: fl.sampler.at(*deps),
+        "cubic prefilter (two charts)": lambda: fl.sampler.prepare(fl.omega),
+        "cubic vorticity read": lambda: pts.scalar(coeffs),
+        "Helmholtz solve": lambda: helmholtz(rhs),
+        "Poisson solve": lambda: s.poisson(rhs),
+        "psi -> velocity (Poisson, scatters, stream velocity, exchange)": lambda: (
+            fl._set_from_unknowns(s.gather(fl.omega))
+        ),
+    }
+    rows = ["| part | CPU ms (min) |", "|---|---|"]
+    for name, fn in parts.items():
+        best = np.inf
+        for _ in range(calls):
+            c0 = time.process_time()
+            fn()
+            best = min(best, time.process_time() - c0)
+        rows.append(f"| {name} | {1e3 * best:.1f} |")
+    return rows
+
+
 def animation(path: str, repeats: int) -> list[str]:
     """The 10 s animation (100 frames at 10 fps, one step a frame) of the sample hemisphere."""
     from corticonf.cli.fluid import dye_renderer
@@ -229,6 +272,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--animate", metavar="GIF", help="also time the 10 s sample animation")
     ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument("--parts", action="store_true", help="CPU time of a step's parts (sample)")
     args = ap.parse_args()
     load = os.getloadavg()
     print(f"machine load (1/5/15 min) at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}\n")
@@ -247,6 +291,8 @@ def main() -> None:
             version = "numba not installed"
         print(f"interpolation back end: {backend} ({version}; CORTICONF_NUMBA=0 forces scipy)\n")
         print("\n".join(speed(args.repeats, not args.skip_sample)))
+    if args.parts:
+        print("\n" + "\n".join(step_parts()))
     if args.animate:
         print("\n" + "\n".join(animation(args.animate, args.repeats)))
     load = os.getloadavg()

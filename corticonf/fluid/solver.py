@@ -282,16 +282,15 @@ class SurfaceFluid:
     def _departures(self, vel_mid: list[Vector], midpoint: bool = True):
         """Departure points ``(k, u, v)`` of every evolved cell (all charts, in unknown order)."""
         dt = self.dt
-        coeff = (
-            self.linear_sampler.prepare([v[0] for v in vel_mid]),
-            self.linear_sampler.prepare([v[1] for v in vel_mid]),
-        )
         kk, U, V = self._cells_flat
         u1 = self.system.gather([v[0] for v in vel_mid])
         u2 = self.system.gather([v[1] for v in vel_mid])
         # one set of departure points for all charts (cells of chart k start in chart k)
         if midpoint:
-            du, dv = self.linear_sampler.backtrace(kk, U, V, u1, u2, coeff[0], coeff[1], dt)
+            ls = self.linear_sampler
+            c1 = ls.prepare([v[0] for v in vel_mid])
+            c2 = ls.prepare([v[1] for v in vel_mid])
+            du, dv = ls.backtrace(kk, U, V, u1, u2, c1, c2, dt)
             return (kk, du, dv)
         return (kk, U - dt * u1, V - dt * u2)
 
