@@ -274,9 +274,10 @@ class ChartGrid:
 class ChartAtlas:
     """The charts covering one surface, and how values pass between them.
 
-    ``kind`` is ``"disk"``, ``"rectangle"``, ``"sphere"``, ``"torus"`` or ``"flat"``. For
-    ``"sphere"``,
-    ``charts[0]`` is ``north`` and ``charts[1]`` is ``south``.
+    ``kind`` is ``"disk"``, ``"rectangle"``, ``"sphere"``, ``"torus"``, ``"flat"`` or
+    ``"cylinders"`` (genus >= 2, :mod:`corticonf.grid.cylinders`: one periodic chart per
+    cylinder, ghost rows tied across the cuts). For ``"sphere"``, ``charts[0]`` is ``north``
+    and ``charts[1]`` is ``south``.
     """
 
     kind: str
@@ -284,12 +285,17 @@ class ChartAtlas:
     _plans: dict = field(default_factory=dict, repr=False, compare=False)
     #: grid specification of an atlas built from a mesh (:func:`corticonf.transfer.build_atlas`)
     spec: dict = field(default_factory=dict, repr=False, compare=False)
+    #: genus >= 2 (``kind="cylinders"``): how the cylinder charts are glued
+    #: (:class:`corticonf.grid.cylinders.CylinderGluing`)
+    gluing: object = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.kind not in ("disk", "rectangle", "sphere", "torus", "flat"):
+        if self.kind not in ("disk", "rectangle", "sphere", "torus", "flat", "cylinders"):
             raise ValueError(f"unknown atlas kind {self.kind!r}")
         if self.kind == "sphere" and [c.name for c in self.charts] != ["north", "south"]:
             raise ValueError("a sphere atlas needs charts ['north', 'south']")
+        if self.kind == "cylinders" and self.gluing is None:
+            raise ValueError("a cylinders atlas needs its gluing (corticonf.grid.cylinders)")
         if any(c.weight is None for c in self.charts):
             for c, w in zip(self.charts, _quadrature.partition_of_unity(self), strict=True):
                 if c.weight is None:

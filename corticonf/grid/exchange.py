@@ -212,6 +212,8 @@ def exchange_cells(atlas, index: int, ring: str = "outer") -> np.ndarray:
     if ring not in EXCHANGE_RINGS:
         raise ValueError(f"ring must be one of {EXCHANGE_RINGS}, got {ring!r}")
     c = atlas.charts[index]
+    if atlas.kind == "cylinders":  # the ghost rows across the cuts (grid.cylinders)
+        return c.inside & ~c.owned
     if atlas.kind != "sphere":
         return np.zeros(c.shape, dtype=bool)
     cells = c.inside & ~c.owned
@@ -298,6 +300,8 @@ def exchange_scalars(
     """
     _check(atlas, fields, order, ring)
     out = [np.array(f, dtype=np.float64) for f in fields]
+    if atlas.kind == "cylinders":
+        return _cylinder_exchange(atlas, out, cells)
     if atlas.kind != "sphere":
         return out
     src = [np.asarray(f, dtype=np.float64) for f in fields]
@@ -305,6 +309,22 @@ def exchange_scalars(
         if plan.flat.size:
             chosen = None if cells is None else cells[me]
             _assign(out[me], plan, plan.interp(src[1 - me]), chosen)
+    return out
+
+
+def _cylinder_exchange(atlas, out: list, cells) -> list:
+    """Ghost rows of a cylinder atlas from the tie matrices (:mod:`corticonf.grid.cylinders`;
+    every order and ring alike: the tie is cubic and reads owned cells only)."""
+    g = atlas.gluing
+    full = np.concatenate([f.ravel() for f in out])
+    for i, f in enumerate(out):
+        vals = g.ties[i] @ full
+        flat = f.reshape(-1)
+        idx = g.ghost[i]
+        if cells is not None:
+            sel = np.asarray(cells[i], dtype=bool).reshape(-1)[idx]
+            idx, vals = idx[sel], vals[sel]
+        flat[idx] = vals
     return out
 
 
@@ -341,6 +361,11 @@ def exchange_vectors(
             raise ValueError(f"fields[{k}] must be a pair (X^1, X^2), got {len(X)} items")
         pairs.append((np.asarray(X[0], dtype=np.float64), np.asarray(X[1], dtype=np.float64)))
     out = [(a.copy(), b.copy()) for a, b in pairs]
+    if atlas.kind == "cylinders":
+        # the charts differ by translations z -> z + T: dw/dz = 1, components carry over
+        first = _cylinder_exchange(atlas, [a for a, _ in out], cells)
+        second = _cylinder_exchange(atlas, [b for _, b in out], cells)
+        return list(zip(first, second, strict=True))
     if atlas.kind != "sphere":
         return out
     for me, plan in enumerate(_plans(atlas, order, ring)):

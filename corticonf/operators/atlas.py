@@ -184,6 +184,8 @@ def laplace_beltrami_eigenvalues(atlas: ChartAtlas, k: int = 11) -> np.ndarray:
         M = sp.diags(c.lam.ravel()[idx])
         mu = eigsh((-L).tocsc(), k=k, M=M.tocsc(), sigma=sigma, which="LM")[0]
         return np.sort(mu)
+    if atlas.kind == "cylinders":
+        return _cylinder_eigenvalues(atlas, k, sigma)
     if atlas.kind != "sphere":
         raise ValueError(f"unsupported atlas kind {atlas.kind!r}")
     evolved = [c.inside & ~exchange_cells(atlas, j) for j, c in enumerate(atlas.charts)]
@@ -223,5 +225,43 @@ def laplace_beltrami_eigenvalues(atlas: ChartAtlas, k: int = 11) -> np.ndarray:
         (np.concatenate(blocks_v), (np.concatenate(blocks_r), np.concatenate(blocks_c))),
         shape=(offset, offset),
     ).tocsc()
+    mu = eigs(A, k=k, sigma=sigma, which="LM")[0]
+    return np.sort(mu.real)
+
+
+def _cylinder_eigenvalues(atlas: ChartAtlas, k: int, sigma: float) -> np.ndarray:
+    """Genus >= 2 (:mod:`corticonf.grid.cylinders`): unknowns the owned cells of every chart;
+    a ghost neighbour across a cut is the tie's interpolation of the neighbouring charts' owned
+    cells, ``A = A_own + A_ghost T`` (not symmetric: :func:`scipy.sparse.linalg.eigs`)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import eigs
+
+    g = atlas.gluing
+    offsets = g.offsets
+    N = int(offsets[-1])
+    owned_all = np.concatenate([c.owned.ravel() for c in atlas.charts])
+    pos = np.full(N, -1, dtype=np.int64)
+    pos[owned_all] = np.arange(int(owned_all.sum()))
+    n = int(owned_all.sum())
+    blocks = []
+    for j, c in enumerate(atlas.charts):
+        A = laplace_beltrami_matrix(c, rows=c.owned).tocoo()  # (1/lam) L on owned rows
+        col = offsets[j] + A.col
+        own = pos[col] >= 0
+        r = pos[offsets[j] + A.row]
+        blocks.append(sp.coo_matrix((-A.data[own], (r[own], pos[col[own]])), shape=(n, n)))
+        ghost_pos = np.full(c.lam.size, -1, dtype=np.int64)
+        ghost_pos[g.ghost[j]] = np.arange(g.ghost[j].size)
+        sel = ~own
+        if np.any(ghost_pos[A.col[sel]] < 0):
+            raise ValueError("an owned cell has a neighbour neither owned nor a ghost")
+        B = sp.coo_matrix(
+            (A.data[sel], (r[sel], ghost_pos[A.col[sel]])), shape=(n, g.ghost[j].size)
+        )
+        BT = (B @ g.ties[j]).tocoo()  # columns: concatenated cells of all charts
+        if np.any(pos[BT.col] < 0):
+            raise ValueError("a tie reads a cell that is not owned")
+        blocks.append(sp.coo_matrix((-BT.data, (BT.row, pos[BT.col])), shape=(n, n)))
+    A = sum(blocks[1:], blocks[0]).tocsc()
     mu = eigs(A, k=k, sigma=sigma, which="LM")[0]
     return np.sort(mu.real)

@@ -1,0 +1,485 @@
+"""Chart grids of a genus >= 2 surface: the cylinders of a periodic holomorphic 1-form.
+
+Lui, Wang & Chan (2005) section 3.1 (Fig. 1): a holomorphic 1-form ``phi`` cuts a closed
+surface of genus ``g >= 2`` along its critical horizontal trajectories (the horizontal leaves
+through its ``2g - 2`` zeros) into rectangles / cylinders, and ``z = int phi`` is a conformal
+coordinate on each piece. With the form of
+:func:`corticonf.conformal.holomorphic.best_periodic_form` (imaginary periods integers)
+every horizontal leaf is closed and the pieces are annuli; in ``z = u + i v`` an annulus
+is the periodic rectangle ``[0, c) x [v_lo, v_hi]`` (``c`` its circumference, ``v_lo``,
+``v_hi`` two consecutive critical levels).
+
+Charts (:func:`cylinder_atlas`)
+    One :class:`~corticonf.grid.ChartGrid` per cylinder, periodic in ``u`` (``nx`` cells of
+    ``hx = c / nx``), ``m`` owned rows of ``hy = (v_hi - v_lo) / m`` between the two critical
+    levels (the cut lies exactly on cell faces), plus one *ghost row* below and one above
+    (``inside`` but not ``owned``). The metric is ``lam (du^2 + dv^2)`` with
+    ``lam = 1 / |phi|^2`` (surface area per flat area): on the mesh ``z`` is affine on every
+    triangle, so ``lam`` of a cell is the area ratio (3D area / flat area) of the triangle
+    containing its centre.
+Faces to cylinders
+    Every face goes to the band between critical levels that holds its centroid's ``v``; the
+    connected face sets of one band are the cylinders (tiny sets left by the ragged edge are
+    merged into the neighbour they share most sides with). Each cylinder's faces are developed
+    into one frame by a breadth-first walk (``u`` mod ``c``); ``c`` is the jump of the
+    development across the walk's last cut side.
+Value exchange across the cuts (the tie)
+    A ghost cell above a chart's top row, at flat point ``p``, is the surface point reached by
+    going vertically (along ``d/dv``) across the critical leaf: there the flat structures of
+    the two cylinders differ by a translation ``p -> p + T`` (``dz`` is the same 1-form on both
+    sides), constant along each segment of the leaf between zeros. ``T`` is read from the mesh
+    side nearest (in ``u``) to the ghost cell among the chart's boundary sides on that edge:
+    the two developed positions of a side's end point differ by exactly ``T``. The ghost value
+    is then 4 x 4 Lagrange interpolation of the other chart's owned rows at ``p + T``: cubic
+    along ``u`` (periodic), and in ``v`` exact when the two charts share ``hy`` (the point is
+    then on a row centre), cubic otherwise. Ghost error ``O(h^4)``, so a 5-point Laplacian
+    (``/ h^2``) stays second order away from the zeros. The weights form one sparse matrix per
+    chart over the concatenated owned cells of all charts (:attr:`CylinderGluing.ties`).
+Cone points (zeros of ``phi``)
+    A simple zero is a cone point of angle ``4 pi`` of the flat metric ``|phi|^2`` and lies on
+    the cut; there ``lam = 1 / |phi|^2`` blows up like ``|z|^-1`` (order ``k``:
+    ``|z|^(-2k/(k+1))``), integrably. Treatment: (1) ``lam`` on a cell is the mesh triangle's
+    area ratio, finite at every cell; (2) the ghost cells on either side of the zero's ``u``
+    take their translation from the side of the leaf they lie above (vertical crossing), so the
+    ``4 pi`` of angle is distributed over the charts exactly as on the surface, and the few
+    cells next to the zero see a local ``O(1)`` stencil error (no special stencil). The
+    eigenvalue test (``tests/test_genus_atlas.py``) measures the global effect.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["CylinderGluing", "cylinder_atlas", "lagrange_weights", "tie_fields"]
+
+
+@dataclass
+class CylinderGluing:
+    """How the charts of a cylinder atlas are glued (kept on :attr:`ChartAtlas.gluing`).
+
+    Attributes
+    ----------
+    ties : list of scipy.sparse.csr_matrix
+        Per chart ``i``, ``(n_ghost_i, N)``: ghost values of chart ``i`` (its flat indices
+        ``ghost[i]``, in that order) from the concatenated C-order fields of all charts
+        (``offsets``), reading owned cells only.
+    ghost : list of ndarray
+        Flat indices of each chart's ghost cells (its first and last row).
+    offsets : ndarray
+        ``offsets[i]`` is where chart ``i`` starts in the concatenated vector.
+    faces : list of ndarray
+        Mesh faces of each cylinder.
+    face_z : (m, 3) complex ndarray
+        Per-corner flat coordinates of every face in its own cylinder's frame (the chart's
+        ``u + i v``; ``u`` not yet reduced mod the circumference).
+    face_chart : (m,) int ndarray
+        Cylinder of every face.
+    circumference, height : ndarray
+        Per cylinder.
+    cell_face : list of ndarray
+        Per chart, (ny, nx) mesh face whose triangle holds the cell centre (-1 where none did:
+        filled from the nearest covered cell).
+    uncovered : int
+        Owned cells no triangle covered.
+    flipped : int
+        Negatively oriented developed triangles, over all charts.
+    """
+
+    ties: list
+    ghost: list
+    offsets: np.ndarray
+    faces: list
+    face_z: np.ndarray
+    face_chart: np.ndarray
+    circumference: np.ndarray
+    height: np.ndarray
+    cell_face: list
+    uncovered: int
+    flipped: int
+
+
+def lagrange_weights(s: np.ndarray) -> np.ndarray:
+    """Cubic Lagrange weights (k, 4) at nodes ``0, 1, 2, 3`` for positions ``s`` (k,)."""
+    s = np.asarray(s, dtype=np.float64)[:, None]
+    nodes = np.arange(4.0)
+    w = np.ones((s.shape[0], 4))
+    for k in range(4):
+        for j in range(4):
+            if j != k:
+                w[:, k] *= (s[:, 0] - nodes[j]) / (nodes[k] - nodes[j])
+    return w
+
+
+def _face_adjacency(hom, m: int, keep: np.ndarray, cut: np.ndarray) -> sp.csr_matrix:
+    ef = hom.edge_faces
+    ok = keep[ef[:, 0]] & keep[ef[:, 1]] & ~cut
+    a, b = ef[ok, 0], ef[ok, 1]
+    return sp.coo_matrix((np.ones(2 * a.size), (np.r_[a, b], np.r_[b, a])), shape=(m, m)).tocsr()
+
+
+def _corner_of(F: np.ndarray, f: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.argmax(F[f] == v[:, None], axis=1)
+
+
+def _label_faces(F, hom, fz, crit, seed_label: np.ndarray) -> np.ndarray:
+    """Cylinder label per face. ``seed_label`` (the annuli of
+    :func:`~corticonf.conformal.holomorphic.cylinder_decomposition`, -1 on the critical strip
+    and fragments) is grown into the strip: an unlabelled face takes the label of a labelled
+    neighbour whose centroid lies on the same side of every critical level (no level between
+    the two centroids, measured in one frame), until none is left; a face with no such
+    neighbour then takes any neighbour's label."""
+    vc = fz.imag.mean(axis=1)
+    ef = hom.edge_faces
+    f1, f2 = ef[:, 0], ef[:, 1]
+    a = hom.edges[:, 0]
+    d = fz[f1, _corner_of(F, f1, a)] - fz[f2, _corner_of(F, f2, a)]
+    v1, v2 = vc[f1], vc[f2] + d.imag
+    lo, hi = np.minimum(v1, v2), np.maximum(v1, v2)
+    cross = np.zeros(len(ef), dtype=bool)
+    for c in crit:
+        cross |= c + np.floor(hi - c) > lo
+    lab = np.asarray(seed_label, dtype=np.int64).copy()
+    for strict in (True, False):
+        for _ in range(len(F)):
+            todo = lab < 0
+            if not todo.any():
+                break
+            ok = ~cross if strict else np.ones(len(ef), dtype=bool)
+            e1 = ok & todo[f1] & ~todo[f2]
+            e2 = ok & todo[f2] & ~todo[f1]
+            tgt = np.r_[f1[e1], f2[e2]]
+            src = np.r_[f2[e1], f1[e2]]
+            if tgt.size == 0:
+                break
+            lab[tgt] = lab[src]
+    if np.any(lab < 0):
+        raise ValueError("faces left over by the cut")  # pragma: no cover - a bug guard
+    return lab, cross
+
+
+def _develop(F, hom, fz, faces, m, cut) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets (m,) complex that put ``faces`` into one frame by a BFS over shared sides;
+    returns ``(offset, mismatch)`` with the jumps across the sides the walk did not use."""
+    from scipy.sparse.csgraph import breadth_first_order
+
+    keep = np.zeros(m, dtype=bool)
+    keep[faces] = True
+    A = _face_adjacency(hom, m, keep, cut)
+    order, pred = breadth_first_order(A, int(faces[0]), directed=False)
+    off = np.zeros(m, dtype=complex)
+    child = order[1:]
+    par = pred[child]
+    # a vertex the child shares with its parent
+    shared = np.array([np.intersect1d(F[c], F[p])[0] for c, p in zip(child, par, strict=True)])
+    step = fz[par, _corner_of(F, par, shared)] - fz[child, _corner_of(F, child, shared)]
+    for c, p, s in zip(child, par, step, strict=True):
+        off[c] = off[p] + s
+    reached = np.zeros(m, dtype=bool)
+    reached[order] = True
+    ef = hom.edge_faces
+    # faces the strip growth attached across a level only: develop them across that side
+    for _ in range(len(faces)):
+        todo = keep & ~reached
+        if not todo.any():
+            break
+        e = np.flatnonzero(
+            (todo[ef[:, 0]] & reached[ef[:, 1]]) | (todo[ef[:, 1]] & reached[ef[:, 0]])
+        )
+        if e.size == 0:
+            raise ValueError("a cylinder's faces are not connected")  # pragma: no cover
+        fc = np.where(todo[ef[e, 0]], ef[e, 0], ef[e, 1])
+        fp = np.where(todo[ef[e, 0]], ef[e, 1], ef[e, 0])
+        fc, first = np.unique(fc, return_index=True)
+        fp = fp[first]
+        sv = hom.edges[e[first], 0]
+        off[fc] = off[fp] + fz[fp, _corner_of(F, fp, sv)] - fz[fc, _corner_of(F, fc, sv)]
+        reached[fc] = True
+    both = keep[ef[:, 0]] & keep[ef[:, 1]] & ~cut
+    e = np.flatnonzero(both)
+    f1, f2 = ef[e, 0], ef[e, 1]
+    v = hom.edges[e, 0]
+    z1 = fz[f1, _corner_of(F, f1, v)] + off[f1]
+    z2 = fz[f2, _corner_of(F, f2, v)] + off[f2]
+    return off, z1 - z2
+
+
+def _rasterise(Z: np.ndarray, chart_u0, chart_v0, hx, hy, nx, ny):
+    """Per face in ``Z`` (k, 3) complex, the cells (iy, ix with ix mod nx) whose centre it holds.
+
+    Returns ``(face_index, iy, ix)`` over all hits."""
+    u, v = Z.real, Z.imag
+    ix0 = np.floor((u.min(1) - chart_u0) / hx).astype(np.int64)
+    ix1 = np.ceil((u.max(1) - chart_u0) / hx).astype(np.int64)
+    iy0 = np.floor((v.min(1) - chart_v0) / hy).astype(np.int64)
+    iy1 = np.ceil((v.max(1) - chart_v0) / hy).astype(np.int64)
+    wx, wy = ix1 - ix0 + 1, iy1 - iy0 + 1
+    cnt = wx * wy
+    f = np.repeat(np.arange(len(Z)), cnt)
+    start = np.repeat(np.cumsum(cnt) - cnt, cnt)
+    local = np.arange(cnt.sum()) - start
+    ix = ix0[f] + local % wx[f]
+    iy = iy0[f] + local // wx[f]
+    pu, pv = chart_u0 + ix * hx, chart_v0 + iy * hy
+    a, b, c = Z[f, 0], Z[f, 1], Z[f, 2]
+    p = pu + 1j * pv
+
+    def cross(o, q, r):
+        return np.imag(np.conj(q - o) * (r - o))
+
+    area = cross(a, b, c)
+    l0, l1, l2 = cross(p, b, c) / area, cross(a, p, c) / area, cross(a, b, p) / area
+    tol = -1e-12
+    hit = (l0 >= tol) & (l1 >= tol) & (l2 >= tol) & (iy >= 0) & (iy < ny)
+    return f[hit], iy[hit], np.mod(ix[hit], nx)
+
+
+def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: float = 1e-3):
+    """The chart atlas of a closed genus >= 2 mesh from the cylinders of a periodic form.
+
+    Parameters
+    ----------
+    basis : corticonf.conformal.holomorphic.HolomorphicBasis
+    x : (2g,) ndarray, optional
+        Real coefficients of a form with integer imaginary periods
+        (:func:`~corticonf.conformal.holomorphic.periodic_form`); default
+        :func:`~corticonf.conformal.holomorphic.best_periodic_form`.
+    n : int
+        Cells around the longest circumference; the other charts use the same spacing.
+    min_area : float
+        Face sets of less than this fraction of the flat area are grown into by their
+        neighbours (:func:`~corticonf.conformal.holomorphic.cylinder_decomposition`).
+
+    Returns
+    -------
+    ChartAtlas
+        ``kind="cylinders"``, one periodic chart per cylinder, ``gluing`` a
+        :class:`CylinderGluing`.
+
+    Raises
+    ------
+    ValueError
+        When ``n < 8``, the form's imaginary periods are not integers or a face set is not
+        an annulus.
+    """
+    from corticonf.conformal.holomorphic import (
+        best_periodic_form,
+        cylinder_decomposition,
+        form_cochain,
+        integrate_form,
+        zeros_of_form,
+    )
+    from corticonf.grid.charts import ChartAtlas, ChartGrid
+
+    if int(n) < 8:
+        raise ValueError(f"n must be >= 8 cells around the longest cylinder, got {n}")
+    if x is None:
+        x = best_periodic_form(basis)["x"]
+    x = np.asarray(x, dtype=np.float64)
+    F, hom = basis.F, basis.hom
+    m = len(F)
+    phi = form_cochain(basis, x)
+    per = hom.loops @ phi
+    if np.abs(per.imag - np.rint(per.imag)).max() > 1e-8:
+        raise ValueError("the form's imaginary periods are not integers: use periodic_form")
+    integ = integrate_form(basis, x)
+    fz = integ["face_z"]
+    zv = zeros_of_form(basis, x)["vertices"]
+    zval = np.sort([fz[tuple(np.argwhere(F == v)[0])].imag % 1.0 for v in zv])
+    # zeros found at vertices: levels closer than a face's height are one critical level
+    tol = float(np.median(np.ptp(fz.imag, axis=1)))
+    groups = np.split(zval, np.flatnonzero(np.diff(zval) > tol) + 1)
+    if len(groups) > 1 and groups[0][0] + 1.0 - groups[-1][-1] <= tol:
+        groups = [np.r_[groups[-1] - 1.0, groups[0]]] + groups[1:-1]
+    crit = np.sort([float(np.mean(g_)) % 1.0 for g_ in groups])
+    dec = cylinder_decomposition(basis, x, min_area=min_area)
+    lab, cross = _label_faces(F, hom, fz, dec["critical_values"], dec["label"])
+    ef = hom.edge_faces
+    # sides of the cut: between two cylinders, or across a critical level within one
+    cut = cross | (lab[ef[:, 0]] != lab[ef[:, 1]])
+    ncyl = int(lab.max()) + 1
+    gaps = np.diff(np.r_[crit, crit[0] + 1.0])
+    Zall = np.empty_like(fz)
+    faces_of, circ, height, lows = [], [], [], []
+    for i in range(ncyl):
+        fs = np.flatnonzero(lab == i)
+        off, mis = _develop(F, hom, fz, fs, m, cut)
+        Z = fz[fs] + off[fs, None]
+        jump = mis[np.abs(mis) > 1e-9]
+        if jump.size == 0 or np.abs(jump.imag).max() > 1e-6 * np.abs(jump).max():
+            raise ValueError(f"cylinder {i} has no real circumference")  # pragma: no cover
+        c = float(np.abs(jump.real).max())
+        if np.abs(np.abs(jump) - c).max() > 1e-6 * c:
+            # a face set that is not an annulus has more than one period (or none)
+            raise ValueError(
+                f"cylinder {i} of the cut is not an annulus (its development jumps by "
+                f"{np.unique(np.round(np.abs(jump), 6)).tolist()}); the mesh may be too coarse "
+                "near the zeros of the form"
+            )
+        vc = Z.imag.mean(axis=1)
+        b = int(np.searchsorted(crit, np.median(vc) % 1.0) % len(crit))
+        lower = crit[b - 1] - (1.0 if b == 0 else 0.0)
+        gap = float(gaps[b - 1])
+        lower += np.floor(np.median(vc) - lower)
+        Zall[fs] = Z
+        faces_of.append(fs)
+        circ.append(c)
+        height.append(gap)
+        lows.append(lower)
+    circ, height = np.array(circ), np.array(height)
+    h = circ.max() / int(n)
+    charts, cell_face, uncovered, flipped = [], [], 0, 0
+    geo = []
+    area3 = basis.area
+    for i in range(ncyl):
+        nx = max(8, int(round(circ[i] / h)))
+        mrows = max(4, int(round(height[i] / h)))
+        hx, hy = circ[i] / nx, height[i] / mrows
+        ny = mrows + 2
+        u0, v0 = hx / 2, lows[i] - hy / 2
+        fs = faces_of[i]
+        Z = Zall[fs]
+        fa = np.imag(np.conj(Z[:, 1] - Z[:, 0]) * (Z[:, 2] - Z[:, 0])) / 2
+        flipped += int(np.sum(fa <= 0))
+        # one ring of neighbouring faces, translated into this frame, covers the ragged edge
+        # half-sides of the cut with this cylinder's face first (both ways where it meets itself)
+        e1 = np.flatnonzero(cut & (lab[ef[:, 0]] == i))
+        e2 = np.flatnonzero(cut & (lab[ef[:, 1]] == i))
+        fi = np.r_[ef[e1, 0], ef[e2, 1]]
+        fo = np.r_[ef[e1, 1], ef[e2, 0]]
+        vtx = hom.edges[np.r_[e1, e2], 0]
+        T = Zall[fi, _corner_of(F, fi, vtx)] - Zall[fo, _corner_of(F, fo, vtx)]
+        ring_Z = Zall[fo] + T[:, None]
+        face_map = -np.ones((ny, nx), dtype=np.int64)
+        lam = np.zeros((ny, nx))
+        for src_faces, src_Z in ((fo, ring_Z), (fs, Z)):
+            a = np.abs(np.imag(np.conj(src_Z[:, 1] - src_Z[:, 0]) * (src_Z[:, 2] - src_Z[:, 0])))
+            ratio = area3[src_faces] / np.maximum(a / 2, 1e-300)
+            for shift in (-circ[i], 0.0, circ[i]):
+                k, iy, ix = _rasterise(src_Z + shift, u0, v0, hx, hy, nx, ny)
+                face_map[iy, ix] = src_faces[k]
+                lam[iy, ix] = ratio[k]
+        owned = np.zeros((ny, nx), dtype=bool)
+        owned[1:-1] = True
+        miss = owned & (face_map < 0)
+        uncovered += int(miss.sum())
+        covered = face_map >= 0
+        if not covered.all():
+            from corticonf.grid.charts import nearest_inside_index
+
+            jy, jx = nearest_inside_index(covered)
+            lam = lam[jy, jx]
+        lam[0], lam[-1] = lam[1], lam[-2]
+        cell_face.append(face_map)
+        charts.append(
+            ChartGrid(
+                f"cylinder{i}",
+                lam,
+                np.ones((ny, nx), dtype=bool),
+                owned,
+                hx,
+                hy,
+                u0,
+                v0,
+                periodic=True,
+            )
+        )
+        geo.append((fi, fo, T, lows[i], lows[i] + height[i]))
+    offsets = np.cumsum([0] + [c.lam.size for c in charts])
+    ties, ghosts = [], []
+    for i, c in enumerate(charts):
+        ny, nx = c.shape
+        fi, fo, T, vlo, vhi = geo[i]
+        # boundary sides: midpoint in this frame, which edge (bottom / top) they lie on
+        zi = Zall[fi]
+        mid_u = zi.real.mean(axis=1) % circ[i]
+        mid_v = zi.imag.mean(axis=1)
+        top = np.abs(mid_v - vhi) < np.abs(mid_v - vlo)
+        # a side of the cut carries the chart across a leaf: its midpoint, moved into the
+        # neighbour's frame, lies at the neighbour's opposite edge (drops sides inside a strip)
+        jn = lab[fo]
+        qv = mid_v - T.imag
+        lo_j, hi_j = np.asarray(lows)[jn], np.asarray(lows)[jn] + height[jn]
+        lands_low = np.abs(qv - lo_j) < np.abs(qv - hi_j)
+        valid = np.where(top, lands_low, ~lands_low) & (
+            np.minimum(np.abs(qv - lo_j), np.abs(qv - hi_j)) < 0.25 * height[jn]
+        )
+        ghost = np.r_[np.arange(nx), (ny - 1) * nx + np.arange(nx)]
+        gy, gx = np.divmod(ghost, nx)
+        pu = c.u0 + gx * c.hx
+        pv = c.v0 + gy * c.hy
+        rows, cols, vals = [], [], []
+        for is_top, sel_g in ((False, gy == 0), (True, gy == ny - 1)):
+            sides = np.flatnonzero((top == is_top) & valid)
+            if sides.size == 0:
+                raise ValueError(
+                    f"cylinder {i} has no neighbour across an edge"
+                )  # pragma: no cover
+            srt = sides[np.argsort(mid_u[sides])]
+            su = mid_u[srt]
+            gi = np.flatnonzero(sel_g)
+            pos = np.searchsorted(su, pu[gi] % circ[i])
+            left, right = srt[(pos - 1) % srt.size], srt[pos % srt.size]
+            dl = np.abs((pu[gi] - mid_u[left] + circ[i] / 2) % circ[i] - circ[i] / 2)
+            dr = np.abs((pu[gi] - mid_u[right] + circ[i] / 2) % circ[i] - circ[i] / 2)
+            side = np.where(dl <= dr, left, right)
+            j = lab[fo[side]]
+            q = (pu[gi] + 1j * pv[gi]) - T[side]  # the point in chart j's frame
+            for jj in np.unique(j):
+                s = j == jj
+                cj = charts[jj]
+                nyj, nxj = cj.shape
+                fx = (q[s].real - cj.u0) / cj.hx
+                fy = (q[s].imag - cj.v0) / cj.hy
+                if np.any(fy < 0.5 - 1e-6) or np.any(fy > nyj - 1.5 + 1e-6):
+                    raise ValueError(
+                        f"a ghost cell of cylinder {i} lands outside the owned rows of "
+                        f"cylinder {jj} (rows {fy.min():.3f}..{fy.max():.3f} of {nyj})"
+                    )  # pragma: no cover - a bug guard
+                r0 = np.clip(np.rint(fy).astype(np.int64) - 1, 1, nyj - 5)
+                r0 = np.where(np.abs(fy - np.rint(fy)) < 1e-9, np.rint(fy).astype(np.int64), r0)
+                r0 = np.clip(r0, 1, nyj - 5)
+                wy = lagrange_weights(fy - r0)
+                x0 = np.floor(fx).astype(np.int64) - 1
+                wx = lagrange_weights(fx - x0)
+                rr = gi[s]
+                for a in range(4):
+                    for bb in range(4):
+                        w = wy[:, a] * wx[:, bb]
+                        keep = np.abs(w) > 1e-14
+                        rows.append(rr[keep])
+                        cols.append(offsets[jj] + (r0[keep] + a) * nxj + np.mod(x0[keep] + bb, nxj))
+                        vals.append(w[keep])
+        tie = sp.coo_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(ghost.size, int(offsets[-1])),
+        ).tocsr()
+        ties.append(tie)
+        ghosts.append(ghost)
+    gluing = CylinderGluing(
+        ties=ties,
+        ghost=ghosts,
+        offsets=offsets,
+        faces=faces_of,
+        face_z=Zall,
+        face_chart=lab,
+        circumference=circ,
+        height=height,
+        cell_face=cell_face,
+        uncovered=uncovered,
+        flipped=flipped,
+    )
+    return ChartAtlas("cylinders", charts, gluing=gluing)
+
+
+def tie_fields(atlas, fields: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Fill every chart's ghost rows from the other charts' owned cells (the tie matrices)."""
+    g = atlas.gluing
+    out = [np.array(f, dtype=np.float64) for f in fields]
+    full = np.concatenate([f.ravel() for f in out])
+    for i, f in enumerate(out):
+        f.reshape(-1)[g.ghost[i]] = g.ties[i] @ full
+    return out
