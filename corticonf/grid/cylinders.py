@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["CylinderGluing", "cylinder_atlas", "lagrange_weights", "tie_fields"]
+__all__ = ["CylinderGluing", "cylinder_atlas", "lagrange_weights", "sample_vertices", "tie_fields"]
 
 
 @dataclass
@@ -80,9 +80,11 @@ class CylinderGluing:
         Cylinder of every face.
     circumference, height : ndarray
         Per cylinder.
-    cell_face : list of ndarray
-        Per chart, (ny, nx) mesh face whose triangle holds the cell centre (-1 where none did:
-        filled from the nearest covered cell).
+    cell_face, cell_bary : list of ndarray
+        Per chart, (ny, nx) mesh face whose triangle holds the cell centre and (ny, nx, 3) the
+        centre's barycentric coordinates in it (ghost rows: the neighbouring cylinder's
+        triangle translated across the cut; cells no triangle covered copy the nearest covered
+        cell's). ``vertex_values[F[cell_face]] . cell_bary`` samples a per-vertex field.
     uncovered : int
         Owned cells no triangle covered.
     flipped : int
@@ -98,6 +100,7 @@ class CylinderGluing:
     circumference: np.ndarray
     height: np.ndarray
     cell_face: list
+    cell_bary: list
     uncovered: int
     flipped: int
 
@@ -210,7 +213,7 @@ def _develop(F, hom, fz, faces, m, cut) -> tuple[np.ndarray, np.ndarray]:
 def _rasterise(Z: np.ndarray, chart_u0, chart_v0, hx, hy, nx, ny):
     """Per face in ``Z`` (k, 3) complex, the cells (iy, ix with ix mod nx) whose centre it holds.
 
-    Returns ``(face_index, iy, ix)`` over all hits."""
+    Returns ``(face_index, iy, ix, barycentric (k, 3))`` over all hits."""
     u, v = Z.real, Z.imag
     ix0 = np.floor((u.min(1) - chart_u0) / hx).astype(np.int64)
     ix1 = np.ceil((u.max(1) - chart_u0) / hx).astype(np.int64)
@@ -234,7 +237,8 @@ def _rasterise(Z: np.ndarray, chart_u0, chart_v0, hx, hy, nx, ny):
     l0, l1, l2 = cross(p, b, c) / area, cross(a, p, c) / area, cross(a, b, p) / area
     tol = -1e-12
     hit = (l0 >= tol) & (l1 >= tol) & (l2 >= tol) & (iy >= 0) & (iy < ny)
-    return f[hit], iy[hit], np.mod(ix[hit], nx)
+    bary = np.column_stack([l0[hit], l1[hit], l2[hit]])
+    return f[hit], iy[hit], np.mod(ix[hit], nx), bary
 
 
 def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: float = 1e-3):
@@ -331,7 +335,7 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         lows.append(lower)
     circ, height = np.array(circ), np.array(height)
     h = circ.max() / int(n)
-    charts, cell_face, uncovered, flipped = [], [], 0, 0
+    charts, cell_face, cell_bary, uncovered, flipped = [], [], [], 0, 0
     geo = []
     area3 = basis.area
     for i in range(ncyl):
@@ -355,13 +359,15 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         ring_Z = Zall[fo] + T[:, None]
         face_map = -np.ones((ny, nx), dtype=np.int64)
         lam = np.zeros((ny, nx))
+        bary_map = np.zeros((ny, nx, 3))
         for src_faces, src_Z in ((fo, ring_Z), (fs, Z)):
             a = np.abs(np.imag(np.conj(src_Z[:, 1] - src_Z[:, 0]) * (src_Z[:, 2] - src_Z[:, 0])))
             ratio = area3[src_faces] / np.maximum(a / 2, 1e-300)
             for shift in (-circ[i], 0.0, circ[i]):
-                k, iy, ix = _rasterise(src_Z + shift, u0, v0, hx, hy, nx, ny)
+                k, iy, ix, bc = _rasterise(src_Z + shift, u0, v0, hx, hy, nx, ny)
                 face_map[iy, ix] = src_faces[k]
                 lam[iy, ix] = ratio[k]
+                bary_map[iy, ix] = bc
         owned = np.zeros((ny, nx), dtype=bool)
         owned[1:-1] = True
         miss = owned & (face_map < 0)
@@ -371,9 +377,10 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
             from corticonf.grid.charts import nearest_inside_index
 
             jy, jx = nearest_inside_index(covered)
-            lam = lam[jy, jx]
+            lam, face_map, bary_map = lam[jy, jx], face_map[jy, jx], bary_map[jy, jx]
         lam[0], lam[-1] = lam[1], lam[-2]
         cell_face.append(face_map)
+        cell_bary.append(bary_map)
         charts.append(
             ChartGrid(
                 f"cylinder{i}",
@@ -469,10 +476,22 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         circumference=circ,
         height=height,
         cell_face=cell_face,
+        cell_bary=cell_bary,
         uncovered=uncovered,
         flipped=flipped,
     )
     return ChartAtlas("cylinders", charts, gluing=gluing)
+
+
+def sample_vertices(atlas, values: np.ndarray, F: np.ndarray) -> list[np.ndarray]:
+    """A per-vertex field, linear on every triangle, at every cell centre of every chart
+    (ghost rows included, through their own triangles: an independent check of the tie)."""
+    g = atlas.gluing
+    values = np.asarray(values, dtype=np.float64)
+    return [
+        np.einsum("yxk,yxk->yx", values[F[fm]], bc)
+        for fm, bc in zip(g.cell_face, g.cell_bary, strict=True)
+    ]
 
 
 def tie_fields(atlas, fields: Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -1,0 +1,118 @@
+"""Genus 2 as chart grids (issue 13 item 3, "operators on every topology"): the cylinders of
+the periodic holomorphic form on ``meshgen.double_torus`` become periodic chart grids whose
+ghost rows are tied across the cuts (``corticonf.grid.cylinders``); the grid Laplace-Beltrami
+spectrum on that atlas agrees with a cotangent FEM eigen-solve on the same mesh, and the
+models run on it."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from corticonf.conformal.holomorphic import best_periodic_form, holomorphic_basis
+from corticonf.grid import ChartAtlas
+from corticonf.grid.cylinders import cylinder_atlas, sample_vertices
+from corticonf.meshgen import double_torus
+from corticonf.operators import laplace_beltrami_eigenvalues
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_topology_spectra import fem_eigenvalues  # noqa: E402
+
+K = 10
+
+
+@pytest.fixture(scope="module")
+def torus2():
+    V, F, _ = double_torus(24)
+    basis = holomorphic_basis(F, V=V)
+    form = best_periodic_form(basis)
+    return V, F, basis, form
+
+
+@pytest.fixture(scope="module")
+def atlases(torus2):
+    _, _, basis, form = torus2
+    return {n: cylinder_atlas(basis, form["x"], n=n) for n in (32, 64, 128)}
+
+
+def test_two_cylinder_charts_cover_the_surface(torus2, atlases):
+    V, F, basis, _ = torus2
+    at = atlases[64]
+    assert isinstance(at, ChartAtlas) and at.kind == "cylinders" and len(at.charts) == 2
+    g = at.gluing
+    # every face in exactly one cylinder; both cylinders alike (the mesh's mirror symmetry)
+    assert sorted(np.concatenate(g.faces).tolist()) == list(range(len(F)))
+    assert np.allclose(g.circumference[0], g.circumference[1], rtol=1e-6)
+    assert g.uncovered == 0
+    for c in at.charts:
+        assert c.periodic and c.owned[1:-1].all() and not c.owned[[0, -1]].any()
+        assert np.all(np.isfinite(c.lam)) and np.all(c.lam > 0)
+    # the quadrature of lam is the mesh area (the cut tiles the surface, nothing twice)
+    area = at.integrate([np.ones(c.shape) for c in at.charts])
+    assert abs(area / basis.area.sum() - 1) < 0.01
+
+
+def test_no_flipped_triangles_inside_the_charts(torus2, atlases):
+    _, F, basis, form = torus2
+    from corticonf.conformal.holomorphic import zeros_of_form
+
+    g = atlases[64].gluing
+    Z = g.face_z
+    a = np.imag(np.conj(Z[:, 1] - Z[:, 0]) * (Z[:, 2] - Z[:, 0]))
+    zeros = zeros_of_form(basis, form["x"])["vertices"]
+    flipped = np.flatnonzero(a <= 0)
+    assert g.flipped == flipped.size <= 4
+    # the only ones touch a zero of the form (a cone point on the cut, not inside a chart)
+    assert all(np.isin(F[f], zeros).any() for f in flipped)
+
+
+def test_ghost_rows_match_the_surface_across_the_cuts(torus2, atlases):
+    V, F, _, _ = torus2
+    for n in (64, 128):
+        at = atlases[n]
+        # v = Im int phi is one smooth function (mod 1) on the whole surface: a field of v
+        # alone must come through the cuts exactly (tests where the ghosts land across)
+        fields = []
+        for c in at.charts:
+            _, Vc = c.centres()
+            fields.append(np.cos(2 * np.pi * Vc) + 0.5 * np.sin(4 * np.pi * Vc))
+        tied = at.exchange([np.where(c.owned, f, 0.0) for c, f in zip(at.charts, fields)])
+        for t, f, c in zip(tied, fields, at.charts):
+            assert np.array_equal(t[c.owned], f[c.owned])  # owned cells are never touched
+            assert np.max(np.abs(t - f)) < 1e-9
+        # a per-vertex field located independently (ghosts through their own triangles):
+        # the same surface points, up to cubic interpolation of a piecewise-linear field
+        # (large only next to the zeros, where lam ~ 1/|z| crowds the surface into a few cells)
+        f = np.sin(2.0 * V[:, 0]) + V[:, 1] * V[:, 2]
+        direct = sample_vertices(at, f, F)
+        tied = at.exchange([np.where(c.owned, d, 0.0) for c, d in zip(at.charts, direct)])
+        err = np.concatenate([np.abs(t - d)[~c.owned] for t, d, c in zip(tied, direct, at.charts)])
+        assert np.median(err) < 1e-4
+    # a wrong gluing (the values read three cells off) is caught by the same measure
+    g = at.gluing
+    full = np.roll(np.concatenate([d.ravel() for d in direct]), 3)
+    err = np.abs(g.ties[0] @ full - direct[0].ravel()[g.ghost[0]])
+    assert np.median(err) > 1e-3
+
+
+def test_laplace_beltrami_spectrum_matches_fem(torus2, atlases):
+    V, F, _, _ = torus2
+    fem = fem_eigenvalues(V, F, K + 1)[1:]
+    grid = {}
+    for n, at in atlases.items():
+        mu = laplace_beltrami_eigenvalues(at, K + 1)
+        assert abs(mu[0]) < 1e-6 * mu[1]  # constants
+        grid[n] = mu[1:]
+    rel = {n: float(np.max(np.abs(g / fem - 1))) for n, g in grid.items()}
+    # measured (load ~3): 2.36 %, 1.86 %, 0.74 % at n = 32, 64, 128
+    assert rel[128] < 0.02
+    assert rel[128] < rel[64] < rel[32]
+    # observed order from the three resolutions (Richardson, grid against itself): 0.47 in
+    # the max norm, so converging, below second order (lam is piecewise constant on the mesh
+    # triangles, and the 4 pi cone points at the zeros)
+    d1 = np.max(np.abs(grid[32] - grid[64]))
+    d2 = np.max(np.abs(grid[64] - grid[128]))
+    assert d2 < d1, (rel, d1, d2)
