@@ -79,8 +79,10 @@ def test_ghost_rows_match_the_surface_across_the_cuts(torus2, atlases):
         for c in at.charts:
             _, Vc = c.centres()
             fields.append(np.cos(2 * np.pi * Vc) + 0.5 * np.sin(4 * np.pi * Vc))
-        tied = at.exchange([np.where(c.owned, f, 0.0) for c, f in zip(at.charts, fields)])
-        for t, f, c in zip(tied, fields, at.charts):
+        tied = at.exchange(
+            [np.where(c.owned, f, 0.0) for c, f in zip(at.charts, fields, strict=True)]
+        )
+        for t, f, c in zip(tied, fields, at.charts, strict=True):
             assert np.array_equal(t[c.owned], f[c.owned])  # owned cells are never touched
             assert np.max(np.abs(t - f)) < 1e-9
         # a per-vertex field located independently (ghosts through their own triangles):
@@ -88,8 +90,12 @@ def test_ghost_rows_match_the_surface_across_the_cuts(torus2, atlases):
         # (large only next to the zeros, where lam ~ 1/|z| crowds the surface into a few cells)
         f = np.sin(2.0 * V[:, 0]) + V[:, 1] * V[:, 2]
         direct = sample_vertices(at, f, F)
-        tied = at.exchange([np.where(c.owned, d, 0.0) for c, d in zip(at.charts, direct)])
-        err = np.concatenate([np.abs(t - d)[~c.owned] for t, d, c in zip(tied, direct, at.charts)])
+        tied = at.exchange(
+            [np.where(c.owned, d, 0.0) for c, d in zip(at.charts, direct, strict=True)]
+        )
+        err = np.concatenate(
+            [np.abs(t - d)[~c.owned] for t, d, c in zip(tied, direct, at.charts, strict=True)]
+        )
         assert np.median(err) < 1e-4
     # a wrong gluing (the values read three cells off) is caught by the same measure
     g = at.gluing
