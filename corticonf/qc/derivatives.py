@@ -239,6 +239,8 @@ def _load_param(path: Path, n: int, data: HemiData) -> dict | None:
         "sphere": None if p.sphere is None else np.asarray(p.sphere, dtype=float),
         "F": np.asarray(p.F, dtype=np.int64),
         "face_uv": None if p.face_uv is None else np.asarray(p.face_uv, dtype=float),
+        # the torus lattice (rows p1, p2), for its periodic chart (corticonf.qc.charts)
+        "periods": None if p.periods is None else np.asarray(p.periods, dtype=float),
     }
 
 

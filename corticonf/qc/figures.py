@@ -204,3 +204,105 @@ def energy_figure(curves: Mapping[str, np.ndarray], title: str = "energy") -> by
     fig.suptitle(title, fontsize=10)
     fig.subplots_adjust(left=0.1 / n, right=1 - 0.03 / n, bottom=0.16, top=0.82, wspace=0.35)
     return to_png(fig)
+
+
+def chart_domain_figure(
+    atlas,
+    F: np.ndarray,
+    squares: Sequence[float],
+    fields: Sequence[tuple[str, np.ndarray, dict]] = (),
+    pixels: int = 240,
+) -> tuple[bytes, dict]:
+    """Every chart of an atlas in its parameter domain: one row per chart, the checkerboard of
+    the conformal coordinates with the chart boundary first, then one column per field.
+
+    Parameters
+    ----------
+    atlas : corticonf.qc.charts.QCAtlas
+        The charts (any kind: sphere, disk, rectangle, torus).
+    F : (m, 3) int
+        The surface faces ``atlas`` describes (per-vertex ``fields`` are read through them).
+    squares : sequence of float
+        Checker square side per chart, in chart units (the same as on the surface figure).
+    fields : list of (title, values (n,), options)
+        As :func:`param_domain_figure`.
+    pixels : int
+        Image size per panel.
+
+    Returns
+    -------
+    png : bytes
+    boxes : dict
+        ``(chart, column) -> (x, y, width, height)`` of each panel's image in the PNG (column
+        0 the checkerboard).
+    """
+    from corticonf.qc.charts import BOUNDARY_RGB
+
+    F = np.asarray(F, np.int64)
+    nr, nc = atlas.n_charts, 1 + len(fields)
+    margin, title_h, foot_h, bar_w = 12, 22, 20, 120
+    panel_w, panel_h = pixels + bar_w, title_h + pixels + foot_h
+    img = canvas.new(margin + nc * panel_w, margin + nr * panel_h)
+    boxes = {}
+    pal = render.CHART_PALETTES
+    for c in range(nr):
+        y0 = margin + c * panel_h
+        tri, src = atlas.domain(c)
+        if len(tri) == 0:
+            canvas.text(img, (margin + panel_w / 2, y0 + panel_h / 2), f"chart {c}: no faces")
+            continue
+        cell = atlas.cell()
+        if cell is None:
+            P2 = tri.reshape(-1, 2)
+            bounds = render.fit_bounds(P2[:, 0], P2[:, 1], pixels, pixels)
+        else:
+            cu, cv = np.array(cell[:2]), np.array(cell[2:])
+            bounds = render.fit_bounds(cu, cv, pixels, pixels, pad=0.08)
+        T = np.arange(3 * len(tri)).reshape(-1, 3)
+        P = np.column_stack([tri.reshape(-1, 2), np.zeros(3 * len(tri))])
+        ras = render.rasterize(
+            P, T, np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]), pixels, pixels,
+            bounds=bounds, cull=False,
+        )  # fmt: skip
+        xmin, xmax, ymin, ymax = bounds
+        du = (xmax - xmin) / pixels
+        gu, gv = np.meshgrid(
+            xmin + (np.arange(pixels) + 0.5) * du, ymax - (np.arange(pixels) + 0.5) * du
+        )
+        q = np.column_stack([gu.ravel(), gv.ravel()])
+        on = (atlas.boundary_distance(q, c) < 0.9 * du).reshape(pixels, pixels)
+        covered = ras.face >= 0
+        parity = atlas.parity(np.stack([gu, gv], axis=-1), squares[c])
+        a, b = pal[c % len(pal)]
+        rgb = np.where(parity[..., None] == 0, a, b).astype(float)
+        rgb[~covered] = 1.0
+        rgb[on] = BOUNDARY_RGB
+        extent = f"u {xmin:.3g} .. {xmax:.3g}, v {ymin:.3g} .. {ymax:.3g}"
+        title = f"chart {c} ({atlas.kind}): checkerboard"
+        _panel(img, rgb, (margin, y0), pixels, title_h, title, extent)
+        boxes[(c, 0)] = (margin, y0 + title_h, pixels, pixels)
+        Fsrc = F[src]
+        for k, (name, values, opt) in enumerate(fields, start=1):
+            x0 = margin + k * panel_w
+            v = np.asarray(values, float)[Fsrc].ravel()
+            label = opt.get("label", "")
+            if opt.get("log"):
+                v = np.log10(np.maximum(v, 1e-30))
+                label = f"log10 {label}".strip()
+            cmap = opt.get("cmap", "viridis")
+            vmin, vmax = render.color_limits(v, cmap, opt.get("vmin"), opt.get("vmax"))
+            rgb = canvas.colormap_image(cmap, render.interpolate(ras, T, v), vmin, vmax)
+            _panel(img, rgb, (x0, y0), pixels, title_h, f"chart {c}: {name}", extent)
+            boxes[(c, k)] = (x0, y0 + title_h, pixels, pixels)
+            canvas.colorbar(
+                img, cmap, vmin, vmax, label, (x0 + pixels + 8, y0 + title_h + 20), pixels - 40
+            )
+    return canvas.to_png(img), boxes
+
+
+def _panel(img, rgb, xy, pixels, title_h, title, foot) -> None:
+    x0, y0 = xy
+    canvas.text(img, (x0 + pixels / 2, y0 + title_h / 2), title, 12)
+    canvas.paste_rgb(img, rgb, (x0, y0 + title_h))
+    canvas.frame(img, (x0, y0 + title_h), pixels, pixels)
+    canvas.text(img, (x0 + pixels / 2, y0 + title_h + pixels + 10), foot, 9)

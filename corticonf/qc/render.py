@@ -108,6 +108,13 @@ def _is_closed(F: np.ndarray) -> bool:
     return bool(np.all(counts == 2))
 
 
+def _signed_volume(V: np.ndarray, F: np.ndarray) -> float:
+    """Signed volume of a closed mesh (positive when its faces wind counter-clockwise seen
+    from outside)."""
+    P = V[F]
+    return float(np.einsum("ij,ij->i", P[:, 0], np.cross(P[:, 1], P[:, 2])).sum() / 6.0)
+
+
 def _vertex_normals(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     vn = np.zeros_like(V)
@@ -498,10 +505,14 @@ def _prepare_view(V, F, view, hemi, size, ssaa, ambient, cull, cache):
     if "normals" not in cache:
         cache["normals"] = _vertex_normals(V, F)
         cache["closed"] = _is_closed(F)
+        # a closed mesh whose faces wind inwards (negative signed volume) is culled with its
+        # normals reversed, so the outside is what is seen
+        cache["inward"] = cache["closed"] and _signed_volume(V, F) < 0
     fn, vn = cache["normals"]
     cull = cache["closed"] if cull is None else cull
     d, up, w, h, bounds = _view_geometry(V, view, hemi, size, ssaa)
-    raster = rasterize(V, F, d, up, w, h, bounds=bounds, cull=cull, face_normals=fn)
+    cull_n = -fn if cache["inward"] else fn
+    raster = rasterize(V, F, d, up, w, h, bounds=bounds, cull=cull, face_normals=cull_n)
     n = interpolate(raster, F, vn)
     lam = np.abs(np.einsum("ijk,k->ij", np.nan_to_num(n), -d))
     shade = ambient + (1 - ambient) * np.clip(lam, 0, 1)

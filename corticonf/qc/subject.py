@@ -27,7 +27,6 @@ from corticonf.qc.derivatives import (
     ANGLE_TARGET_DEG,
     HemiData,
     energy_curves,
-    face_coordinates,
     find_hemis,
     load_hemi,
     subject_label,
@@ -155,56 +154,7 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
         scalar("inpainted", title, maps["inpainted"], "RdBu_r", "H (1/mm)", caption)
     p = data.param
     if p is not None:
-        face_uv, face_chart = face_coordinates(F, p)
-        squares = checker_squares(V, F, face_uv, face_chart)
-        col = render.checker_color(face_uv, face_chart, squares)
-        views = render.render_views(V, F, h, col, size=size, cache=cache)
-        n_charts = max(int(face_chart.max()) + 1, 1)
-        pal = render.CHART_PALETTES
-        legend = [(f"chart {c}", pal[c % len(pal)][0]) for c in range(n_charts)]
-        if (face_chart < 0).any():
-            legend.append(("not parametrized", (0.6, 0.6, 0.6)))
-        png = figures.multiview_figure(views, f"{tag}: conformal checkerboard", legend=legend)
-        figs.append(
-            Figure(
-                "checkerboard",
-                "conformal grid (checkerboard)",
-                png,
-                "A checkerboard in the chart coordinates (u, v) mapped onto the surface, one "
-                "colour pair per chart; grey faces are outside the parametrized part. A conformal "
-                "map keeps "
-                "angles, so the squares stay square (their size varies as 1/sqrt(lambda)).",
-            )
-        )
-        fields = []
-        if p["vertex_lambda"] is not None:
-            fields.append(("lambda", p["vertex_lambda"], {"log": True, "label": "lambda"}))
-        intensity = maps.get("curv")
-        if intensity is not None:
-            fields.append(
-                ("intensity (mean curvature)", intensity, {"cmap": "RdBu_r", "label": "1/mm"})
-            )
-        if "mask" in maps:
-            fields.append(
-                (
-                    "segmentation (sulci)",
-                    maps["mask"].astype(float),
-                    {"cmap": "Greys", "vmin": 0, "vmax": 1, "label": "mask"},
-                )
-            )
-        if fields:
-            Fp = p["F"]
-            png = figures.param_domain_figure(p["uv"], p["chart"], Fp, fields)
-            figs.append(
-                Figure(
-                    "param_domain",
-                    "parameter domain",
-                    png,
-                    "Per chart, in the (u, v) domain: the conformal factor lambda (log10; the "
-                    "metric is lambda (du^2 + dv^2)), the intensity the models see and the "
-                    "segmentation.",
-                )
-            )
+        figs.extend(chart_figures(data, size=size, cache=cache))
     if data.angle_errors is not None and data.angle_errors.size:
         png = figures.histogram_figure(
             data.angle_errors,
@@ -244,6 +194,91 @@ def hemi_figures(data: HemiData, size: int = 300) -> list[Figure]:
             )
         )
     return figs
+
+
+def chart_figures(data: HemiData, size: int = 300, cache: dict | None = None) -> list[Figure]:
+    """The atlas's charts, for every kind of parametrization (:mod:`corticonf.qc.charts`).
+
+    Two figures: the conformal checkerboard on the surface with the chart boundaries drawn on
+    it (red: the sphere's seam ``|z| = 1``, the disk or rectangle edge, the torus's cycles
+    ``u = 0`` and ``v = 0``), and the parameter domain of each chart (one row per chart: the
+    same checkerboard with the boundary, then lambda, the intensity and the segmentation).
+
+    Raises
+    ------
+    ValueError
+        When the parametrization's kind is not one QC knows (the page fails loudly rather than
+        leaving the charts out).
+    """
+    from corticonf.qc import charts
+
+    V, F, h, p, maps = data.V, data.F, data.hemi, data.param, data.maps
+    tag = f"sub-{data.subject} hemi-{h}"
+    atlas = charts.qc_atlas(F, p)
+    face_uv, face_chart = atlas.face_uv, atlas.face_chart
+    squares = checker_squares(V, F, face_uv, face_chart)
+    width = charts.boundary_width(V, F, atlas, size)
+    col = charts.with_boundary(charts.checker_color(atlas, squares), atlas, width)
+    views = render.render_views(V, F, h, col, size=size, cache=cache)
+    pal = render.CHART_PALETTES
+    legend = [(f"chart {c}", pal[c % len(pal)][0]) for c in range(atlas.n_charts)]
+    legend.append(("chart boundary", charts.BOUNDARY_RGB))
+    if (face_chart < 0).any():
+        legend.append(("not parametrized", (0.6, 0.6, 0.6)))
+    kind = atlas.kind
+    n = atlas.n_charts
+    about = f"{kind} atlas, {n} chart{'s' if n > 1 else ''}"
+    if kind == "torus":
+        (L, _), (s, hh) = atlas.periods
+        about += f", cell {L:.3g} x {hh:.3g}, shift {s:.3g}"
+    png = figures.multiview_figure(views, f"{tag}: conformal checkerboard ({about})", legend=legend)
+    out = [
+        Figure(
+            "checkerboard",
+            "conformal grid (checkerboard)",
+            png,
+            "A checkerboard in the chart coordinates (u, v) mapped onto the surface, one "
+            "colour pair per chart; grey faces are outside the parametrized part. A conformal "
+            "map keeps angles, so the squares stay square (their size varies as "
+            f"1/sqrt(lambda)). Red: the chart boundary, {charts.BOUNDARY_TEXT[kind]}.",
+        )
+    ]
+    fields = []
+    if p["vertex_lambda"] is not None:
+        fields.append(("lambda", p["vertex_lambda"], {"log": True, "label": "lambda"}))
+    intensity = maps.get("curv")
+    if intensity is not None:
+        fields.append(
+            ("intensity (mean curvature)", intensity, {"cmap": "RdBu_r", "label": "1/mm"})
+        )
+    if "mask" in maps:
+        fields.append(
+            (
+                "segmentation (sulci)",
+                maps["mask"].astype(float),
+                {"cmap": "Greys", "vmin": 0, "vmax": 1, "label": "mask"},
+            )
+        )
+    png, _ = figures.chart_domain_figure(atlas, F, squares, fields)
+    shear = ""
+    if kind == "torus":
+        shear = (
+            " The torus chart is periodic: its left and right edges are glued, and its top "
+            "edge to its bottom edge shifted by Re p2"
+            f" = {atlas.periods[1, 0]:.3g} (ChartGrid.shift)."
+        )
+    out.append(
+        Figure(
+            "param_domain",
+            "parameter domain",
+            png,
+            f"Each chart of the {about} in its (u, v) domain, one row per chart: the "
+            "checkerboard of the surface figure with the chart boundary (red), the conformal "
+            "factor lambda (log10; the metric is lambda (du^2 + dv^2)), the intensity the "
+            "models see and the segmentation." + shear,
+        )
+    )
+    return out
 
 
 #: colour of the medial wall (label 2 of the sulci mask) on the sulci figure
