@@ -122,3 +122,37 @@ def test_laplace_beltrami_spectrum_matches_fem(torus2, atlases):
     d1 = np.max(np.abs(grid[32] - grid[64]))
     d2 = np.max(np.abs(grid[64] - grid[128]))
     assert d2 < d1, (rel, d1, d2)
+
+
+def test_chan_vese_and_rof_on_the_genus2_atlas(torus2, atlases):
+    from corticonf.models import chan_vese, rof
+
+    V, F, _, _ = torus2
+    at = atlases[64]
+    X = [sample_vertices(at, V[:, k], F) for k in range(2)]
+    truth = [(x + 0.3 * y > 0.2) for x, y in zip(X[0], X[1], strict=True)]
+    rng = np.random.default_rng(0)
+    img = at.exchange([t + 0.3 * rng.standard_normal(t.shape) for t in truth])
+    own = np.concatenate([c.owned.ravel() for c in at.charts])
+    T = np.concatenate([t.ravel() for t in truth])[own]
+    r = chan_vese(at, img, mu=0.1, tol=1e-5, max_num_iter=1000)
+    S = np.concatenate([f.ravel() > 0 for f in r.fields])[own]
+    S = S if r.info["c1"] > r.info["c2"] else ~S  # which side is "inside"
+    dice = 2 * (S & T).sum() / (S.sum() + T.sum())
+    assert dice >= 0.95  # measured 0.9988
+    # no seam: the rows next to the cuts are segmented as well as the rest
+    cut_rows = np.concatenate(
+        [np.isin(np.arange(c.lam.size) // c.shape[1], [1, c.shape[0] - 2]) for c in at.charts]
+    )[own]
+    assert np.mean(S[cut_rows] != T[cut_rows]) < 0.02
+    # ROF reduces the noise (area-weighted rms error against the clean two-region map)
+    w = at.cell_weights()
+
+    def rms(fields):
+        num = sum((wi * (f - t) ** 2).sum() for wi, f, t in zip(w, fields, truth, strict=True))
+        return float(np.sqrt(num / sum(wi.sum() for wi in w)))
+
+    d = rof(at, img, weight=0.1)
+    assert rms(d.fields) < 0.3 * rms(img)  # measured 0.056 against 0.298
+    for f, c in zip(d.fields, at.charts, strict=True):
+        assert np.all(np.isfinite(f[c.owned]))
