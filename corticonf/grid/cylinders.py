@@ -54,7 +54,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["CylinderGluing", "cylinder_atlas", "lagrange_weights", "sample_vertices", "tie_fields"]
+__all__ = [
+    "CylinderGluing",
+    "cylinder_atlas",
+    "cylinder_charts",
+    "cylinder_cut",
+    "lagrange_weights",
+    "sample_vertices",
+    "tie_fields",
+]
 
 
 @dataclass
@@ -241,8 +249,8 @@ def _rasterise(Z: np.ndarray, chart_u0, chart_v0, hx, hy, nx, ny):
     return f[hit], iy[hit], np.mod(ix[hit], nx), bary
 
 
-def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: float = 1e-3):
-    """The chart atlas of a closed genus >= 2 mesh from the cylinders of a periodic form.
+def cylinder_cut(basis, x: np.ndarray | None = None, min_area: float = 1e-3) -> dict:
+    """Cut a closed genus >= 2 mesh into the cylinders of a periodic form (module docstring).
 
     Parameters
     ----------
@@ -251,23 +259,21 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         Real coefficients of a form with integer imaginary periods
         (:func:`~corticonf.conformal.holomorphic.periodic_form`); default
         :func:`~corticonf.conformal.holomorphic.best_periodic_form`.
-    n : int
-        Cells around the longest circumference; the other charts use the same spacing.
     min_area : float
         Face sets of less than this fraction of the flat area are grown into by their
         neighbours (:func:`~corticonf.conformal.holomorphic.cylinder_decomposition`).
 
     Returns
     -------
-    ChartAtlas
-        ``kind="cylinders"``, one periodic chart per cylinder, ``gluing`` a
-        :class:`CylinderGluing`.
+    dict
+        ``face_chart`` (m,) cylinder of every face, ``face_z`` (m, 3) complex per-corner flat
+        coordinates in its cylinder's frame, ``circumference``, ``v_lo``, ``height`` (k,) per
+        cylinder, ``critical_values`` (the levels of the zeros, mod 1), ``x`` the form.
 
     Raises
     ------
     ValueError
-        When ``n < 8``, the form's imaginary periods are not integers or a face set is not
-        an annulus.
+        When the form's imaginary periods are not integers or a face set is not an annulus.
     """
     from corticonf.conformal.holomorphic import (
         best_periodic_form,
@@ -276,10 +282,7 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         integrate_form,
         zeros_of_form,
     )
-    from corticonf.grid.charts import ChartAtlas, ChartGrid
 
-    if int(n) < 8:
-        raise ValueError(f"n must be >= 8 cells around the longest cylinder, got {n}")
     if x is None:
         x = best_periodic_form(basis)["x"]
     x = np.asarray(x, dtype=np.float64)
@@ -333,11 +336,90 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         circ.append(c)
         height.append(gap)
         lows.append(lower)
-    circ, height = np.array(circ), np.array(height)
+    return {
+        "face_chart": lab,
+        "face_z": Zall,
+        "circumference": np.array(circ),
+        "v_lo": np.array(lows),
+        "height": np.array(height),
+        "critical_values": np.asarray(dec["critical_values"], dtype=np.float64),
+        "x": x,
+    }
+
+
+def _edge_topology(F: np.ndarray):
+    """Edges (ne, 2) (sorted vertex pairs) and their two faces (ne, 2) of a closed mesh."""
+    from types import SimpleNamespace
+
+    F = np.asarray(F, dtype=np.int64)
+    m = len(F)
+    a = F.ravel()
+    b = np.roll(F, -1, axis=1).ravel()
+    key = np.minimum(a, b) * (int(F.max()) + 1) + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    if len(k) % 2 or np.any(k[0::2] != k[1::2]):
+        raise ValueError("the mesh is not a closed 2-manifold (an edge without two faces)")
+    hf = np.repeat(np.arange(m), 3)[order]
+    first = order[0::2]
+    edges = np.column_stack([np.minimum(a, b)[first], np.maximum(a, b)[first]])
+    return SimpleNamespace(edges=edges, edge_faces=np.column_stack([hf[0::2], hf[1::2]]))
+
+
+def _crossing(F, hom, fz, crit) -> np.ndarray:
+    """Sides across which the two faces' centroids lie on opposite sides of a critical level."""
+    vc = fz.imag.mean(axis=1)
+    ef = hom.edge_faces
+    f1, f2 = ef[:, 0], ef[:, 1]
+    a = hom.edges[:, 0]
+    d = fz[f1, _corner_of(F, f1, a)] - fz[f2, _corner_of(F, f2, a)]
+    v1, v2 = vc[f1], vc[f2] + d.imag
+    lo, hi = np.minimum(v1, v2), np.maximum(v1, v2)
+    cross = np.zeros(len(ef), dtype=bool)
+    for c in crit:
+        cross |= c + np.floor(hi - c) > lo
+    return cross
+
+
+def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64):
+    """The chart atlas of a cut (:func:`cylinder_cut`): chart grids, ``lam`` and the ties.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+        The closed mesh's faces.
+    face_area : (m,) ndarray
+        Surface area of every face (the numerator of ``lam``).
+    cut : dict
+        :func:`cylinder_cut`'s result (or the same arrays read back from a parametrization).
+    n : int
+        Cells around the longest circumference; the other charts use the same spacing.
+
+    Returns
+    -------
+    ChartAtlas
+        ``kind="cylinders"``, one periodic chart per cylinder, ``gluing`` a
+        :class:`CylinderGluing`.
+    """
+    from corticonf.grid.charts import ChartAtlas, ChartGrid
+
+    if int(n) < 8:
+        raise ValueError(f"n must be >= 8 cells around the longest cylinder, got {n}")
+    F = np.asarray(F, dtype=np.int64)
+    hom = _edge_topology(F)
+    lab = np.asarray(cut["face_chart"], dtype=np.int64)
+    Zall = np.asarray(cut["face_z"], dtype=complex)
+    circ = np.asarray(cut["circumference"], dtype=np.float64)
+    height = np.asarray(cut["height"], dtype=np.float64)
+    lows = np.asarray(cut["v_lo"], dtype=np.float64)
+    ncyl = len(circ)
+    faces_of = [np.flatnonzero(lab == i) for i in range(ncyl)]
+    ef = hom.edge_faces
+    cut_side = _crossing(F, hom, Zall, cut["critical_values"]) | (lab[ef[:, 0]] != lab[ef[:, 1]])
     h = circ.max() / int(n)
     charts, cell_face, cell_bary, uncovered, flipped = [], [], [], 0, 0
     geo = []
-    area3 = basis.area
+    area3 = np.asarray(face_area, dtype=np.float64)
     for i in range(ncyl):
         nx = max(8, int(round(circ[i] / h)))
         mrows = max(4, int(round(height[i] / h)))
@@ -350,8 +432,8 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         flipped += int(np.sum(fa <= 0))
         # one ring of neighbouring faces, translated into this frame, covers the ragged edge
         # half-sides of the cut with this cylinder's face first (both ways where it meets itself)
-        e1 = np.flatnonzero(cut & (lab[ef[:, 0]] == i))
-        e2 = np.flatnonzero(cut & (lab[ef[:, 1]] == i))
+        e1 = np.flatnonzero(cut_side & (lab[ef[:, 0]] == i))
+        e2 = np.flatnonzero(cut_side & (lab[ef[:, 1]] == i))
         fi = np.r_[ef[e1, 0], ef[e2, 1]]
         fo = np.r_[ef[e1, 1], ef[e2, 0]]
         vtx = hom.edges[np.r_[e1, e2], 0]
@@ -481,6 +563,13 @@ def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: fl
         flipped=flipped,
     )
     return ChartAtlas("cylinders", charts, gluing=gluing)
+
+
+def cylinder_atlas(basis, x: np.ndarray | None = None, n: int = 64, min_area: float = 1e-3):
+    """:func:`cylinder_charts` of :func:`cylinder_cut`: the chart atlas of a closed genus >= 2
+    mesh from a :class:`~corticonf.conformal.holomorphic.HolomorphicBasis` (parameters as
+    there)."""
+    return cylinder_charts(basis.F, basis.area, cylinder_cut(basis, x, min_area), n)
 
 
 def sample_vertices(atlas, values: np.ndarray, F: np.ndarray) -> list[np.ndarray]:
