@@ -243,3 +243,39 @@ def test_curvature_degenerate_mesh_names_the_file(tmp_path):
     proc = cli("curvature", path, "-o", tmp_path / "c.shape.gii", "--report", tmp_path / "c.json")
     line = assert_user_error(proc, "curvature", path)
     assert "zero area" in line
+
+
+def test_optional_outputs_default_beside_the_output(sphere_files, tmp_path):
+    """`clean -o X` alone writes X's sidecar and vertex map beside it, under BIDS names."""
+    d, surf = sphere_files
+    out = tmp_path / "sub-01_hemi-L_desc-clean_white.surf.gii"
+    proc = cli("clean", d / "sub-01_hemi-L_white.surf.gii", "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    written = sorted(p.name for p in tmp_path.iterdir())
+    assert written == [
+        "sub-01_hemi-L_desc-clean_vertexmap.npz",
+        "sub-01_hemi-L_desc-clean_white.json",
+        "sub-01_hemi-L_desc-clean_white.surf.gii",
+    ]
+    assert VertexMap.load(tmp_path / written[0]).n_input == surf.n_vertices
+    assert (
+        json.loads((tmp_path / written[1]).read_text())["GeneratedBy"]["Name"] == "corticonf clean"
+    )
+
+
+def test_default_path_rules():
+    from corticonf.cli._paths import companion_path, sidecar_path
+
+    bids = "/d/sub-01_ses-2_hemi-R_desc-sulci_mask.label.gii"
+    assert sidecar_path(bids) == "/d/sub-01_ses-2_hemi-R_desc-sulci_mask.json"
+    assert companion_path(bids, "levelset", ".shape.gii") == (
+        "/d/sub-01_ses-2_hemi-R_desc-sulci_levelset.shape.gii"
+    )
+    # no BIDS suffix (the last part holds '-', or there is no '_'): appended, dots kept
+    assert sidecar_path("/d/lh.clean.surf.gii") == "/d/lh.clean.json"
+    assert (
+        companion_path("/d/lh.clean.surf.gii", "vertexmap", ".npz") == "/d/lh.clean_vertexmap.npz"
+    )
+    assert companion_path("/d/sub-01_hemi-L.surf.gii", "vertexmap", ".npz") == (
+        "/d/sub-01_hemi-L_vertexmap.npz"
+    )

@@ -85,8 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     import time
 
     from corticonf.cli._logging import configure
+    from corticonf.cli._paths import fill_defaults
 
     log = configure(args.command, verbose=args.verbose)
+    fill_defaults(args)  # optional outputs beside --output (cli/_paths.py)
     log.debug("corticonf %s, %s", __version__, " ".join(sys.argv[1:] if argv is None else argv))
     start = time.perf_counter()
     files_before = _path_states(args)

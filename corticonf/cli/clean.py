@@ -18,8 +18,11 @@ def add_parser(sub):
     )
     p.add_argument("surface", help="input surface (FreeSurfer, GIFTI .surf.gii, PLY/OBJ/STL/OFF)")
     p.add_argument("-o", "--output", required=True, help="cleaned surface (*.surf.gii)")
-    p.add_argument("--report", required=True, help="JSON report")
-    p.add_argument("--vertex-map", required=True, help="vertex map (.npz)")
+    p.add_argument("--report", help="JSON report (default: beside the output, extension .json)")
+    p.add_argument(
+        "--vertex-map",
+        help="vertex map (.npz; default: beside the output, ..._desc-clean_vertexmap.npz)",
+    )
     p.add_argument(
         "--max-hole-edges",
         type=int,
@@ -33,7 +36,7 @@ def add_parser(sub):
         help="remove pieces with fewer faces than this fraction of the largest "
         "(default 0.01; 0 = keep all)",
     )
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, companions={"vertex_map": ("vertexmap", ".npz")})
     return p
 
 

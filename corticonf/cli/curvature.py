@@ -20,7 +20,7 @@ def add_parser(sub):
     )
     p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
     p.add_argument("-o", "--output", required=True, help="curvature map (*.shape.gii)")
-    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--report", help="JSON report (default: beside the output, extension .json)")
     p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
     p.add_argument("--reference-curv", help="reference curvature (e.g. FreeSurfer ?h.curv)")
     p.add_argument(

@@ -16,7 +16,7 @@ def add_parser(sub):
     p.add_argument("map", help="per-vertex map to denoise (e.g. mean curvature)")
     p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
     p.add_argument("-o", "--output", required=True, help="denoised map (*.shape.gii)")
-    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--report", help="JSON report (default: beside the output, extension .json)")
     p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
     p.add_argument(
         "--weight",

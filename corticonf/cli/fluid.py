@@ -22,7 +22,7 @@ def add_parser(sub):
     p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
     p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
     p.add_argument("-o", "--output", required=True, help="animation (.gif, or .mp4 with ffmpeg)")
-    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--report", help="JSON report (default: beside the output, extension .json)")
     p.add_argument("--diagnostics", help="per-step TSV (default: OUTPUT with .tsv)")
     p.add_argument("--force", choices=FORCES, default="s-shape", help="body force (s-shape)")
     p.add_argument("--strength", type=float, default=0.5, help="force, mm/s^2 (default 0.5)")

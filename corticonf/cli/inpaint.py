@@ -36,7 +36,7 @@ def add_parser(sub):
         "are copied into this report",
     )
     p.add_argument("-o", "--output", required=True, help="inpainted map (*.shape.gii)")
-    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--report", help="JSON report (default: beside the output, extension .json)")
     p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
     p.add_argument("--p", type=float, default=1.0, help="exponent of g(s) = s^p (default 1)")
     p.add_argument("--dt", type=float, default=5.0, help="pseudo-time step (default 5)")

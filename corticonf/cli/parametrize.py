@@ -16,7 +16,7 @@ def add_parser(sub):
     )
     p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
     p.add_argument("-o", "--output", required=True, help="parametrization (.npz)")
-    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument("--report", help="JSON report (default: beside the output, extension .json)")
     p.add_argument("--mask", help="vertex mask (.label / .label.gii) of the part to parametrize")
     p.add_argument(
         "--vertex-map",

@@ -25,8 +25,11 @@ def add_parser(sub):
     p.add_argument("map", help="intensity map, e.g. the ROF-cleaned mean curvature")
     p.add_argument("--param", required=True, help="parametrization .npz (`corticonf parametrize`)")
     p.add_argument("-o", "--output", required=True, help="sulci mask (*.label.gii)")
-    p.add_argument("--levelset", required=True, help="level set (*.shape.gii)")
-    p.add_argument("--report", required=True, help="JSON report")
+    p.add_argument(
+        "--levelset",
+        help="level set (*.shape.gii; default: beside the output, suffix levelset)",
+    )
+    p.add_argument("--report", help="JSON report (default: beside the output, extension .json)")
     p.add_argument("--vertex-map", help="vertex map .npz from `corticonf clean`")
     p.add_argument("--reference-sulc", help="reference sulcal depth (e.g. FreeSurfer ?h.sulc)")
     p.add_argument(
@@ -93,7 +96,7 @@ def add_parser(sub):
         default="image",
         help="initial level set (default: the intensity minus its mean)",
     )
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, companions={"levelset": ("levelset", ".shape.gii")})
     return p
 
 
