@@ -223,7 +223,9 @@ def chart_domain_figure(
     F : (m, 3) int
         The surface faces ``atlas`` describes (per-vertex ``fields`` are read through them).
     squares : sequence of float
-        Checker square side per chart, in chart units (the same as on the surface figure).
+        Checker square side per chart, in chart units (the surface figure's); a panel where
+        they would be narrower than 4 pixels draws squares ``2^k`` times larger (the title says
+        so), whose edges are every ``2^k``-th edge of the surface's pattern.
     fields : list of (title, values (n,), options)
         As :func:`param_domain_figure`.
     pixels : int
@@ -272,13 +274,15 @@ def chart_domain_figure(
         q = np.column_stack([gu.ravel(), gv.ravel()])
         on = (atlas.boundary_distance(q, c) < 0.9 * du).reshape(pixels, pixels)
         covered = ras.face >= 0
-        parity = atlas.parity(np.stack([gu, gv], axis=-1), squares[c])
+        # squares of 2^k times the surface's (their edges a subset of its), >= 4 pixels wide
+        k = max(0, int(np.ceil(np.log2(4 * du / squares[c]))))
+        parity = atlas.parity(np.stack([gu, gv], axis=-1), squares[c] * 2**k)
         a, b = pal[c % len(pal)]
         rgb = np.where(parity[..., None] == 0, a, b).astype(float)
         rgb[~covered] = 1.0
         rgb[on] = BOUNDARY_RGB
         extent = f"u {xmin:.3g} .. {xmax:.3g}, v {ymin:.3g} .. {ymax:.3g}"
-        title = f"chart {c} ({atlas.kind}): checkerboard"
+        title = f"chart {c} ({atlas.kind}): checkerboard" + (f", squares x{2**k}" if k else "")
         _panel(img, rgb, (margin, y0), pixels, title_h, title, extent)
         boxes[(c, 0)] = (margin, y0 + title_h, pixels, pixels)
         Fsrc = F[src]

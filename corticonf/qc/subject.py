@@ -272,8 +272,9 @@ def chart_figures(data: HemiData, size: int = 300, cache: dict | None = None) ->
             "param_domain",
             "parameter domain",
             png,
-            f"Each chart of the {about} in its (u, v) domain, one row per chart: the "
-            "checkerboard of the surface figure with the chart boundary (red), the conformal "
+            f"Each chart ({about}) in its (u, v) domain, one row per chart: the checkerboard "
+            "of the surface figure (coarser by a power of 2 where the title says so) with the "
+            "chart boundary (red), the conformal "
             "factor lambda (log10; the metric is lambda (du^2 + dv^2)), the intensity the "
             "models see and the segmentation." + shear,
         )
