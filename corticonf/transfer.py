@@ -696,6 +696,18 @@ def build_atlas(
         raise ValueError(f"transfer_mode must be one of {MODES}, got {transfer_mode!r}")
     if smooth_edges < 0 or max_cells < 64 or smooth_corrections < 0:
         raise ValueError("smooth_edges and smooth_corrections must be >= 0, max_cells >= 64")
+    if param.method == "cylinders":
+        return _cylinder_atlas(
+            V,
+            param,
+            resolution,
+            edge_percentile,
+            cell_fraction,
+            min_resolution,
+            max_cells,
+            max_resolution,
+            opts,
+        )
     Fp, corners = _corner_coords(param)
     uv = np.asarray(param.uv, dtype=np.float64)
 
@@ -878,6 +890,99 @@ def build_atlas(
         smooth_length=float(smooth_edges * edge_mm),
         mode=transfer_mode,
         corrections=smooth_corrections,
+    )
+    atlas.spec = spec_out
+    return atlas, tr
+
+
+def _cylinder_atlas(
+    V,
+    param,
+    resolution,
+    edge_percentile,
+    cell_fraction,
+    min_resolution,
+    max_cells,
+    max_resolution,
+    opts,
+) -> tuple[ChartAtlas, MeshGridTransfer]:
+    """Genus >= 2: the cylinder charts of :mod:`corticonf.grid.cylinders` from a ``cylinders``
+    parametrization. ``resolution`` counts cells around the longest cylinder (default: the
+    edge-length rule, in flat units of the form, capped by ``max_cells``); per-vertex fields
+    move onto the grids piecewise-linearly (every mode: each cell centre's triangle, ghost rows
+    included) and back by bilinear sampling in each vertex's chart."""
+    from corticonf.grid.cylinders import cylinder_charts
+
+    Fp = np.asarray(param.F, dtype=np.int64)
+    fuv = np.asarray(param.face_uv, dtype=np.float64)
+    Z = fuv[..., 0] + 1j * fuv[..., 1]
+    per = np.asarray(param.periods, dtype=np.float64)
+    if param.face_chart is None or per.ndim != 2 or per.shape[1] != 3:
+        raise InputError("the cylinders parametrization lacks its cut; run parametrize again")
+    cut = {
+        "face_chart": np.asarray(param.face_chart, dtype=np.int64),
+        "face_z": Z,
+        "circumference": per[:, 0],
+        "v_lo": per[:, 1],
+        "height": per[:, 2],
+        "critical_values": np.asarray(param.metrics["critical_values"], dtype=np.float64),
+    }
+    area = 0.5 * np.linalg.norm(
+        np.cross(V[Fp[:, 1]] - V[Fp[:, 0]], V[Fp[:, 2]] - V[Fp[:, 0]]), axis=1
+    )
+    lengths = np.abs(Z - np.roll(Z, -1, axis=1)).ravel()
+    q = float(np.percentile(lengths[lengths > 0], edge_percentile))
+    cmax = float(per[:, 0].max())
+    flat_area = float(np.sum(per[:, 0] * per[:, 2]))
+    cap = max(8, int(np.floor(cmax * np.sqrt(int(max_cells) / flat_area))))
+    if max_resolution is not None:
+        cap = min(cap, int(max_resolution))
+    rule = int(max(np.ceil(cmax / (cell_fraction * q)), min_resolution))
+    requested = None
+    if resolution is not None:
+        requested = int(np.ceil(resolution / cell_fraction - 1e-9))
+    nres = max(8, min(requested if requested is not None else rule, cap))
+    atlas = cylinder_charts(Fp, area, cut, nres)
+    g = atlas.gluing
+    n = V.shape[0]
+    rasters, cts = [], []
+    for c, fm, bc in zip(atlas.charts, g.cell_face, g.cell_bary, strict=True):
+        cells = np.arange(c.lam.size)
+        verts = Fp[fm.ravel()]
+        w = bc.reshape(-1, 3)
+        rasters.append(_Raster(cells, verts, w, fm.ravel(), cells))
+        R = sp.csr_matrix((w.ravel(), (np.repeat(cells, 3), verts.ravel())), shape=(c.lam.size, n))
+        cts.append(_ChartTransfer(R, cells))
+    spec_out = {
+        "version": GRID_SPEC_VERSION,
+        "kind": "cylinders",
+        "resolution": int(nres),
+        "rule_resolution": int(rule),
+        "requested_resolution": requested,
+        "cap_resolution": int(cap),
+        "capped": bool((requested if requested is not None else rule) > cap),
+        "edge_percentile": float(edge_percentile),
+        "cell_fraction": float(cell_fraction),
+        "min_resolution": int(opts["min_resolution"]),
+        "max_cells": int(max_cells),
+        "transfer_mode": "linear",
+        "n_cells": int(sum(c.lam.size for c in atlas.charts)),
+        "n_cells_inside": int(sum(int(c.inside.sum()) for c in atlas.charts)),
+        "shapes": [list(c.shape) for c in atlas.charts],
+        "h": [[float(c.hx), float(c.hy)] for c in atlas.charts],
+        "uncovered_cells": int(g.uncovered),
+        "flipped_faces": int(g.flipped),
+    }
+    tr = MeshGridTransfer(
+        atlas,
+        param.chart.astype(np.int64),
+        np.asarray(param.uv, dtype=np.float64),
+        rasters,
+        spec=spec_out,
+        _charts=cts,
+        smooth_length=0.0,
+        mode="linear",
+        corrections=0,
     )
     atlas.spec = spec_out
     return atlas, tr

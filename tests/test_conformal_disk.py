@@ -118,8 +118,8 @@ def test_method_choice_by_topology():
     assert choose_method(topology(np.column_stack([pts, 0 * pts[:, 0]]), F)) == "disk"
     V2, F2 = _genus2()
     assert topology(V2, F2)["genus"] == 2
-    with pytest.raises(ValueError, match="genus 2 surfaces are not supported yet"):
-        parametrize((V2, F2))
+    # closed genus >= 2: the cylinders of a periodic holomorphic form (tests/test_genus_atlas.py)
+    assert choose_method(topology(V2, F2)) == "cylinders"
     with pytest.raises(ValueError, match="does not fit"):
         parametrize((s.vertices, s.faces), method="disk")
     with pytest.raises(ValueError, match="method must be"):

@@ -156,3 +156,30 @@ def test_chan_vese_and_rof_on_the_genus2_atlas(torus2, atlases):
     assert rms(d.fields) < 0.3 * rms(img)  # measured 0.056 against 0.298
     for f, c in zip(d.fields, at.charts, strict=True):
         assert np.all(np.isfinite(f[c.owned]))
+
+
+def test_parametrize_and_build_atlas_pick_the_cylinders(torus2, tmp_path):
+    from corticonf.conformal import parametrize
+    from corticonf.conformal.parametrization import Parametrization
+    from corticonf.transfer import build_atlas
+
+    V, F, _, _ = torus2
+    p = parametrize((V, F))
+    assert p.method == "cylinders" and p.metrics["n_cylinders"] == 2
+    assert p.face_chart.shape == (len(F),) and p.periods.shape == (2, 3)
+    p.save(tmp_path / "p.npz")
+    q = Parametrization.load(tmp_path / "p.npz")
+    atlas, tr = build_atlas(V, F, q)
+    assert atlas.kind == "cylinders" and atlas.spec["kind"] == "cylinders"
+    # the stored cut rebuilds the same charts
+    again, _ = build_atlas(V, F, p)
+    assert all(
+        np.array_equal(a.lam, b.lam) for a, b in zip(atlas.charts, again.charts, strict=True)
+    )
+    # a smooth per-vertex field goes onto the grids and back (worst at the cone points)
+    f = np.sin(2.0 * V[:, 0])
+    back = tr.to_mesh(atlas.exchange(tr.to_grids(f)))
+    assert np.median(np.abs(back - f)) < 0.01
+    fem = fem_eigenvalues(V, F, K + 1)[1:]
+    grid = laplace_beltrami_eigenvalues(atlas, K + 1)[1:]
+    assert np.max(np.abs(grid / fem - 1)) < 0.02  # measured 1.7 % at the default resolution

@@ -13,7 +13,7 @@ from corticonf.conformal.torus import torus_map
 from corticonf.errors import InputError
 from corticonf.surface import Surface, topology
 
-METHODS = ("auto", "sphere", "disk", "rectangle", "torus")
+METHODS = ("auto", "sphere", "disk", "rectangle", "torus", "cylinders")
 
 
 def _ring_ratio(F: np.ndarray, n: int, num: np.ndarray, den: np.ndarray) -> np.ndarray:
@@ -70,7 +70,8 @@ def choose_method(topo: dict) -> str:
     ------
     InputError
         (a ``ValueError``) For several components, non-manifold edges, several boundary loops,
-        or genus >= 2: the surface's topology, not the call, is at fault.
+        or a boundary on a surface of genus >= 1: the surface's topology, not the call, is at
+        fault. A closed surface of genus >= 2 gets ``"cylinders"``.
     """
     if topo["n_components"] != 1:
         raise InputError(
@@ -86,13 +87,10 @@ def choose_method(topo: dict) -> str:
         return "torus"
     if b == 1 and g == 0:
         return "disk"
-    if g >= 2 or not float(g).is_integer():
-        raise InputError(
-            f"genus {g} surfaces are not supported yet as chart atlases (their "
-            "holomorphic 1-forms, period matrix and zeros are computed by "
-            "corticonf.conformal.holomorphic, but the cut into chart grids is not "
-            "built); only genus 0 and 1 are (see docs/TOPOLOGY.md)"
-        )
+    if b == 0 and float(g).is_integer() and g >= 2:
+        return "cylinders"
+    if not float(g).is_integer():
+        raise InputError(f"the surface has a non-integer genus {g} (is it orientable?)")
     raise InputError(
         f"surfaces with genus {g} and {b} boundary loops are not supported: "
         "use one boundary loop (a disk) or a closed surface"
@@ -116,7 +114,10 @@ def parametrize(
     1-form (:func:`~corticonf.conformal.torus.torus_map`), whatever its lattice: a sheared
     (non-rectangular) one, ``tau = p2 / p1`` reduced to the fundamental domain, gets the
     rectangle ``[0, |p1|) x [0, Im p2)`` identified across ``v`` with the shift ``Re p2``
-    (``metrics["lattice_skew"]`` is ``Re tau``; :attr:`corticonf.grid.ChartGrid.shift`).
+    (``metrics["lattice_skew"]`` is ``Re tau``; :attr:`corticonf.grid.ChartGrid.shift`); a
+    closed surface of genus >= 2 is cut along the critical horizontal leaves of a periodic
+    holomorphic 1-form into cylinders (:func:`~corticonf.conformal.genus_atlas.cylinder_cut`;
+    one periodic chart each, glued across the cuts by :mod:`corticonf.grid.cylinders`).
     **Default for whole cortical hemispheres** (closed genus 0, like FreeSurfer's
     ``?h.white``): the sphere with two charts; with a cortex mask (medial wall removed) the
     same surface becomes disk-type: one chart.
@@ -143,7 +144,7 @@ def parametrize(
     Raises
     ------
     ValueError
-        Unknown method, a method that does not fit the topology, genus >= 2.
+        Unknown method, a method that does not fit the topology.
     """
     import time
 
@@ -199,7 +200,7 @@ def parametrize(
     area = 0.5 * np.linalg.norm(
         np.cross(Vs[Fs[:, 1]] - Vs[Fs[:, 0]], Vs[Fs[:, 2]] - Vs[Fs[:, 0]]), axis=1
     )
-    sphere = sphere_lambda = face_uv = periods = None
+    sphere = sphere_lambda = face_uv = periods = face_chart = None
     if method == "sphere":
         S = sphere_map(Vs, Fs, **options)
         elapsed = time.perf_counter() - t0
@@ -239,6 +240,40 @@ def parametrize(
         vl = _ring_ratio(Fs, len(Vs), area, par)
         metrics = distortion(Vs, Fs, uv_s, face_lambda=face_lambda, vertex_lambda=vl)
         metrics.update(extra)
+    elif method == "cylinders":
+        from corticonf.conformal.genus_atlas import cylinder_cut
+        from corticonf.conformal.holomorphic import holomorphic_basis
+
+        basis = holomorphic_basis(Fs, V=Vs)
+        cut = cylinder_cut(basis, **options)
+        elapsed = time.perf_counter() - t0
+        Z = cut["face_z"]
+        face_chart = cut["face_chart"]
+        face_uv = np.stack([Z.real, Z.imag], axis=2)
+        par = 0.5 * np.abs(np.imag(np.conj(Z[:, 1] - Z[:, 0]) * (Z[:, 2] - Z[:, 0])))
+        face_lambda = area / par
+        vl = _ring_ratio(Fs, len(Vs), area, par)
+        periods = np.column_stack([cut["circumference"], cut["v_lo"], cut["height"]])
+        # each vertex in the chart of an incident corner inside that cylinder's v range
+        lo = cut["v_lo"][face_chart][:, None]
+        hi = lo + cut["height"][face_chart][:, None]
+        out_of_range = np.maximum(np.maximum(lo - Z.imag, Z.imag - hi), 0.0).ravel()
+        order = np.argsort(out_of_range, kind="stable")
+        vert = Fs.ravel()[order]
+        _, first = np.unique(vert, return_index=True)
+        pick = order[first]
+        fpick = pick // 3
+        chart_s = face_chart[fpick].astype(np.int8)
+        zc = Z.ravel()[pick]
+        uv_s = np.column_stack([zc.real % cut["circumference"][chart_s], zc.imag])
+        metrics = distortion(
+            Vs, Fs, None, face_uv=face_uv, face_lambda=face_lambda, vertex_lambda=vl
+        )
+        metrics["critical_values"] = cut["critical_values"].tolist()
+        metrics["n_cylinders"] = len(cut["circumference"])
+        metrics["circumferences"] = cut["circumference"].tolist()
+        metrics["heights"] = cut["height"].tolist()
+        metrics["form"] = cut["x"].tolist()
     else:
         out = torus_map(Vs, Fs, **options)
         elapsed = time.perf_counter() - t0
@@ -277,4 +312,5 @@ def parametrize(
         face_uv=face_uv,
         periods=periods,
         metrics=metrics,
+        face_chart=face_chart,
     )

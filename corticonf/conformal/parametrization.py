@@ -48,6 +48,11 @@ class Parametrization:
         Mesh area / unit-sphere (chord) area per face, the chart-free part of the factor.
     face_uv : (m, 3, 2) ndarray or None
         Per-corner coordinates (torus: continuous across the seam).
+    face_chart : (m,) int ndarray or None
+        Genus >= 2 (``method="cylinders"``): the cylinder (chart) of every face; then
+        ``face_uv`` holds each face's corners in its cylinder's flat frame and ``periods`` is
+        (k, 3), ``[circumference, v_lo, height]`` per cylinder
+        (:mod:`corticonf.conformal.genus_atlas`).
     periods : (2, 2) ndarray or None
         Torus lattice vectors (rows).
     metrics : dict
@@ -65,6 +70,7 @@ class Parametrization:
     face_uv: np.ndarray | None = None
     periods: np.ndarray | None = None
     metrics: dict = field(default_factory=dict)
+    face_chart: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -85,6 +91,7 @@ class Parametrization:
         "sphere_lambda",
         "face_uv",
         "periods",
+        "face_chart",
     )
 
     def save(self, path: str | os.PathLike) -> None:
