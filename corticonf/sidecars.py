@@ -280,6 +280,13 @@ vertex_lambda_max              float?  {_LAMBDA}  largest per-vertex conformal f
 periods                 list[list[float]]?  chart units  torus: the lattice vectors (rows)
 period_ratio                   float?  1          torus: shorter / longer period
 lattice_skew                   float?  1          torus: skew of the lattice
+n_cylinders                    int?    charts     cylinders (genus >= 2): charts of the cut
+circumferences                 list[float]?  chart units  cylinders: circumference per chart
+heights                        list[float]?  chart units  cylinders: height per chart
+critical_values                list[float]?  chart units  cylinders: the levels v of the
+    form's zeros (mod 1), where the surface is cut
+form                           list[float]?  1          cylinders: real coefficients x of
+    the holomorphic form h(x) + i *h(x) (conformal.holomorphic)
 conformal_modulus              float?  1          rectangle: height M of the rectangle [0, 1] x
     [0, M] (the surface's conformal modulus between its four corners)
 modulus_energy_check           float?  1          rectangle: M times the Dirichlet energy of

@@ -148,6 +148,10 @@ def _report(args, sidecars, param, transfer, sources, metrics) -> None:
                 "[0, M] between four boundary corners (extremal length; M the conformal "
                 "modulus)",
                 "torus": "holomorphic 1-form (Gu & Yau 2003)",
+                "cylinders": "genus >= 2: tree-cotree homology, harmonic 1-forms and their "
+                "Hodge star, the holomorphic form with integer imaginary periods of best "
+                "balance, cut along the critical horizontal leaves into cylinders (one "
+                "periodic chart each, ghost rows tied across the cuts)",
             }[param.method],
         },
         metrics=metrics,
