@@ -101,7 +101,9 @@ def _develop(F, hom, fz, faces, m, cut) -> tuple[np.ndarray, np.ndarray]:
     child = order[1:]
     par = pred[child]
     # a vertex the child shares with its parent
-    shared = np.array([np.intersect1d(F[c], F[p])[0] for c, p in zip(child, par, strict=True)])
+    # a vertex the child shares with its parent (vectorised: first child corner found in par)
+    hit = (F[child][:, :, None] == F[par][:, None, :]).any(axis=2)
+    shared = F[child, np.argmax(hit, axis=1)]
     step = fz[par, corner_of(F, par, shared)] - fz[child, corner_of(F, child, shared)]
     for c, p, s in zip(child, par, step, strict=True):
         off[c] = off[p] + s

@@ -242,11 +242,11 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         for src_faces, src_Z in ((fo, ring_Z), (fs, Z)):
             a = np.abs(np.imag(np.conj(src_Z[:, 1] - src_Z[:, 0]) * (src_Z[:, 2] - src_Z[:, 0])))
             ratio = area3[src_faces] / np.maximum(a / 2, 1e-300)
-            for shift in (-circ[i], 0.0, circ[i]):
-                k, iy, ix, bc = _rasterise(src_Z + shift, u0, v0, hx, hy, nx, ny)
-                face_map[iy, ix] = src_faces[k]
-                lam[iy, ix] = ratio[k]
-                bary_map[iy, ix] = bc
+            # columns wrap mod nx inside _rasterise: faces anywhere along u land once
+            k, iy, ix, bc = _rasterise(src_Z, u0, v0, hx, hy, nx, ny)
+            face_map[iy, ix] = src_faces[k]
+            lam[iy, ix] = ratio[k]
+            bary_map[iy, ix] = bc
         owned = np.zeros((ny, nx), dtype=bool)
         owned[1:-1] = True
         miss = owned & (face_map < 0)
