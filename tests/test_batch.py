@@ -245,3 +245,46 @@ def test_one_group_per_subject(tmp_path):
         for hemi in "LR":
             assert ("clean", f"stem={stem}, hemi={hemi}") in group
             assert ("sulci", f"stem={stem}, hemi={hemi}") in group
+
+
+def test_longitudinal_bids_study_with_one_corrupt_session(tmp_path):
+    """2 subjects x 2 sessions x 2 hemispheres; both surfaces of sub-02 ses-2 are corrupt
+    (truncated GIFTI): 6 complete output sets, a failure record per hemisphere of that session
+    naming it, and a summary that lists all 8 hemispheres (6 rows, 2 failures)."""
+    V, F = _sphere()
+    bids = tmp_path / "bids"
+    for sub in ("01", "02"):
+        for ses in ("1", "2"):
+            anat = bids / f"sub-{sub}" / f"ses-{ses}" / "anat"
+            anat.mkdir(parents=True)
+            for h in ("L", "R"):
+                path = anat / f"sub-{sub}_ses-{ses}_hemi-{h}_white.surf.gii"
+                scale = 1 + 0.05 * int(ses) + 0.1 * int(sub) + (0.02 if h == "R" else 0)
+                gifti.write_surface(path, V * scale, F, hemi=h)
+                if (sub, ses) == ("02", "2"):
+                    path.write_bytes(path.read_bytes()[:300])  # cut mid-file
+    out = tmp_path / "out"
+    proc = _run(tmp_path, f"bids_dir={bids}", f"output_dir={out}")
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    complete = []
+    for sub in ("01", "02"):
+        for ses in ("1", "2"):
+            for h in ("L", "R"):
+                stem = out / f"sub-{sub}" / f"ses-{ses}" / "anat" / f"sub-{sub}_ses-{ses}_hemi-{h}"
+                mask = Path(f"{stem}_desc-sulci_mask.label.gii")
+                if mask.exists():
+                    assert load_mask(mask, len(V)).shape == (len(V),)
+                    complete.append((sub, ses, h))
+    assert len(complete) == 6 and ("02", "2", "L") not in complete
+    records = sorted(p.name for p in (out / "failures").iterdir())
+    assert len(records) == 2, records
+    assert all(r.startswith("sub-02_ses-2_hemi-") for r in records), records
+    html = (out / "reports" / "summary.html").read_text()
+    table = html[html.index('id="summary"') : html.index("</table>")]
+    rows = re.findall(r'<tr class="subject[^"]*"[^>]*data-subject="([^"]+)"', table)
+    assert len(rows) == 6 and len(set(rows)) == 6
+    failed = html[html.index('id="failed"') :]
+    failed = failed[: failed.index("</table>")]
+    assert failed.count('<tr class="failure">') == 2
+    assert re.search(r"\b2 failed\b", _text(html)), _text(html)[:800]
+    assert (out / "reports" / "sub-02_ses-1.html").exists()
