@@ -10,12 +10,14 @@ Usage::
 2. ``snakemake -n`` before discovery (parse + the DAG up to the ``validate`` checkpoint).
 3. The ``validate`` checkpoint itself (``snakemake --cores 2 <out>/inputs.json``): it reads
    every surface.
-4. ``snakemake -n`` after discovery: the whole DAG, every subject's jobs.
+4. ``snakemake -n`` after discovery: the whole DAG, every subject's jobs; and ``snakemake -n
+   -q``, the same DAG without Snakemake's listing of every job.
 5. The summary page of 200 subjects (rows made as in ``tests/test_browser_study.py``):
    ``summary_report`` time, page size, and the load time in headless Chromium (navigation
    start to the end of the load event; a warm browser), when Chromium is installed.
 
-Prints the median of ``--repeats`` runs of each step with the load average, as Markdown.
+Prints the median of ``--repeats`` runs of each step (wall and CPU seconds) with the load
+average, as Markdown.
 
 Calibration of the verdict defaults (``--calibrate OUT MANIFEST [SUBJECTS_DIR]``): on the
 workflow's outputs ``OUT`` for a small study from ``make_study.py`` (its ``MANIFEST`` says
@@ -29,6 +31,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import shutil
 import statistics
 import subprocess
@@ -41,13 +44,17 @@ sys.path.insert(0, str(REPO / "tests"))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 
-def _timed(cmd: list[str], cwd: Path) -> tuple[float, str]:
+def _timed(cmd: list[str], cwd: Path) -> tuple[float, float, str]:
+    """Wall seconds, CPU seconds (user + system, the command and its children) and output."""
+    c = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
     dt = time.perf_counter() - t
+    c2 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (c2.ru_utime - c.ru_utime) + (c2.ru_stime - c.ru_stime)
     if r.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr[-3000:]}")
-    return dt, r.stdout + r.stderr
+    return dt, cpu, r.stdout + r.stderr
 
 
 def _jobs(log: str) -> str:
@@ -142,19 +149,21 @@ def main(argv: list[str] | None = None) -> int:
     smk = shutil.which("snakemake") or "snakemake"
     base = [smk, "-s", a.snakefile, "--config", "freesurfer_dir=subjects", "output_dir=out"]
     out = [
-        "| step | median (s) | runs (s) | load (1 min) at start | jobs |",
-        "|---|---|---|---|---|",
+        "| step | median (s) | runs (s) | CPU (s) | load (1 min) at start | jobs |",
+        "|---|---|---|---|---|---|",
     ]
 
     def step(name, cmd, repeats, keep=None):
-        times, loads, log = [], [], ""
+        times, cpus, loads, log = [], [], [], ""
         for _ in range(repeats):
             loads.append(os.getloadavg()[0])
-            dt, log = _timed(cmd, work)
+            dt, cpu, log = _timed(cmd, work)
             times.append(dt)
+            cpus.append(cpu)
         out.append(
             f"| {name} | {statistics.median(times):.2f} | "
             + ", ".join(f"{x:.2f}" for x in times)
+            + f" | {', '.join(f'{x:.1f}' for x in cpus)}"
             + f" | {', '.join(f'{x:.1f}' for x in loads)} | {_jobs(log)} |"
         )
         if keep:
@@ -169,6 +178,8 @@ def main(argv: list[str] | None = None) -> int:
             "validate.log",
         )
         step("`snakemake -n`, whole DAG after discovery", [*base, "-n"], a.repeats, "dry_after.log")
+        # the same DAG without printing every job (Snakemake's per-job listing)
+        step("`snakemake -n -q`, whole DAG, no job listing", [*base, "-n", "-q"], a.repeats)
 
     # the summary page of the study
     from test_browser_study import FAILURES, study_rows

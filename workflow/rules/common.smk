@@ -71,39 +71,66 @@ def bench_path(rule_name):
 _TABLE_CACHE = {}
 
 
-def inputs_table():
-    """Entries of the validation checkpoint (one per subject/session and hemisphere), read
-    once per version of the file (every job's input functions ask: 3800 reads of a
-    200-subject table took a third of the dry run)."""
+class _Table:
+    """The validation table and the lookups every job's input functions make, built once per
+    version of the file so that each lookup is O(1): ``entries`` (as written), ``by_key``
+    ((stem, hemi) -> the first entry, as a scan would find), ``good`` ((stem, hemi) -> the
+    first good entry), ``hemis`` (stem -> its good hemispheres, sorted) and ``stems`` (the
+    good stems, sorted)."""
+
+    def __init__(self, entries):
+        self.entries = entries
+        self.good_entries = [e for e in entries if e["ok"]]
+        self.by_key = {}
+        self.good = {}
+        for e in entries:
+            self.by_key.setdefault((e.get("stem"), e["hemi"]), e)
+        for e in self.good_entries:
+            self.good.setdefault((e["stem"], e["hemi"]), e)
+        hemis = {}
+        for e in self.good_entries:
+            hemis.setdefault(e["stem"], []).append(e["hemi"])
+        self.hemis = {stem: sorted(hs) for stem, hs in hemis.items()}
+        self.stems = sorted(self.hemis)
+
+
+def table():
+    """The validation checkpoint's table (one entry per subject/session and hemisphere), read
+    once per version of the file (cached by path, mtime and size): every job's input functions
+    ask, and 3800 reads of a 200-subject table took a third of the dry run.
+    ``checkpoints.validate.get()`` is still called each time: it is what makes Snakemake wait
+    for (and re-evaluate jobs after) a discovery that has to run first."""
     path = checkpoints.validate.get().output.table
     st = os.stat(path)
     key = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
-    if key not in _TABLE_CACHE:
+    cached = _TABLE_CACHE.get(key)
+    if cached is None:
         with open(path) as fh:
-            entries = json.load(fh)["inputs"]
-        index = {}
-        for e in entries:
-            index.setdefault((e.get("stem"), e["hemi"]), e)  # the first, as a scan would
+            cached = _Table(json.load(fh)["inputs"])
         _TABLE_CACHE.clear()
-        _TABLE_CACHE[key] = (entries, index)
-    return _TABLE_CACHE[key][0]
+        _TABLE_CACHE[key] = cached
+    return cached
+
+
+def inputs_table():
+    """Entries of the validation checkpoint, as written."""
+    return table().entries
 
 
 def good_inputs():
-    return [e for e in inputs_table() if e["ok"]]
+    return table().good_entries
 
 
 def entry(wildcards):
-    inputs_table()
-    e = next(iter(_TABLE_CACHE.values()))[1].get((wildcards.stem, wildcards.hemi))
+    e = table().by_key.get((wildcards.stem, wildcards.hemi))
     if e is None:
         raise ValueError(f"no input for {wildcards.stem} hemi-{wildcards.hemi}")
     return e
 
 
 def reference(kind):
-    """Input function: the subject's FreeSurfer map (curv / sulc), or nothing if absent
-    (or dropped by validation)."""
+    """Input function: the subject's FreeSurfer map (curv / sulc) or cortex label
+    (cortex_label), or nothing if absent (or dropped by validation)."""
 
     def lookup(wildcards):
         path = entry(wildcards).get(kind)
@@ -124,7 +151,7 @@ def reference_flag(flag, kind):
 
 def hemi_outputs(stem, hemi):
     """Every per-hemisphere derivative the pipeline makes for one good hemisphere."""
-    e = next(x for x in good_inputs() if x["stem"] == stem and x["hemi"] == hemi)
+    e = table().good[(stem, hemi)]
     fill = dict(folder=e["folder"], stem=stem, hemi=hemi)
     paths = [
         deriv(name).format(**fill)
@@ -146,7 +173,7 @@ def hemi_outputs(stem, hemi):
 
 
 def subject_pages(wildcards=None):
-    stems = sorted({e["stem"] for e in good_inputs()})
+    stems = table().stems
     return [f"{REPORTS}/{s}.html" for s in stems]
 
 
@@ -236,7 +263,7 @@ def cortex_mask_flag(wildcards, input):
 
 
 def subject_inputs(wildcards):
-    hemis = sorted(e["hemi"] for e in good_inputs() if e["stem"] == wildcards.stem)
+    hemis = table().hemis.get(wildcards.stem, [])
     return [p for h in hemis for p in hemi_outputs(wildcards.stem, h)]
 
 

@@ -108,7 +108,7 @@ rule sulci:
         vertex_map=rules.clean.output.vertex_map,
         reference=reference("sulc"),
         # the hemisphere's cortex label, when it has one (?h.cortex.label, desc-cortex_mask)
-        cortex=lambda wc: [entry(wc)["cortex_label"]] if entry(wc).get("cortex_label") else [],
+        cortex=reference("cortex_label"),
     output:
         mask=deriv("desc-sulci_mask.label.gii"),
         levelset=deriv("desc-sulci_levelset.shape.gii"),
