@@ -247,17 +247,29 @@ def checker_color(atlas: QCAtlas, squares, palettes=None):
         raise ValueError(f"checker square sizes must be positive, got {squares}")
 
     def at_hits(raster):
-        _, faces, bary = raster.hits()
-        q = np.einsum("pk,pkd->pd", bary, atlas.face_uv[faces])
-        fc = atlas.face_chart[faces]
-        rgb = np.full((len(faces), 3), 0.6)
+        q, fc = _chart_points(raster, atlas)
+        rgb = np.full((len(fc), 3), 0.6)
         for c in range(atlas.n_charts):
-            sel = (fc == c) & np.isfinite(q).all(axis=-1)
+            sel = np.flatnonzero(fc == c)
             a, b = palettes[c % len(palettes)]
             rgb[sel] = np.where(atlas.parity(q[sel], squares[c])[:, None] == 0, a, b)
         return rgb
 
     return render._full_image(at_hits)
+
+
+def _chart_points(raster, atlas: QCAtlas) -> tuple[np.ndarray, np.ndarray]:
+    """Chart coordinates (p, 2) and chart (p,) of a raster's covered pixels (chart -1 where
+    the face is not parametrized), cached on the raster for the atlas."""
+    cached = getattr(raster, "_chart_points", None)
+    if cached is not None and cached[0] is atlas:
+        return cached[1], cached[2]
+    _, faces, bary = raster.hits()
+    uv = atlas.face_uv[faces]
+    q = bary[:, 0:1] * uv[:, 0] + bary[:, 1:2] * uv[:, 1] + bary[:, 2:3] * uv[:, 2]
+    fc = np.where(np.isfinite(q).all(axis=1), atlas.face_chart[faces], -1)
+    raster._chart_points = (atlas, q, fc)
+    return q, fc
 
 
 def boundary_width(V: np.ndarray, F: np.ndarray, atlas: QCAtlas, size: int) -> np.ndarray:
@@ -284,18 +296,16 @@ def with_boundary(color, atlas: QCAtlas, width: np.ndarray, rgb=BOUNDARY_RGB):
     from corticonf.qc import render
 
     width = np.asarray(width, dtype=np.float64)
-    near = np.isfinite(width)
-    if atlas.kind in ("disk", "rectangle"):
-        near &= _near_boundary_faces(atlas)
+    near = np.isfinite(width) & _near_boundary_faces(atlas)
 
     def at_hits(raster):
         out = np.array(color.at_hits(raster), dtype=np.float64)
-        _, faces, bary = raster.hits()
-        sel = np.flatnonzero(near[faces] & (atlas.face_chart[faces] >= 0))
+        q, fc = _chart_points(raster, atlas)
+        faces = raster.hits()[1]
+        sel = np.flatnonzero(near[faces] & (fc >= 0))
         if len(sel):
             f = faces[sel]
-            q = np.einsum("pk,pkd->pd", bary[sel], atlas.face_uv[f])
-            d = atlas.boundary_distance(q, atlas.face_chart[f])
+            d = atlas.boundary_distance(q[sel], fc[sel])
             out[sel[d < width[f]]] = rgb
         return out
 
