@@ -11,6 +11,10 @@ Prints the "## Genus >= 2" section of reports/topology.md (markdown) to stdout.
   under refinement and jitter, the balanced form's zeros.
 - Speed on a ~40k-vertex double torus: tree-cotree + harmonic basis + star, period matrix,
   balanced form, zeros (median of ``--repeats``, with the load average).
+- The chart atlas (``--atlas-only`` prints just this part): the first 10 Laplace-Beltrami
+  eigenvalues on the cylinder atlas (``corticonf.grid.cylinders``) against a cotangent FEM
+  eigen-solve on the same mesh at three resolutions with the observed order, and
+  ``parametrize`` + ``build_atlas`` on the ~40k-vertex double torus (median of ``--repeats``).
 """
 
 from __future__ import annotations
@@ -272,12 +276,100 @@ def speed_rows(n_minor: int, repeats: int) -> list[str]:
     return rows
 
 
+def atlas_spectra_rows() -> list[str]:
+    from test_topology_spectra import fem_eigenvalues
+
+    from corticonf.grid.cylinders import cylinder_atlas
+    from corticonf.operators import laplace_beltrami_eigenvalues
+
+    V, F, _ = double_torus(24)
+    b = holomorphic_basis(F, V=V)
+    x = best_periodic_form(b)["x"]
+    fem = fem_eigenvalues(V, F, 11)[1:]
+    rows = [
+        f"### Operators on the genus-2 atlas: double torus (n_minor 24, {len(V):,} vertices)",
+        "",
+        "Grid Laplace-Beltrami (5-point stencil, `lam` = per-triangle area ratio, ghost rows "
+        "tied across the cuts) on `cylinder_atlas(basis, best_periodic_form, n)` against P1 "
+        "FEM (cotangent stiffness, consistent mass) on the same mesh; eigenvalues 2..11 "
+        "(the first is 0 on both).",
+        "",
+        "| n (cells around) | chart shapes | cells | max rel. diff to FEM | mean rel. diff | "
+        "seconds (atlas + eigs) |",
+        "|---|---|---|---|---|---|",
+    ]
+    grid = {}
+    for n in (32, 64, 128):
+        t0 = time.perf_counter()
+        at = cylinder_atlas(b, x, n=n)
+        mu = laplace_beltrami_eigenvalues(at, 11)[1:]
+        dt = time.perf_counter() - t0
+        grid[n] = mu
+        r = np.abs(mu / fem - 1)
+        shapes = ", ".join(f"{c.shape[0]}x{c.shape[1]}" for c in at.charts)
+        cells = sum(int(c.owned.sum()) for c in at.charts)
+        rows.append(f"| {n} | {shapes} | {cells:,} | {r.max():.2%} | {r.mean():.2%} | {dt:.1f} |")
+    d1 = np.max(np.abs(grid[32] - grid[64]))
+    d2 = np.max(np.abs(grid[64] - grid[128]))
+    e = {n: np.max(np.abs(grid[n] / fem - 1)) for n in grid}
+    rows += [
+        "",
+        f"Observed order: Richardson (grid against itself, max norm) "
+        f"log2({d1:.4g} / {d2:.4g}) = {np.log2(d1 / d2):.2f}; against FEM "
+        f"log2(e64 / e128) = {np.log2(e[64] / e[128]):.2f}, log2(e32 / e64) = "
+        f"{np.log2(e[32] / e[64]):.2f}.",
+        "",
+        "FEM eigenvalues 2..11: " + ", ".join(f"{v:.4f}" for v in fem),
+        "",
+    ]
+    return rows
+
+
+def atlas_speed_rows(n_minor: int, repeats: int) -> list[str]:
+    from corticonf.conformal import parametrize
+    from corticonf.transfer import build_atlas
+
+    V, F, _ = double_torus(n_minor)
+    tp, ta, loads = [], [], []
+    for _ in range(repeats):
+        loads.append(os.getloadavg()[0])
+        t0 = time.perf_counter()
+        p = parametrize((V, F))
+        t1 = time.perf_counter()
+        at, _ = build_atlas(V, F, p)
+        t2 = time.perf_counter()
+        tp.append(t1 - t0)
+        ta.append(t2 - t1)
+    tot = [a + b for a, b in zip(tp, ta, strict=True)]
+    shapes = ", ".join(f"{c.shape[0]}x{c.shape[1]}" for c in at.charts)
+    return [
+        f"### Speed: parametrize + build_atlas, double torus {len(V):,} vertices",
+        "",
+        f"Median of {repeats}; load average (1 min) at the runs: "
+        f"{', '.join(f'{x:.1f}' for x in loads)} on {os.cpu_count()} cores. Default "
+        f"resolution {at.spec['resolution']} ({shapes}).",
+        "",
+        "| stage | seconds (median) | runs |",
+        "|---|---|---|",
+        f"| parametrize (method cylinders) | {np.median(tp):.2f} | "
+        f"{', '.join(f'{x:.2f}' for x in tp)} |",
+        f"| build_atlas | {np.median(ta):.2f} | {', '.join(f'{x:.2f}' for x in ta)} |",
+        f"| **total** | **{np.median(tot):.2f}** | {', '.join(f'{x:.2f}' for x in tot)} |",
+        "",
+    ]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--n-minor", type=int, default=76)
     ap.add_argument("--figure", help="also write the cylinder figure (PNG) here")
+    ap.add_argument("--atlas-only", action="store_true", help="only the chart-atlas part")
     args = ap.parse_args()
+    if args.atlas_only:
+        lines = atlas_spectra_rows() + atlas_speed_rows(args.n_minor, args.repeats)
+        print("\n".join(lines))
+        return
     if args.figure:
         figure(args.figure)
     lines = [

@@ -113,15 +113,12 @@ def test_laplace_beltrami_spectrum_matches_fem(torus2, atlases):
         assert abs(mu[0]) < 1e-6 * mu[1]  # constants
         grid[n] = mu[1:]
     rel = {n: float(np.max(np.abs(g / fem - 1))) for n, g in grid.items()}
-    # measured (load ~3): 2.36 %, 1.86 %, 0.74 % at n = 32, 64, 128
+    # measured: 2.36 %, 1.76 %, 0.73 % at n = 32, 64, 128 (observed order against FEM
+    # log2(e64 / e128) = 1.3, log2(e32 / e64) = 0.4: below second order, lam is piecewise
+    # constant on the mesh triangles and the zeros are 4 pi cone points on the cuts)
     assert rel[128] < 0.02
     assert rel[128] < rel[64] < rel[32]
-    # observed order from the three resolutions (Richardson, grid against itself): 0.47 in
-    # the max norm, so converging, below second order (lam is piecewise constant on the mesh
-    # triangles, and the 4 pi cone points at the zeros)
-    d1 = np.max(np.abs(grid[32] - grid[64]))
-    d2 = np.max(np.abs(grid[64] - grid[128]))
-    assert d2 < d1, (rel, d1, d2)
+    assert np.log2(rel[64] / rel[128]) > 0.8
 
 
 def test_chan_vese_and_rof_on_the_genus2_atlas(torus2, atlases):

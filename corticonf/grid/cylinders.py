@@ -233,7 +233,8 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         e2 = np.flatnonzero(cut_side & (lab[ef[:, 1]] == i))
         fi = np.r_[ef[e1, 0], ef[e2, 1]]
         fo = np.r_[ef[e1, 1], ef[e2, 0]]
-        vtx = hom.edges[np.r_[e1, e2], 0]
+        eid = np.r_[e1, e2]
+        vtx = hom.edges[eid, 0]
         T = Zall[fi, corner_of(F, fi, vtx)] - Zall[fo, corner_of(F, fo, vtx)]
         ring_Z = Zall[fo] + T[:, None]
         face_map = -np.ones((ny, nx), dtype=np.int64)
@@ -273,12 +274,13 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
                 periodic=True,
             )
         )
-        geo.append((fi, fo, T, lows[i], lows[i] + height[i]))
+        geo.append((fi, fo, T, lows[i], lows[i] + height[i], eid))
     offsets = np.cumsum([0] + [c.lam.size for c in charts])
     ties, ghosts = [], []
     for i, c in enumerate(charts):
         ny, nx = c.shape
-        fi, fo, T, vlo, vhi = geo[i]
+        fi, fo, T, vlo, vhi, eid = geo[i]
+        ea, eb = hom.edges[eid, 0], hom.edges[eid, 1]
         # boundary sides: midpoint in this frame, which edge (bottom / top) they lie on
         zi = Zall[fi]
         mid_u = zi.real.mean(axis=1) % circ[i]
@@ -312,6 +314,19 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
             dl = np.abs((pu[gi] - mid_u[left] + circ[i] / 2) % circ[i] - circ[i] / 2)
             dr = np.abs((pu[gi] - mid_u[right] + circ[i] / 2) % circ[i] - circ[i] / 2)
             side = np.where(dl <= dr, left, right)
+            # vertical crossing: prefer the side whose u-extent holds the ghost's u (of
+            # several, the one nearest the level); the nearest midpoint only in a gap
+            wrap = circ[i]
+            ua = Zall[fi[sides], corner_of(F, fi[sides], ea[sides])].real
+            ub = Zall[fi[sides], corner_of(F, fi[sides], eb[sides])].real
+            da = (pu[gi][:, None] - ua[None, :] + wrap / 2) % wrap - wrap / 2
+            db = (pu[gi][:, None] - ub[None, :] + wrap / 2) % wrap - wrap / 2
+            holds = (da * db <= 0) & (np.abs(da - db) < wrap / 2)
+            level = vhi if is_top else vlo
+            score = np.where(holds, np.abs(mid_v[sides] - level)[None, :], np.inf)
+            best = np.argmin(score, axis=1)
+            found = np.isfinite(score[np.arange(gi.size), best])
+            side = np.where(found, sides[best], side)
             j = lab[fo[side]]
             q = (pu[gi] + 1j * pv[gi]) - T[side]  # the point in chart j's frame
             for jj in np.unique(j):
