@@ -179,4 +179,6 @@ def test_parametrize_and_build_atlas_pick_the_cylinders(torus2, tmp_path):
     assert np.median(np.abs(back - f)) < 0.01
     fem = fem_eigenvalues(V, F, K + 1)[1:]
     grid = laplace_beltrami_eigenvalues(atlas, K + 1)[1:]
-    assert np.max(np.abs(grid / fem - 1)) < 0.02  # measured 1.7 % at the default resolution
+    # measured 1.9 % at the default resolution (53 around); convergence is irregular (1.8 % at
+    # 96, 0.73 % at 128): the 2 % must-show is test_laplace_beltrami_spectrum_matches_fem
+    assert np.max(np.abs(grid / fem - 1)) < 0.025
