@@ -6,13 +6,16 @@ from __future__ import annotations
 def add_parser(sub):
     p = sub.add_parser(
         "parametrize",
-        help="conformal parametrization (sphere / disk / torus charts) with distortion metrics",
+        help="conformal parametrization (sphere / disk / torus / cylinder charts) with "
+        "distortion metrics",
         description="Choose the conformal map from the topology of the (masked) cleaned surface: "
         "closed genus 0 (a whole hemisphere, the default for cortex) -> spherical conformal map "
         "and two stereographic charts; open with one boundary loop (e.g. --mask "
         "?h.cortex.label, medial wall removed) -> one conformal chart on the unit disk; genus 1 -> "
-        "one periodic chart. Writes per-vertex chart, u, v and conformal factor lambda (.npz) "
-        "and a JSON report with the distortion metrics and the chart-grid resolution.",
+        "one periodic chart; closed genus >= 2 -> one periodic chart per cylinder of a "
+        "holomorphic 1-form, glued across the cuts. Writes per-vertex chart, u, v and "
+        "conformal factor lambda (.npz) and a JSON report with the distortion metrics and the "
+        "chart-grid resolution.",
     )
     p.add_argument("surface", help="cleaned surface (e.g. *_desc-clean_white.surf.gii)")
     p.add_argument("-o", "--output", required=True, help="parametrization (.npz)")
@@ -25,7 +28,7 @@ def add_parser(sub):
     p.add_argument(
         "--method",
         default="auto",
-        choices=["auto", "sphere", "disk", "rectangle", "torus"],
+        choices=["auto", "sphere", "disk", "rectangle", "torus", "cylinders"],
         help="map (default: auto, chosen by topology)",
     )
     p.add_argument(
