@@ -20,7 +20,7 @@ from PIL import Image
 
 from corticonf.conformal import Parametrization, parametrize
 from corticonf.io import save_surface
-from corticonf.meshgen import hopf_torus
+from corticonf.meshgen import double_torus, hopf_torus
 from corticonf.qc import charts, figures, render
 from corticonf.qc.derivatives import file_name, load_hemi
 from corticonf.qc.subject import checker_squares, subject_report
@@ -34,6 +34,9 @@ def _mesh(kind: str):
     if kind == "torus":
         h = hopf_torus(n_t=48, n_theta=32)  # a sheared lattice (Re tau != 0)
         return h["V"], h["F"], {}
+    if kind == "cylinders":
+        V, F, _ = double_torus()  # genus 2: cut into cylinders
+        return V, F, {}
     m = trimesh.creation.icosphere(3)
     V, F = np.asarray(m.vertices) * 40.0, np.asarray(m.faces)
     if kind == "sphere":
@@ -46,7 +49,7 @@ def kw_mask(V):
     return V[:, 2] > -20.0
 
 
-@pytest.fixture(scope="module", params=["sphere", "disk", "rectangle", "torus"])
+@pytest.fixture(scope="module", params=["sphere", "disk", "rectangle", "torus", "cylinders"])
 def case(request, tmp_path_factory):
     kind = request.param
     V, F, kw = _mesh(kind)
@@ -86,7 +89,7 @@ def test_page_one_domain_panel_per_chart(case, tmp_path):
     html = out.read_text()
     assert 'id="param_domain-L"' in html and 'id="checkerboard-L"' in html
     assert f"{kind} atlas" in html
-    n = 2 if kind == "sphere" else 1
+    n = {"sphere": 2, "cylinders": len(p.periods)}.get(kind, 1)
     png = (figs / "sub-01_hemi-L_param_domain.png").read_bytes()
     assert png in _pngs(html)  # the figure on the page
     # the same figure, with its panel boxes: one row per chart (the page's figure is this one)
@@ -147,6 +150,22 @@ def _boundary_points(kind, V, F, p):
         a, b = V[Eb[:, 0]], V[Eb[:, 1]]
         pts = (a[:, None] + t[None, :, None] * (b - a)[:, None]).reshape(-1, 3)
         return pts, np.repeat(owner[once], len(t))
+    if kind == "cylinders":
+        # per cylinder: the cut edges v = v_lo, v_lo + height and the seam u = j C
+        per = p.periods[p.face_chart]  # (m, 3): C, v_lo, height of each face's cylinder
+        pts, faces = [], []
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            qa, qb = p.face_uv[:, i], p.face_uv[:, j]
+            va, vb = V[p.F[:, i]], V[p.F[:, j]]
+            lam = t[None, :, None]
+            q = qa[:, None] + lam * (qb - qa)[:, None]
+            P = va[:, None] + lam * (vb - va)[:, None]
+            ku = np.floor(q[..., 0] / per[:, :1])
+            kv = np.floor((q[..., 1] - per[:, 1:2]) / per[:, 2:3])
+            jump = (np.diff(kv, axis=1) != 0) | (np.diff(ku, axis=1) != 0)
+            pts.append(0.5 * (P[:, 1:] + P[:, :-1])[jump])
+            faces.append(np.nonzero(jump)[0])
+        return np.concatenate(pts), np.concatenate(faces)
     # torus: the lines v = k h and (u - floor(v / h) s) = j L, per face edge in face_uv
     (L, _), (s, h) = p.periods
     pts, faces = [], []
@@ -177,6 +196,7 @@ def test_boundary_overlay_where_the_boundary_projects(case):
         "F": p.F,
         "face_uv": p.face_uv,
         "periods": p.periods,
+        "face_chart": p.face_chart,
     }
     atlas = charts.qc_atlas(F, par)
     squares = checker_squares(V, F, atlas.face_uv, atlas.face_chart)

@@ -8,6 +8,10 @@ One code path for every kind of parametrization the ``parametrize`` stage writes
   spherical map).
 * ``disk``, ``rectangle``: one chart; its boundary is the image of the mesh boundary (the unit
   circle, or the rectangle ``[0, 1] x [0, M]``).
+* ``cylinders`` (genus >= 2): one chart per cylinder of the holomorphic 1-form, periodic in
+  ``u`` with its circumference ``C``, ``v`` in ``[v_lo, v_lo + height]``
+  (:mod:`corticonf.conformal.genus_atlas`); its boundary is the two cut edges (critical
+  horizontal leaves) and the seam ``u = 0``.
 * ``torus``: one periodic chart, the rectangle ``[0, L) x [0, h)`` (``p1 = (L, 0)``,
   ``p2 = (s, h)`` the reduced lattice) identified as ``(u + L, v) ~ (u, v)`` and
   ``(u, v + h) ~ (u - s, v)`` (:attr:`corticonf.grid.ChartGrid.shift`). Its boundary is the
@@ -30,7 +34,7 @@ import numpy as np
 from corticonf.qc.derivatives import face_coordinates
 
 #: the parametrization kinds QC can draw
-KINDS = ("sphere", "disk", "rectangle", "torus")
+KINDS = ("sphere", "disk", "rectangle", "torus", "cylinders")
 
 #: colour of the chart boundary on the surface and in the parameter domains
 BOUNDARY_RGB = (0.9, 0.05, 0.05)
@@ -42,6 +46,9 @@ BOUNDARY_TEXT = {
     "rectangle": "the rectangle's edge (the surface's boundary, four corners)",
     "torus": "the cell edges v = 0 and u = 0 of the periodic chart (the two generating cycles; "
     "on a sheared lattice u = 0 closes through the shift Re p2 along v = 0)",
+    "cylinders": "each cylinder's two cut edges v = v_lo and v = v_lo + height (the critical "
+    "horizontal leaves of the holomorphic 1-form, where cylinders are glued) and its periodic "
+    "seam u = 0",
 }
 
 
@@ -87,13 +94,23 @@ class QCAtlas:
         out = np.full(len(q), np.inf)
         for c in np.unique(chart):
             sel = np.flatnonzero(chart == c)
-            out[sel] = _segment_distance(q[sel], self.segments[c])
+            if self.kind == "cylinders":
+                C, lo, H = self.periods[c]
+                u, v = q[sel, 0], q[sel, 1]
+                du = np.abs(u - np.rint(u / C) * C)
+                out[sel] = np.minimum(du, np.minimum(np.abs(v - lo), np.abs(v - lo - H)))
+            else:
+                out[sel] = _segment_distance(q[sel], self.segments[c])
         return out
 
-    def reduce(self, q: np.ndarray) -> np.ndarray:
+    def reduce(self, q: np.ndarray, chart: int = 0) -> np.ndarray:
         """Torus: points moved into the cell ``[0, L) x [0, h)`` by the lattice (the grid's
-        identification, with the shift); the other kinds: unchanged."""
+        identification, with the shift); a cylinder: ``u`` into ``[0, C)``; the other kinds:
+        unchanged."""
         q = np.asarray(q, dtype=np.float64)
+        if self.kind == "cylinders":
+            C = self.periods[chart][0]
+            return np.stack([q[..., 0] - np.floor(q[..., 0] / C) * C, q[..., 1]], axis=-1)
         if self.kind != "torus":
             return q
         (L, _), (s, h) = self.periods
@@ -101,10 +118,14 @@ class QCAtlas:
         u = q[..., 0] - k * s
         return np.stack([u - np.floor(u / L) * L, q[..., 1] - k * h], axis=-1)
 
-    def checker_sides(self, square: float) -> tuple[float, float]:
+    def checker_sides(self, square: float, chart: int = 0) -> tuple[float, float]:
         """Checker square sides ``(su, sv)`` for a wanted side: the torus rounds them so that
         an even number fits the cell each way (the pattern then continues across ``u = 0``
-        and, up to the shift, across ``v = 0``); the other kinds keep ``square``."""
+        and, up to the shift, across ``v = 0``), a cylinder so that an even number fits round
+        it; the other kinds keep ``square``."""
+        if self.kind == "cylinders":
+            C = self.periods[chart][0]
+            return C / max(2, 2 * int(round(C / (2 * square)))), float(square)
         if self.kind != "torus":
             return float(square), float(square)
         (L, _), (_, h) = self.periods
@@ -112,14 +133,18 @@ class QCAtlas:
         nv = max(2, 2 * int(round(h / (2 * square))))
         return L / nu, h / nv
 
-    def parity(self, q: np.ndarray, square: float) -> np.ndarray:
-        """Checker parity (0 or 1) of chart points ``q`` (..., 2)."""
-        su, sv = self.checker_sides(square)
-        r = self.reduce(q)
+    def parity(self, q: np.ndarray, square: float, chart: int = 0) -> np.ndarray:
+        """Checker parity (0 or 1) of points ``q`` (..., 2) of ``chart``."""
+        su, sv = self.checker_sides(square, chart)
+        r = self.reduce(q, chart)
         return (np.floor(r[..., 0] / su) + np.floor(r[..., 1] / sv)).astype(np.int64) % 2
 
-    def cell(self) -> tuple[float, float, float, float] | None:
-        """Torus: the chart rectangle ``(0, L, 0, h)``; None for the other kinds."""
+    def cell(self, chart: int = 0) -> tuple[float, float, float, float] | None:
+        """Torus: the chart rectangle ``(0, L, 0, h)``; a cylinder ``(0, C, v_lo, v_lo +
+        height)``; None for the other kinds."""
+        if self.kind == "cylinders":
+            C, lo, H = self.periods[chart]
+            return 0.0, float(C), float(lo), float(lo + H)
         if self.kind != "torus":
             return None
         (L, _), (_, h) = self.periods
@@ -134,6 +159,11 @@ class QCAtlas:
         faces = np.flatnonzero(self.face_chart == c)
         faces = faces[np.isfinite(self.face_uv[faces]).all(axis=(1, 2))]
         tri = self.face_uv[faces]
+        if self.kind == "cylinders":
+            C = self.periods[c][0]
+            tri = tri - (np.floor(tri.mean(axis=1)[:, 0] / C) * C)[:, None, None] * [1.0, 0.0]
+            shifted = [tri + [a * C, 0.0] for a in (-1, 0, 1)]
+            return np.concatenate(shifted), np.tile(faces, 3)
         if self.kind != "torus":
             return tri, faces
         (L, _), (s, h) = self.periods
@@ -197,7 +227,15 @@ def qc_atlas(F: np.ndarray, param: dict) -> QCAtlas:
     face_uv, face_chart = face_coordinates(F, param)
     n_charts = 2 if kind == "sphere" else 1
     periods = segments = None
-    if kind == "torus":
+    if kind == "cylinders":
+        periods = np.asarray(param["periods"], dtype=np.float64)
+        if periods.ndim != 2 or periods.shape[1] != 3 or param.get("face_chart") is None:
+            raise ValueError(
+                "a 'cylinders' parametrization needs face_chart and periods (k, 3) "
+                f"[circumference, v_lo, height]; got periods {np.shape(periods)}"
+            )
+        n_charts = len(periods)
+    elif kind == "torus":
         periods = np.asarray(param["periods"], dtype=np.float64)
         if periods.shape != (2, 2) or abs(periods[0, 1]) > 1e-9 * abs(periods[0, 0]):
             raise ValueError(f"torus periods must be rows p1 = (L, 0), p2 = (s, h); got {periods}")
@@ -252,7 +290,7 @@ def checker_color(atlas: QCAtlas, squares, palettes=None):
         for c in range(atlas.n_charts):
             sel = np.flatnonzero(fc == c)
             a, b = palettes[c % len(palettes)]
-            rgb[sel] = np.where(atlas.parity(q[sel], squares[c])[:, None] == 0, a, b)
+            rgb[sel] = np.where(atlas.parity(q[sel], squares[c], c)[:, None] == 0, a, b)
         return rgb
 
     return render._full_image(at_hits)

@@ -206,7 +206,9 @@ def face_coordinates(F: np.ndarray, param: dict) -> tuple[np.ndarray, np.ndarray
             r = np.argmax(Fp[j] == F[i, :1], axis=1)
             idx = (np.arange(3)[None, :] + r[:, None]) % 3
             face_uv[i] = np.take_along_axis(fuv[j], idx[..., None], axis=1)
-            face_chart[i] = 0
+            # genus >= 2 (method "cylinders"): each face's cylinder; else the one chart
+            pfc = param.get("face_chart")
+            face_chart[i] = 0 if pfc is None else np.asarray(pfc, np.int64)[j]
     return face_uv, face_chart
 
 
@@ -241,6 +243,7 @@ def _load_param(path: Path, n: int, data: HemiData) -> dict | None:
         "face_uv": None if p.face_uv is None else np.asarray(p.face_uv, dtype=float),
         # the torus lattice (rows p1, p2), for its periodic chart (corticonf.qc.charts)
         "periods": None if p.periods is None else np.asarray(p.periods, dtype=float),
+        "face_chart": None if p.face_chart is None else np.asarray(p.face_chart, dtype=np.int64),
     }
 
 

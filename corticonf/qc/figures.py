@@ -253,7 +253,7 @@ def chart_domain_figure(
         if len(tri) == 0:
             canvas.text(img, (margin + panel_w / 2, y0 + panel_h / 2), f"chart {c}: no faces")
             continue
-        cell = atlas.cell()
+        cell = atlas.cell(c)
         if cell is None:
             P2 = tri.reshape(-1, 2)
             bounds = render.fit_bounds(P2[:, 0], P2[:, 1], pixels, pixels)
@@ -276,7 +276,7 @@ def chart_domain_figure(
         covered = ras.face >= 0
         # squares of 2^k times the surface's (their edges a subset of its), >= 4 pixels wide
         k = max(0, int(np.ceil(np.log2(4 * du / squares[c]))))
-        parity = atlas.parity(np.stack([gu, gv], axis=-1), squares[c] * 2**k)
+        parity = atlas.parity(np.stack([gu, gv], axis=-1), squares[c] * 2**k, c)
         a, b = pal[c % len(pal)]
         rgb = np.where(parity[..., None] == 0, a, b).astype(float)
         rgb[~covered] = 1.0
