@@ -89,7 +89,7 @@ def test_page_one_domain_panel_per_chart(case, tmp_path):
     html = out.read_text()
     assert 'id="param_domain-L"' in html and 'id="checkerboard-L"' in html
     assert f"{kind} atlas" in html
-    n = {"sphere": 2, "cylinders": len(p.periods)}.get(kind, 1)
+    n = 2 if kind == "sphere" else len(p.periods) if kind == "cylinders" else 1
     png = (figs / "sub-01_hemi-L_param_domain.png").read_bytes()
     assert png in _pngs(html)  # the figure on the page
     # the same figure, with its panel boxes: one row per chart (the page's figure is this one)
