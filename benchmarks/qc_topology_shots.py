@@ -2,11 +2,12 @@
 
 Command: ``.venv/bin/python benchmarks/qc_topology_shots.py DERIVATIVES``, where DERIVATIVES is
 a workflow output folder holding ``sub-sample`` (the bundled sample). Writes
-``reports/qc_charts_{sphere,disk,rectangle,torus}.png``: the sphere is the sample's own page
-(left hemisphere); the disk and the rectangle are the sample's left white surface with the
+``reports/qc_charts_{sphere,disk,rectangle,torus,cylinders}.png``: the sphere is the sample's
+own page (left hemisphere); the disk and the rectangle are the sample's left white surface with the
 medial wall removed (fsaverage5's zero-thickness patch), parametrized with
 ``method="disk"`` / ``"rectangle"``; the torus is a sheared Hopf torus
-(:func:`corticonf.meshgen.hopf_torus`). Each page is written by ``corticonf qc`` and opened in
+(:func:`corticonf.meshgen.hopf_torus`); the cylinders are the genus-2
+:func:`corticonf.meshgen.double_torus`. Each page is written by ``corticonf qc`` and opened in
 headless Chromium (tests/browser.py); the screenshot spans the checkerboard and the parameter
 domain sections.
 """
@@ -27,7 +28,7 @@ from test_conformal_rectangle import _fsaverage5_cortex  # noqa: E402
 from corticonf.cli import main as cli  # noqa: E402
 from corticonf.conformal import parametrize  # noqa: E402
 from corticonf.io import load_map, save_map, save_surface  # noqa: E402
-from corticonf.meshgen import hopf_torus  # noqa: E402
+from corticonf.meshgen import double_torus, hopf_torus  # noqa: E402
 from corticonf.qc.derivatives import file_name  # noqa: E402
 from corticonf.surface import Surface  # noqa: E402
 
@@ -63,6 +64,9 @@ def main() -> None:
     p = parametrize((h["V"], h["F"]))
     _tree(work, "torus", h["V"], h["F"], p)
     pages["torus"] = (work, "torus")
+    V2, F2, _ = double_torus()
+    _tree(work, "cylinders", V2, F2, parametrize((V2, F2)))
+    pages["cylinders"] = (work, "cylinders")
     dt = DevTools(work / "chromium")
     try:
         dt.open_page()
