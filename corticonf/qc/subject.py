@@ -3,9 +3,11 @@
 Sections per hemisphere, fMRIPrep-style: warnings; the cleaning report (repairs, topology
 before/after); mean curvature in four views beside FreeSurfer ``sulc``/``curv`` when present;
 the sulci mask over the surface; ROF-cleaned and CDD-inpainted curvature; the conformal grid as a
-checkerboard on the surface (conformal: squares stay square); parameter-domain images of λ (log
-scale), intensity and segmentation per chart; the angle-distortion histogram; the energy curves
-of Chan-Vese, ROF and CDD; every sidecar's parameters, sources and generator; versions.
+checkerboard on the surface (conformal: squares stay square) with the chart boundaries in red,
+for every atlas kind (:mod:`corticonf.qc.charts`); per chart, its parameter domain with the
+checkerboard and boundary, λ (log scale), intensity and segmentation; the angle-distortion
+histogram; the energy curves of Chan-Vese, ROF and CDD; every sidecar's parameters, sources
+and generator; versions.
 A derivative that does not exist is reported as ``missing: <file>``; nothing is drawn for it.
 """
 
