@@ -27,9 +27,13 @@ Value exchange across the cuts (the tie)
     A ghost cell above a chart's top row, at flat point ``p``, is the surface point reached by
     going vertically (along ``d/dv``) across the critical leaf: there the flat structures of
     the two cylinders differ by a translation ``p -> p + T`` (``dz`` is the same 1-form on both
-    sides), constant along each segment of the leaf between zeros. ``T`` is read from the mesh
-    side nearest (in ``u``) to the ghost cell among the chart's boundary sides on that edge:
-    the two developed positions of a side's end point differ by exactly ``T``. The ghost value
+    sides), constant along each segment of the leaf between zeros. ``T`` is read from the cut
+    side nearest to the ghost's centre (point to segment, in this chart's frame) among the
+    chart's cut sides on that edge: the two developed positions of a side's end point differ by
+    exactly ``T``. Where the ghost's centre lies in a triangle of another chart (the ring of
+    triangles across the cut, rasterised for ``lam``), that point's own coordinates in that
+    chart are read instead (the same point away from the zeros, the true neighbour next to
+    them). The ghost value
     is then 4 x 4 Lagrange interpolation of the other chart's owned rows at ``p + T``: cubic
     along ``u`` (periodic), and in ``v`` exact when the two charts share ``hy`` (the point is
     then on a row centre), cubic otherwise. Ghost error ``O(h^4)``, so a 5-point Laplacian
@@ -215,6 +219,7 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
     )
     h = circ.max() / int(n)
     charts, cell_face, cell_bary, uncovered, flipped = [], [], [], 0, 0
+    ghost_seen = []
     geo = []
     area3 = np.asarray(face_area, dtype=np.float64)
     for i in range(ncyl):
@@ -260,6 +265,7 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
             lam, face_map, bary_map = lam[jy, jx], face_map[jy, jx], bary_map[jy, jx]
         lam[0], lam[-1] = lam[1], lam[-2]
         cell_face.append(face_map)
+        ghost_seen.append(covered.ravel().copy())
         cell_bary.append(bary_map)
         charts.append(
             ChartGrid(
@@ -314,21 +320,34 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
             dl = np.abs((pu[gi] - mid_u[left] + circ[i] / 2) % circ[i] - circ[i] / 2)
             dr = np.abs((pu[gi] - mid_u[right] + circ[i] / 2) % circ[i] - circ[i] / 2)
             side = np.where(dl <= dr, left, right)
-            # vertical crossing: prefer the side whose u-extent holds the ghost's u (of
-            # several, the one nearest the level); the nearest midpoint only in a gap
+            # the cut side nearest to the ghost's centre (point to segment, in this frame,
+            # periodic in u): just across the leaf that is the side below it, also next to a
+            # zero, where the two segments of the leaf meet (vertical crossing)
             wrap = circ[i]
-            ua = Zall[fi[sides], corner_of(F, fi[sides], ea[sides])].real
-            ub = Zall[fi[sides], corner_of(F, fi[sides], eb[sides])].real
-            da = (pu[gi][:, None] - ua[None, :] + wrap / 2) % wrap - wrap / 2
-            db = (pu[gi][:, None] - ub[None, :] + wrap / 2) % wrap - wrap / 2
-            holds = (da * db <= 0) & (np.abs(da - db) < wrap / 2)
-            level = vhi if is_top else vlo
-            score = np.where(holds, np.abs(mid_v[sides] - level)[None, :], np.inf)
-            best = np.argmin(score, axis=1)
-            found = np.isfinite(score[np.arange(gi.size), best])
-            side = np.where(found, sides[best], side)
+            za = Zall[fi[sides], corner_of(F, fi[sides], ea[sides])]
+            zb = Zall[fi[sides], corner_of(F, fi[sides], eb[sides])]
+            seg = zb - za
+            d = (pu[gi] + 1j * pv[gi])[:, None] - za[None, :]
+            d = ((d.real + wrap / 2) % wrap - wrap / 2) + 1j * d.imag
+            tpar = np.clip((d * np.conj(seg)).real / np.maximum(np.abs(seg) ** 2, 1e-300), 0, 1)
+            dist = np.abs(d - tpar * seg)
+            side = sides[np.argmin(dist, axis=1)]
             j = lab[fo[side]]
             q = (pu[gi] + 1j * pv[gi]) - T[side]  # the point in chart j's frame
+            # where a triangle across the cut holds the ghost's centre (the ring rasterised
+            # above), that surface point in its own chart's frame is the one to read: it is
+            # the ghost's true neighbour also next to a zero, where segments meet
+            cg = ghost[gi]
+            fa = cell_face[i].ravel()[cg]
+            ja = lab[fa]
+            qa = np.sum(Zall[fa] * cell_bary[i].reshape(-1, 3)[cg], axis=1)
+            fya = (qa.imag - np.array([charts[k].v0 for k in ja])) / np.array(
+                [charts[k].hy for k in ja]
+            )
+            nya = np.array([charts[k].shape[0] for k in ja])
+            use = ghost_seen[i][cg] & (ja != i) & (fya >= 0.5) & (fya <= nya - 1.5)
+            j = np.where(use, ja, j)
+            q = np.where(use, qa, q)
             for jj in np.unique(j):
                 s = j == jj
                 cj = charts[jj]
