@@ -182,3 +182,16 @@ def test_parametrize_and_build_atlas_pick_the_cylinders(torus2, tmp_path):
     # measured 1.9 % at the default resolution (53 around); convergence is irregular (1.8 % at
     # 96, 0.73 % at 128): the 2 % must-show is test_laplace_beltrami_spectrum_matches_fem
     assert np.max(np.abs(grid / fem - 1)) < 0.025
+
+
+def test_fluid_and_sampler_refuse_the_cylinder_atlas(atlases):
+    """The surface fluid's sampler knows the sphere seam and plain wraps, not the cuts: it
+    refuses rather than read across a cut as if it were not there."""
+    from corticonf.fluid import SurfaceFluid
+    from corticonf.grid import AtlasSampler
+
+    atlas = atlases[32]
+    with pytest.raises(ValueError, match="genus >= 2 cylinder"):
+        AtlasSampler(atlas)
+    with pytest.raises(ValueError, match="genus >= 2 cylinder"):
+        SurfaceFluid(atlas, nu=0.01, dt=0.01)

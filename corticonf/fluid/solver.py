@@ -125,9 +125,10 @@ class SurfaceFluid:
         self.dye_diffusivity = _positive("dye_diffusivity", dye_diffusivity, allow_zero=True)
         self.atlas = atlas
         self.scheme = scheme
-        self.system = AtlasLinearSystem(atlas)
+        # the samplers first: they refuse the atlases whose seams the fluid cannot cross
         self.sampler = AtlasSampler(atlas, order=3)
         self.linear_sampler = AtlasSampler(atlas, order=1)
+        self.system = AtlasLinearSystem(atlas)
         self.torus = len(atlas.charts) == 1 and atlas.charts[0].periodic
         c0 = atlas.charts[0]
         self.param_area = c0.shape[0] * c0.shape[1] * c0.hx * c0.hy

@@ -154,6 +154,15 @@ class AtlasSampler:
             raise ValueError(
                 "backend='numba' needs numba (pip install 'corticonf[fluid]'); use 'scipy'"
             )
+        # the seams this sampler crosses: the sphere's w = 1/z, a plain periodic wrap, a wall;
+        # the sheared wrap and the genus-g cuts would be read as if they were not there
+        if atlas.kind == "cylinders" or any(c.shift for c in atlas.charts):
+            what = "genus >= 2 cylinder" if atlas.kind == "cylinders" else "sheared torus"
+            raise ValueError(
+                f"AtlasSampler (and so corticonf.fluid) does not cross the seams of a {what} "
+                "atlas yet; it samples sphere, rectangular-lattice torus, flat, disk and "
+                "rectangle atlases"
+            )
         self.atlas = atlas
         self.order = order
         self.sphere = atlas.kind == "sphere"
