@@ -59,16 +59,9 @@ def _label_faces(F, hom, fz, crit, seed_label: np.ndarray) -> np.ndarray:
     neighbour whose centroid lies on the same side of every critical level (no level between
     the two centroids, measured in one frame), until none is left; a face with no such
     neighbour then takes any neighbour's label."""
-    vc = fz.imag.mean(axis=1)
     ef = hom.edge_faces
     f1, f2 = ef[:, 0], ef[:, 1]
-    a = hom.edges[:, 0]
-    d = fz[f1, corner_of(F, f1, a)] - fz[f2, corner_of(F, f2, a)]
-    v1, v2 = vc[f1], vc[f2] + d.imag
-    lo, hi = np.minimum(v1, v2), np.maximum(v1, v2)
-    cross = np.zeros(len(ef), dtype=bool)
-    for c in crit:
-        cross |= c + np.floor(hi - c) > lo
+    cross = crossing_sides(F, hom, fz, crit)
     lab = np.asarray(seed_label, dtype=np.int64).copy()
     for strict in (True, False):
         for _ in range(len(F)):
