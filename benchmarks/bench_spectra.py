@@ -27,30 +27,18 @@ import sys
 import time
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.linalg import eigsh
 
 from corticonf.conformal import parametrize
 from corticonf.conformal.torus import reduce_modulus
 from corticonf.grid import flat_torus_atlas
 from corticonf.meshgen import hopf_torus
-from corticonf.meshops import cotangent_laplacian, face_areas
 from corticonf.operators import laplace_beltrami_eigenvalues
 from corticonf.transfer import build_atlas
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+from test_topology_spectra import fem_eigenvalues  # noqa: E402  (the tests' FEM reference)
+
 K = 10
-
-
-def fem_eigenvalues(V: np.ndarray, F: np.ndarray, k: int) -> np.ndarray:
-    """``k`` smallest eigenvalues of P1 FEM: cotangent stiffness, consistent mass."""
-    S = cotangent_laplacian(V, F)
-    A = face_areas(V, F) / 12.0
-    i = np.repeat(F, 3, axis=1).ravel()
-    j = np.tile(F, (1, 3)).ravel()
-    w = np.repeat(A, 9) * np.where(i == j, 2.0, 1.0)
-    M = sp.coo_matrix((w, (i, j)), shape=S.shape).tocsc()
-    sigma = -0.01 * 4 * np.pi / A.sum() / 12.0
-    return np.sort(eigsh(S.tocsc(), k=k, M=M, sigma=sigma, which="LM")[0])
 
 
 def rectangle_mesh(nx: int, ny: int, height: float = 0.0, jitter: float = 0.0, seed: int = 0):
