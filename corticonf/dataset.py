@@ -379,8 +379,7 @@ def validate_input(item: HemisphereInput, require_cortex_label: bool = False) ->
 
     Returns ``{"key", "subject", "hemi", "ok", "error", "topology", "warnings", "curv",
     "sulc"}``: ``ok`` is False with a one-line ``error`` naming the file and the problem when
-    discovery refused the item (its ``error``), a surface is unreadable or inconsistent, the
-    surface has a topology the pipeline cannot parametrize (genus >= 2), or when
+    discovery refused the item (its ``error``), a surface is unreadable or inconsistent, or when
     ``require_cortex_label`` is set and the hemisphere has no cortex label. A reference map
     (``curv``, ``sulc``: used for comparisons only) that is unreadable, of the wrong length or
     holds NaN is dropped (``curv``/``sulc`` set to None) with a line in ``warnings``; the
@@ -423,11 +422,6 @@ def validate_input(item: HemisphereInput, require_cortex_label: bool = False) ->
                 item.white,
                 "parametrize.cortex_mask is true but this hemisphere has no cortex label "
                 "(FreeSurfer: label/?h.cortex.label; BIDS: *_hemi-?_desc-cortex_mask.label.gii)",
-            )
-        genus = topo["genus"]
-        if isinstance(genus, (int, float)) and genus >= 2:
-            raise SurfaceInputError(
-                item.white, f"genus {genus} surface: only genus 0 and 1 are supported"
             )
     except InputError as exc:
         result["error"] = str(exc)

@@ -213,3 +213,16 @@ def test_validate_cli_writes_table_and_failures(tmp_path, sphere):
     proc = subprocess.run(proc.args, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert not (tmp_path / "failures" / "sub-good_hemi-R.validate.error.txt").exists()
+
+
+def test_validate_passes_a_genus_2_surface(tmp_path):
+    """Closed genus >= 2 is parametrized (cylinder charts, docs/TOPOLOGY.md): the validation
+    checkpoint records its topology and lets it through."""
+    from corticonf.meshgen import double_torus
+
+    V, F, _ = double_torus(16)
+    _fs_subject(tmp_path, "handles", V, F, hemis=("lh",))
+    (item,) = discover_freesurfer(tmp_path, hemispheres=["L"])
+    result = validate_input(item)
+    assert result["ok"], result.get("error")
+    assert result["topology"]["genus"] == 2 and result["topology"]["n_boundary_loops"] == 0

@@ -195,3 +195,40 @@ def test_fluid_and_sampler_refuse_the_cylinder_atlas(atlases):
         AtlasSampler(atlas)
     with pytest.raises(ValueError, match="genus >= 2 cylinder"):
         SurfaceFluid(atlas, nu=0.01, dt=0.01)
+
+
+@pytest.mark.slow
+def test_a_genus_2_subject_runs_through_the_workflow(tmp_path):
+    """A FreeSurfer subject whose white surface has two handles: validated, parametrized into
+    cylinder charts, segmented, inpainted, and given its QC page; nothing recorded as failed."""
+    import json
+    import os
+    import subprocess
+
+    from corticonf.io import freesurfer
+
+    V, F, _ = double_torus(24)
+    surf = tmp_path / "subjects" / "sub-g2" / "surf"
+    surf.mkdir(parents=True)
+    freesurfer.write_geometry(surf / "lh.white", V * 20.0, F)
+    repo = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    small = tmp_path / "small.yaml"
+    small.write_text("qc:\n  size: 64\n")
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "-s", str(repo / "Snakefile"), "--directory",
+         str(tmp_path), "--cores", "2", "--configfile", str(small), "--config",
+         f"freesurfer_dir={tmp_path / 'subjects'}", f"output_dir={out}", "hemispheres=[L]"],
+        capture_output=True, text=True, timeout=900, env=env,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert not list((out / "failures").glob("*"))
+    anat = out / "sub-g2" / "anat"
+    param = json.loads((anat / "sub-g2_hemi-L_desc-conformal_param.json").read_text())
+    assert param["metrics"]["method"] == "cylinders"
+    sulci = json.loads((anat / "sub-g2_hemi-L_desc-sulci_mask.json").read_text())["metrics"]
+    assert sulci["atlas_kind"] == "cylinders" and len(sulci["grid_shapes"]) == 2
+    assert 0.05 < sulci["sulcal_fraction_area"] < 0.95
+    assert (anat / "sub-g2_hemi-L_desc-inpainted_curv.shape.gii").exists()
+    assert (out / "reports" / "sub-g2.html").exists()
