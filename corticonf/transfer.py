@@ -738,6 +738,8 @@ def build_atlas(
             )
         # a sheared lattice: the chart's v wrap carries the u shift a (module docstring)
         torus_shift = float(p[1, 0])
+        if abs(torus_shift) <= 1e-9 * P1:  # round-off of the reduction: a rectangular lattice
+            torus_shift = 0.0
         shear = torus_shift / P2
         lengths = edge_lengths(corners[0])
         span, box, ratio = P1, (P1, P2), P2 / P1

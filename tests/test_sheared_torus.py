@@ -269,3 +269,18 @@ def test_cli_parametrize_and_denoise_a_sheared_torus(tmp_path):
     assert (
         json.loads(dj.read_text())["metrics"]["grid_shapes"] == p.metrics["grid"]["spec"]["shapes"]
     )
+
+
+def test_a_rectangular_lattice_from_a_mesh_is_not_sheared():
+    """The lattice reduction leaves round-off (~1e-17) in Re tau of a ring torus: the atlas
+    snaps it to an unsheared chart, so the fluid and the plain wrap take it."""
+    import trimesh
+
+    from corticonf.fluid import SurfaceFluid
+
+    T = trimesh.creation.torus(major_radius=4.0, minor_radius=1.5, major_sections=40,
+                               minor_sections=20)  # fmt: skip
+    V, F = np.asarray(T.vertices, float), np.asarray(T.faces, np.int64)
+    atlas, _ = build_atlas(V, F, parametrize((V, F)), resolution=40)
+    assert atlas.charts[0].shift == 0.0 and not atlas.charts[0].sheared
+    SurfaceFluid(atlas, nu=0.01, dt=0.01)

@@ -156,7 +156,7 @@ class AtlasSampler:
             )
         # the seams this sampler crosses: the sphere's w = 1/z, a plain periodic wrap, a wall;
         # the sheared wrap and the genus-g cuts would be read as if they were not there
-        if atlas.kind == "cylinders" or any(c.shift for c in atlas.charts):
+        if atlas.kind == "cylinders" or any(c.sheared for c in atlas.charts):
             what = "genus >= 2 cylinder" if atlas.kind == "cylinders" else "sheared torus"
             raise ValueError(
                 f"AtlasSampler (and so corticonf.fluid) does not cross the seams of a {what} "
