@@ -28,7 +28,6 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage
 
-from corticonf.grid import _sampling_kernels as _kernels
 from corticonf.grid.charts import ChartAtlas, nearest_inside_index
 from corticonf.grid.exchange import chart_change, chart_change_derivative, covector_change_factor
 
@@ -36,6 +35,14 @@ __all__ = ["BACKENDS", "AtlasSampler", "SamplePoints"]
 
 #: interpolation back ends of :class:`AtlasSampler`
 BACKENDS = ("auto", "numba", "scipy")
+
+
+def _kernels():
+    """The compiled kernels, imported on first use (numba's import costs ~0.7 s, and most
+    commands that import the grid layer never sample a moving point)."""
+    from corticonf.grid import _sampling_kernels
+
+    return _sampling_kernels
 
 
 class SamplePoints:
@@ -80,7 +87,7 @@ class SamplePoints:
         self.fy = np.empty(self.n)
         self.fx = np.empty(self.n)
         moved = np.empty(self.n, np.bool_)
-        _kernels.locate(s._kind, k, u, v, s._geom, self.kk, self.fy, self.fx, moved)
+        _kernels().locate(s._kind, k, u, v, s._geom, self.kk, self.fy, self.fx, moved)
         self.moved = np.flatnonzero(moved)
         self.w = chart_change(u[self.moved] + 1j * v[self.moved])
         self.parts = None
@@ -95,7 +102,7 @@ class SamplePoints:
         s = self.sampler
         if self.parts is None:
             c0, c1 = self._charts(coeffs)
-            _kernels.interp(c0, c1, self.kk, self.fy, self.fx, s.order, s._code, out)
+            _kernels().interp(c0, c1, self.kk, self.fy, self.fx, s.order, s._code, out)
             return out
         for j, idx, fi in self.parts:
             c = s.atlas.charts[j]
@@ -113,7 +120,7 @@ class SamplePoints:
             a, b = np.empty(self.n), np.empty(self.n)
             a0, a1 = self._charts(coeffs1)
             b0, b1 = self._charts(coeffs2)
-            _kernels.interp2(a0, a1, b0, b1, self.kk, self.fy, self.fx, s.order, s._code, a, b)
+            _kernels().interp2(a0, a1, b0, b1, self.kk, self.fy, self.fx, s.order, s._code, a, b)
         else:
             a, b = self.scalar(coeffs1), self.scalar(coeffs2)
         if self.moved.size:
@@ -150,7 +157,7 @@ class AtlasSampler:
             raise ValueError(f"order must be 1 or 3, got {order!r}")
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if backend == "numba" and not _kernels.AVAILABLE:
+        if backend == "numba" and not _kernels().AVAILABLE:
             raise ValueError(
                 "backend='numba' needs numba (pip install 'corticonf[fluid]'); use 'scipy'"
             )
@@ -169,7 +176,7 @@ class AtlasSampler:
         n_charts = len(atlas.charts)
         compiled_layout = (self.sphere and n_charts == 2) or (not self.sphere and n_charts == 1)
         if backend == "auto":
-            use = _kernels.AVAILABLE and os.environ.get("CORTICONF_NUMBA", "1") != "0"
+            use = _kernels().AVAILABLE and os.environ.get("CORTICONF_NUMBA", "1") != "0"
             backend = "numba" if use and compiled_layout else "scipy"
         elif backend == "numba" and not compiled_layout:
             raise ValueError(
@@ -179,10 +186,10 @@ class AtlasSampler:
         self.backend = backend
         c0 = atlas.charts[0]
         if self.sphere:
-            self._kind = _kernels.SPHERE
+            self._kind = _kernels().SPHERE
         else:
-            self._kind = _kernels.PERIODIC if c0.periodic else _kernels.WALLED
-        self._code = _kernels.MODES[self._mode(c0)]
+            self._kind = _kernels().PERIODIC if c0.periodic else _kernels().WALLED
+        self._code = _kernels().MODES[self._mode(c0)]
         self._geom = np.array(
             [[c.u0, c.v0, c.hx, c.hy, c.shape[1], c.shape[0]] for c in atlas.charts],
             dtype=np.float64,
@@ -288,7 +295,7 @@ class AtlasSampler:
             if len(a) == 1:
                 a, b = a * 2, b * 2
             du, dv = np.empty(u.size), np.empty(u.size)
-            _kernels.backtrace(
+            _kernels().backtrace(
                 self._kind, self._geom, self._code, k, u, v, g1, g2,
                 a[0], a[1], b[0], b[1], dt, du, dv,
             )  # fmt: skip

@@ -17,7 +17,16 @@ Snakemake report integration
            labels={"hemi": "{hemi}", "figure": "conformal checkerboard"})
 """
 
-from corticonf.qc.subject import subject_report
-from corticonf.qc.summary import study_summary, summary_report
+import importlib
 
 __all__ = ["study_summary", "subject_report", "summary_report"]
+
+#: imported on first use, so that ``corticonf.qc.verdict`` (read by every command's parser for
+#: the summary's defaults) does not load the page writers and the renderer
+_LAZY = {"subject_report": "subject", "study_summary": "summary", "summary_report": "summary"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"corticonf.qc.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'corticonf.qc' has no attribute {name!r}")
