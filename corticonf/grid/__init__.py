@@ -18,6 +18,9 @@ One place per idea:
     :class:`AtlasSampler`: fields (scalars, tangent vectors, 1-forms) at arbitrary surface
     points, across the seams (departure points, particles): the point-wise sibling of the
     exchange, with the same chart change and Jacobians.
+:mod:`corticonf.grid.cylinder_sampling`
+    :class:`CylinderSampler`: the same for a genus >= 2 ``"cylinders"`` atlas, across the
+    cuts (translations between cylinders); :func:`atlas_sampler` picks the class.
 :mod:`corticonf.grid.quadrature`
     THE quadrature: a smooth partition of unity (:meth:`ChartAtlas.integrate`,
     :meth:`ChartAtlas.cell_weights`), and why.
@@ -45,6 +48,7 @@ from corticonf.grid.charts import (
     sphere_grid_layout,
     stereographic_factor,
 )
+from corticonf.grid.cylinder_sampling import CylinderSampler
 from corticonf.grid.embedding import sphere_frame, sphere_points, vectors_from_3d, vectors_to_3d
 from corticonf.grid.exchange import (
     EXCHANGE_ORDERS,
@@ -59,7 +63,7 @@ from corticonf.grid.exchange import (
     interpolation_from_other_chart,
 )
 from corticonf.grid.quadrature import DEFAULT_BLEND, cell_weights, integrate, partition_of_unity
-from corticonf.grid.sampling import AtlasSampler
+from corticonf.grid.sampling import AtlasSampler, atlas_sampler
 from corticonf.grid.spec import DEFAULT_MAX_CELLS, GRID_SPEC_VERSION, grid_spec
 
 __all__ = [
@@ -71,9 +75,11 @@ __all__ = [
     "AtlasSampler",
     "ChartAtlas",
     "ChartGrid",
+    "CylinderSampler",
     "Interpolation",
     "analytic_sphere_atlas",
     "analytic_torus_atlas",
+    "atlas_sampler",
     "cell_weights",
     "chart_change",
     "chart_change_derivative",

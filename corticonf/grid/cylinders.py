@@ -61,9 +61,12 @@ import scipy.sparse as sp
 from corticonf.conformal.genus_atlas import corner_of, crossing_sides, cylinder_cut
 
 __all__ = [
+    "CutSides",
     "CylinderGluing",
+    "cross_cut",
     "cylinder_atlas",
     "cylinder_charts",
+    "ghost_ties",
     "lagrange_weights",
     "sample_vertices",
     "tie_fields",
@@ -102,6 +105,12 @@ class CylinderGluing:
         Owned cells no triangle covered.
     flipped : int
         Negatively oriented developed triangles, over all charts.
+    v_lo : ndarray
+        Per cylinder, the lower critical level (its owned band is
+        ``[v_lo, v_lo + height]``).
+    sides : list of CutSides
+        Per chart, the sides of the cut on its two edges (:class:`CutSides`): what
+        :func:`cross_cut` and the ties read.
     """
 
     ties: list
@@ -116,6 +125,355 @@ class CylinderGluing:
     cell_bary: list
     uncovered: int
     flipped: int
+    v_lo: np.ndarray | None = None
+    sides: list | None = None
+
+
+@dataclass
+class CutSides:
+    """The sides of the cut on the two edges of one chart, in that chart's frame.
+
+    Attributes
+    ----------
+    za, zb : (s,) complex ndarray
+        End points of every side that carries the chart across a critical leaf (``u`` not
+        reduced mod the circumference).
+    shift : (s,) complex ndarray
+        The translation ``T`` of that side: a point ``p`` just across it is ``q = p - T`` in
+        the neighbour's frame (the two developed positions of the side's end point differ by
+        ``T``; ``dz`` is the same 1-form on both sides).
+    chart : (s,) int ndarray
+        The neighbour cylinder across the side.
+    top : (s,) bool ndarray
+        Whether the side lies on the chart's upper edge ``v = v_hi`` (else ``v = v_lo``).
+    ring_faces : (r,) int ndarray
+        Faces of the other cylinders across every cut side of this chart (the ring of
+        triangles rasterised for ``lam`` and the ghost rows).
+    ring_shift : (r,) complex ndarray
+        Their translation into this chart's frame (``face_z[ring_faces] + ring_shift``).
+    """
+
+    za: np.ndarray
+    zb: np.ndarray
+    shift: np.ndarray
+    chart: np.ndarray
+    top: np.ndarray
+    ring_faces: np.ndarray
+    ring_shift: np.ndarray
+
+
+def _cut_sides(F, hom, Zall, lab, lows, height, fi, fo, T, vlo, vhi, eid) -> CutSides:
+    """The :class:`CutSides` of one chart from its half-sides of the cut (``fi`` this
+    cylinder's face, ``fo`` the other one, ``T`` the translation, ``eid`` the mesh edge)."""
+    ea, eb = hom.edges[eid, 0], hom.edges[eid, 1]
+    # boundary sides: midpoint in this frame, which edge (bottom / top) they lie on
+    zi = Zall[fi]
+    mid_v = zi.imag.mean(axis=1)
+    top = np.abs(mid_v - vhi) < np.abs(mid_v - vlo)
+    # a side of the cut carries the chart across a leaf: its midpoint, moved into the
+    # neighbour's frame, lies at the neighbour's opposite edge (drops sides inside a strip)
+    jn = lab[fo]
+    qv = mid_v - T.imag
+    lo_j, hi_j = np.asarray(lows)[jn], np.asarray(lows)[jn] + height[jn]
+    lands_low = np.abs(qv - lo_j) < np.abs(qv - hi_j)
+    valid = np.where(top, lands_low, ~lands_low) & (
+        np.minimum(np.abs(qv - lo_j), np.abs(qv - hi_j)) < 0.25 * height[jn]
+    )
+    k = np.flatnonzero(valid)
+    return CutSides(
+        za=Zall[fi[k], corner_of(F, fi[k], ea[k])],
+        zb=Zall[fi[k], corner_of(F, fi[k], eb[k])],
+        shift=T[k],
+        chart=jn[k],
+        top=top[k],
+        ring_faces=fo,
+        ring_shift=T,
+    )
+
+
+def _nearest_side(sides: CutSides, wrap: float, p: np.ndarray, is_top: bool, i: int = 0):
+    """Index (into ``sides``) of the cut side on one edge nearest to every point ``p``
+    (complex, the chart's frame): point-to-segment distance, periodic in ``u``."""
+    sel = np.flatnonzero(sides.top == is_top)
+    if sel.size == 0:
+        raise ValueError(f"cylinder {i} has no neighbour across an edge")  # pragma: no cover
+    za, zb = sides.za[sel], sides.zb[sel]
+    seg = zb - za
+    seg2 = np.maximum(np.abs(seg) ** 2, 1e-300)
+    out = np.empty(p.size, dtype=np.int64)
+    step = max(1, 2**20 // sel.size)  # bounded memory for many points
+    for a in range(0, p.size, step):
+        d = p[a : a + step, None] - za[None, :]
+        d = ((d.real + wrap / 2) % wrap - wrap / 2) + 1j * d.imag
+        tpar = np.clip((d * np.conj(seg)).real / seg2, 0, 1)
+        out[a : a + step] = sel[np.argmin(np.abs(d - tpar * seg), axis=1)]
+    return out
+
+
+def _vertical_side(sides: CutSides, wrap: float, p: np.ndarray, is_top: bool, i: int = 0):
+    """The cut side of one edge that the vertical line through each point ``p`` crosses first
+    coming from the band (the largest crossing ``v`` on the lower edge, the smallest on the
+    upper one; a vertical side counts by its end nearer the band), and the whole turns ``m``
+    of the circumference ``wrap`` that put ``p + m wrap`` over that side in the frame the
+    sides are given in. A point over no side's ``u`` interval (none on a closed cut) takes the
+    nearest side (:func:`_nearest_side`).
+
+    Returns
+    -------
+    side, m : (k,) int ndarray
+    """
+    sel = np.flatnonzero(sides.top == is_top)
+    if sel.size == 0:
+        raise ValueError(f"cylinder {i} has no neighbour across an edge")  # pragma: no cover
+    za, zb = sides.za[sel], sides.zb[sel]
+    left = za.real <= zb.real
+    ua = np.where(left, za.real, zb.real)
+    width = np.abs(zb.real - za.real)
+    va = np.where(left, za.imag, zb.imag)
+    vb = np.where(left, zb.imag, za.imag)
+    inner = np.minimum(va, vb) if is_top else np.maximum(va, vb)
+    side = np.empty(p.size, dtype=np.int64)
+    m = np.empty(p.size, dtype=np.int64)
+    step = max(1, 2**20 // sel.size)
+    eps = 1e-12 * wrap
+    for a in range(0, p.size, step):
+        pu = p.real[a : a + step, None]
+        d = np.mod(pu - ua[None, :], wrap)
+        d = np.where(d > wrap - eps, d - wrap, d)  # round-off just left of a side's start
+        over = (d >= -eps) & (d <= width[None, :] + eps)
+        t = np.clip(d / np.maximum(width, 1e-300)[None, :], 0.0, 1.0)
+        vc = np.where(width[None, :] > eps, va + t * (vb - va), inner[None, :])
+        score = np.where(over, vc if is_top else -vc, np.inf)
+        best = np.argmin(score, axis=1)
+        rows = np.arange(best.size)
+        side[a : a + step] = sel[best]
+        m[a : a + step] = np.rint((ua[best] + d[rows, best] - pu[:, 0]) / wrap)
+        none = ~over.any(axis=1)
+        if none.any():
+            k = np.flatnonzero(none) + a
+            near = _nearest_side(sides, wrap, p[k], is_top, i)
+            side[k] = near
+            m[k] = np.rint((sides.za[near].real - p.real[k]) / wrap)
+    return side, m
+
+
+def cross_cut(gluing: CylinderGluing, i: int, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points of chart ``i`` beyond its owned band, carried across the cut once.
+
+    A point ``p = u + i v`` (complex, chart ``i``'s frame) with ``v > v_hi`` (``v < v_lo``)
+    is the surface point reached by going vertically across the critical leaf of the upper
+    (lower) edge: it is read through the cut side that the vertical line through ``p`` crosses
+    first coming from the band (:func:`_vertical_side`: the side below or above ``p``, on the
+    right segment of the leaf also next to a zero, where the nearest side, the ghost rows'
+    rule, can lie on the other segment when the mesh cut zig-zags about the level) as
+    ``q = p + m c - T`` in the neighbour chart ``j`` of that side (``m c`` the whole turns of
+    the circumference ``c`` between ``p`` and the side's frame). Points inside the band are
+    returned unchanged (``j = i``). One crossing: ``q`` may still lie beyond ``j``'s band
+    (a point more than a cylinder's height away); :meth:`CylinderSampler.locate` repeats.
+
+    Parameters
+    ----------
+    gluing : CylinderGluing
+        :attr:`ChartAtlas.gluing` of a ``"cylinders"`` atlas.
+    i : int
+        The chart the points are given in.
+    p : (k,) complex ndarray
+        Points in chart ``i``'s frame.
+
+    Returns
+    -------
+    j : (k,) int ndarray
+        The chart each point is given in afterwards.
+    q : (k,) complex ndarray
+        The points in chart ``j``'s frame.
+    """
+    if gluing.sides is None:
+        raise ValueError("this gluing has no cut sides (made before cross_cut existed)")
+    p = np.asarray(p, dtype=complex).ravel()
+    lo = float(gluing.v_lo[i])
+    hi = lo + float(gluing.height[i])
+    j = np.full(p.size, int(i), dtype=np.int64)
+    q = p.copy()
+    sides = gluing.sides[i]
+    for is_top, sel in ((True, p.imag > hi), (False, p.imag < lo)):
+        idx = np.flatnonzero(sel)
+        if idx.size:
+            wrap = float(gluing.circumference[i])
+            s, m = _vertical_side(sides, wrap, p[idx], is_top, i)
+            j[idx] = sides.chart[s]
+            q[idx] = p[idx] + m * wrap - sides.shift[s]
+    return j, q
+
+
+def _tie_landing(charts, lab, Zall, sides, wrap, i, p, top_edge, seen, rule="nearest"):
+    """Where the ghost points ``p`` (complex, chart ``i``'s frame, all beyond one edge) are
+    read: ``(j, q)``, the chart and the point in its frame (module docstring: the tie).
+
+    ``rule="nearest"``: through the cut side nearest to the point (the ghost rows of
+    :func:`cylinder_charts`); ``"vertical"``: through the side the vertical line crosses
+    (:func:`cross_cut`). Either way, where a triangle of the ring across the cut holds the
+    point (``seen = (face, bary, covered)``), that triangle's point is read instead."""
+    face, bary, covered = seen
+    if rule == "nearest":
+        # the cut side nearest to the ghost's centre (point to segment, in this frame,
+        # periodic in u): just across the leaf that is the side below it, also next to a
+        # zero, where the two segments of the leaf meet (vertical crossing)
+        side = _nearest_side(sides, wrap, p, top_edge, i)
+        j = sides.chart[side]
+        q = p - sides.shift[side]  # the point in chart j's frame
+    elif rule == "vertical":
+        side, m = _vertical_side(sides, wrap, p, top_edge, i)
+        j = sides.chart[side]
+        q = p + m * wrap - sides.shift[side]
+    else:
+        raise ValueError(f"rule must be 'nearest' or 'vertical', got {rule!r}")
+    # where a triangle across the cut holds the ghost's centre (the ring rasterised),
+    # that surface point in its own chart's frame is the one to read: it is the ghost's
+    # true neighbour also next to a zero, where segments meet
+    fa = face
+    ja = lab[fa]
+    qa = np.sum(Zall[fa] * bary, axis=1)
+    fya = (qa.imag - np.array([charts[k].v0 for k in ja])) / np.array([charts[k].hy for k in ja])
+    nya = np.array([charts[k].shape[0] for k in ja])
+    use = covered & (ja != i) & (fya >= 0.5) & (fya <= nya - 1.5)
+    return np.where(use, ja, j), np.where(use, qa, q)
+
+
+def _tie_matrix(charts, offsets, lab, Zall, sides, wrap, i, p, is_top, seen, rule="nearest"):
+    """Sparse ``(len(p), N)`` cubic Lagrange weights of the ghost points ``p`` (complex,
+    chart ``i``'s frame, beyond the edge ``is_top`` says) over the owned cells of all charts
+    (module docstring: the tie; :func:`_tie_landing` for ``seen`` and ``rule``)."""
+    rows, cols, vals = [], [], []
+    for top_edge in (False, True):
+        gi = np.flatnonzero(is_top == top_edge)
+        if gi.size == 0:
+            continue
+        sub = tuple(a[gi] for a in seen)
+        j, q = _tie_landing(charts, lab, Zall, sides, wrap, i, p[gi], top_edge, sub, rule)
+        for jj in np.unique(j):
+            s = j == jj
+            cj = charts[jj]
+            nyj, nxj = cj.shape
+            fx = (q[s].real - cj.u0) / cj.hx
+            fy = (q[s].imag - cj.v0) / cj.hy
+            if np.any(fy < 0.5 - 1e-6) or np.any(fy > nyj - 1.5 + 1e-6):
+                raise ValueError(
+                    f"a ghost cell of cylinder {i} lands outside the owned rows of "
+                    f"cylinder {jj} (rows {fy.min():.3f}..{fy.max():.3f} of {nyj})"
+                )  # pragma: no cover - a bug guard
+            r0 = np.clip(np.rint(fy).astype(np.int64) - 1, 1, nyj - 5)
+            r0 = np.where(np.abs(fy - np.rint(fy)) < 1e-9, np.rint(fy).astype(np.int64), r0)
+            r0 = np.clip(r0, 1, nyj - 5)
+            wy = lagrange_weights(fy - r0)
+            x0 = np.floor(fx).astype(np.int64) - 1
+            wx = lagrange_weights(fx - x0)
+            rr = gi[s]
+            for a in range(4):
+                for bb in range(4):
+                    w = wy[:, a] * wx[:, bb]
+                    keep = np.abs(w) > 1e-14
+                    rows.append(rr[keep])
+                    cols.append(offsets[jj] + (r0[keep] + a) * nxj + np.mod(x0[keep] + bb, nxj))
+                    vals.append(w[keep])
+    return sp.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(p.size, int(offsets[-1])),
+    ).tocsr()
+
+
+def _row_seen(atlas, i: int, row: int):
+    """``(face, bary, covered)`` of the cell centres of chart ``i``'s grid row ``row`` (any
+    integer, past the chart's array too): the triangle of the ring across the cut (or, where
+    one covers it, of the chart's own faces) holding each centre, as
+    :func:`cylinder_charts` rasterises the chart's rows."""
+    g = atlas.gluing
+    c = atlas.charts[i]
+    nx = c.shape[1]
+    vrow = c.v0 + row * c.hy
+    sides = g.sides[i]
+    face = -np.ones(nx, dtype=np.int64)
+    bary = np.zeros((nx, 3))
+    own = g.faces[i]
+    for src_faces, src_Z in (
+        (sides.ring_faces, g.face_z[sides.ring_faces] + sides.ring_shift[:, None]),
+        (own, g.face_z[own]),
+    ):
+        near = (src_Z.imag.min(axis=1) <= vrow + c.hy) & (src_Z.imag.max(axis=1) >= vrow - c.hy)
+        k, _, ix, bc = _rasterise(src_Z[near], c.u0, vrow, c.hx, c.hy, nx, 1)
+        face[ix] = src_faces[near][k]
+        bary[ix] = bc
+    covered = face >= 0
+    return np.maximum(face, 0), bary, covered
+
+
+def ghost_ties(atlas, depth: int = 1, rule: str | None = None) -> list:
+    """The ties of the grid rows ``depth`` cells beyond each chart's owned band.
+
+    Row ``depth`` below the band (grid row ``1 - depth``, centres at
+    ``v = v_lo - (depth - 1/2) hy``) and above it (grid row ``ny - 2 + depth``), each
+    located across the cut and read from the other charts' owned cells as the ghost rows are
+    (:func:`cylinder_charts`, module docstring: the ring triangle holding the centre where
+    there is one, else a cut side's translation; 4 x 4 cubic Lagrange weights). ``depth=1``
+    gives :attr:`CylinderGluing.ties` (to round-off); ``depth=2`` the second ghost rows that a
+    cubic point stencil reaches (:class:`corticonf.grid.cylinder_sampling.CylinderSampler`).
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+        A ``"cylinders"`` atlas.
+    depth : int
+        Rows beyond the band, >= 1 (at most the neighbours' owned height minus 3 rows).
+    rule : {"nearest", "vertical"}, optional
+        Which cut side's translation a centre no ring triangle holds takes: the nearest side
+        (the rule of :func:`cylinder_charts`' ghost rows) or the side the vertical line
+        crosses (:func:`cross_cut`). Default ``"nearest"`` for ``depth=1`` (the ties),
+        ``"vertical"`` deeper: 1.5 cells past a cut next to a zero the nearest side can lie on
+        the other segment of the leaf where the mesh cut zig-zags about the level (measured
+        on ``double_torus(24)``: 2 of 256 second-row ghosts at ``n=64``, 4 of 512 at 128, off
+        the surface point by up to 0.79 in 3D; 0 with ``"vertical"``, and 0 first-row ghosts
+        either way).
+
+    Returns
+    -------
+    list of scipy.sparse.csr_matrix
+        Per chart ``(2 nx, N)``: the row below (``nx`` cells), then the row above, from the
+        concatenated C-order fields of all charts (:attr:`CylinderGluing.offsets`).
+    """
+    if getattr(atlas, "kind", None) != "cylinders":
+        raise ValueError("ghost_ties needs a 'cylinders' atlas")
+    depth = int(depth)
+    if depth < 1:
+        raise ValueError(f"depth must be >= 1, got {depth}")
+    if rule is None:
+        rule = "nearest" if depth == 1 else "vertical"
+    if rule not in ("nearest", "vertical"):
+        raise ValueError(f"rule must be 'nearest' or 'vertical', got {rule!r}")
+    g = atlas.gluing
+    out = []
+    for i, c in enumerate(atlas.charts):
+        ny, nx = c.shape
+        rows = (1 - depth, ny - 2 + depth)
+        gy = np.repeat(np.array(rows, dtype=np.int64), nx)
+        gx = np.tile(np.arange(nx), 2)
+        p = (c.u0 + gx * c.hx) + 1j * (c.v0 + gy * c.hy)
+        seen = [_row_seen(atlas, i, r) for r in rows]
+        seen = tuple(np.concatenate([s[k] for s in seen]) for k in range(3))
+        out.append(
+            _tie_matrix(
+                atlas.charts,
+                g.offsets,
+                g.face_chart,
+                g.face_z,
+                g.sides[i],
+                float(g.circumference[i]),
+                i,
+                p,
+                gy == rows[1],
+                seen,
+                rule,
+            )  # fmt: skip
+        )
+    return out
 
 
 def lagrange_weights(s: np.ndarray) -> np.ndarray:
@@ -282,101 +640,22 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         )
         geo.append((fi, fo, T, lows[i], lows[i] + height[i], eid))
     offsets = np.cumsum([0] + [c.lam.size for c in charts])
+    sides = []
+    for i in range(ncyl):
+        fi, fo, T, vlo, vhi, eid = geo[i]
+        sides.append(_cut_sides(F, hom, Zall, lab, lows, height, fi, fo, T, vlo, vhi, eid))
     ties, ghosts = [], []
     for i, c in enumerate(charts):
         ny, nx = c.shape
-        fi, fo, T, vlo, vhi, eid = geo[i]
-        ea, eb = hom.edges[eid, 0], hom.edges[eid, 1]
-        # boundary sides: midpoint in this frame, which edge (bottom / top) they lie on
-        zi = Zall[fi]
-        mid_u = zi.real.mean(axis=1) % circ[i]
-        mid_v = zi.imag.mean(axis=1)
-        top = np.abs(mid_v - vhi) < np.abs(mid_v - vlo)
-        # a side of the cut carries the chart across a leaf: its midpoint, moved into the
-        # neighbour's frame, lies at the neighbour's opposite edge (drops sides inside a strip)
-        jn = lab[fo]
-        qv = mid_v - T.imag
-        lo_j, hi_j = np.asarray(lows)[jn], np.asarray(lows)[jn] + height[jn]
-        lands_low = np.abs(qv - lo_j) < np.abs(qv - hi_j)
-        valid = np.where(top, lands_low, ~lands_low) & (
-            np.minimum(np.abs(qv - lo_j), np.abs(qv - hi_j)) < 0.25 * height[jn]
-        )
         ghost = np.r_[np.arange(nx), (ny - 1) * nx + np.arange(nx)]
         gy, gx = np.divmod(ghost, nx)
-        pu = c.u0 + gx * c.hx
-        pv = c.v0 + gy * c.hy
-        rows, cols, vals = [], [], []
-        for is_top, sel_g in ((False, gy == 0), (True, gy == ny - 1)):
-            sides = np.flatnonzero((top == is_top) & valid)
-            if sides.size == 0:
-                raise ValueError(
-                    f"cylinder {i} has no neighbour across an edge"
-                )  # pragma: no cover
-            srt = sides[np.argsort(mid_u[sides])]
-            su = mid_u[srt]
-            gi = np.flatnonzero(sel_g)
-            pos = np.searchsorted(su, pu[gi] % circ[i])
-            left, right = srt[(pos - 1) % srt.size], srt[pos % srt.size]
-            dl = np.abs((pu[gi] - mid_u[left] + circ[i] / 2) % circ[i] - circ[i] / 2)
-            dr = np.abs((pu[gi] - mid_u[right] + circ[i] / 2) % circ[i] - circ[i] / 2)
-            side = np.where(dl <= dr, left, right)
-            # the cut side nearest to the ghost's centre (point to segment, in this frame,
-            # periodic in u): just across the leaf that is the side below it, also next to a
-            # zero, where the two segments of the leaf meet (vertical crossing)
-            wrap = circ[i]
-            za = Zall[fi[sides], corner_of(F, fi[sides], ea[sides])]
-            zb = Zall[fi[sides], corner_of(F, fi[sides], eb[sides])]
-            seg = zb - za
-            d = (pu[gi] + 1j * pv[gi])[:, None] - za[None, :]
-            d = ((d.real + wrap / 2) % wrap - wrap / 2) + 1j * d.imag
-            tpar = np.clip((d * np.conj(seg)).real / np.maximum(np.abs(seg) ** 2, 1e-300), 0, 1)
-            dist = np.abs(d - tpar * seg)
-            side = sides[np.argmin(dist, axis=1)]
-            j = lab[fo[side]]
-            q = (pu[gi] + 1j * pv[gi]) - T[side]  # the point in chart j's frame
-            # where a triangle across the cut holds the ghost's centre (the ring rasterised
-            # above), that surface point in its own chart's frame is the one to read: it is
-            # the ghost's true neighbour also next to a zero, where segments meet
-            cg = ghost[gi]
-            fa = cell_face[i].ravel()[cg]
-            ja = lab[fa]
-            qa = np.sum(Zall[fa] * cell_bary[i].reshape(-1, 3)[cg], axis=1)
-            fya = (qa.imag - np.array([charts[k].v0 for k in ja])) / np.array(
-                [charts[k].hy for k in ja]
-            )
-            nya = np.array([charts[k].shape[0] for k in ja])
-            use = ghost_seen[i][cg] & (ja != i) & (fya >= 0.5) & (fya <= nya - 1.5)
-            j = np.where(use, ja, j)
-            q = np.where(use, qa, q)
-            for jj in np.unique(j):
-                s = j == jj
-                cj = charts[jj]
-                nyj, nxj = cj.shape
-                fx = (q[s].real - cj.u0) / cj.hx
-                fy = (q[s].imag - cj.v0) / cj.hy
-                if np.any(fy < 0.5 - 1e-6) or np.any(fy > nyj - 1.5 + 1e-6):
-                    raise ValueError(
-                        f"a ghost cell of cylinder {i} lands outside the owned rows of "
-                        f"cylinder {jj} (rows {fy.min():.3f}..{fy.max():.3f} of {nyj})"
-                    )  # pragma: no cover - a bug guard
-                r0 = np.clip(np.rint(fy).astype(np.int64) - 1, 1, nyj - 5)
-                r0 = np.where(np.abs(fy - np.rint(fy)) < 1e-9, np.rint(fy).astype(np.int64), r0)
-                r0 = np.clip(r0, 1, nyj - 5)
-                wy = lagrange_weights(fy - r0)
-                x0 = np.floor(fx).astype(np.int64) - 1
-                wx = lagrange_weights(fx - x0)
-                rr = gi[s]
-                for a in range(4):
-                    for bb in range(4):
-                        w = wy[:, a] * wx[:, bb]
-                        keep = np.abs(w) > 1e-14
-                        rows.append(rr[keep])
-                        cols.append(offsets[jj] + (r0[keep] + a) * nxj + np.mod(x0[keep] + bb, nxj))
-                        vals.append(w[keep])
-        tie = sp.coo_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(ghost.size, int(offsets[-1])),
-        ).tocsr()
+        p = (c.u0 + gx * c.hx) + 1j * (c.v0 + gy * c.hy)
+        seen = (
+            cell_face[i].ravel()[ghost],
+            cell_bary[i].reshape(-1, 3)[ghost],
+            ghost_seen[i][ghost],
+        )
+        tie = _tie_matrix(charts, offsets, lab, Zall, sides[i], circ[i], i, p, gy == ny - 1, seen)
         ties.append(tie)
         ghosts.append(ghost)
     gluing = CylinderGluing(
@@ -392,6 +671,8 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         cell_bary=cell_bary,
         uncovered=uncovered,
         flipped=flipped,
+        v_lo=lows.copy(),
+        sides=sides,
     )
     return ChartAtlas("cylinders", charts, gluing=gluing)
 

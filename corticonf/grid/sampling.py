@@ -35,7 +35,7 @@ from scipy import ndimage
 from corticonf.grid.charts import ChartAtlas, nearest_inside_index
 from corticonf.grid.exchange import chart_change, chart_change_derivative, covector_change_factor
 
-__all__ = ["BACKENDS", "AtlasSampler", "SamplePoints"]
+__all__ = ["BACKENDS", "AtlasSampler", "SamplePoints", "atlas_sampler"]
 
 #: interpolation back ends of :class:`AtlasSampler`
 BACKENDS = ("auto", "numba", "scipy")
@@ -235,7 +235,8 @@ class AtlasSampler:
                 "AtlasSampler (and so corticonf.fluid) does not cross the cuts of a genus >= 2 "
                 "'cylinders' atlas (its ghost rows are tied across the cuts by translations "
                 "between cylinders, grid.cylinders); it samples sphere, torus (sheared too), "
-                "flat, disk and rectangle atlases"
+                "flat, disk and rectangle atlases. Use corticonf.grid.CylinderSampler for a "
+                "cylinders atlas (or corticonf.grid.atlas_sampler, which picks the class)"
             )
         self.atlas = atlas
         self.order = order
@@ -406,3 +407,35 @@ class AtlasSampler:
         chart ``k``'s coordinate basis (moved through the chart change where the point was read
         from the other chart: contravariant by ``dz/dw``, covariant by ``conj(dw/dz)``)."""
         return self.at(k, u, v).vector(coeffs1, coeffs2, covariant=covariant)
+
+
+def atlas_sampler(atlas: ChartAtlas, order: int = 3, backend: str = "auto"):
+    """The point sampler of an atlas: a :class:`~corticonf.grid.CylinderSampler` for a genus
+    >= 2 ``"cylinders"`` atlas (across the cuts, :mod:`corticonf.grid.cylinder_sampling`),
+    else an :class:`AtlasSampler`.
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+    order : {1, 3}, optional
+        Bilinear or cubic (a B-spline for :class:`AtlasSampler`, 4 x 4 Lagrange for
+        :class:`~corticonf.grid.CylinderSampler`).
+    backend : {"auto", "numba", "scipy"}, optional
+        :class:`AtlasSampler`'s back end. The cylinder sampler has one (vectorised NumPy):
+        ``"auto"`` and ``"scipy"`` (the uncompiled path) give it, ``"numba"`` is refused.
+
+    Returns
+    -------
+    AtlasSampler or CylinderSampler
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if isinstance(atlas, ChartAtlas) and atlas.kind == "cylinders":
+        if backend == "numba":
+            raise ValueError(
+                "backend='numba': the cylinder sampler has no compiled kernels (use 'auto')"
+            )
+        from corticonf.grid.cylinder_sampling import CylinderSampler
+
+        return CylinderSampler(atlas, order=order)
+    return AtlasSampler(atlas, order=order, backend=backend)
