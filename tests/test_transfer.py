@@ -134,3 +134,87 @@ def test_resolution_rule_and_errors(fs5):
         tr.to_grids(np.zeros(3))
     with pytest.raises(ValueError, match="vertices"):
         build_atlas(V[:-1], F[:10], p)
+
+
+@pytest.fixture(scope="module")
+def jittered_double_torus():
+    """A genus-2 mesh held out from the tuning of the cone treatment (``rings``, ``gamma`` of
+    ``transfer._cone_fit`` were chosen on the unjittered ``double_torus(24)``)."""
+    from corticonf.meshgen import double_torus
+
+    V, F, _ = double_torus(24, jitter=0.3, seed=1)
+    return V, F, parametrize((V, F))
+
+
+def _rings_from(F, seeds, n, k):
+    """Vertex ring index (0 at ``seeds``, ``k`` or more beyond ``k - 1`` rings)."""
+    import scipy.sparse as sp
+
+    A = sp.coo_matrix((np.ones(F.size), (np.repeat(np.arange(len(F)), 3), F.ravel())))
+    adj = (A.T @ A).tocsr()
+    lev = np.full(n, k)
+    cur = np.zeros(n, dtype=bool)
+    cur[seeds] = True
+    lev[seeds] = 0
+    for r in range(1, k):
+        cur = (adj @ cur.astype(np.float64)) > 0
+        lev[cur & (lev == k)] = r
+    return lev
+
+
+def test_cone_points_are_the_flat_angle_excess(jittered_double_torus):
+    """The treated cones are the vertices of flat angle sum ``4 pi`` (simple zeros of the
+    form): two on a genus-2 surface, and the angle excess over all vertices is
+    ``4 pi (g - 1)`` exactly (Gauss-Bonnet of the developed, unflipped triangles)."""
+    from corticonf.transfer import flat_angle_sums
+
+    V, F, p = jittered_double_torus
+    _, tr = build_atlas(V, F, p, cell_fraction=0.5, transfer_mode="linear")
+    Z = p.face_uv[..., 0] + 1j * p.face_uv[..., 1]
+    theta = flat_angle_sums(F, Z, len(V))
+    assert abs(np.sum(theta - 2 * np.pi) - 4 * np.pi) < 1e-8
+    assert tr.cone is not None and len(tr.cone.cones) == 2
+    np.testing.assert_allclose(theta[tr.cone.cones], 4 * np.pi, atol=1e-6)
+    others = np.delete(theta, tr.cone.cones)
+    assert np.abs(others - 2 * np.pi).max() < 1e-6
+    # two rings around each cone; the other vertices keep the bilinear reading
+    lev = _rings_from(F, tr.cone.cones, len(V), 3)
+    assert np.array_equal(np.sort(tr.cone.vertices), np.flatnonzero(lev <= 2))
+
+
+def test_round_trip_at_the_cone_points_converges(jittered_double_torus):
+    """Mesh -> grid -> mesh of smooth fields at the cones of the form and their two rings, at
+    two grid resolutions, with and without the cone fit (``transfer._cone_fit``). Measured on
+    this held-out mesh (max over ``y``, ``x + y + z``, ``sin(2x) z``; cell fractions 0.5 and
+    0.25): with it 0.0127 then 0.0044 over the cones and two rings (order 1.5; the vertices
+    three or more rings away: 0.020 then 0.012), 0.0007 then 0.0005 at the cones; without it
+    the cones' error is 0.185 then 0.051 (0.061 at 0.125: the bilinear reading across the
+    cone's fan, where one cell spans a whole star of triangles on the surface)."""
+    V, F, p = jittered_double_torus
+    fields = (V[:, 1], V.sum(axis=1), np.sin(2 * V[:, 0]) * V[:, 2])
+
+    def worst(tr, sel):
+        return max(np.abs(tr.to_mesh(tr.to_grids(f)) - f)[sel].max() for f in fields)
+
+    fit, far, at_cone, plain = [], [], [], []
+    for cf in (0.5, 0.25):
+        _, tr = build_atlas(V, F, p, cell_fraction=cf, transfer_mode="linear")
+        near = _rings_from(F, tr.cone.cones, len(V), 3) <= 2
+        fit.append(worst(tr, near))
+        far.append(worst(tr, ~near))
+        at_cone.append(worst(tr, tr.cone.cones))
+        cone, tr.cone = tr.cone, None
+        plain.append(worst(tr, cone.cones))
+    assert all(a < 0.8 * b for a, b in zip(fit, far, strict=True)), (fit, far)
+    assert fit[1] < 0.5 * fit[0], fit  # measured 2.9x for a halved cell
+    assert min(plain) > 0.04, plain
+    assert all(a < 0.05 * b for a, b in zip(at_cone, plain, strict=True)), (at_cone, plain)
+
+
+def test_no_cone_treatment_off_genus_2():
+    """Sphere, disk and torus atlases have no cone points: ``to_mesh`` is the bilinear reading
+    alone there."""
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    _, tr = build_atlas(V, F, parametrize((V, F)))
+    assert tr.cone is None
