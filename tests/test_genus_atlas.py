@@ -540,17 +540,37 @@ def test_cdd_across_a_cut_of_the_genus2_atlas(torus2, cdd_setup):
         assert np.sqrt(np.mean(err[on] ** 2)) < 1.5 * np.sqrt(np.mean(err[~on] ** 2)), name
 
 
+def test_round_trip_at_the_zeros_of_the_genus2_atlas(torus2, cdd_setup):
+    """The mesh -> grid -> mesh round trip of a linear field at the zeros of the form, on the
+    workflow's CDD atlas (the mesh the cone treatment was tuned on: a regression bound, the
+    held-out check is ``tests/test_transfer.py::test_round_trip_at_the_cone_points_converges``).
+    The treated vertices (two rings around the flat cone points, ``transfer._cone_fit``) hold
+    the index zeros of ``zeros_of_form``. Measured for ``f = y``: 0.0002 and 0.0009 at the two
+    zeros, 0.0027 at most over the 38 treated vertices (the bilinear reading alone: 0.081 and
+    0.174 at the zeros, 0.116 and 0.092 at the cones); median over the mesh 0.0005."""
+    V, F, _, _ = torus2
+    at, tr, _, zeros = cdd_setup
+    assert tr.cone is not None and np.isin(zeros, tr.cone.vertices).all()
+    f = V[:, 1]
+    e = np.abs(tr.to_mesh(tr.to_grids(f)) - f)
+    assert e[zeros].max() < 0.01 and e[tr.cone.vertices].max() < 0.01, e[tr.cone.vertices]
+    assert np.median(e) < 1e-3
+
+
 @pytest.mark.xfail(
-    strict=True, reason="cone points: the grid round trip at a zero converges like h^(1/2)"
+    strict=True,
+    reason="cone points: CDD's grid evolution next to a zero (ghost ties across the cone's fan)",
 )
 def test_cdd_at_a_zero_of_the_genus2_atlas(torus2, cdd_setup):
-    """Not passing (reports/topology.md): a patch around a zero of the form (a 4 pi cone of the
-    flat metric on the cut). The mesh -> grid -> mesh round trip of a linear field is off by
-    0.08 and 0.11 at the two zero vertices (at most 0.015 farther than 0.3 from them), and
-    CDD's fill there is 0.12 rms (26 % of the patch's range) against the harmonic fill's
-    0.0000 for ``f = y``. The round-trip error at the zeros falls only like ``h^(1/2)``
-    (0.17, 0.11, 0.077, 0.037 at 53, 106, 212, 424 cells around: a flat cell of size ``h`` at
-    a simple zero spans a surface length ``~ h^(1/2)``), against ``h`` elsewhere."""
+    """Not passing (reports/topology.md, "Cone points in the transfer"): a patch around a zero
+    of the form (a 4 pi cone of the flat metric on the cut). The round trip at the zeros is no
+    longer the cause (``test_round_trip_at_the_zeros_of_the_genus2_atlas``: 0.0009 where it was
+    0.08-0.17); CDD's fill is 0.108 rms (22.8 % of the patch's range; 25.6 % before the cone
+    fit) against the harmonic fill's 0.0000 for ``f = y``, because the evolution itself moves
+    the grid by up to 0.27 next to the cone: the ghost ties there (4 x 4 Lagrange in the other
+    chart, reading cells on both sides of the cone's fan) disagree with the surface values by
+    up to 0.14, and freezing the 52 ghost cells next to the cones at their exact values halves
+    the error (10.6 %); a grid 4x finer gives 6.2 %."""
     V, F, _, _ = torus2
     at, tr, _, zeros = cdd_setup
     f = V[:, 1]
