@@ -100,7 +100,7 @@ zero): the star of triangles around the cone vertex is tiny in the chart (on the
 whole star, and the four cells a vertex there reads lie on both sides of the cone's fan,
 up to 10 median stencil spreads apart on the surface. The bilinear reading is then off by
 0.08-0.17 for a linear field at the cone and its first ring and does not converge with the
-grid (0.116, 0.091, 0.053 at 233, 464, 926 cells around), while the mesh -> grid step is
+grid (0.116, 0.091, 0.053 at 106, 212, 424 cells around), while the mesh -> grid step is
 exact there (the cells take the P1 value of the triangle holding them). ``to_mesh`` therefore
 reads the vertices ``S`` within two rings of each cone (``_cone_fit``) by a local least-squares
 fit to the grid instead:

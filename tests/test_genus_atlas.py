@@ -565,7 +565,7 @@ def test_cdd_at_a_zero_of_the_genus2_atlas(torus2, cdd_setup):
     """Not passing (reports/topology.md, "Cone points in the transfer"): a patch around a zero
     of the form (a 4 pi cone of the flat metric on the cut). The round trip at the zeros is no
     longer the cause (``test_round_trip_at_the_zeros_of_the_genus2_atlas``: 0.0009 where it was
-    0.08-0.17); CDD's fill is 0.108 rms (22.8 % of the patch's range; 25.6 % before the cone
+    0.08-0.17); CDD's fill is 0.108 rms (22.8 % of the patch's range; 23.6 % without the cone
     fit) against the harmonic fill's 0.0000 for ``f = y``, because the evolution itself moves
     the grid by up to 0.27 next to the cone: the ghost ties there (4 x 4 Lagrange in the other
     chart, reading cells on both sides of the cone's fan) disagree with the surface values by
