@@ -138,7 +138,13 @@ def animate_surface_flow(
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     start = time.perf_counter()
-    fl = SurfaceFluid(atlas, nu, dt, scheme=scheme, energy_limiter=energy_limiter)
+    basis = None
+    if atlas.kind == "cylinders":
+        # genus >= 2: the velocity's harmonic fields come from the mesh's harmonic forms
+        from corticonf.conformal.holomorphic import holomorphic_basis
+
+        basis = holomorphic_basis(F, V=V)
+    fl = SurfaceFluid(atlas, nu, dt, scheme=scheme, energy_limiter=energy_limiter, basis=basis)
     height = transfer.to_grids(V[:, 2])
     f = None
     if force == "s-shape":

@@ -132,6 +132,10 @@ class MeshLocator:
     are all >= 0; the candidates are the faces with the nearest centroids (a k-d tree per
     chart, periodic on a torus). The 3D point is the same barycentric combination of the face's
     mesh vertices: the inverse of the piecewise-linear parametrization, exact on the mesh.
+    On a genus >= 2 (``"cylinders"``) atlas every face lies in its own cylinder's chart at its
+    developed corners, periodic in ``u``; a point in the ragged band of its chart next to a
+    cut, inside a face that belongs to the neighbouring cylinder, snaps to the nearest face of
+    its own cylinder (an error below one mesh edge, for drawing particles).
 
     Parameters
     ----------
@@ -157,6 +161,10 @@ class MeshLocator:
         self.V, self.F = V, F
         self.atlas = transfer.atlas
         self.sphere = self.atlas.kind == "sphere"
+        self.candidates = int(candidates)
+        if self.atlas.kind == "cylinders":
+            self._init_cylinders()
+            return
         self.lattice = _lattice(self.atlas)
         self.period = None  # rectangular periods of a torus whose lattice is rectangular
         if self.lattice is not None and self.lattice[1].real == 0.0:
@@ -166,7 +174,6 @@ class MeshLocator:
         zc, kc = z[F], chart[F]  # (m, 3)
         self.home = kc[:, 0]
         valid = np.all(kc >= 0, axis=1) & np.all(np.isfinite(zc), axis=1)
-        self.candidates = int(candidates)
         self._corners, self._faces, self._trees = [], [], []
         for k in range(len(self.atlas.charts)):
             q = zc.copy()
@@ -201,6 +208,33 @@ class MeshLocator:
         if not any(f.size for f in self._faces):
             raise ValueError("no face of the mesh lies in a chart (vertex_chart all -1?)")
 
+    def _init_cylinders(self) -> None:
+        """Genus >= 2: every face lies in its own cylinder's chart, at its developed corners
+        (:attr:`CylinderGluing.face_z`), moved by a circumference so that its centroid lies in
+        ``[0, c)``; the k-d tree holds the centroids and their images at ``u -/+ c``."""
+        from scipy.spatial import cKDTree
+
+        glue = self.atlas.gluing
+        Z = np.asarray(glue.face_z, dtype=complex)
+        if len(Z) != len(self.F):
+            raise ValueError(f"the atlas was cut from {len(Z)} faces, the mesh has {len(self.F)}")
+        self.home = np.asarray(glue.face_chart, dtype=np.int64)
+        self.lattice = None
+        self.period = None
+        self._circumference = np.asarray(glue.circumference, dtype=np.float64)
+        self._corners, self._faces, self._trees = [], [], []
+        Q = np.zeros((len(Z), 3, 2))
+        for k, c in enumerate(self._circumference):
+            faces = np.flatnonzero(self.home == k)
+            zk = Z[faces]
+            zk = zk - c * np.floor(zk.real.mean(axis=1, keepdims=True) / c)
+            Q[faces] = np.stack([zk.real, zk.imag], axis=2)
+            cent = Q[faces].mean(axis=1)
+            imgs = np.concatenate([cent + [i * c, 0.0] for i in (-1, 0, 1)])
+            self._faces.append(faces)
+            self._trees.append(cKDTree(imgs))
+        self._corners = [Q] * len(self._circumference)
+
     def to_mesh(self, k, u, v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The mesh points of chart points ``(k, u, v)``.
 
@@ -230,7 +264,12 @@ class MeshLocator:
             if faces.size == 0:
                 raise ValueError(f"points in chart {c}, which holds no face of the mesh")
             p = P[sel]
-            if self.period is not None:
+            if self.atlas.kind == "cylinders":
+                circ = self._circumference[c]
+                p = p.copy()
+                p[:, 0] = np.mod(p[:, 0], circ)
+                q = p
+            elif self.period is not None:
                 q = np.mod(p, self.period)
             elif self.lattice is not None:
                 zq = _wrap_points(p[:, 0] + 1j * p[:, 1], self.lattice)
@@ -243,7 +282,9 @@ class MeshLocator:
             cand = faces[idx]  # (s, nn)
             Q = self._corners[c][cand]  # (s, nn, 3, 2)
             d = p[:, None, :] - Q[:, :, 0]
-            if self.period is not None:
+            if self.atlas.kind == "cylinders":
+                d[..., 0] -= circ * np.round(d[..., 0] / circ)
+            elif self.period is not None:
                 d -= self.period * np.round(d / self.period)
             elif self.lattice is not None:
                 dz = _nearest_image(d[..., 0] + 1j * d[..., 1], self.lattice)

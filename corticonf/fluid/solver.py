@@ -71,7 +71,21 @@ the Laplacian and the sampler), or a single non-periodic chart with a free-slip 
 stream function and vorticity at the wall ghosts). On a torus the harmonic part ``a du + b dv``
 is the same on a sheared lattice: ``du`` and ``dv`` are translation-invariant, so they span
 the harmonic 1-forms for any lattice, and ``<g> = int g du dv`` runs over the chart, one
-fundamental domain of area ``P1 P2``. Genus >= 2 (``"cylinders"`` atlases) is refused.
+fundamental domain of area ``P1 P2``.
+
+Genus ``g >= 2`` (``"cylinders"`` atlases, :mod:`corticonf.grid.cylinders`; default scheme only,
+``basis=`` the mesh's :func:`~corticonf.conformal.holomorphic.holomorphic_basis`): the charts
+differ by translations across the cuts, so scalars and vector components carry over
+unchanged. The linear systems tie the ghost rows across the cuts
+(:class:`~corticonf.fluid.linear.AtlasLinearSystem`), backtraces and reads cross the cuts
+(:class:`corticonf.grid.cylinder_sampling.CylinderSampler`: cubic Lagrange, two tied ghost
+rows), curls exchange covariant components (:meth:`SurfaceFluid._curls`), and the harmonic
+part has ``2g`` coefficients: ``du``, ``dv`` and ``2g - 2`` fields from the mesh's harmonic
+forms, evolved by the same projected Lamb form with their Gram matrix
+(:mod:`corticonf.fluid.harmonic`; on a torus it is step 5 above). Cone points (the zeros of
+the form, on the cuts): ``lam`` is the mesh triangle's area ratio, finite in every cell; the
+few cells next to a zero see an ``O(1)`` local error of the ghost rows (the tie reads the
+neighbour at the vertical crossing), bounded by the energy limiter like any other.
 """
 
 from __future__ import annotations
@@ -81,9 +95,16 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from corticonf.fluid.diagnostics import energy_form, energy_weights
-from corticonf.fluid.fields import AtlasSampler, _central, curl, divergence, stream_velocity
+from corticonf.fluid.fields import _central, curl, divergence, stream_velocity
+from corticonf.fluid.harmonic import (
+    cayley_step,
+    force_projection,
+    harmonic_fields,
+    harmonic_gram,
+    harmonic_rates,
+)
 from corticonf.fluid.linear import AtlasLinearSystem
-from corticonf.grid import ChartAtlas
+from corticonf.grid import ChartAtlas, atlas_sampler
 
 __all__ = ["SCHEMES", "SurfaceFluid", "energy_blend"]
 
@@ -104,22 +125,6 @@ def _positive(name: str, value: float, allow_zero: bool = False) -> float:
         kind = "non-negative" if allow_zero else "positive"
         raise ValueError(f"{name} must be a {kind} finite number, got {value}")
     return value
-
-
-def _harmonic_parts(om, psi, chart, cell):
-    """``(<omega>, <omega psi_u>, <omega psi_v>) / |P|``
-    (:meth:`SurfaceFluid._harmonic_update`)."""
-    pu, pv = _central(psi, chart)
-    return np.sum(om) * cell, np.sum(om * pu) * cell, np.sum(om * pv) * cell
-
-
-def _cayley(h, m, src, dt):
-    """``(I - dt R/2)^{-1} ((I + dt R/2) h + dt src)``, ``R = [[0, m], [-m, 0]]``: the
-    time-centred rotation of the harmonic part (keeps ``a^2 + b^2``) plus a source."""
-    r = 0.5 * dt * m
-    rhs = np.array([h[0] + r * h[1], h[1] - r * h[0]]) + dt * np.asarray(src)
-    det = 1.0 + r * r
-    return np.array([(rhs[0] + r * rhs[1]) / det, (rhs[1] - r * rhs[0]) / det])
 
 
 def energy_blend(qa: float, qb: float, qc: float) -> float:
@@ -149,7 +154,7 @@ class SurfaceFluid:
     atlas : ChartAtlas
         Sphere (two charts), torus (one periodic chart, rectangular or sheared lattice) or
         periodic square, or one non-periodic chart (rectangle, disk) with a free-slip wall.
-        Not a genus >= 2 ``"cylinders"`` atlas (``ValueError``).
+        Or a genus >= 2 ``"cylinders"`` atlas (with ``basis``; default scheme only).
     nu : float
         Kinematic viscosity (surface length^2 per time), ``>= 0``.
     dt : float
@@ -216,6 +221,11 @@ class SurfaceFluid:
         ``omega_H`` always (the scheme before; its energy drifts by ``O(h^2)`` of either sign
         on unsteady flows, reports/fluid.md "Stability").
 
+    basis : HolomorphicBasis, optional
+        Genus >= 2 only (required there): the mesh's harmonic forms
+        (:func:`~corticonf.conformal.holomorphic.holomorphic_basis` of the mesh the
+        ``"cylinders"`` atlas was cut from), for the ``2g`` harmonic velocity fields.
+
     Notes
     -----
     The linear systems are assembled and factorised on first use and reused every step
@@ -232,6 +242,7 @@ class SurfaceFluid:
         dye_diffusivity: float = 0.0,
         limiter: bool = True,
         energy_limiter: bool = True,
+        basis=None,
     ) -> None:
         if not isinstance(atlas, ChartAtlas):
             raise ValueError(
@@ -239,14 +250,17 @@ class SurfaceFluid:
             )
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
-        if atlas.kind == "cylinders":
+        if atlas.kind == "cylinders" and scheme == "paper":
             raise ValueError(
-                "SurfaceFluid does not run on a genus >= 2 'cylinders' atlas yet: its "
-                "backtraces would have to cross the cuts (a translation per leaf segment, "
-                "ambiguous at the cone points of the zeros), its cubic reads need two ghost "
-                "rows past each cut (the atlas ties one), and the velocity needs all 2g "
-                "harmonic fields (only du and dv of the cylinders' form are constant in the "
-                "charts); reports/fluid.md says what is needed"
+                "the paper's scheme (covariant components, one coupled vector system) runs on "
+                "sphere, torus and single-chart atlases; on a genus >= 2 'cylinders' atlas use "
+                "scheme='vorticity'"
+            )
+        if atlas.kind == "cylinders" and basis is None:
+            raise ValueError(
+                "a genus >= 2 'cylinders' atlas needs basis= (the mesh's holomorphic_basis): "
+                "the velocity's 2g harmonic fields come from its harmonic forms "
+                "(corticonf.fluid.harmonic)"
             )
         self.nu = _positive("nu", nu, allow_zero=True)
         self.dt = _positive("dt", dt)
@@ -276,17 +290,24 @@ class SurfaceFluid:
         self.energy_midpoint_steps = 0
         self._energy_cache: tuple | None = None
         # the samplers first: they refuse the atlases whose seams the fluid cannot cross
-        self.sampler = AtlasSampler(atlas, order=3)
-        self.linear_sampler = AtlasSampler(atlas, order=1)
+        self.sampler = atlas_sampler(atlas, order=3)
+        self.linear_sampler = atlas_sampler(atlas, order=1)
         self.system = AtlasLinearSystem(atlas)
         #: the weights of the energy form (diagnostics.energy_weights), kept
         self.energy_weights = energy_weights(atlas)
-        self.torus = len(atlas.charts) == 1 and atlas.charts[0].periodic
-        c0 = atlas.charts[0]
-        self.param_area = c0.shape[0] * c0.shape[1] * c0.hx * c0.hy
+        #: whether the velocity has a harmonic part (torus, periodic square, genus >= 2)
+        self.torus = (
+            len(atlas.charts) == 1 and atlas.charts[0].periodic
+        ) or atlas.kind == "cylinders"
+        #: the harmonic 1-forms (corticonf.fluid.harmonic.harmonic_fields; torus: du, dv),
+        #: their Gram matrix; the state's harmonic part is sum_k harmonic[k] h_k
+        self.harmonic_fields = harmonic_fields(atlas, basis) if self.torus else []
+        self.harmonic_gram = (
+            harmonic_gram(atlas, self.harmonic_fields) if self.torus else np.zeros((0, 0))
+        )
         self.t = 0.0
         self.n_steps = 0
-        self.harmonic = np.zeros(2)
+        self.harmonic = np.zeros(len(self.harmonic_fields) if self.torus else 2)
         zeros = [np.zeros(c.shape) for c in atlas.charts]
         self.omega = [z.copy() for z in zeros]
         self.psi = [z.copy() for z in zeros]
@@ -347,13 +368,19 @@ class SurfaceFluid:
             out.append((pair[0], pair[1]))
         return out
 
-    def set_vorticity(self, omega, harmonic: tuple[float, float] = (0.0, 0.0)) -> None:
+    def set_vorticity(self, omega, harmonic=None) -> None:
         """Start from a vorticity field (one per chart) and, on a torus, the harmonic part
-        ``(a, b)`` of the velocity 1-form ``a du + b dv`` (chart velocity ``(a, b)/lam``)."""
+        ``(a, b)`` of the velocity 1-form ``a du + b dv`` (chart velocity ``(a, b)/lam``); on
+        genus ``g >= 2`` the ``2g`` coefficients of :attr:`harmonic_fields` (the first two
+        are ``du``, ``dv``)."""
         omega = self._fields(omega, "omega")
-        if not self.torus and np.any(np.asarray(harmonic) != 0):
-            raise ValueError("a harmonic velocity exists on a torus only")
-        self.harmonic = np.asarray(harmonic, dtype=np.float64).copy()
+        size = len(self.harmonic_fields) if self.torus else 2
+        harmonic = np.zeros(size) if harmonic is None else np.asarray(harmonic, dtype=float)
+        if not self.torus and np.any(harmonic != 0):
+            raise ValueError("a harmonic velocity exists on a torus (or genus >= 2) only")
+        if harmonic.shape != (size,) or not np.isfinite(harmonic).all():
+            raise ValueError(f"harmonic must be {size} finite numbers, got {harmonic.tolist()}")
+        self.harmonic = harmonic.copy()
         x = self.system.gather(omega)
         self._set_from_unknowns(x)
         if self.scheme == "paper":
@@ -379,12 +406,13 @@ class SurfaceFluid:
                 curl(a, b, c) for (a, b), c in zip(velocity, self.atlas.charts, strict=True)
             ]
             return
-        omega = [curl(a, b, c) for (a, b), c in zip(velocity, self.atlas.charts, strict=True)]
-        h = (0.0, 0.0)
+        omega = self._curls(velocity)
+        h = None
         if self.torus:
-            c = self.atlas.charts[0]
-            a, b = velocity[0]
-            h = (float(np.mean(c.lam * a)), float(np.mean(c.lam * b)))
+            # the harmonic part: the velocity's projection on the harmonic forms (the
+            # stream part is orthogonal to them)
+            proj = force_projection(self.atlas, self.harmonic_fields, velocity)
+            h = np.linalg.solve(self.harmonic_gram, proj)
         self.set_vorticity(omega, h)
 
     def set_dye(self, dye, drift=None) -> None:
@@ -428,12 +456,27 @@ class SurfaceFluid:
             psi = sys_.poisson(sys_.lam * x)
         self.psi = sys_.scatter(psi)
         if harmonic_update is not None:
-            harmonic_update(self.omega[0], self.psi[0])
-        vel = [
-            stream_velocity(p, c, tuple(self.harmonic))
-            for p, c in zip(self.psi, self.atlas.charts, strict=True)
-        ]
-        self.velocity = self.atlas.exchange_vectors(vel)
+            harmonic_update(self.omega, self.psi)
+        self.velocity = self._velocities(self.psi, self.harmonic)
+
+    def _curls(self, fields: list[Vector]) -> list[np.ndarray]:
+        """Scalar curl of a tangent field per chart (:func:`~corticonf.fluid.fields.curl`).
+        On a genus >= 2 atlas the covariant components ``lam X`` are what crosses a cut
+        unchanged (the charts differ by translations), so they are exchanged into the ghost
+        rows before the differences: a chart's ``lam`` in its ghost rows is a copy of the
+        row next to it (:mod:`corticonf.grid.cylinders`), not the surface's ``lam`` there."""
+        charts = self.atlas.charts
+        if self.atlas.kind != "cylinders":
+            return [curl(a, b, c) for (a, b), c in zip(fields, charts, strict=True)]
+        cov = self.atlas.exchange_vectors(
+            [(c.lam * a, c.lam * b) for (a, b), c in zip(fields, charts, strict=True)]
+        )
+        out = []
+        for (w1, w2), c in zip(cov, charts, strict=True):
+            d2u, _ = _central(w2, c)
+            _, d1v = _central(w1, c)
+            out.append((d2u - d1v) / c.lam)
+        return out
 
     def _force(self, force: Force, t: float) -> list[Vector] | None:
         if force is None:
@@ -539,14 +582,14 @@ class SurfaceFluid:
             if nu > 0:
                 rhs = rhs + (1 - theta) * dt * nu * (sys_.L @ om_star)
             if f is not None:
-                src = [curl(a, b, c) for (a, b), c in zip(f, self.atlas.charts, strict=True)]
+                src = self._curls(f)
                 rhs = rhs + dt * sys_.lam * sys_.gather(src)
             x = sys_.helmholtz(theta * dt * nu, rhs)
             update = None
             if self.torus and limited:
                 update = self._harmonic_force(h_adv, f)
             elif self.torus:
-                update = self._harmonic_update(self.omega[0], self.psi[0], f)
+                update = self._harmonic_update(self.omega, self.psi, f)
             psi = None
             if limited and f is None and nu > 0:
                 # the viscous sub-step's psi without a Poisson solve: Crank-Nicolson is a
@@ -567,10 +610,18 @@ class SurfaceFluid:
     def _velocities(self, psi: list[np.ndarray], harmonic) -> list[Vector]:
         """Chart velocities of a stream function (one field per chart) and a harmonic part,
         exchanged through the seam: :meth:`_set_from_unknowns`'s velocity."""
-        vel = [
-            stream_velocity(p, c, tuple(harmonic))
-            for p, c in zip(psi, self.atlas.charts, strict=True)
-        ]
+        charts = self.atlas.charts
+        if len(self.harmonic_fields) == 2 and len(charts) == 1:
+            # du, dv: constants (torus)
+            vel = [stream_velocity(psi[0], charts[0], (harmonic[0], harmonic[1]))]
+        else:
+            vel = [stream_velocity(p, c) for p, c in zip(psi, charts, strict=True)]
+            for k, hk in enumerate(self.harmonic_fields):
+                if harmonic[k] != 0:
+                    vel = [
+                        (a + harmonic[k] * h1 / c.lam, b + harmonic[k] * h2 / c.lam)
+                        for (a, b), (h1, h2), c in zip(vel, hk, charts, strict=True)
+                    ]
         return self.atlas.exchange_vectors(vel)
 
     def _energy(self, a: list[Vector], b: list[Vector] | None = None) -> float:
@@ -602,7 +653,7 @@ class SurfaceFluid:
         h_rot = h
         if self.torus:
             om_hf = sys_.scatter(x_high)
-            h, h_rot = self._harmonic_exchange(self.omega[0], self.psi[0], om_hf[0], psi_hf[0])
+            h, h_rot = self._harmonic_exchange(self.omega, self.psi, om_hf, psi_hf)
         vel_h = self._velocities(psi_hf, h)
         e_high = self._energy(vel_h)
         self.energy_infeasible = False
@@ -679,62 +730,63 @@ class SurfaceFluid:
         vel = self._velocities(sys_.scatter(psi), h)
         return x, psi, vel, self._energy(vel) - e_old
 
+    def _rates(self, omega, psi):
+        """``(R, s)`` of the harmonic part's equation ``G dc/dt = R c + s`` for a state
+        (per-chart lists; :func:`corticonf.fluid.harmonic.harmonic_rates`)."""
+        derivs = [_central(p, c) for p, c in zip(psi, self.atlas.charts, strict=True)]
+        return harmonic_rates(self.atlas, self.harmonic_fields, omega, derivs)
+
+    def _force_rate(self, f) -> np.ndarray:
+        if f is None:
+            return np.zeros(len(self.harmonic_fields))
+        return force_projection(self.atlas, self.harmonic_fields, f)
+
     def _harmonic_exchange(self, om0, psi0, om1, psi1) -> np.ndarray:
-        """The torus's harmonic part after the advection sub-step (energy limiter on): the
+        """The harmonic part after the advection sub-step (energy limiter on): the
         time-centred update of :meth:`_harmonic_update` without the force, its new state
         the high-order advected one (``om1``, ``psi1``), so that it is fixed before the blend
-        and the energy stays a quadratic in ``theta``."""
-        c = self.atlas.charts[0]
-        cell = c.hx * c.hy / self.param_area
-        m0, s0a, s0b = _harmonic_parts(om0, psi0, c, cell)
-        m1, s1a, s1b = _harmonic_parts(om1, psi1, c, cell)
-        src = np.array([0.5 * (s0a + s1a), 0.5 * (s0b + s1b)])
-        m = 0.5 * (m0 + m1)
-        return _cayley(self.harmonic, m, src, self.dt), _cayley(self.harmonic, m, 0.0, self.dt)
+        and the energy stays a quadratic in ``theta``. Returns it and the rotation alone
+        (the source left out), per-chart lists in."""
+        R0, s0 = self._rates(om0, psi0)
+        R1, s1 = self._rates(om1, psi1)
+        G, R = self.harmonic_gram, 0.5 * (R0 + R1)
+        return (
+            cayley_step(G, R, self.harmonic, 0.5 * (s0 + s1), self.dt),
+            cayley_step(G, R, self.harmonic, np.zeros_like(s0), self.dt),
+        )
 
     def _harmonic_force(self, h: np.ndarray, f):
-        """The force's sub-step of the harmonic part (energy limiter on): ``(a, b) +=
-        dt <f_i>/|P|`` after the advection sub-step's ``h``; the callable for
+        """The force's sub-step of the harmonic part (energy limiter on):
+        ``c += dt G^{-1} <f, h_k>`` after the advection sub-step's ``h``; the callable for
         :meth:`_set_from_unknowns`."""
-        c = self.atlas.charts[0]
-        cell = c.hx * c.hy / self.param_area
-        out = np.array(h, dtype=np.float64)
-        if f is not None:
-            out = out + self.dt * np.array(
-                [np.sum(c.lam * f[0][0]) * cell, np.sum(c.lam * f[0][1]) * cell]
-            )
+        out = np.asarray(h, dtype=np.float64) + self.dt * np.linalg.solve(
+            self.harmonic_gram, self._force_rate(f)
+        )
 
         def update(om1, psi1):
             self.harmonic = out
 
         return update
 
-    def _harmonic_update(self, om0: np.ndarray, psi0: np.ndarray, f):
-        """The torus's harmonic part over one step, time-centred (step 5 of the module
-        docstring). With ``u_i = lam u^i``, ``lam u^1 = -psi_v + a``, ``lam u^2 = psi_u + b``
-        and ``<g> = int g du dv``, the Lamb-form projection reads
+    def _harmonic_update(self, om0, psi0, f):
+        """The harmonic part over one step, time-centred (step 5 of the module docstring;
+        :mod:`corticonf.fluid.harmonic`): ``G dc/dt = R(omega) c + s(omega, psi) + <f, h>``
+        with ``R`` and ``s`` the averages of their values before and after the step
+        (Crank-Nicolson: the Cayley transform of the rotation keeps ``c^T G c``; forward
+        Euler multiplies the torus's ``a^2 + b^2`` by ``1 + (m dt)^2`` every step, which at
+        large ``dt`` grew without bound: +2e11 in 30 steps at CFL 120, reports/fluid.md
+        "Stability"). On a torus (``du``, ``dv``; ``G = |P| I``) it reads
         ``da/dt = m b + <omega psi_u>/|P| + <f_1>/|P|``,
-        ``db/dt = -m a + <omega psi_v>/|P| + <f_2>/|P|``, ``m = <omega>/|P|``: a rotation of
-        ``(a, b)`` at the rate ``m`` (the vorticity's mean in the parameter measure, not 0 on a
-        curved torus) and a source. Both are taken at the midpoint, the average of the
-        values before and after the step (Crank-Nicolson: the rotation's Cayley transform
-        keeps ``a^2 + b^2``; forward Euler multiplies it by ``1 + (m dt)^2`` every step,
-        which at large ``dt`` grew without bound: +2e11 in 30 steps at CFL 120,
-        reports/fluid.md "Stability"). Returns the callable that
-        :meth:`_set_from_unknowns` calls with the new ``omega``, ``psi``."""
-        c = self.atlas.charts[0]
-        cell = c.hx * c.hy / self.param_area
-        dt = self.dt
-        m0, s0a, s0b = _harmonic_parts(om0, psi0, c, cell)
-        fa = fb = 0.0
-        if f is not None:
-            fa = np.sum(c.lam * f[0][0]) * cell
-            fb = np.sum(c.lam * f[0][1]) * cell
+        ``db/dt = -m a + <omega psi_v>/|P| + <f_2>/|P|``, ``m = <omega>/|P|``. Returns the
+        callable that :meth:`_set_from_unknowns` calls with the new ``omega``, ``psi``."""
+        R0, s0 = self._rates(om0, psi0)
+        fr = self._force_rate(f)
 
         def update(om1, psi1):
-            m1, s1a, s1b = _harmonic_parts(om1, psi1, c, cell)
-            src = np.array([0.5 * (s0a + s1a) + fa, 0.5 * (s0b + s1b) + fb])
-            self.harmonic = _cayley(self.harmonic, 0.5 * (m0 + m1), src, dt)
+            R1, s1 = self._rates(om1, psi1)
+            self.harmonic = cayley_step(
+                self.harmonic_gram, 0.5 * (R0 + R1), self.harmonic, 0.5 * (s0 + s1) + fr, self.dt
+            )
 
         return update
 

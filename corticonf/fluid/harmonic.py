@@ -1,0 +1,331 @@
+"""Harmonic velocity fields of a closed surface on its atlas, and their exchange with the flow.
+
+On a closed surface of genus ``g`` an incompressible velocity 1-form is
+``u = *d psi + sum_k c_k h_k``: a co-exact part from the stream function and a harmonic part
+in the ``2g``-dimensional space of harmonic 1-forms (Hodge). The vorticity ``omega`` sees only
+``psi``; the coefficients ``c`` are state of their own.
+
+Fields (:func:`harmonic_fields`)
+    Covariant components ``(h_1, h_2)`` (``h = h_1 du + h_2 dv``; chart velocity
+    ``h / lam``) per chart, one field per basis form.
+
+    * Torus (one periodic chart): ``du`` and ``dv``, constant (translation-invariant, so they
+      span the harmonic forms for any lattice, sheared too).
+    * Genus ``g >= 2`` (``"cylinders"`` atlases, :mod:`corticonf.grid.cylinders`): the charts
+      are ``z = int phi`` of one holomorphic form, so ``du = Re phi`` and ``dv = Im phi`` are
+      again constant in every chart, exactly. The other ``2g - 2`` are velocity forms
+      ``*d chi`` of potentials ``chi = int h`` of the mesh's discrete harmonic forms
+      (:class:`~corticonf.conformal.holomorphic.HolomorphicBasis`, ``h_k`` per edge; ``*``
+      maps the harmonic forms onto themselves, so these span them all). Per cylinder ``i``,
+      ``chi`` is integrated over its faces by a breadth-first walk (P1 per face corner); it
+      is multi-valued around the cylinder by a period ``P_i``, and
+      ``chi_hat = chi - (P_i / c_i) u`` is single-valued (``c_i`` the circumference, both
+      jumps read on the sides the walk did not use). On the grid ``chi_hat`` is the P1 value
+      at every owned cell centre, extrapolated (cubic) into the ghost rows, and
+      ``h = (-d_v chi_hat, d_u chi_hat + P_i / c_i)`` by central differences: the discrete
+      divergence ``d_u h_1 + d_v h_2`` vanishes to round-off away from the cut rows (central
+      differences commute), as the stream part's does; the ghost rows of ``h`` are then
+      exchanged. The ``2g`` fields minus their projection on ``du, dv`` (grid inner product)
+      give the other ``2g - 2``: the leading eigen-directions of their Gram matrix,
+      normalised. Discretely they are orthogonal to the stream part only to ``O(h)``
+      (measured cosine 6e-3, 3e-3, 1.4e-3 at n = 32, 64, 128 on ``double_torus(24)``).
+      At the zeros of ``phi`` (the cone points) the chart components of ``h`` grow like
+      ``|z - z_0|^(-1/2)`` while ``lam`` grows like ``|z - z_0|^(-1)``, so the velocity
+      ``h / lam`` goes to 0 there; the cells next to a zero carry an ``O(1)`` local error.
+
+Exchange with the vorticity (:func:`harmonic_rates`)
+    The harmonic projection of Euler's equation in Lamb form,
+    ``d_t u + i_u d u = -d(p + |u|^2/2) + f``: with ``i_u (omega dA) = omega (-w_2 du + w_1 dv)``
+    (``w = lam u`` covariant) and the ``L^2`` product of 1-forms in conformal coordinates,
+    ``<a, b> = int (a_1 b_1 + a_2 b_2) du dv`` (``lam`` cancels in two dimensions),
+
+    ``G dc/dt = R(omega) c + s(omega, psi) + <f, h>``,
+    ``G_kl = <h_k, h_l>``, ``R_kl = int omega (h_k1 h_l2 - h_k2 h_l1) du dv`` (antisymmetric),
+    ``s_k = int omega (psi_u h_k1 + psi_v h_k2) du dv``.
+
+    ``G^{-1} R`` is skew in the ``G`` product, so the exchange's rotation keeps the harmonic
+    energy ``(1/2) c^T G c``; its time-centred (Cayley) step keeps it exactly
+    (:func:`cayley_step`). On a torus (``h = du, dv``, ``G = |P| I``) these are the
+    ``da/dt = m b + <omega psi_u>/|P|`` of :class:`~corticonf.fluid.SurfaceFluid`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "cayley_step",
+    "force_projection",
+    "harmonic_fields",
+    "harmonic_gram",
+    "harmonic_rates",
+]
+
+Field = list[tuple[np.ndarray, np.ndarray]]
+
+
+def _cell_measure(atlas) -> list[np.ndarray]:
+    """Per chart the flat measure ``w hx hy`` of every cell (``w`` the partition of unity: 1 on
+    owned cells, 0 on ghosts), the measure of ``<a, b>``."""
+    return [c.weight * (c.hx * c.hy) for c in atlas.charts]
+
+
+def harmonic_gram(atlas, fields: list[Field]) -> np.ndarray:
+    """``G_kl = <h_k, h_l> = int (h_k1 h_l1 + h_k2 h_l2) du dv`` (module docstring)."""
+    meas = _cell_measure(atlas)
+    K = len(fields)
+    G = np.empty((K, K))
+    for k in range(K):
+        for j in range(k, K):
+            G[k, j] = G[j, k] = sum(
+                float(np.sum(m * (a1 * b1 + a2 * b2)))
+                for m, (a1, a2), (b1, b2) in zip(meas, fields[k], fields[j], strict=True)
+            )
+    return G
+
+
+def _constant_fields(atlas) -> list[Field]:
+    one = [(np.ones(c.shape), np.zeros(c.shape)) for c in atlas.charts]
+    two = [(np.zeros(c.shape), np.ones(c.shape)) for c in atlas.charts]
+    return [one, two]
+
+
+def _developed_potentials(atlas, basis):
+    """Per face corner, the mesh's ``2g`` harmonic forms integrated over each cylinder,
+    made single-valued: ``chi_hat = int h_k - r_ik u`` (``r_ik`` the form's period around
+    cylinder ``i`` over its circumference). Returns ``(chi_hat (m, 3, 2g), r (ncyl, 2g))``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    from corticonf.conformal.genus_atlas import corner_of
+
+    glue = atlas.gluing
+    hom = basis.hom
+    F = np.asarray(basis.F, dtype=np.int64)
+    Z = np.asarray(glue.face_z, dtype=complex)
+    lab = np.asarray(glue.face_chart, dtype=np.int64)
+    if len(Z) != len(F):
+        raise ValueError(
+            f"the basis has {len(F)} faces, the atlas's gluing {len(Z)}: not the same mesh"
+        )
+    m = len(F)
+    g2 = int(basis.harmonic.shape[1])
+    # side k of a face runs F[k] -> F[k+1]: local potentials with chi(corner 0) = 0
+    side = basis.harmonic[hom.face_edges] * hom.face_sign[..., None]  # (m, 3, 2g)
+    local = np.zeros((m, 3, g2))
+    local[:, 1] = side[:, 0]
+    local[:, 2] = -side[:, 2]
+    u_local = Z.real - Z.real[:, :1]
+    ef = hom.edge_faces
+    f1, f2 = ef[:, 0], ef[:, 1]
+    va, vb = hom.edges[:, 0], hom.edges[:, 1]
+    d = Z[f1, corner_of(F, f1, va)] - Z[f2, corner_of(F, f2, va)]
+    scale = float(np.abs(Z).max())
+    # a side inside one cylinder: its two developments differ by 0 or a circumference (real)
+    inner = (lab[f1] == lab[f2]) & (np.abs(d.imag) < 1e-9 * scale)
+    e = np.flatnonzero(inner)
+    A = coo_matrix((np.ones(e.size), (f1[e], f2[e])), shape=(m, m)).tocsr()
+    A = A + A.T
+    off = np.zeros((m, g2))
+    off_u = np.zeros(m)
+    seen = np.zeros(m, dtype=bool)
+    for i, fs in enumerate(glue.faces):
+        order, pred = breadth_first_order(A, int(fs[0]), directed=False)
+        if not np.array_equal(np.sort(order), np.sort(fs)):
+            raise ValueError(f"cylinder {i}'s faces are not connected across its inner sides")
+        seen[order] = True
+        child = order[1:]
+        par = pred[child]
+        hit = (F[child][:, :, None] == F[par][:, None, :]).any(axis=2)
+        shared = F[child, np.argmax(hit, axis=1)]
+        cc, cp = corner_of(F, child, shared), corner_of(F, par, shared)
+        step = local[par, cp] - local[child, cc]
+        step_u = u_local[par, cp] - u_local[child, cc]
+        for c, p, s, su in zip(child, par, step, step_u, strict=True):
+            off[c] = off[p] + s
+            off_u[c] = off_u[p] + su
+    chi = local + off[:, None, :]
+    u_dev = u_local + off_u[:, None]
+    # the sides the walks did not use: jumps w * (period) for both, one winding w
+    ca, cb = corner_of(F, f1[e], va[e]), corner_of(F, f2[e], va[e])
+    mis = chi[f1[e], ca] - chi[f2[e], cb]
+    mis_u = u_dev[f1[e], ca] - u_dev[f2[e], cb]
+    r = np.zeros((len(glue.faces), g2))
+    for i in range(len(glue.faces)):
+        sel = (lab[f1[e]] == i) & (np.abs(mis_u) > 0.5 * glue.circumference[i])
+        if not sel.any():
+            raise ValueError(f"cylinder {i} has no side that closes its core loop")
+        r[i] = (mis_u[sel] @ mis[sel]) / (mis_u[sel] @ mis_u[sel])
+    chi_hat = chi - r[lab][:, None, :] * u_dev[..., None]
+    # single-valued on every cylinder (to round-off), or the periods were not one winding
+    jump = chi_hat[f1[e], ca] - chi_hat[f2[e], cb]
+    jump_b = chi_hat[f1[e], corner_of(F, f1[e], vb[e])] - chi_hat[f2[e], corner_of(F, f2[e], vb[e])]
+    big = max(float(np.abs(jump).max()), float(np.abs(jump_b).max()))
+    if big > 1e-8 * max(float(np.abs(chi_hat).max()), 1.0):
+        raise ValueError(f"the harmonic potentials are not single-valued on a cylinder ({big:.2e})")
+    return chi_hat, r
+
+
+def _mesh_fields(atlas, basis) -> list[Field]:
+    """The velocity forms ``*d chi_k`` of the mesh's ``2g`` harmonic forms ``h_k = d chi_k``
+    on every chart (module docstring, "Fields")."""
+    glue = atlas.gluing
+    lab = np.asarray(glue.face_chart, dtype=np.int64)
+    chi_hat, r = _developed_potentials(atlas, basis)
+    g2 = chi_hat.shape[2]
+    out: list[Field] = [[] for _ in range(g2)]
+    for i, c in enumerate(atlas.charts):
+        fm, bc = glue.cell_face[i], glue.cell_bary[i]
+        own = (lab[fm] == i) & c.owned
+        vals = np.einsum("yxk,yxkg->gyx", bc, chi_hat[fm])  # (2g, ny, nx)
+        if not own[c.owned].all():
+            from corticonf.grid.charts import nearest_inside_index
+
+            jy, jx = nearest_inside_index(own)
+            vals = vals[:, jy, jx]
+        # the ghost rows by cubic extrapolation of the owned rows (the potential is smooth up
+        # to the cut inside its cylinder; across it, it jumps): only the owned rows' central
+        # differences read them, and the velocity's ghost rows are exchanged afterwards
+        vals[:, 0] = 3 * vals[:, 1] - 3 * vals[:, 2] + vals[:, 3]
+        vals[:, -1] = 3 * vals[:, -2] - 3 * vals[:, -3] + vals[:, -4]
+        for k in range(g2):
+            pu, pv = _central_cylinder(vals[k], c)
+            out[k].append((-pv, pu + r[i, k]))
+    return [atlas.exchange_vectors(f) for f in out]
+
+
+def _central_cylinder(f: np.ndarray, chart) -> tuple[np.ndarray, np.ndarray]:
+    fu = (np.roll(f, -1, 1) - np.roll(f, 1, 1)) / (2 * chart.hx)
+    fv = np.zeros_like(f)
+    fv[1:-1] = (f[2:] - f[:-2]) / (2 * chart.hy)
+    return fu, fv
+
+
+def harmonic_fields(atlas, basis=None) -> list[Field]:
+    """A basis of the harmonic 1-forms on ``atlas`` (module docstring), covariant components.
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+        A torus (one periodic chart) or a ``"cylinders"`` atlas.
+    basis : HolomorphicBasis, optional
+        The mesh's harmonic forms (:func:`~corticonf.conformal.holomorphic.holomorphic_basis`
+        of the mesh the cylinders atlas was cut from); required for genus >= 2.
+
+    Returns
+    -------
+    list of fields
+        ``2g`` fields, each a list over charts of ``(h_1, h_2)`` arrays of the chart's shape;
+        the first two are ``du`` and ``dv``.
+
+    Raises
+    ------
+    ValueError
+        For an atlas without harmonic forms (sphere, walled chart), or genus >= 2 without
+        ``basis``.
+    """
+    if atlas.kind == "cylinders":
+        if basis is None:
+            raise ValueError(
+                "a genus >= 2 atlas needs the mesh's holomorphic basis for its 2g harmonic "
+                "fields: harmonic_fields(atlas, holomorphic_basis(F, V=V))"
+            )
+        g2 = int(basis.harmonic.shape[1])
+        base = _constant_fields(atlas)
+        mesh = _mesh_fields(atlas, basis)
+        meas = _cell_measure(atlas)
+        G0 = harmonic_gram(atlas, base)
+
+        def inner(a: Field, b: Field) -> float:
+            return sum(
+                float(np.sum(m * (a1 * b1 + a2 * b2)))
+                for m, (a1, a2), (b1, b2) in zip(meas, a, b, strict=True)
+            )
+
+        rest = []
+        for f in mesh:
+            coef = np.linalg.solve(G0, [inner(b, f) for b in base])
+            rest.append(
+                [
+                    (a1 - coef[0] * b1 - coef[1] * c1, a2 - coef[0] * b2 - coef[1] * c2)
+                    for (a1, a2), (b1, b2), (c1, c2) in zip(f, base[0], base[1], strict=True)
+                ]
+            )
+        Gr = harmonic_gram(atlas, rest)
+        w, U = np.linalg.eigh(Gr)
+        keep = np.argsort(w)[::-1][: g2 - 2]
+        if g2 - 2 > 0 and w[keep].min() < 1e-8 * w.max():
+            raise ValueError(
+                "the mesh's harmonic forms do not span 2g - 2 directions beyond du, dv on "
+                f"this atlas (singular values {np.sqrt(np.maximum(w, 0)).round(6).tolist()})"
+            )
+        extra = []
+        for col in keep:
+            coef = U[:, col] / np.sqrt(w[col])
+            extra.append(
+                [
+                    (
+                        sum(coef[j] * rest[j][i][0] for j in range(len(rest))),
+                        sum(coef[j] * rest[j][i][1] for j in range(len(rest))),
+                    )
+                    for i in range(len(atlas.charts))
+                ]
+            )
+        return base + extra
+    if len(atlas.charts) == 1 and atlas.charts[0].periodic and atlas.charts[0].inside.all():
+        return _constant_fields(atlas)
+    raise ValueError(f"a {atlas.kind!r} atlas has no harmonic 1-forms (genus 0 or a wall)")
+
+
+def harmonic_rates(atlas, fields: list[Field], omega, psi_derivatives):
+    """``(R, s)`` of ``G dc/dt = R c + s`` (module docstring) for a state.
+
+    Parameters
+    ----------
+    fields : list of fields
+        :func:`harmonic_fields`.
+    omega : list of (ny, nx) ndarray
+        Vorticity per chart.
+    psi_derivatives : list of (psi_u, psi_v)
+        Central differences of the stream function per chart.
+    """
+    meas = _cell_measure(atlas)
+    K = len(fields)
+    R = np.zeros((K, K))
+    s = np.zeros(K)
+    wom = [m * om for m, om in zip(meas, omega, strict=True)]
+    for k in range(K):
+        s[k] = sum(
+            float(np.sum(w * (pu * h1 + pv * h2)))
+            for w, (pu, pv), (h1, h2) in zip(wom, psi_derivatives, fields[k], strict=True)
+        )
+        for j in range(k + 1, K):
+            r = sum(
+                float(np.sum(w * (a1 * b2 - a2 * b1)))
+                for w, (a1, a2), (b1, b2) in zip(wom, fields[k], fields[j], strict=True)
+            )
+            R[k, j], R[j, k] = r, -r
+    return R, s
+
+
+def force_projection(atlas, fields: list[Field], force) -> np.ndarray:
+    """``<f, h_k> = int lam (f^1 h_k1 + f^2 h_k2) du dv`` of a force (contravariant
+    components per chart)."""
+    meas = _cell_measure(atlas)
+    return np.array(
+        [
+            sum(
+                float(np.sum(m * c.lam * (f1 * h1 + f2 * h2)))
+                for m, c, (f1, f2), (h1, h2) in zip(meas, atlas.charts, force, fk, strict=True)
+            )
+            for fk in fields
+        ]
+    )
+
+
+def cayley_step(G: np.ndarray, R: np.ndarray, c: np.ndarray, src, dt: float) -> np.ndarray:
+    """``(G - dt R/2) c_new = (G + dt R/2) c + dt src``: the time-centred step of
+    ``G dc/dt = R c + src`` (``R`` antisymmetric), which keeps ``c^T G c`` when ``src = 0``."""
+    c = np.asarray(c, dtype=np.float64)
+    rhs = (G + 0.5 * dt * R) @ c + dt * np.asarray(src, dtype=np.float64)
+    return np.linalg.solve(G - 0.5 * dt * R, rhs)
