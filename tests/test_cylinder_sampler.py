@@ -273,6 +273,44 @@ def test_locate_across_the_cuts_reaches_the_walked_surface_point(torus2, atlases
         assert np.all(j == 0) and np.array_equal(q, u[inside] + 1j * v[inside])
 
 
+def test_locate_on_the_octagon_reaches_the_walked_surface_point():
+    """The jittered octagon (circumferences 2 sqrt 2 and 4 sqrt 2: a point of the wide chart
+    whose cut side lies one turn away in the developed frame crosses with ``m = +-1``).
+    Located points are the walked surface points but for a few past a cut within 1.5 cells
+    of a zero, where the mesh cut has a sliver of the other cylinder's faces and the walk
+    through it comes out elsewhere (about 1 % of the points past a cut, all within 1.5 cells
+    of a zero): not hidden, bounded here."""
+    from corticonf.meshgen import octagon_translation_surface
+
+    o = octagon_translation_surface(24, jitter=0.25)
+    F = o["F"]
+    basis = holomorphic_basis(F, ell=o["ell"])
+    at = cylinder_atlas(basis, best_periodic_form(basis)["x"], n=64)
+    s = CylinderSampler(at, order=3)
+    walker = _Walker(at, F)
+    rv = np.random.default_rng(0).standard_normal(int(F.max()) + 1)  # a generic P1 "position"
+    k, u, v, cls = _points(s, np.random.default_rng(9), 6000)
+    kk, uu, vv = s.locate(k, u, v)
+    assert np.any(kk != k)
+    got, ref = walker.value(rv, kk, uu + 1j * vv), walker.value(rv, k, u + 1j * v)
+    off = np.abs(got - ref) > 1e-9
+    zeros = zeros_of_form(basis, best_periodic_form(basis)["x"])["vertices"]
+    dz = _zero_distance(_zero_images(at, F, zeros), at, k, u + 1j * v)
+    # measured 23 of the 2000 points past a cut here (49 of 6666 in 20000 at n = 32, 64, 128)
+    assert off.sum() < 0.02 * np.sum(cls == 2) and np.all(cls[off] == 2)
+    assert np.all(dz[off] < 2.0 * s._hy[k[off]])  # measured <= 1.5 cells
+    g = at.gluing
+    for i, c in enumerate(at.charts):  # the second ghost rows too
+        ny, nx = c.shape
+        for row, top in ((-1, False), (ny, True)):
+            p = (c.u0 + np.arange(nx) * c.hx) + 1j * (c.v0 + row * c.hy)
+            j, q = _tie_landing(
+                at.charts, g.face_chart, g.face_z, g.sides[i], float(g.circumference[i]),
+                i, p, top, _row_seen(at, i, row), "vertical",
+            )  # fmt: skip
+            assert np.max(np.abs(walker.value(rv, j, q) - walker.value(rv, i, p))) < 1e-9
+
+
 def test_locate_gives_up_clearly(atlases):
     s = CylinderSampler(atlases[32], order=1, max_crossings=2)
     with pytest.raises(ValueError, match="cut crossings"):

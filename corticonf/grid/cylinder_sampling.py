@@ -11,12 +11,18 @@ by translations ``z -> z - T``.
 Crossing a cut (:meth:`CylinderSampler.locate`)
     ``u`` wraps modulo the chart's circumference. A point whose ``v`` leaves the owned band
     ``[v_lo, v_hi]`` is the surface point reached by going vertically across the critical
-    leaf of that edge; it is read through the cut side of that edge nearest to it (point to
-    segment, periodic in ``u``: :func:`~corticonf.grid.cylinders.cross_cut`, the rule of the
-    ghost rows) as ``q = p - T`` in the neighbour chart ``j`` of that side. That is repeated
-    until the point lies in a band (a long departure may cross several cylinders; at most
-    :attr:`CylinderSampler.max_crossings` times, else a ``ValueError``); points within
-    ``1e-9 hy`` of a band are clamped into it (round-off of ``T``).
+    leaf of that edge; it is read through the cut side that the vertical line through it
+    crosses first coming from the band (:func:`~corticonf.grid.cylinders.cross_cut`) as
+    ``q = p + m c - T`` in the neighbour chart ``j`` of that side (``T`` the side's
+    translation, ``m c`` whole turns between the point and the side's developed frame). That
+    is repeated until the point lies in a band (a long departure may cross several
+    cylinders; at most :attr:`CylinderSampler.max_crossings` times, else a ``ValueError``);
+    points within ``1e-9 hy`` of a band are clamped into it (round-off of ``T``). The
+    vertical side, not the nearest one (the rule of the first ghost rows): where the mesh cut
+    zig-zags about the level next to a zero, the nearest side can belong to the other
+    segment of the leaf (on ``double_torus(24)`` at ``n=64``: 187 of 20000 random points up
+    to 1.5 cells past a cut, off by up to 0.78 in 3D; with the vertical side none, against a
+    walk through the developed mesh).
 Interpolation (:meth:`CylinderSampler.prepare`)
     Every chart's field is extended to its owned rows plus two ghost rows below and two above
     (:func:`~corticonf.grid.cylinders.ghost_ties` of depth 1 and 2: cubic Lagrange from the
@@ -34,16 +40,20 @@ Vectors
     Charts differ by translations (``dw/dz = 1``), so contravariant and covariant
     components alike are read unchanged across the cuts and the wrap.
 Cone points (zeros of ``phi``)
-    A simple zero is a cone point of angle ``4 pi`` on a cut, where ``lam = 1 / |phi|^2``
-    blows up like ``|z|^-1``. Nothing special is done there: a point beyond the cut next to a
-    zero takes the translation of the nearest cut side, i.e. of the leaf segment it lies
-    above or below (vertical crossing), so the ``4 pi`` of angle is shared among the charts as
-    on the surface; but the stencils of points within a few cells of a zero mix values from
-    both sides of the cone across a flat grid that does not resolve it (a flat cell of size
-    ``h`` spans a surface length ``~ h^(1/2)`` there), an ``O(1)``-ish local error that shrinks
-    only slowly (tests/test_cylinder_sampler.py measures it). Near a zero the depth-1 ghost
-    cells read the triangle of the ring across the cut holding their centre (as the ties do),
-    a located point the nearest side's translation only: they can differ by one segment there.
+    A simple zero is a cone point of angle ``4 pi`` on a cut (it lies on four chart edges),
+    where ``lam = 1 / |phi|^2`` blows up like ``|z|^-1``. Nothing special is done there: a
+    point past the cut next to a zero takes the translation of the leaf segment it lies above
+    or below (vertical crossing), so the ``4 pi`` of angle is shared among the charts as on
+    the surface, and located points are the surface points a walk through the developed mesh
+    reaches (all of them on ``double_torus(24)``; on the jittered octagon about 1 % of the
+    points past a cut are not, all within 1.5 cells of a zero, where the mesh cut holds a
+    sliver of the other cylinder's faces that the walk passes through). But a
+    stencil within a few cells of a zero mixes values from both sides of the cone on a flat
+    grid that does not resolve it (a flat cell of size ``h`` spans a surface length
+    ``~ h^(1/2)`` there): an ``O(0.1)`` local error for a smooth surface field, which hardly
+    shrinks with ``h`` (tests/test_cylinder_sampler.py: within flat distance 0.01 of a zero
+    the largest error of a per-vertex field stays 0.24 - 0.30 at ``n`` = 32, 64, 128; away
+    from the zeros it falls about as ``h``).
 """
 
 from __future__ import annotations

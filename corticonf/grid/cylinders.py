@@ -39,6 +39,18 @@ Value exchange across the cuts (the tie)
     then on a row centre), cubic otherwise. Ghost error ``O(h^4)``, so a 5-point Laplacian
     (``/ h^2``) stays second order away from the zeros. The weights form one sparse matrix per
     chart over the concatenated owned cells of all charts (:attr:`CylinderGluing.ties`).
+Points across the cuts (:func:`cross_cut`, :func:`ghost_ties`)
+    The same crossing for any point past an edge: :func:`cross_cut` carries a point through
+    the cut side the vertical line through it meets first coming from the band (``q = p + m c
+    - T``); :func:`ghost_ties` builds the tie of the grid row ``depth`` cells past each edge
+    (``depth=1`` reproduces :attr:`CylinderGluing.ties`, nearest side; deeper rows use the
+    vertical side, which also agrees with a walk through the developed mesh next to the
+    zeros, where the nearest side can lie on the other segment of the leaf). The second rows
+    are the stencil rows of :class:`corticonf.grid.cylinder_sampling.CylinderSampler`. The
+    first ghost rows keep the nearest-side rule and ``q = p - T`` (no whole turns ``m c``):
+    on the jittered octagon (``n=64``), whose discrete circumferences are 2:1 only to 3e-4, 29
+    of 192 first-row ghosts have their side one turn away in the developed frame and land
+    ``c_0 - 2 c_1 = 0.0019`` (2 % of a cell) off in ``u``; the vertical rule lands on the walk.
 Cone points (zeros of ``phi``)
     A simple zero is a cone point of angle ``4 pi`` of the flat metric ``|phi|^2`` and lies on
     the cut; there ``lam = 1 / |phi|^2`` blows up like ``|z|^-1`` (order ``k``:
@@ -221,6 +233,9 @@ def _vertical_side(sides: CutSides, wrap: float, p: np.ndarray, is_top: bool, i:
     Returns
     -------
     side, m : (k,) int ndarray
+    gap : (k,) bool ndarray
+        Points over no side (next to a zero, where a side of the mesh cut joins the wrong
+        edges and is left out of :class:`CutSides`): ``side`` is then the nearest one.
     """
     sel = np.flatnonzero(sides.top == is_top)
     if sel.size == 0:
@@ -234,6 +249,7 @@ def _vertical_side(sides: CutSides, wrap: float, p: np.ndarray, is_top: bool, i:
     inner = np.minimum(va, vb) if is_top else np.maximum(va, vb)
     side = np.empty(p.size, dtype=np.int64)
     m = np.empty(p.size, dtype=np.int64)
+    gap = np.zeros(p.size, dtype=bool)
     step = max(1, 2**20 // sel.size)
     eps = 1e-12 * wrap
     for a in range(0, p.size, step):
@@ -254,7 +270,8 @@ def _vertical_side(sides: CutSides, wrap: float, p: np.ndarray, is_top: bool, i:
             near = _nearest_side(sides, wrap, p[k], is_top, i)
             side[k] = near
             m[k] = np.rint((sides.za[near].real - p.real[k]) / wrap)
-    return side, m
+            gap[k] = True
+    return side, m, gap
 
 
 def cross_cut(gluing: CylinderGluing, i: int, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -299,7 +316,7 @@ def cross_cut(gluing: CylinderGluing, i: int, p: np.ndarray) -> tuple[np.ndarray
         idx = np.flatnonzero(sel)
         if idx.size:
             wrap = float(gluing.circumference[i])
-            s, m = _vertical_side(sides, wrap, p[idx], is_top, i)
+            s, m, _ = _vertical_side(sides, wrap, p[idx], is_top, i)
             j[idx] = sides.chart[s]
             q[idx] = p[idx] + m * wrap - sides.shift[s]
     return j, q
@@ -322,7 +339,7 @@ def _tie_landing(charts, lab, Zall, sides, wrap, i, p, top_edge, seen, rule="nea
         j = sides.chart[side]
         q = p - sides.shift[side]  # the point in chart j's frame
     elif rule == "vertical":
-        side, m = _vertical_side(sides, wrap, p, top_edge, i)
+        side, m, _ = _vertical_side(sides, wrap, p, top_edge, i)
         j = sides.chart[side]
         q = p + m * wrap - sides.shift[side]
     else:
