@@ -33,12 +33,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from test_topology_spectra import fem_eigenvalues  # noqa: E402
+
 from corticonf.conformal.holomorphic import best_periodic_form, holomorphic_basis  # noqa: E402
 from corticonf.fluid import SurfaceFluid  # noqa: E402
 from corticonf.fluid.diagnostics import kinetic_energy, max_divergence  # noqa: E402
 from corticonf.grid.cylinders import cylinder_atlas, sample_vertices  # noqa: E402
 from corticonf.meshgen import double_torus  # noqa: E402
-from test_topology_spectra import fem_eigenvalues  # noqa: E402
 
 MESHES = {
     "double_torus(24)": lambda: double_torus(24),
