@@ -119,8 +119,8 @@ def test_seam_capacitance_and_jacobi_solves_equal_a_sparse_lu_of_the_coupled_mat
 
 def test_coupled_system_on_a_genus2_cylinder_atlas_is_the_atlas_own_tied_operator():
     """Genus 2 (issue 13): the fluid's linear systems on a cylinder atlas (the double torus, 2
-    cylinders), ghosts tied by the atlas's own ties. The fluid itself refuses this atlas (it
-    cannot yet cross the cuts: reports/fluid.md); the systems are the first part."""
+    cylinders), ghosts tied by the atlas's own ties (the fluid on it: tests/test_fluid_genus.py;
+    without the mesh's harmonic basis it refuses the atlas)."""
     import scipy.sparse as sp
     from scipy.sparse.linalg import eigs
 
@@ -149,7 +149,7 @@ def test_coupled_system_on_a_genus2_cylinder_atlas_is_the_atlas_own_tied_operato
     mu = np.sort(eigs((-s.L).tocsc(), k=8, M=M, sigma=-1e-4, which="LM")[0].real)
     ref = laplace_beltrami_eigenvalues(at, 8)
     assert np.abs(mu[1:] / ref[1:] - 1).max() < 1e-9  # 2e-13 measured
-    with pytest.raises(ValueError, match="cylinders"):
+    with pytest.raises(ValueError, match="cylinders.*basis="):
         SurfaceFluid(at, 0.01, 0.01)
 
 

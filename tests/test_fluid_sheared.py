@@ -250,7 +250,7 @@ def test_mesh_locator_and_frames_on_a_sheared_torus_mesh(hopf):
 # ----------------------------------------------------------------------------- refusals
 
 
-def test_fluid_refuses_a_cylinders_atlas_and_a_walled_sheared_chart():
+def test_fluid_refuses_a_basisless_cylinders_atlas_and_a_walled_sheared_chart():
     c = flat_torus_atlas(TAU, 16).charts[0]
     fake = ChartAtlas("cylinders", [c], gluing=types.SimpleNamespace())
     with pytest.raises(ValueError, match="cylinders"):

@@ -226,16 +226,18 @@ def test_parametrize_and_build_atlas_pick_the_cylinders(torus2, tmp_path):
     assert np.max(np.abs(grid / fem - 1)) < 0.025
 
 
-def test_fluid_and_sampler_refuse_the_cylinder_atlas(atlases):
-    """The surface fluid's sampler knows the sphere seam and plain wraps, not the cuts: it
-    refuses rather than read across a cut as if it were not there."""
+def test_the_plain_sampler_and_a_basisless_fluid_refuse_the_cylinder_atlas(atlases):
+    """``AtlasSampler`` knows the sphere seam and plain wraps, not the cuts: it refuses (the
+    ``CylinderSampler`` crosses them, ``tests/test_cylinder_sampler.py``) rather than read
+    across a cut as if it were not there; the fluid runs on the atlas with the mesh's
+    harmonic basis (``tests/test_fluid_genus.py``) and refuses without it."""
     from corticonf.fluid import SurfaceFluid
     from corticonf.grid import AtlasSampler
 
     atlas = atlases[32]
     with pytest.raises(ValueError, match=r"genus >= 2 '?cylinder"):
         AtlasSampler(atlas)
-    with pytest.raises(ValueError, match=r"genus >= 2 '?cylinder"):
+    with pytest.raises(ValueError, match=r"genus >= 2 '?cylinder.*basis="):
         SurfaceFluid(atlas, nu=0.01, dt=0.01)
 
 
