@@ -266,7 +266,7 @@ def test_locate_across_the_cuts_reaches_the_walked_surface_point(torus2, atlases
         d = np.linalg.norm(
             walker.point(V, kk, uu + 1j * vv) - walker.point(V, k, u + 1j * v), axis=1
         )
-        assert d.max() < 1e-9  # measured 1.2e-13
+        assert d.max() < 1e-9  # measured ~1e-13
         # cross_cut is one crossing of the same rule, and points in the band stay
         inside = np.flatnonzero((cls == 0) & (k == 0) & ~np.isin(np.arange(k.size), far))
         j, q = cross_cut(at.gluing, 0, u[inside] + 1j * v[inside])
@@ -342,7 +342,8 @@ def test_a_smooth_field_of_v_converges_at_the_stencil_order_across_the_cuts(atla
             exact = np.cos(2 * np.pi * v) + 0.5 * np.sin(4 * np.pi * v)
             err[n, order] = np.abs(s.sample(s.prepare(fields), k, u, v) - exact).max()
     rate = {o: [np.log2(err[a, o] / err[b, o]) for a, b in ((32, 64), (64, 128))] for o in (1, 3)}
-    # measured max error 1.4e-5, 8.6e-7, 5.4e-8 (cubic), 2.8e-3, 7.0e-4, 1.7e-4 (bilinear)
+    # measured max error 1.3e-5, 8.5e-7, 5.2e-8 (cubic, orders 3.95, 4.02), 2.8e-3, 7.0e-4,
+    # 1.7e-4 (bilinear, orders 1.98, 2.01)
     assert min(rate[3]) > 3.5 and min(rate[1]) > 1.8, (err, rate)
     assert err[128, 3] < 1e-6
 

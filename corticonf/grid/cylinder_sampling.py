@@ -21,7 +21,7 @@ Crossing a cut (:meth:`CylinderSampler.locate`)
     vertical side, not the nearest one (the rule of the first ghost rows): where the mesh cut
     zig-zags about the level next to a zero, the nearest side can belong to the other
     segment of the leaf (on ``double_torus(24)`` at ``n=64``: 187 of 20000 random points up
-    to 1.5 cells past a cut, off by up to 0.78 in 3D; with the vertical side none, against a
+    to 1.5 cells past a cut, off by as much as 0.78 in 3D; with the vertical side none, against a
     walk through the developed mesh).
 Interpolation (:meth:`CylinderSampler.prepare`)
     Every chart's field is extended to its owned rows plus two ghost rows below and two above

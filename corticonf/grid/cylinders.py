@@ -49,8 +49,9 @@ Points across the cuts (:func:`cross_cut`, :func:`ghost_ties`)
     are the stencil rows of :class:`corticonf.grid.cylinder_sampling.CylinderSampler`. The
     first ghost rows keep the nearest-side rule and ``q = p - T`` (no whole turns ``m c``):
     on the jittered octagon (``n=64``), whose discrete circumferences are 2:1 only to 3e-4, 29
-    of 192 first-row ghosts have their side one turn away in the developed frame and land
-    ``c_0 - 2 c_1 = 0.0019`` (2 % of a cell) off in ``u``; the vertical rule lands on the walk.
+    of 192 first-row ghosts are off a walk through the developed mesh, those inspected by
+    ``c_0 - 2 c_1 = 0.0019`` (2 % of a cell) in ``u`` (their side lies one turn away in the
+    developed frame); with the vertical rule and ``m`` none is.
 Cone points (zeros of ``phi``)
     A simple zero is a cone point of angle ``4 pi`` of the flat metric ``|phi|^2`` and lies on
     the cut; there ``lam = 1 / |phi|^2`` blows up like ``|z|^-1`` (order ``k``:
