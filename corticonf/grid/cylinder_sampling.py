@@ -88,16 +88,18 @@ def _cubic_weights(t: np.ndarray) -> np.ndarray:
 class CylinderSamplePoints:
     """Surface points located once by a :class:`CylinderSampler`, to read several fields there.
 
-    Made by :meth:`CylinderSampler.at`: every point's chart (:attr:`kk`, after crossing the
-    cuts), its stencil's flat indices into the concatenated prepared arrays and its weights
-    (``(n, 4)`` bilinear or ``(n, 16)`` cubic). :meth:`scalar` and :meth:`vector` read
-    prepared fields (:meth:`CylinderSampler.prepare`) there.
+    Made by :meth:`CylinderSampler.at`: every point's given chart (:attr:`k`) and the chart
+    holding it (:attr:`kk`, after crossing the cuts), its stencil's flat indices into the
+    concatenated prepared arrays and its weights (``(n, 4)`` bilinear or ``(n, 16)`` cubic).
+    :meth:`scalar` and :meth:`vector` read prepared fields (:meth:`CylinderSampler.prepare`)
+    there.
     """
 
     def __init__(self, sampler: CylinderSampler, k, u, v) -> None:
         self.sampler = sampler
         kk, uu, vv = sampler.locate(k, u, v)
         self.n = uu.size
+        self.k = np.broadcast_to(np.asarray(k, dtype=np.int64), (self.n,)).copy()
         self.kk = kk
         s = sampler
         nx = s._nx[kk]
