@@ -1,6 +1,9 @@
 """The surface fluid on genus 2 (issue 13): accuracy against the mesh's FEM and its own
 convergence, and the step time, on two double tori (the tests' ``double_torus(24)`` and a
-jittered ``double_torus(32, jitter=0.25)`` that no test or choice here was made on).
+jittered ``double_torus(32, jitter=0.25)`` that no test or choice here was made on) and a
+flat genus-2 surface given by edge lengths only (the graded, jittered octagon translation
+surface ``octagon_translation_surface(48, jitter=0.25, grading=3)``: lam = 1 away from its
+one 6 pi cone, a double zero of the form; FEM on its flat triangles).
 
 Per mesh and grid resolution ``n`` (cells around the longest cylinder):
 
@@ -33,32 +36,53 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from test_genus_atlas import _flat_fem  # noqa: E402
 from test_topology_spectra import fem_eigenvalues  # noqa: E402
 
 from corticonf.conformal.holomorphic import best_periodic_form, holomorphic_basis  # noqa: E402
 from corticonf.fluid import SurfaceFluid  # noqa: E402
 from corticonf.fluid.diagnostics import kinetic_energy, max_divergence  # noqa: E402
 from corticonf.grid.cylinders import cylinder_atlas, sample_vertices  # noqa: E402
-from corticonf.meshgen import double_torus  # noqa: E402
+from corticonf.meshgen import double_torus, octagon_translation_surface  # noqa: E402
 
 MESHES = {
     "double_torus(24)": lambda: double_torus(24),
     "double_torus(32, jitter=0.25) (held out)": lambda: double_torus(32, jitter=0.25),
+    "octagon(48, jitter=0.25, grading=3) (held out)": lambda: octagon_translation_surface(
+        48, jitter=0.25, grading=3.0, seed=0
+    ),
 }
 START = (0.3, -0.2, 0.25, 0.15)
 
 
-def first_mode(fl):
+def modes(fl, k: int = 3):
+    """The first ``k`` non-constant eigenpairs of ``-Delta_M`` on the tied atlas."""
     sys_ = fl.system
-    mu, vec = eigs((-sys_.L).tocsc(), k=3, M=sp.diags(sys_.lam).tocsc(), sigma=-1e-3, which="LM")
-    order = np.argsort(mu.real)
-    return float(mu.real[order[1]]), vec[:, order[1]].real
+    M = sp.diags(sys_.lam).tocsc()
+    mu, vec = eigs((-sys_.L).tocsc(), k=k + 1, M=M, sigma=-1e-3, which="LM")
+    order = np.argsort(mu.real)[1:]
+    return mu.real[order], vec[:, order].real
+
+
+def first_mode(fl):
+    mu, vec = modes(fl, 2)
+    return float(mu[0]), vec[:, 0]
+
+
+def initial_vorticity(V, F, atlas, fl):
+    """A smooth unsteady vorticity: a function of the 3D position (double tori), or three
+    grid modes of the atlas with fixed weights (the octagon has no 3D position)."""
+    if V is None:
+        _, vec = modes(fl, 3)
+        x = vec @ np.array([1.0, -0.7, 0.5])
+        return fl.system.scatter(x / np.abs(x).max())
+    f = np.sin(2 * V[:, 0]) + np.cos(3 * V[:, 1]) * V[:, 2] + 0.5 * V[:, 1]
+    return sample_vertices(atlas, f, F)
 
 
 def unsteady(V, F, basis, atlas, limiter: bool, T: float = 1.5):
     fl = SurfaceFluid(atlas, nu=0.0, dt=1.0, basis=basis, energy_limiter=limiter)
-    f = np.sin(2 * V[:, 0]) + np.cos(3 * V[:, 1]) * V[:, 2] + 0.5 * V[:, 1]
-    omega = sample_vertices(atlas, f, F)
+    omega = initial_vorticity(V, F, atlas, fl)
     mean = atlas.integrate(omega) / atlas.integrate([np.ones(c.shape) for c in atlas.charts])
     fl.set_vorticity([o - mean for o in omega], harmonic=START)
     speed = max(float(np.abs(np.hypot(a, b)).max()) for a, b in fl.velocity)
@@ -113,10 +137,16 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, make in MESHES.items():
-        V, F, _ = make()
-        basis = holomorphic_basis(F, V=V)
+        mesh = make()
+        if isinstance(mesh, dict):  # edge lengths only, flat
+            V, F = None, mesh["F"]
+            basis = holomorphic_basis(F, ell=mesh["ell"])
+            fem = _flat_fem(F, mesh["face_z"], 2)[0][1]
+        else:
+            V, F, _ = mesh
+            basis = holomorphic_basis(F, V=V)
+            fem = fem_eigenvalues(V, F, 2)[1]
         form = best_periodic_form(basis)
-        fem = fem_eigenvalues(V, F, 2)[1]
         rows = {}
         for n in args.sizes:
             atlas = cylinder_atlas(basis, form["x"], n=n)
