@@ -232,3 +232,28 @@ def test_fluid_command_runs_on_a_genus2_surface(tmp_path):
     assert metrics["max_divergence_rel"] < 1e-9
     assert np.isfinite(metrics["kinetic_energy_final"]) and metrics["kinetic_energy_final"] > 0
     assert Image.open(gif).n_frames == 3
+
+
+def test_mesh_locator_round_trip_on_the_cylinders(torus2):
+    """Particles' mesh points on a genus-2 atlas: mesh point -> chart point -> mesh point is
+    the identity (face and barycentric coordinates), for points spread over the whole mesh,
+    those in faces along the cuts included."""
+    from types import SimpleNamespace
+
+    from corticonf.fluid.mesh import MeshLocator
+
+    V, F, _, atlas = torus2
+    transfer = SimpleNamespace(
+        atlas=atlas,
+        n_vertices=len(V),
+        vertex_chart=np.zeros(len(V), dtype=np.int64),
+        vertex_uv=np.zeros((len(V), 2)),
+    )
+    loc = MeshLocator(transfer, V, F)
+    face, bary = loc.sample(500, np.random.default_rng(3))
+    k, u, v = loc.to_chart(face, bary)
+    assert np.array_equal(k, atlas.gluing.face_chart[face])
+    f2, b2, points = loc.to_mesh(k, u + 3 * atlas.gluing.circumference[k], v)  # wrapped in u
+    exact = np.einsum("nj,njd->nd", bary, V[F[face]])
+    assert np.abs(points - exact).max() < 1e-8  # round-off of the shifted u: 1.1e-9
+    assert np.mean(f2 == face) > 0.99  # the rest: a point on a shared side
