@@ -15,9 +15,8 @@ Rows
 Genus >= 2 (``"cylinders"`` atlases, :mod:`corticonf.grid.cylinders`)
     The unknowns are the owned cells of every cylinder chart; the ghost rows across the cuts
     are the atlas's own ties (:attr:`CylinderGluing.ties`), so the system has the sphere's
-    ``D + B W`` form and the same solvers; tested equal to the operators' tied spectrum. Only
-    these systems: :class:`~corticonf.fluid.SurfaceFluid` refuses such an atlas (it cannot
-    cross the cuts yet).
+    ``D + B W`` form and the same solvers; tested equal to the operators' tied spectrum
+    (:class:`~corticonf.fluid.SurfaceFluid` runs on it with the mesh's harmonic basis).
 Boundaries
     Periodic charts wrap (a sheared torus lattice with its shift: the operators' rows through
     ``ChartGrid.roll_matrix``, see :func:`_euclidean_laplacian`). A non-periodic single chart
@@ -249,7 +248,7 @@ class AtlasLinearSystem:
         self.atlas = atlas
         sphere = atlas.kind == "sphere"
         # charts coupled through tied ghosts: the sphere's overlap ring, a genus >= 2 atlas's
-        # ghost rows across the cuts (grid.cylinders: the systems only, the fluid refuses it)
+        # ghost rows across the cuts (grid.cylinders)
         coupled = sphere or atlas.kind == "cylinders"
         if not coupled and len(atlas.charts) != 1:
             raise ValueError(f"a {atlas.kind!r} atlas must have one chart, got {len(atlas.charts)}")
