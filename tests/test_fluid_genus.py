@@ -257,3 +257,28 @@ def test_mesh_locator_round_trip_on_the_cylinders(torus2):
     exact = np.einsum("nj,njd->nd", bary, V[F[face]])
     assert np.abs(points - exact).max() < 1e-8  # round-off of the shifted u: 1.1e-9
     assert np.mean(f2 == face) > 0.99  # the rest: a point on a shared side
+
+
+def test_set_velocity_recovers_the_harmonic_part_and_the_vorticity(torus2):
+    """A velocity given as components (a stream part plus harmonic parts) is split back into
+    its vorticity (a smooth one: the first grid mode) and its four harmonic coefficients (the
+    projection with the Gram matrix; the harmonic fields are orthogonal to every stream
+    velocity and discretely curl-free)."""
+    _, _, basis, atlas = torus2
+    fl = SurfaceFluid(atlas, nu=0.0, dt=0.01, basis=basis)
+    _, x = _first_mode(fl)
+    coef = np.array([0.4, -0.1, 0.3, -0.25])
+    fl.set_vorticity(fl.system.scatter(x / np.abs(x).max()), harmonic=coef)
+    given = [(a.copy(), b.copy()) for a, b in fl.velocity]
+    om0 = [o.copy() for o in fl.omega]
+    other = SurfaceFluid(atlas, nu=0.0, dt=0.01, basis=basis)
+    other.set_velocity(given)
+    # measured 1.4e-5 (du: the stream part's sum along a period, short of zero at the cut rows)
+    assert np.abs(other.harmonic - coef).max() < 1e-4
+    err = np.concatenate(
+        [np.abs(a - b)[c.owned] for a, b, c in zip(other.omega, om0, atlas.charts, strict=True)]
+    )
+    # the curl of the velocity is the wide Laplacian of psi, omega the 5-point one: they
+    # differ by O(h^2 d^4 psi), large where lam varies fast (next to the zeros): measured
+    # median 0.014, 99th percentile 1.5 (of max |omega| 1) at n = 48
+    assert np.median(err) < 0.03

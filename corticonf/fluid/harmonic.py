@@ -25,10 +25,16 @@ Fields (:func:`harmonic_fields`)
       ``h = (-d_v chi_hat, d_u chi_hat + P_i / c_i)`` by central differences: the discrete
       divergence ``d_u h_1 + d_v h_2`` vanishes to round-off away from the cut rows (central
       differences commute), as the stream part's does; the ghost rows of ``h`` are then
-      exchanged. The ``2g`` fields minus their projection on ``du, dv`` (grid inner product)
-      give the other ``2g - 2``: the leading eigen-directions of their Gram matrix,
-      normalised. Discretely they are orthogonal to the stream part only to ``O(h)``
-      (measured cosine 6e-3, 3e-3, 1.4e-3 at n = 32, 64, 128 on ``double_torus(24)``).
+      exchanged. The P1 potential's kinks give these fields a grid-scale curl (rms 2-12,
+      growing like ``1/h``), and they are orthogonal to the stream velocities only to
+      ``O(h)`` (cosine 6e-3, 3e-3, 1.4e-3 at n = 32, 64, 128 on ``double_torus(24)``), so
+      each is replaced by its residual after a least-squares fit by the scheme's own
+      co-exact forms ``*d psi`` (:func:`_curl_free_fields`, one sparse Cholesky
+      factorisation): then orthogonal to every stream velocity to round-off, discretely
+      curl-free away from the cuts (rms 5e-3-5e-2, from the cut rows) and still
+      divergence-free. The ``2g`` fields minus their projection on ``du, dv`` (grid inner
+      product) give the other ``2g - 2``: the leading eigen-directions of their Gram matrix,
+      normalised.
       At the zeros of ``phi`` (the cone points) the chart components of ``h`` grow like
       ``|z - z_0|^(-1/2)`` while ``lam`` grows like ``|z - z_0|^(-1)``, so the velocity
       ``h / lam`` goes to 0 there; the cells next to a zero carry an ``O(1)`` local error.
@@ -194,6 +200,78 @@ def _mesh_fields(atlas, basis) -> list[Field]:
     return [atlas.exchange_vectors(f) for f in out]
 
 
+def _difference(plus: np.ndarray, minus: np.ndarray, scale: float, size: int):
+    """Rows ``scale (f[plus] - f[minus]) / 2`` as a sparse ``(len(plus), size)`` matrix."""
+    import scipy.sparse as sp
+
+    n = plus.size
+    r = np.r_[np.arange(n), np.arange(n)]
+    vals = np.r_[np.full(n, 0.5 * scale), np.full(n, -0.5 * scale)]
+    return sp.csr_matrix((vals, (r, np.r_[plus, minus])), shape=(n, size))
+
+
+def _stream_operator(atlas):
+    """The sparse map ``psi -> sqrt(hx hy) (-d_v psi, d_u psi)`` from the owned cells of every
+    chart (ghost rows tied, :class:`~corticonf.fluid.linear.AtlasLinearSystem`) to the
+    covariant components on the owned cells (central differences): the scheme's own
+    co-exact 1-forms ``*d psi``, weighted so that the Euclidean product is ``<a, b>``.
+    Its transpose is minus the discrete curl: ``A^T h = 0`` is ``h`` curl-free."""
+    import scipy.sparse as sp
+
+    from corticonf.fluid.linear import AtlasLinearSystem
+
+    system = AtlasLinearSystem(atlas)
+    first, second = [], []
+    for k, c in enumerate(atlas.charts):
+        ny, nx = c.shape
+        idx = np.arange(ny * nx).reshape(ny, nx)
+        rows = system.flat[k]
+        iy, ix = np.divmod(rows, nx)
+        w = np.sqrt(c.hx * c.hy)
+        Du = _difference(idx[iy, (ix + 1) % nx], idx[iy, (ix - 1) % nx], w / c.hx, ny * nx)
+        Dv = _difference(idx[iy + 1, ix], idx[iy - 1, ix], w / c.hy, ny * nx)  # owned rows
+        P = system._prolong[k]
+        first.append(-(Dv @ P))
+        second.append(Du @ P)
+    return sp.vstack(first + second).tocsr(), system
+
+
+def _curl_free_fields(atlas, fields: list[Field]) -> list[Field]:
+    """Each field minus its least-squares part in the scheme's co-exact forms ``*d psi``
+    (:func:`_stream_operator` ``A``; the normal equations ``(A^T A + eps I) phi = A^T b``
+    with a sparse Cholesky factorisation, ``eps`` 1e-10 of the mean diagonal: ``A^T A`` is
+    the tied wide Laplacian, singular on constants and, on even periodic grids, on
+    checkerboards, which ``A^T b`` never holds). The fields are then curl-free in the discrete
+    sense of the scheme (``A^T h = 0``: the P1 potentials' kinks gave a grid-scale curl that
+    grew like ``1/h``), orthogonal to every stream velocity, and still divergence-free
+    (``*d phi`` is)."""
+    import scipy.sparse as sp
+
+    from corticonf.linalg import SPDSolver
+
+    A, system = _stream_operator(atlas)
+    N = (A.T @ A).tocsr()
+    eps = 1e-10 * float(N.diagonal().mean())
+    solver = SPDSolver((N + eps * sp.identity(N.shape[0])).tocoo())
+    out = []
+    for f in fields:
+        b = np.concatenate(
+            [np.sqrt(c.hx * c.hy) * h[i].ravel()[fl]
+             for i in (0, 1)
+             for h, c, fl in zip(f, atlas.charts, system.flat, strict=True)]
+        )  # fmt: skip
+        r = b - A @ solver.solve(A.T @ b)
+        comps, pos = [[], []], 0
+        for i in (0, 1):
+            for h, c, fl in zip(f, atlas.charts, system.flat, strict=True):
+                a = np.array(h[i], dtype=np.float64)
+                a.ravel()[fl] = r[pos : pos + fl.size] / np.sqrt(c.hx * c.hy)
+                pos += fl.size
+                comps[i].append(a)
+        out.append(atlas.exchange_vectors(list(zip(comps[0], comps[1], strict=True))))
+    return out
+
+
 def _central_cylinder(f: np.ndarray, chart) -> tuple[np.ndarray, np.ndarray]:
     fu = (np.roll(f, -1, 1) - np.roll(f, 1, 1)) / (2 * chart.hx)
     fv = np.zeros_like(f)
@@ -232,7 +310,7 @@ def harmonic_fields(atlas, basis=None) -> list[Field]:
             )
         g2 = int(basis.harmonic.shape[1])
         base = _constant_fields(atlas)
-        mesh = _mesh_fields(atlas, basis)
+        mesh = _curl_free_fields(atlas, _mesh_fields(atlas, basis))
         meas = _cell_measure(atlas)
         G0 = harmonic_gram(atlas, base)
 
