@@ -33,8 +33,10 @@ Fields (:func:`harmonic_fields`)
       factorisation): then orthogonal to every stream velocity to round-off, discretely
       curl-free away from the cuts (rms 5e-3-5e-2, from the cut rows) and still
       divergence-free. The ``2g`` fields minus their projection on ``du, dv`` (grid inner
-      product) give the other ``2g - 2``: the leading eigen-directions of their Gram matrix,
-      normalised.
+      product) span the other ``2g - 2`` (the leading eigen-directions of their Gram
+      matrix); the basis used is canonical, so that coefficients mean the same flow on every
+      grid of one mesh: Gram-Schmidt of a fixed combination of the mesh's forms, its Hodge
+      star ``(-h_2, h_1)``, then the forms in order, projected on that span.
       At the zeros of ``phi`` (the cone points) the chart components of ``h`` grow like
       ``|z - z_0|^(-1/2)`` while ``lam`` grows like ``|z - z_0|^(-1)``, so the velocity
       ``h / lam`` goes to 0 there; the cells next to a zero carry an ``O(1)`` local error.
@@ -337,22 +339,45 @@ def harmonic_fields(atlas, basis=None) -> list[Field]:
                 "the mesh's harmonic forms do not span 2g - 2 directions beyond du, dv on "
                 f"this atlas (singular values {np.sqrt(np.maximum(w, 0)).round(6).tolist()})"
             )
-        extra = []
-        for col in keep:
-            coef = U[:, col] / np.sqrt(w[col])
-            extra.append(
-                [
-                    (
-                        sum(coef[j] * rest[j][i][0] for j in range(len(rest))),
-                        sum(coef[j] * rest[j][i][1] for j in range(len(rest))),
-                    )
-                    for i in range(len(atlas.charts))
-                ]
-            )
+        # an orthonormal basis of the rest (the 2g - 2 leading eigen-directions), then turned
+        # into a canonical one, the same on every grid of the same mesh (eigenvectors of a
+        # degenerate Gram matrix are any rotation of each other): Gram-Schmidt of a fixed
+        # combination of the mesh's forms, its Hodge star (-h_2, h_1), then the forms in order
+        E = [_combine(rest, U[:, col] / np.sqrt(w[col])) for col in keep]
+
+        def coords(f: Field) -> np.ndarray:
+            return np.array([inner(e, f) for e in E])
+
+        def star(f: Field) -> Field:
+            return [(-h2, h1) for h1, h2 in f]
+
+        first = _combine(rest, 1.0 / (1.0 + np.arange(len(rest))))
+        cands = [coords(first), coords(star(first))]
+        for f in rest:
+            cands += [coords(f), coords(star(f))]
+        Q = []
+        for q in cands:
+            r = q - sum((q @ e) * e for e in Q) if Q else q.copy()
+            if np.linalg.norm(r) > 0.1 * max(np.linalg.norm(q), 1e-300):
+                Q.append(r / np.linalg.norm(r))
+            if len(Q) == len(E):
+                break
+        extra = [_combine(E, q) for q in Q]
         return base + extra
     if len(atlas.charts) == 1 and atlas.charts[0].periodic and atlas.charts[0].inside.all():
         return _constant_fields(atlas)
     raise ValueError(f"a {atlas.kind!r} atlas has no harmonic 1-forms (genus 0 or a wall)")
+
+
+def _combine(fields: list[Field], coef) -> Field:
+    """``sum_j coef[j] fields[j]`` (fields as lists over charts of component pairs)."""
+    return [
+        (
+            sum(cj * f[i][0] for cj, f in zip(coef, fields, strict=True)),
+            sum(cj * f[i][1] for cj, f in zip(coef, fields, strict=True)),
+        )
+        for i in range(len(fields[0]))
+    ]
 
 
 def harmonic_rates(atlas, fields: list[Field], omega, psi_derivatives):
