@@ -102,10 +102,7 @@ def _developed_potentials(atlas, basis):
     """Per face corner, the mesh's ``2g`` harmonic forms integrated over each cylinder,
     made single-valued: ``chi_hat = int h_k - r_ik u`` (``r_ik`` the form's period around
     cylinder ``i`` over its circumference). Returns ``(chi_hat (m, 3, 2g), r (ncyl, 2g))``."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order
-
-    from corticonf.conformal.genus_atlas import corner_of
+    from corticonf.conformal.genus_atlas import _develop, corner_of
 
     glue = atlas.gluing
     hom = basis.hom
@@ -132,26 +129,15 @@ def _developed_potentials(atlas, basis):
     # a side inside one cylinder: its two developments differ by 0 or a circumference (real)
     inner = (lab[f1] == lab[f2]) & (np.abs(d.imag) < 1e-9 * scale)
     e = np.flatnonzero(inner)
-    A = coo_matrix((np.ones(e.size), (f1[e], f2[e])), shape=(m, m)).tocsr()
-    A = A + A.T
+    # each cylinder developed by the cut's own walk (genus_atlas._develop), one form at a time
+    # together with u (real part: u, imaginary part: the form), so both share one tree
     off = np.zeros((m, g2))
     off_u = np.zeros(m)
-    seen = np.zeros(m, dtype=bool)
-    for i, fs in enumerate(glue.faces):
-        order, pred = breadth_first_order(A, int(fs[0]), directed=False)
-        if not np.array_equal(np.sort(order), np.sort(fs)):
-            raise ValueError(f"cylinder {i}'s faces are not connected across its inner sides")
-        seen[order] = True
-        child = order[1:]
-        par = pred[child]
-        hit = (F[child][:, :, None] == F[par][:, None, :]).any(axis=2)
-        shared = F[child, np.argmax(hit, axis=1)]
-        cc, cp = corner_of(F, child, shared), corner_of(F, par, shared)
-        step = local[par, cp] - local[child, cc]
-        step_u = u_local[par, cp] - u_local[child, cc]
-        for c, p, s, su in zip(child, par, step, step_u, strict=True):
-            off[c] = off[p] + s
-            off_u[c] = off_u[p] + su
+    for fs in glue.faces:
+        for k in range(g2):
+            o, _ = _develop(F, hom, u_local + 1j * local[:, :, k], fs, m, ~inner)
+            off[fs, k] = o[fs].imag
+        off_u[fs] = o[fs].real
     chi = local + off[:, None, :]
     u_dev = u_local + off_u[:, None]
     # the sides the walks did not use: jumps w * (period) for both, one winding w
