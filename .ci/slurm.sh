@@ -42,6 +42,9 @@ declare -A SECONDS_OF=()
 phase_start() { PHASE_T=$EPOCHREALTIME; }
 phase_end() { SECONDS_OF[$1]=$(since "$PHASE_T"); }
 
+if [ -n "$SUDO" ] && ! command -v sudo >/dev/null; then
+  die "not root and no sudo: the cluster's daemons and /etc/slurm need root"
+fi
 [ -x "$PY" ] || die "$PY missing: make .venv first (./run.sh test, or ./run.sh sample)"
 
 # ---------------------------------------------------------------- cleanup (EXIT trap)

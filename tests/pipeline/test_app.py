@@ -123,6 +123,7 @@ def test_bad_arguments_get_one_line_and_exit_2(study, tmp_path):
     _one_line(app(bids, out, "participant", "--nprocs", "x"), "--nprocs")
     _one_line(app(bids, out, "everything"), "invalid choice")
     _one_line(app(bids, out, "participant", "--cluster-profile", "no-such-profile"), "profile")
+    _one_line(app(bids, out, "group"), "no participant-level results", "participant")
     assert not out.exists()  # nothing was written for a refused command
 
 
@@ -287,3 +288,17 @@ def test_participant_and_group_on_a_freesurfer_study(study, tmp_path):
         ):
             morph = nfs.read_morph_data(fs / "surf" / f"lh.corticonf.{name}")
             np.testing.assert_allclose(morph, load_map(f"{stem}_{desc}.shape.gii", n), rtol=1e-6)
+
+    # the group level alone: the study summary only, the participant chain not re-run
+    (out / "reports" / "summary.html").unlink()
+    proc = app(bids, out, "group", "--freesurfer-dir", subjects, "--config", cfg, cwd=elsewhere)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    ran = {line.split()[-1].rstrip(":") for line in proc.stderr.splitlines() if "rule " in line}
+    assert "summary" in ran and not ran & {"clean", "parametrize", "sulci", "qc", "validate"}
+    assert "sub-02" in (out / "reports" / "summary.html").read_text()
+    # ... and refused, in one line, for a participant whose page is missing
+    (out / "reports" / "sub-02.html").unlink()
+    _one_line(
+        app(bids, out, "group", "--freesurfer-dir", subjects, "--config", cfg),
+        "no participant-level QC page for sub-02",
+    )

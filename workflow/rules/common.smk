@@ -74,6 +74,18 @@ def subject_vertices(wildcards):
     return int(sum(v or 163842 for v in n) or 163842)
 
 
+def study_vertices(wildcards):
+    """Vertices of every good hemisphere of the study (the summary reads them all)."""
+    n = [e.get("topology", {}).get("n_vertices") or 163842 for e in table().good_entries]
+    return int(sum(n) or 163842)
+
+
+def largest_hemi_vertices(wildcards):
+    """Vertices of the study's largest good hemisphere (the summary holds one at a time)."""
+    n = [e.get("topology", {}).get("n_vertices") or 163842 for e in table().good_entries]
+    return int(max(n, default=163842))
+
+
 def scaled_mem(rule_name, vertices=hemi_vertices):
     """``mem_mb`` of a job of ``rule_name``: measured, scaled by its mesh size
     (corticonf.pipeline.parameters.resources)."""

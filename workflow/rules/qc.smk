@@ -90,8 +90,8 @@ rule summary:
         ENV
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=scaled_mem("summary", largest_hemi_vertices),
+        runtime=scaled_runtime("summary", study_vertices),
     shell:
         "{params.cli} summary --derivatives {params.derivatives} --failures {params.failures} "
         "{params.verdict} -o {output.page:q} > {log:q} 2>&1"

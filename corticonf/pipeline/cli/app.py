@@ -39,6 +39,8 @@ from corticonf.errors import InputError
 
 #: the analysis levels, and the workflow's target rule of each (Snakefile)
 LEVELS = {"participant": "participant_level", "group": "group_level"}
+#: the rules a ``group``-only run may run (the study summary and the dataset's files)
+GROUP_RULES = ("group_level", "summary", "dataset_description", "bidsignore")
 #: profiles shipped with the workflow (``profiles/<name>/config.yaml``)
 PROFILES_DIR = "profiles"
 EXIT_BAD_INPUT = 2
@@ -274,6 +276,42 @@ def _cores(nprocs: int | None) -> int:
         return os.cpu_count() or 1
 
 
+def _check_participant_level(out: Path, reports: Path, subjects: list[str]) -> None:
+    """Refuse ``group`` alone until the participant level has run: the validation table
+    (``inputs.json``) and a QC page for every valid participant it lists (of ``subjects``,
+    labels or stems, when given)."""
+    import json
+
+    table = out / "inputs.json"
+    if not table.is_file():
+        raise InputError(
+            "no participant-level results (inputs.json): run the participant level first "
+            "(corticonf BIDS_DIR OUTPUT_DIR participant), or both (participant group)",
+            out,
+        )
+    try:
+        entries = json.loads(table.read_text())["inputs"]
+        stems = sorted(
+            {
+                e["stem"]
+                for e in entries
+                if e["ok"] and (not subjects or e["subject"] in subjects or e["stem"] in subjects)
+            }
+        )
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"unreadable participant-level table ({exc})", table) from None
+    missing = [s for s in stems if not (reports / f"{s}.html").is_file()]
+    if missing:
+        shown = ", ".join(missing[:5]) + (
+            f" and {len(missing) - 5} more" if len(missing) > 5 else ""
+        )
+        raise InputError(
+            f"group level: no participant-level QC page for {shown}: run the participant level "
+            "for them first, or both levels (participant group)",
+            reports,
+        )
+
+
 def snakemake_argv(args: argparse.Namespace) -> tuple[list[str], dict, Path]:
     """The Snakemake command line the app runs, the config it passes, and its config file.
 
@@ -301,6 +339,12 @@ def snakemake_argv(args: argparse.Namespace) -> tuple[list[str], dict, Path]:
     config_file = out / "logs" / "app" / "config.yaml"
     levels = list(dict.fromkeys(args.analysis_level))
     argv = [LEVELS[level] for level in levels]
+    if levels == ["group"]:
+        reports = Path(config.get("report_dir") or out / "reports")
+        _check_participant_level(out, reports, config["subjects"])
+        # the participant level's jobs are done: only the study-level rules may run (a
+        # changed discovery fingerprint or a newer input must not re-run the chain here)
+        argv += ["--allowed-rules", *GROUP_RULES]
     argv += ["--snakefile", str(root / "Snakefile"), "--directory", str(work)]
     argv += ["--cores", str(_cores(args.nprocs))]
     argv += ["--workflow-profile", str(root / PROFILES_DIR / "default")]
