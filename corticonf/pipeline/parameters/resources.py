@@ -33,9 +33,10 @@ MEASURED: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
     "reference_map": ((60, 120), (0.6, 1.2)),
     "freesurfer": ((80, 200), (0.8, 2.0)),
     "fluid": ((300, 1500), (60.0, 300.0)),
+    "summary": ((200, 400), (5.0, 10.0)),
 }
 #: rules whose figures are bounds, not measurements
-ESTIMATED = frozenset({"reference_map", "freesurfer", "fluid"})
+ESTIMATED = frozenset({"reference_map", "freesurfer", "fluid", "summary"})
 MEMORY_FACTOR, MEMORY_BASE_MB = 2.0, 300.0
 TIME_FACTOR, MIN_RUNTIME_MIN = 20.0, 5
 
