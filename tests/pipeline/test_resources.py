@@ -16,7 +16,7 @@ import trimesh
 
 from corticonf.io import save_surface
 from corticonf.mesh.surface import Surface
-from corticonf.pipeline.parameters.resources import MEASURED, job_resources
+from corticonf.pipeline.parameters.resources import MEASURED, MEASURED_LOCAL, job_resources
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,6 +55,22 @@ def test_every_rule_declares_runtime_and_memory():
         if "stage_cli" in body:  # a per-subject stage: scaled by its mesh, limited by its runtime
             assert f'scaled_mem("{name}"' in body and f'scaled_runtime("{name}"' in body, name
             assert name in MEASURED, name
+    # the study summary: its time by the study's vertices, its memory by the largest hemisphere
+    assert 'scaled_runtime("summary", study_vertices)' in rules["summary"]
+    assert 'scaled_mem("summary", largest_hemi_vertices)' in rules["summary"]
+
+
+def test_local_rules_fixed_requests_cover_their_measurements():
+    text = (ROOT / "workflow" / "rules" / "inputs.smk").read_text()
+    local = re.search(r"^localrules:\n((?:    \w+,\n)+)", text, re.M).group(1).split()
+    assert sorted(n.rstrip(",") for n in local) == sorted(MEASURED_LOCAL)
+    for rule, (mb, seconds) in MEASURED_LOCAL.items():
+        body = re.search(
+            rf"^(?:rule|checkpoint) {rule}:\n(.*?)(?=^(?:rule|checkpoint) |\Z)", text, re.S | re.M
+        )
+        mem = int(re.search(r"mem_mb=(\d+)", body.group(1)).group(1))
+        minutes = int(re.search(r"runtime=(\d+)", body.group(1)).group(1))
+        assert mem >= 2 * mb + 300 and minutes * 60 >= 20 * seconds, rule
 
 
 def test_a_stage_past_its_time_limit_is_ended_and_recorded(tmp_path):

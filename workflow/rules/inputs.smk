@@ -80,7 +80,7 @@ rule dataset_description:
         ENV
     threads: 1
     resources:
-        mem_mb=200,
+        mem_mb=500,
         runtime=1,
     shell:
         "{params.cli} describe -o {params.root} > {log:q} 2>&1"
@@ -142,7 +142,7 @@ rule bidsignore:
         ENV
     threads: 1
     resources:
-        mem_mb=200,
+        mem_mb=500,
         runtime=1,
     # written beside, then renamed: never half-written under its name
     shell:

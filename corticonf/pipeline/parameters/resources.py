@@ -1,14 +1,22 @@
 """What each workflow job asks a scheduler for: memory (MB) and run time (minutes).
 
-Scaled from the measured per-stage time and peak memory (``reports/native_pipeline.md``,
-the second table: Snakemake's own ``benchmark:`` records, median of 3 runs, each job's Python
-start-up included) at 10,242 and 163,842 vertices, by the hemisphere's vertex count that the
-validation checkpoint records (``inputs.json``, ``topology.n_vertices``): a power law through
-the two measurements, at least linear beyond the larger one. The request is the measurement
-with margins a shared cluster node needs: memory ``2 x measured + 300 MB``, time ``20 x
-measured``, at least 5 minutes; each retry (``attempt``) asks for that many times more. The
-workflow's rules read :func:`job_resources` (``workflow/rules/common.smk``), and every stage
-is ended at its ``runtime`` (``corticonf --time-limit``), recorded as failed for its subject.
+Scaled from the measured per-stage time and peak memory (Snakemake's own ``benchmark:``
+records, median of 3 runs, each job's Python start-up included: the per-stage chain in
+``reports/native_pipeline.md``, the second table; the optional and study-level rules in
+``reports/native_pipeline_resources.md``) at 10,242 and 163,842 vertices, by the vertex count
+that the validation checkpoint records (``inputs.json``, ``topology.n_vertices``): a power law
+through the two measurements, at least linear beyond the larger one. A per-hemisphere job is
+scaled by its hemisphere, a subject's QC page by both, the study summary's time by the study's
+total vertices and its memory by its largest hemisphere (it holds one at a time). The request
+is the measurement with margins a shared cluster node needs: memory ``2 x measured + 300 MB``,
+time ``20 x measured``, at least 5 minutes; each retry (``attempt``) asks for that many times
+more. The workflow's rules read :func:`job_resources` (``workflow/rules/common.smk``), and
+every stage is ended at its ``runtime`` (``corticonf --time-limit``), recorded as failed for
+its subject.
+
+The local rules (``localrules`` in ``workflow/rules/inputs.smk``: the sample, discovery, the
+dataset's description files) run where Snakemake runs, never on a cluster node; their fixed
+requests are checked against :data:`MEASURED_LOCAL` by the tests.
 """
 
 from __future__ import annotations
@@ -17,8 +25,7 @@ import math
 
 #: vertex counts of the two measured meshes (fsaverage5 and its Loop subdivision x2)
 MEASURED_VERTICES = (10_242, 163_842)
-#: rule: (peak MB at each measured size, seconds at each), reports/native_pipeline.md; rules
-#: not measured there are marked ``estimate`` in :data:`ESTIMATED`
+#: rule: (peak MB at each measured size, seconds at each)
 MEASURED: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
     "clean": ((135, 359), (1.63, 6.43)),
     "curvature": ((74, 271), (1.32, 11.85)),
@@ -28,15 +35,20 @@ MEASURED: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
     "denoise": ((45, 55), (0.84, 0.90)),
     "sulci": ((145, 284), (5.84, 5.36)),
     "qc": ((188, 318), (5.49, 7.59)),
-    # not in the report: a morph file and a label conversion (reference_map), the
-    # FreeSurfer-native outputs, and the optional flow (100 steps), bounded from above
-    "reference_map": ((60, 120), (0.6, 1.2)),
-    "freesurfer": ((80, 200), (0.8, 2.0)),
-    "fluid": ((300, 1500), (60.0, 300.0)),
-    "summary": ((200, 400), (5.0, 10.0)),
+    # reports/native_pipeline_resources.md
+    "reference_map": ((46, 46), (1.36, 1.12)),
+    "freesurfer": ((48, 55), (0.84, 1.04)),
+    "fluid": ((489, 1673), (35.36, 281.45)),
+    "summary": ((69, 182), (0.76, 1.78)),
 }
-#: rules whose figures are bounds, not measurements
-ESTIMATED = frozenset({"reference_map", "freesurfer", "fluid", "summary"})
+#: the local rules' measured peak MB and seconds, at the larger size measured
+#: (reports/native_pipeline_resources.md): their fixed requests must cover these
+MEASURED_LOCAL: dict[str, tuple[float, float]] = {
+    "sample": (46, 0.97),
+    "validate": (97, 1.18),
+    "dataset_description": (46, 1.40),
+    "bidsignore": (3, 0.02),
+}
 MEMORY_FACTOR, MEMORY_BASE_MB = 2.0, 300.0
 TIME_FACTOR, MIN_RUNTIME_MIN = 20.0, 5
 
