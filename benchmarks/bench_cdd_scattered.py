@@ -1,6 +1,7 @@
 """CDD on scattered single vertices (the workflow's "untrusted" spikes) vs harmonic filling.
 
-Writes ``reports/cdd_scattered.md``. Run from the repository root::
+Writes the head of ``reports/cdd_scattered.md`` (up to its first ``## `` section, which it
+keeps). Run from the repository root::
 
     .venv/bin/python -m benchmarks.bench_cdd_scattered [--vertices 30]
 
@@ -89,7 +90,15 @@ def main() -> None:
         "`corticonf inpaint`) keep the harmonic fill at isolated vertices by default.",
         "",
     ]
-    Path(args.out).write_text("\n".join(text))
+    out = Path(args.out)
+    # this benchmark writes the report's head only: the later "## " sections (written by
+    # hand and by bench_cdd_scattered_convergence) are kept
+    tail = ""
+    if out.is_file():
+        old = out.read_text()
+        cut = old.find("\n## ")
+        tail = old[cut:] if cut >= 0 else ""
+    out.write_text("\n".join(text).rstrip("\n") + "\n" + tail)
     print("\n".join(text))
 
 

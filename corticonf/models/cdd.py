@@ -8,7 +8,9 @@ Chan & Shen's CDD (2001) on a surface (paper eq. 29-31): inside the inpainting r
 
 with ``zeta = zeta0`` outside ``D`` (eq. 30) and ``g(s) = s^p``. The diffusivity vanishes where
 isophotes are straight (geodesic), so CDD connects level lines across the hole along geodesics
-instead of averaging them away as harmonic (Laplace) filling does.
+instead of averaging them away as harmonic (Laplace) filling does. What is solved is the steady
+equation ``div_M(g grad_M zeta / |grad_M zeta|_M) = 0`` in ``D``, with the regularised
+``g(kappa) = (kappa^2 + kappa_reg^2)^(p/2)`` ("Convergence" below).
 
 Scheme
 ------
@@ -37,6 +39,29 @@ per chart with a sparse LU and, on a sphere, Schwarz alternation through the ove
 step), the regularisation Catte, Lions, Morel & Coll (1992) introduced for nonlinear
 diffusivities: the curvature of isophotes is a second derivative of the data and, unsmoothed,
 follows grid- and mesh-scale kinks rather than the shape of the map.
+
+Convergence
+-----------
+With ``g = |kappa|^p`` the steady equation is degenerate where isophotes are straight: there
+``g`` and its flux vanish, every map with straight isophotes is a steady state, and the flow
+about one has no diffusive part (``div_M(g n) = g kappa + g'(kappa) d kappa / dn`` with ``n`` the
+isophotes' normal: the first term is of second order in ``kappa``, the second of third order in
+the derivatives, a transport of curvature across the isophotes, not a diffusion), so the
+iteration wanders near the steady states instead of settling, whatever ``dt``, and round-off
+grows even from an exact one. ``kappa_reg`` keeps ``g >= kappa_reg^p``: isophotes
+curved less than ``kappa_reg`` diffuse as in total-variation inpainting (stable), those curved
+more as in CDD, so the connecting phase is CDD's and the steady state is an isolated, attracting
+fixed point of the step. Its default is the larger of ``KAPPA_REG_FRACTION`` times the start's
+mean isophote curvature in ``D`` (per unit length of level line,
+:func:`corticonf.models.cdd_crops.mean_isophote_curvature`) and ``KAPPA_REG_WIDTHS`` over the
+curvature's smoothing width (``max(kappa_scale, KAPPA_MIN_CELLS`` median cells``)``, one median
+cell without smoothing): curvature at the smoothing's own scale is mostly the grid's and mesh's.
+
+The stopping test is the steady equation itself: with the face conductances ``K_d`` of the
+current iterate, its relative residual ``sum_D |sum_d K_d (zeta_d - zeta)| / sum_D sum_d K_d
+|zeta_d - zeta|`` (net over gross face flux, zero exactly at a fixed point of the step for
+every ``dt``) must be ``<= tol``, and the last step's largest change ``<= tol`` times the map's
+range. The recorded residual is that of the returned map.
 
 Curvature across seams and cuts
 -------------------------------
@@ -77,12 +102,19 @@ from corticonf.models._common import (
 from corticonf.models.cdd_crops import (
     KAPPA_MIN_CELLS,
     curvature_diffusivity,
+    mean_isophote_curvature,
     prepare_smoother,
     region_pieces,
     tied_interface,
 )
 
-__all__ = ["cdd", "harmonic_fill"]
+__all__ = ["KAPPA_REG_FRACTION", "KAPPA_REG_WIDTHS", "cdd", "harmonic_fill"]
+
+#: default curvature regularisation of ``g``, as a fraction of the start's mean isophote
+#: curvature in ``D`` (:func:`corticonf.models.cdd_crops.mean_isophote_curvature`)
+KAPPA_REG_FRACTION = 0.5
+#: ... and at least this many over the curvature's smoothing width
+KAPPA_REG_WIDTHS = 0.15
 
 logger = logging.getLogger(__name__)
 
@@ -244,6 +276,28 @@ def _implicit_step(q, lam, conductances, system, dt):
     return out.reshape(q.shape)
 
 
+def _steady_residual(q, conductances, system) -> tuple[float, float]:
+    """The steady discrete equation's imbalance on the unknown cells of a crop: the net face
+    flux ``sum_i |sum_d K_d (q_d - q_i)|`` and the gross flux ``sum_i sum_d K_d |q_d - q_i|``,
+    with the neighbours and ghosts of the implicit step (:func:`_stencil`), so that the net
+    flux is zero exactly at a fixed point of :func:`_implicit_step` for every ``dt``."""
+    cells, nbs, _ = system
+    if cells.size == 0:
+        return 0.0, 0.0
+    flat = q.ravel()
+    centre = flat[cells]
+    net = np.zeros(cells.size)
+    gross = np.zeros(cells.size)
+    for (nb, wt), k in zip(nbs, conductances, strict=True):
+        kc = k.ravel()[cells]
+        real = (nb[:, 0] != cells) | (wt[:, 0] != 1.0)
+        diff = np.einsum("ij,ij->i", wt, flat[nb]) - centre
+        flux = np.where(real, kc * diff, 0.0)
+        net += flux
+        gross += np.abs(flux)
+    return float(np.abs(net).sum()), float(gross.sum())
+
+
 def _tv(z, pieces) -> float:
     """``int_D |grad_M zeta|_M dS`` over the region (atlas quadrature), evaluated on the crops."""
     total = 0.0
@@ -263,8 +317,9 @@ def cdd(
     max_num_iter: int = 300,
     init: str = "harmonic",
     kappa_scale: float = 0.0,
+    kappa_reg: float | None = None,
 ) -> ModelResult:
-    """CDD inpainting of a surface map inside a region (eq. 25-31).
+    """CDD inpainting of a surface map inside a region (eq. 25-31), solved to its steady state.
 
     Parameters
     ----------
@@ -276,24 +331,36 @@ def cdd(
     region_fields : list of (ny, nx) ndarray
         Inpainting region ``D`` per chart (``> 0.5`` inside ``D``; bool accepted).
     p : float, optional
-        Exponent of ``g(s) = s^p`` (Chan & Shen use ``p >= 1``).
+        Exponent of ``g(kappa) = (kappa^2 + kappa_reg^2)^(p/2)`` (Chan & Shen use
+        ``g(s) = s^p``, ``p >= 1``).
     dt : float, optional
-        Pseudo-time step (the scheme is stable for any ``dt > 0``; larger converges faster).
+        Pseudo-time step (every step obeys the maximum principle for any ``dt > 0``; the
+        steady state does not depend on it, the number of steps to reach it does).
     grad_reg : float, optional
         Regularisation of ``|grad_M zeta|_M`` (the TV regulariser of
         :func:`corticonf.operators.tv_conductances`), in map units per surface length; default
         1e-3 of the map's range over the median cell size.
     tol : float, optional
-        Stop when the largest change in ``D`` in one iteration is ``<= tol`` times the map's range.
+        Converged when the steady equation's relative residual (net over gross face flux in
+        ``D``, see "Convergence" in the module notes) is ``<= tol`` and the largest change in
+        ``D`` in the last iteration is ``<= tol`` times the map's range.
     max_num_iter : int, optional
         Iteration limit.
     init : {'harmonic', 'keep'}, optional
         Start from the harmonic fill of ``D`` (:func:`harmonic_fill`) or from ``f`` as given.
     kappa_scale : float, optional
         Length (surface units) over which ``zeta`` is smoothed before the isophote curvature in
-        ``g(|kappa|)`` is taken: one implicit heat step ``(I - s^2/2 Delta_M) zeta_s = zeta``
+        ``g`` is taken: one implicit heat step ``(I - s^2/2 Delta_M) zeta_s = zeta``
         (the Catte-Lions-Morel-Coll regularisation of a nonlinear diffusivity), with a width
         of at least ``KAPPA_MIN_CELLS`` cells. 0 (default): ``kappa`` of ``zeta`` itself.
+    kappa_reg : float, optional
+        Curvature (1 / surface length) below which isophotes count as straight in ``g``: it
+        keeps ``g`` away from zero, which makes the steady equation well posed (module notes).
+        Default: the larger of ``KAPPA_REG_FRACTION`` times the start's mean isophote curvature
+        in ``D`` (:func:`corticonf.models.cdd_crops.mean_isophote_curvature`) and
+        ``KAPPA_REG_WIDTHS`` over the curvature's smoothing width; 0: ``g = |kappa|^p``, whose
+        iteration does not settle. With ``kappa_scale = 0`` the curvature is the grid's and the
+        default does not make the iteration converge either.
 
     Returns
     -------
@@ -301,22 +368,28 @@ def cdd(
         ``fields``: the inpainted map per chart (exactly ``f`` outside ``D``); ``energy``: the
         total variation of the fill over ``D`` before the first and after every iteration (a
         progress measure that can rise, not an energy CDD decreases: see "What ``energy``
-        records" in the module notes); ``info``: ``grad_reg``, ``max_change`` history.
+        records" in the module notes); ``converged``: the steady residual met ``tol``;
+        ``info``: ``grad_reg``, ``kappa_reg``, the ``residual`` (of each iterate, the last
+        one that of the result) and ``max_change`` histories.
     """
     atlas = check_atlas(atlas)
     f = check_fields(atlas, f_fields, "f_fields")
     region = _check_region(atlas, region_fields)
     check_positive(dt=dt)
     check_nonnegative(p=p, tol=tol, kappa_scale=kappa_scale)
+    if kappa_reg is not None:
+        check_nonnegative(kappa_reg=kappa_reg)
     max_num_iter = check_iter(max_num_iter)
     if init not in ("harmonic", "keep"):
         raise ValueError(f"init must be 'harmonic' or 'keep', got {init!r}")
     charts = atlas.charts
     known = np.concatenate([g[c.inside & ~r] for g, c, r in zip(f, charts, region, strict=True)])
     span = float(known.max() - known.min()) or 1.0
+    median_cell = float(
+        np.median(np.concatenate([np.sqrt(c.lam[c.inside]) * c.hx for c in charts]))
+    )
     if grad_reg is None:
-        cell = np.median(np.concatenate([np.sqrt(c.lam[c.inside]) * c.hx for c in charts]))
-        grad_reg = 1e-3 * span / cell
+        grad_reg = 1e-3 * span / median_cell
     check_positive(grad_reg=grad_reg)
     z = _harmonic(atlas, f, region, 10) if init == "harmonic" else [g.copy() for g in f]
 
@@ -334,18 +407,42 @@ def cdd(
     # the curvature is exchanged across seams and cuts where a crop holds tied cells
     coupled = any(pc.tied.any() for pc in pieces)
     interface = tied_interface(atlas, pieces) if coupled and kappa_scale > 0 else None
+    if kappa_reg is None:
+        width = max(kappa_scale, KAPPA_MIN_CELLS * median_cell) if kappa_scale > 0 else median_cell
+        kappa_reg = max(
+            KAPPA_REG_FRACTION
+            * mean_isophote_curvature(atlas, z, pieces, grad_reg, coupled, interface),
+            KAPPA_REG_WIDTHS / width,
+        )
     # the overlap needs refreshing only where region cells are overwritten by the exchange
     need_exchange = any((r & atlas.refreshed_cells(k)).any() for k, r in enumerate(region))
     energy = [_tv(z, pieces)]
-    changes = []
+    changes, residuals = [], []
     converged = False
     n_iter = 0
-    while n_iter < max_num_iter:
+    while True:
+        weights = curvature_diffusivity(
+            atlas, z, pieces, p, grad_reg, coupled, interface, kappa_reg=kappa_reg
+        )
+        conductances = [
+            operators.tv_conductances(z[pc.k][pc.sl], pc.chart, weight=gk, grad_reg=grad_reg)
+            for pc, gk in zip(pieces, weights, strict=True)
+        ]
+        # the residual of this iterate's steady equation (the result's, when it stops here)
+        net = gross = 0.0
+        for pc, K in zip(pieces, conductances, strict=True):
+            a, b = _steady_residual(z[pc.k][pc.sl], K, pc.system)
+            net, gross = net + a, gross + b
+        residual = net / gross if gross > 0 else 0.0
+        residuals.append(residual)
+        if residual <= tol and (not changes or changes[-1] <= tol * span):
+            converged = True
+            break
+        if n_iter >= max_num_iter:
+            break
         new = [zk.copy() for zk in z]
-        weights = curvature_diffusivity(atlas, z, pieces, p, grad_reg, coupled, interface)
-        for pc, gk in zip(pieces, weights, strict=True):
+        for pc, K in zip(pieces, conductances, strict=True):
             q = z[pc.k][pc.sl]
-            K = operators.tv_conductances(q, pc.chart, weight=gk, grad_reg=grad_reg)
             step = _implicit_step(q, pc.chart.lam, K, pc.system, dt)
             new[pc.k][pc.sl] = np.where(pc.region, step, new[pc.k][pc.sl])
         if need_exchange:
@@ -361,14 +458,24 @@ def cdd(
         changes.append(change)
         energy.append(_tv(z, pieces))
         if n_iter % 50 == 0:
-            logger.debug("CDD iteration %d: max change %.3g, TV %.6g", n_iter, change, energy[-1])
-        if change <= tol * span:
-            converged = True
-            break
+            logger.debug(
+                "CDD iteration %d: max change %.3g, TV %.6g, steady residual before it %.3g",
+                n_iter,
+                change,
+                energy[-1],
+                residual,
+            )
     return ModelResult(
         fields=z,
         energy=energy,
         n_iter=n_iter,
         converged=converged,
-        info={"grad_reg": grad_reg, "p": p, "kappa_scale": kappa_scale, "max_change": changes},
+        info={
+            "grad_reg": grad_reg,
+            "p": p,
+            "kappa_scale": kappa_scale,
+            "kappa_reg": kappa_reg,
+            "residual": residuals,
+            "max_change": changes,
+        },
     )

@@ -43,6 +43,8 @@ __all__ = [
     "crop_chart",
     "curvature_diffusivity",
     "exchange_pieces",
+    "isophote_curvature",
+    "mean_isophote_curvature",
     "prepare_smoother",
     "region_parts",
     "region_pieces",
@@ -244,11 +246,11 @@ def smoothed_for_curvature(atlas, z, pieces, interface):
     return out
 
 
-def curvature_diffusivity(atlas, z, pieces, p, grad_reg, coupled, interface) -> list:
-    """``g(|kappa|) = |kappa|^p`` per piece (crop arrays), ``kappa`` the isophote curvature
-    (eq. 31) of the smoothed map. Across seams and cuts ``kappa`` on the tied cells is the
-    other charts' (:func:`exchange_pieces`), so the faces next to a cut see the surface's
-    curvature, not a one-sided stencil's."""
+def isophote_curvature(atlas, z, pieces, grad_reg, coupled, interface) -> list:
+    """``kappa`` per piece (crop arrays): the isophote curvature (eq. 31) of the map smoothed
+    for the curvature (:func:`smoothed_for_curvature`). Across seams and cuts ``kappa`` on the
+    tied cells is the other charts' (:func:`exchange_pieces`), so the faces next to a cut see
+    the surface's curvature, not a one-sided stencil's. Also returns the smoothed maps."""
     qs = smoothed_for_curvature(atlas, z, pieces, interface)
     kap = [
         operators.geodesic_curvature(s, pc.chart, grad_reg=grad_reg)
@@ -257,4 +259,34 @@ def curvature_diffusivity(atlas, z, pieces, p, grad_reg, coupled, interface) -> 
     if coupled:
         for pc, kk, e in zip(pieces, kap, exchange_pieces(atlas, pieces, kap), strict=True):
             kk[pc.tied] = e[pc.tied]
-    return [np.abs(kk) ** p for kk in kap]
+    return kap, qs
+
+
+def curvature_diffusivity(
+    atlas, z, pieces, p, grad_reg, coupled, interface, kappa_reg: float = 0.0
+) -> list:
+    """``g(kappa) = (kappa^2 + kappa_reg^2)^(p/2)`` per piece (crop arrays; ``|kappa|^p`` for
+    ``kappa_reg = 0``), ``kappa`` the isophote curvature of :func:`isophote_curvature`."""
+    kap, _ = isophote_curvature(atlas, z, pieces, grad_reg, coupled, interface)
+    if kappa_reg == 0:
+        return [np.abs(kk) ** p for kk in kap]
+    return [(np.square(kk) + kappa_reg**2) ** (0.5 * p) for kk in kap]
+
+
+def mean_isophote_curvature(atlas, z, pieces, grad_reg, coupled, interface) -> float:
+    """The mean absolute isophote curvature of ``z`` over the region's evolved cells, per unit
+    length of level line: ``int_D |kappa| |grad_M z_s|_M dS / int_D |grad_M z_s|_M dS`` with
+    ``z_s`` the map smoothed for the curvature. By the coarea formula the numerator is the total
+    absolute turning of the level lines inside ``D``, integrated over the levels, the
+    denominator their total length: a curvature (1 / surface length) independent of the map's
+    amplitude. 0 when the map is constant on ``D``."""
+    kap, qs = isophote_curvature(atlas, z, pieces, grad_reg, coupled, interface)
+    num = den = 0.0
+    for pc, kk, s in zip(pieces, kap, qs, strict=True):
+        cells = np.zeros(pc.region.size, dtype=bool)
+        cells[pc.system[0]] = True
+        cells = cells.reshape(pc.region.shape)
+        length = pc.chart.quad_weight * operators.tv_density(s, pc.chart)
+        num += float(np.sum((np.abs(kk) * length)[cells]))
+        den += float(np.sum(length[cells]))
+    return num / den if den > 0 else 0.0

@@ -64,14 +64,18 @@ def test_ridge_across_the_hole_is_reconnected():
     hole = (X - 32) ** 2 + (Y - 32) ** 2 < 10**2
     a = flat_atlas(n, n)
     h = harmonic_fill(a, [truth], [hole])[0]
-    r = cdd(a, [truth], [hole], dt=5.0, max_num_iter=150, kappa_scale=2.0)
+    r = cdd(a, [truth], [hole], dt=5.0, max_num_iter=300, kappa_scale=2.0)
 
     def rmse(z):
         return float(np.sqrt(np.mean((z - truth)[hole] ** 2)))
 
     assert rmse(r.fields[0]) < 0.6 * rmse(h)
+    # ... and it is a steady state, not an early stop: measured 155 iterations, rmse 0.026
+    # against the harmonic fill's 0.315
+    assert r.converged and r.info["residual"][-1] <= 1e-4
     raw = cdd(a, [truth], [hole], dt=5.0, max_num_iter=150)
-    assert rmse(raw.fields[0]) > rmse(h)
+    # measured 0.301 (the unregularised iteration before issue 22: 0.33 at 150 iterations)
+    assert rmse(raw.fields[0]) > 0.8 * rmse(h)
     assert r.fields[0][hole].max() <= truth[~hole].max() + 1e-12
     assert r.fields[0][hole].min() >= truth[~hole].min() - 1e-12
 
@@ -116,6 +120,28 @@ def test_harmonic_fill_on_the_sphere_across_the_equator():
         np.testing.assert_allclose(a[ring], b[ring], atol=1e-12)
 
 
+def test_cdd_converges_across_the_sphere_overlap():
+    """On the two-chart sphere (a cap split between the charts, the overlap exchanged after
+    every step) the smoothed-curvature CDD reaches its steady state (measured 16 iterations),
+    stays within the boundary data and is seamless."""
+    atlas = analytic_sphere_atlas(48)
+    P = sphere_xyz(atlas)
+    f = [X / (1 + Z) for X, _, Z in P]
+    hole = [(X > 0.85) for X, _, _ in P]
+    cell = min(float(np.sqrt(c.lam[c.inside]).min()) * c.hx for c in atlas.charts)
+    r = cdd(atlas, f, hole, dt=5.0, max_num_iter=100, kappa_scale=2 * cell)
+    assert r.converged and r.n_iter < 100 and r.info["residual"][-1] <= 1e-4
+    ring = np.concatenate([g[c.inside & ~h] for g, h, c in zip(f, hole, atlas.charts, strict=True)])
+    for zc, h, c in zip(r.fields, hole, atlas.charts, strict=True):
+        vals = zc[h & c.inside]
+        assert vals.size == 0 or (
+            vals.min() >= ring.min() - 1e-12 and vals.max() <= ring.max() + 1e-12
+        )
+    for c, a, b, h in zip(atlas.charts, atlas.exchange(r.fields), r.fields, hole, strict=True):
+        overlap = c.inside & ~c.owned & h
+        np.testing.assert_allclose(a[overlap], b[overlap], atol=1e-12)
+
+
 def test_validation():
     a = flat_atlas(10, 10)
     f = np.zeros((10, 10))
@@ -129,6 +155,8 @@ def test_validation():
         cdd(a, [f], [np.eye(10, dtype=bool)], dt=0)
     with pytest.raises(ValueError, match="kappa_scale"):
         cdd(a, [f], [np.eye(10, dtype=bool)], kappa_scale=-1.0)
+    with pytest.raises(ValueError, match="kappa_reg"):
+        cdd(a, [f], [np.eye(10, dtype=bool)], kappa_reg=-1.0)
 
 
 def test_cdd_on_surface_and_cli(tmp_path):
@@ -277,13 +305,80 @@ def test_thin_rim_fill_is_sensible():
     assert r.fields[0][hole].min() >= truth.min() - 1e-12
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 22: the lagged-diffusivity CDD iteration does not converge (max change per "
-    "step stays at 2-5 % of the range at dt=5, and at every dt tried); reports/cdd_scattered.md",
-)
 def test_cdd_converges_on_a_thin_rim():
+    """The steady equation is solved, not stopped early: ``converged``, the recorded residual
+    is that of the returned map (a restart from it stops at once with the same residual), the
+    map is a fixed point of the step at another ``dt`` too, and it is right (measured rmse
+    0.0010 against the harmonic fill's 0.0353, in 16 iterations)."""
     truth, hole = _thin_rim()
     a = flat_atlas(*truth.shape)
     r = cdd(a, [truth], [hole], dt=5.0, tol=1e-4, max_num_iter=100, kappa_scale=1.0)
-    assert r.converged
+    assert r.converged and r.n_iter < 100
+    assert r.info["residual"][-1] <= 1e-4
+    assert r.info["max_change"][-1] <= 1e-4 * np.ptp(truth[~hole])
+    h = harmonic_fill(a, [truth], [hole])[0]
+
+    def rmse(z):
+        return float(np.sqrt(np.mean((z - truth)[hole] ** 2)))
+
+    assert rmse(r.fields[0]) < 0.1 * rmse(h)
+    kw = dict(kappa_scale=1.0, kappa_reg=r.info["kappa_reg"], init="keep")
+    again = cdd(a, r.fields, [hole], dt=5.0, tol=1e-4, **kw)
+    assert again.converged and again.n_iter == 0
+    assert np.isclose(again.info["residual"][0], r.info["residual"][-1], rtol=1e-9)
+    # three steps at ten times the step (tol 0: no stop) barely move a steady state
+    moved = cdd(a, r.fields, [hole], dt=50.0, tol=0.0, max_num_iter=3, **kw)
+    assert np.abs(moved.fields[0] - r.fields[0])[hole].max() < 1e-3 * np.ptp(truth[~hole])
+
+
+def test_unregularised_curvature_weight_does_not_settle():
+    """Why ``kappa_reg``: with ``g = |kappa|`` (``kappa_reg=0``) the iteration does not reach a
+    steady state on the same rim (measured residual 4-6 % for 100 iterations at dt 5), and
+    round-off grows from an exact steady state (a linear map, straight isophotes)."""
+    truth, hole = _thin_rim()
+    a = flat_atlas(*truth.shape)
+    r = cdd(a, [truth], [hole], dt=5.0, max_num_iter=100, kappa_scale=1.0, kappa_reg=0.0)
+    assert not r.converged and min(r.info["residual"][50:]) > 1e-2
+    Y, X = np.mgrid[:40, :40].astype(float)
+    f = 0.3 * X - 0.2 * Y
+    box = (np.abs(X - 20) < 6) & (np.abs(Y - 18) < 5)
+    lin = cdd(flat_atlas(40, 40), [f], [box], max_num_iter=20, kappa_reg=0.0, tol=0.0)
+    assert lin.info["max_change"][-1] > 100 * lin.info["max_change"][0]
+    ok = cdd(flat_atlas(40, 40), [f], [box], max_num_iter=20)
+    assert ok.converged and ok.n_iter == 0
+
+
+def test_cdd_steady_state_does_not_depend_on_dt():
+    """The steady state is a property of the equation: solved tightly at dt 1 and dt 5, the
+    ridge's fills agree (measured 1e-5 of the range apart with a change tolerance of 1e-7)."""
+    n = 64
+    Y, X = np.mgrid[:n, :n] + 0.5
+    truth = np.exp(-(((X - 0.5 * Y - 16) / 6.0) ** 2))
+    hole = (X - 32) ** 2 + (Y - 32) ** 2 < 10**2
+    a = flat_atlas(n, n)
+    fills = []
+    for dt in (1.0, 5.0):
+        r = cdd(a, [truth], [hole], dt=dt, tol=1e-6, max_num_iter=3000, kappa_scale=2.0)
+        assert r.converged and r.info["residual"][-1] <= 1e-6
+        fills.append(r.fields[0][hole])
+    assert np.abs(fills[0] - fills[1]).max() < 1e-3 * np.ptp(truth)
+
+
+def test_broken_bar_is_connected():
+    """Chan & Shen's connectivity principle: a bar 5 wide broken by a 16 x 16 hole. TV
+    inpainting (``p = 0``) breaks it (the shorter level lines), the harmonic fill sags; CDD
+    joins it, converged (measured rmse: CDD 0.115, harmonic 0.289, TV 0.439)."""
+    n = 64
+    Y, X = np.mgrid[:n, :n] + 0.5
+    truth = np.exp(-(((X + 0.3 * Y - 42) / 2.5) ** 2))
+    hole = (np.abs(X - 32) < 8) & (np.abs(Y - 32) < 8)
+    a = flat_atlas(n, n)
+
+    def rmse(z):
+        return float(np.sqrt(np.mean((z - truth)[hole] ** 2)))
+
+    h = harmonic_fill(a, [truth], [hole])[0]
+    r = cdd(a, [truth], [hole], dt=5.0, max_num_iter=300, kappa_scale=2.0)
+    tv = cdd(a, [truth], [hole], p=0.0, dt=5.0, max_num_iter=300, kappa_scale=2.0, kappa_reg=0.0)
+    assert r.converged and r.info["residual"][-1] <= 1e-4 and tv.converged
+    assert rmse(r.fields[0]) < 0.5 * rmse(h) and rmse(r.fields[0]) < 0.5 * rmse(tv.fields[0])

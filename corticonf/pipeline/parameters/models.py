@@ -30,7 +30,8 @@ MODELS: tuple[Parameter, ...] = (
         "--tol",
         1e-4,
         "1",
-        "stop when the relative max change per step is below this",
+        "stop when the steady equation's relative residual and the relative max change per "
+        "step are both below this",
         config="inpaint.tol",
         library="corticonf.models:cdd(tol)",
     ),
