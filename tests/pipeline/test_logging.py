@@ -4,6 +4,7 @@ empty (issue 14, item 5)."""
 
 from __future__ import annotations
 
+import json
 import logging
 import re
 
@@ -140,6 +141,9 @@ def test_model_stage_logs_iterations_and_convergence(tmp_path, white, capsys):
     assert "read " in err and "(clean vertex order)" in err
     assert re.search(r"CDD on \d+ region vertices .*: 7 iterations, not converged", err), err
     assert re.search(r"inpaint: iterations 7, converged False, refilled True", err), err
+    # the sidecar says why: the curvature floor used and the steady residual left
+    metrics = json.loads((tmp_path / "i.json").read_text())["metrics"]
+    assert metrics["kappa_reg"] > 0 and metrics["final_residual"] > 0
     assert re.search(r"wrote .*i\.shape\.gii", err)
     # --verbose: progress every 50 iterations from the model's loop
     assert (

@@ -61,7 +61,7 @@ qc:
 inpaint:
   p: 1.0              # exponent of g(s) = s^p
   dt: 5.0             # pseudo-time step of the linearly implicit scheme
-  tol: 1.0e-4         # stop when the relative max change per step is below this
+  tol: 1.0e-4         # stop when the steady residual and the relative change per step are below this
   max_num_iter: 300
   kappa_scale: null   # mm; null: half the median edge length; 0: no smoothing
 # surface fluid demonstration (corticonf fluid), off by default: an animation of a

@@ -9,6 +9,15 @@ from corticonf.pipeline.parameters import add_option
 logger = logging.getLogger(__name__)
 
 
+def _last(value) -> float | None:
+    """A float of a scalar or the last of a history; None when absent or empty."""
+    if value is None:
+        return None
+    if isinstance(value, (list, tuple)):
+        return float(value[-1]) if value else None
+    return float(value)
+
+
 def add_parser(sub):
     p = sub.add_parser(
         "inpaint",
@@ -152,6 +161,10 @@ def run(args) -> None:
                 **grid_summary(atlas),
             }
         )
+        # absent when the mesh fill set every region vertex (no grid solve)
+        for key, value in (("kappa_reg", "kappa_reg"), ("final_residual", "residual")):
+            if _last(res.grid.info.get(value)) is not None:
+                metrics[key] = _last(res.grid.info[value])
     metrics["seconds"] = time.perf_counter() - start
     metrics["n_changed_vertices"] = int((out_clean != values).sum())
     logger.info(

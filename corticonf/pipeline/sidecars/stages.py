@@ -314,7 +314,8 @@ INPAINT = _stage(
 model           str    -            the model and scheme, in words
 p               float  1            exponent of the diffusivity g(s) = s^p
 dt              float  pseudo-time  time step
-tol             float  1            relative max change per step to stop
+tol             float  1            stop when the steady equation's relative residual and
+    the relative max change per step are both below this
 max_num_iter    int    iterations   iteration limit
 kappa_scale_mm  float  mm           smoothing length of the isophote curvature
 cell_fraction   float  1            refinement of the stored grid's cell size
@@ -332,6 +333,10 @@ region_sources                      dict[str, int]?  vertices  the region's vert
 n_changed_vertices                  int?    vertices    cleaned vertices whose value changed
 iterations                          int     iterations  iterations run (0: empty region)
 converged                           bool    -           the tolerance was reached
+kappa_reg                           float?  1/mm        curvature floor of the diffusivity
+    g = (kappa^2 + kappa_reg^2)^(p/2)
+final_residual                      float?  1           relative residual of the steady
+    equation at the returned map
 n_cdd_vertices                      int?    vertices    vertices whose value the grid solve set
 max_change_outside_region           float?  map units   largest change outside the region
     (should be 0)
