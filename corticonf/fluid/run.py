@@ -81,6 +81,25 @@ def check_flow_options(
         raise ValueError(f"need finite strength and settling >= 0, got {strength}, {settling}")
 
 
+def _cylinder_charts_only(atlas, transfer):
+    """The fluid's atlas and transfer: a genus >= 2 atlas with cone charts at the zeros
+    (:mod:`corticonf.grid.cone_charts`) without them (the fluid's harmonic fields and cut
+    sampler are the cylinders'), read back at the cones by the cylinders' local fit."""
+    from dataclasses import replace
+
+    from corticonf.grid.cone_charts import without_cone_charts
+
+    base = without_cone_charts(atlas)
+    if base is atlas:
+        return atlas, transfer
+    n = len(base.charts)
+    cone = getattr(transfer.cone, "base", None)
+    return base, replace(
+        transfer, atlas=base, _rasters=transfer._rasters[:n], _charts=transfer._charts[:n],
+        cone=cone,
+    )  # fmt: skip
+
+
 class SurfaceFlowRun:
     """A flow on a parametrized mesh (module docstring): build, then :meth:`start` and
     :meth:`frames`.
@@ -141,6 +160,7 @@ class SurfaceFlowRun:
         check_flow_options(force, steps, frames, particles, strength, settling)
         V = np.asarray(V, dtype=np.float64)
         F = np.asarray(F, dtype=np.int64)
+        atlas, transfer = _cylinder_charts_only(atlas, transfer)
         self.transfer = transfer
         self.steps, self.n_frames, self.n_particles = int(steps), int(frames), int(particles)
         fl = SurfaceFluid(atlas, nu, dt, scheme=scheme, energy_limiter=energy_limiter, basis=basis)

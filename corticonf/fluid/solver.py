@@ -145,6 +145,11 @@ class SurfaceFluid:
                 "sphere, torus and single-chart atlases; on a genus >= 2 'cylinders' atlas use "
                 "scheme='vorticity'"
             )
+        if atlas.topology.glued and getattr(atlas.gluing, "cones", None):
+            raise ValueError(
+                "the fluid runs on the cylinder charts alone, not on an atlas with cone charts "
+                "at the zeros: pass corticonf.grid.cone_charts.without_cone_charts(atlas)"
+            )
         if atlas.topology.glued and basis is None:
             raise ValueError(
                 "a genus >= 2 'cylinders' atlas needs basis= (the mesh's holomorphic_basis): "

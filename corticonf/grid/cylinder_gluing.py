@@ -73,6 +73,17 @@ class CylinderGluing:
     sides : list of CutSides
         Per chart, the sides of the cut on its two edges (:class:`CutSides`): what
         :func:`cross_cut` and the ties read.
+    cones : list of ConeChart, optional
+        The cone charts at the zeros (:mod:`corticonf.grid.cone_charts`), after the
+        cylinder charts in the atlas; None without them. ``faces``, ``circumference``,
+        ``height``, ``cell_face``, ``cell_bary``, ``v_lo`` and ``sides`` stay per cylinder;
+        ``ties``, ``ghost`` and ``offsets`` cover every chart.
+    base : ChartAtlas, optional
+        With cone charts: the cylinder charts alone (what the cone charts were added to).
+    vector_ties : list of scipy.sparse.csr_matrix, optional
+        With cone charts: ``ties`` for tangent vectors ``X^1 + i X^2`` (complex weights: the
+        Jacobian of the chart change at each ghost cell); None: the charts differ by
+        translations and ``ties`` serve vectors too.
     """
 
     ties: list
@@ -89,6 +100,9 @@ class CylinderGluing:
     flipped: int
     v_lo: np.ndarray | None = None
     sides: list | None = None
+    cones: list | None = None
+    base: object = None
+    vector_ties: list | None = None
 
 
 @dataclass

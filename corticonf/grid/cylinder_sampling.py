@@ -205,6 +205,12 @@ class CylinderSampler:
         g = atlas.gluing
         if getattr(g, "sides", None) is None:
             raise ValueError("the atlas's gluing has no cut sides (rebuild it with cylinder_atlas)")
+        if getattr(g, "cones", None):
+            raise ValueError(
+                "CylinderSampler crosses the cuts of the cylinder charts; this atlas also has "
+                "cone charts at the zeros: sample corticonf.grid.cone_charts."
+                "without_cone_charts(atlas)"
+            )
         self.atlas = atlas
         self.order = order
         self.max_crossings = int(max_crossings)

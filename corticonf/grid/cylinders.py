@@ -40,12 +40,14 @@ Points across the cuts (:mod:`corticonf.grid.cylinder_gluing`)
 Cone points (zeros of ``phi``)
     A simple zero is a cone point of angle ``4 pi`` of the flat metric ``|phi|^2`` and lies on
     the cut; there ``lam = 1 / |phi|^2`` blows up like ``|z|^-1`` (order ``k``:
-    ``|z|^(-2k/(k+1))``), integrably. Treatment: (1) ``lam`` on a cell is the mesh triangle's
-    area ratio, finite at every cell; (2) the ghost cells on either side of the zero's ``u``
-    take their translation from the side of the leaf they lie above (vertical crossing), so the
-    ``4 pi`` of angle is distributed over the charts exactly as on the surface, and the few
-    cells next to the zero see a local ``O(1)`` stencil error (no special stencil). The
-    eigenvalue test (``tests/grid/test_cylinders.py``) measures the global effect.
+    ``|z|^(-2k/(k+1))``), integrably. On the cylinder charts alone (this module): (1) ``lam``
+    on a cell is the mesh triangle's area ratio, finite at every cell; (2) the ghost cells on
+    either side of the zero's ``u`` take their translation from the side of the leaf they lie
+    above (vertical crossing), so the ``4 pi`` of angle is distributed over the charts exactly
+    as on the surface, and the few cells next to the zero see a local ``O(1)`` stencil error.
+    :func:`corticonf.grid.cone_charts.add_cone_charts` adds a chart in
+    ``w = (z - z0)^(1/(k+1))`` at each zero that takes those cells over (what
+    :func:`corticonf.transfer.build_atlas` builds).
 """
 
 from __future__ import annotations

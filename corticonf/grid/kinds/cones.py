@@ -22,7 +22,9 @@ energy only decides the vertices no cell constrains). It is exact for a P1 field
 exact, so the round trip at ``S`` converges with the cell size like the rest of the mesh. The
 cones are the vertices whose developed triangles' angles sum to more than ``3 pi``
 (:func:`flat_angle_sums`; ``2 pi`` elsewhere): the cone points the grid sees, from the stored
-``face_uv`` alone. The Cholesky factor is computed once.
+``face_uv`` alone. The Cholesky factor is computed once. With cone charts at the zeros
+(:mod:`corticonf.grid.cone_charts`) the same fit takes the cone charts' owned cells as its data
+(:func:`assemble_fit`; :class:`~corticonf.grid.cone_charts.ConeChartReading`).
 """
 
 from __future__ import annotations
@@ -33,7 +35,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import cho_factor, cho_solve
 
-__all__ = ["ConeFit", "cone_fit", "cotangent_stiffness", "flat_angle_sums"]
+__all__ = [
+    "ConeFit",
+    "assemble_fit",
+    "cone_fit",
+    "cotangent_stiffness",
+    "flat_angle_sums",
+    "treated_vertices",
+]
 
 
 @dataclass
@@ -133,14 +142,7 @@ def cone_fit(V, F, atlas, Z, rings: int = 2, gamma: float = 1.0) -> ConeFit | No
     if cones.size == 0:
         return None
     g = atlas.gluing
-    S = np.zeros(n, dtype=bool)
-    S[cones] = True
-    A = sp.coo_matrix(
-        (np.ones(F.size), (np.repeat(np.arange(len(F)), 3), F.ravel())), shape=(len(F), n)
-    ).tocsr()
-    for _ in range(int(rings)):
-        S |= (A.T @ (A @ S.astype(np.float64))) > 0
-    star = (A @ S.astype(np.float64)) > 0  # faces touching S
+    S, star = treated_vertices(F, cones, n, rings)  # star: the faces touching S
     chart_cells, rows_f, rows_b, w = [], [], [], []
     for c, (chart, fm, bc) in enumerate(zip(atlas.charts, g.cell_face, g.cell_bary, strict=True)):
         ny, nx = chart.shape
@@ -158,7 +160,31 @@ def cone_fit(V, F, atlas, Z, rings: int = 2, gamma: float = 1.0) -> ConeFit | No
         rows_f.append(fmr[sel])
         rows_b.append(bcr[sel])
         w.append(chart.lam.ravel()[sel] * chart.hx * chart.hy)
-    fsel, bsel, w = np.concatenate(rows_f), np.concatenate(rows_b), np.concatenate(w)
+    return assemble_fit(
+        V, F, S, star, cones, chart_cells, np.concatenate(rows_f), np.concatenate(rows_b),
+        np.concatenate(w), gamma,
+    )  # fmt: skip
+
+
+def treated_vertices(F: np.ndarray, cones: np.ndarray, n: int, rings: int = 2):
+    """The vertices ``S`` a cone fit treats (the cones and ``rings`` vertex rings round them)
+    and the faces touching them, as (n,) and (m,) bool arrays."""
+    S = np.zeros(n, dtype=bool)
+    S[cones] = True
+    A = sp.coo_matrix(
+        (np.ones(F.size), (np.repeat(np.arange(len(F)), 3), F.ravel())), shape=(len(F), n)
+    ).tocsr()
+    for _ in range(int(rings)):
+        S |= (A.T @ (A @ S.astype(np.float64))) > 0
+    return S, (A @ S.astype(np.float64)) > 0
+
+
+def assemble_fit(V, F, S, star, cones, chart_cells, fsel, bsel, w, gamma: float = 1.0) -> ConeFit:
+    """The :class:`ConeFit` (C1)-(C3) of the treated vertices ``S`` ((n,) bool) from data
+    cells: per chart the flat indices ``chart_cells`` of the cells read, and per data cell (in
+    that order) its face ``fsel``, barycentric coordinates ``bsel`` and area weight ``w``;
+    ``star`` (m,) bool marks the faces whose Dirichlet energy enters (those touching ``S``)."""
+    n = V.shape[0]
     k = len(fsel)
     D = sp.coo_matrix(
         (bsel.ravel(), (np.repeat(np.arange(k), 3), F[fsel].ravel())), shape=(k, n)

@@ -10,8 +10,13 @@ form, capped by the memory budget; raised where a thin cylinder would not hold t
 neighbours' stencils read across the cut, :func:`~corticonf.grid.cylinders.atlas_resolution`,
 and an :class:`~corticonf.errors.InputError` where the budget does not allow it), per-vertex
 fields move onto the grids piecewise-linearly (each cell centre's triangle, ghost rows
-included) in every transfer mode and back by bilinear sampling, except at the cone points
-(:mod:`corticonf.grid.kinds.cones`).
+included) in every transfer mode and back by bilinear sampling, except at the cone points.
+Each zero of the form gets a cone chart in ``w = (z - z0)^(1/(k+1))`` overlapping the
+cylinders (:mod:`corticonf.grid.cone_charts`: the cylinder cells next to the zero become
+ghosts tied to it, its ghost ring is tied to the cylinders, all in the same tie matrices), and
+the vertices next to the zeros are read back from the cone charts by the local fit of
+:mod:`corticonf.grid.kinds.cones`; where the grid is too coarse for a cone chart the atlas
+keeps the cylinders alone and that fit reads their cells.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from corticonf.errors import InputError
+from corticonf.grid.cone_charts import add_cone_charts, cone_reading
 from corticonf.grid.cylinder_gluing import cut_bands
 from corticonf.grid.cylinders import (
     atlas_resolution,
@@ -45,7 +51,13 @@ from corticonf.grid.topology import (
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CYLINDERS", "CylindersDrawing", "CylindersTopology", "tie_ghost_rows"]
+__all__ = [
+    "CYLINDERS",
+    "CylindersDrawing",
+    "CylindersTopology",
+    "tie_ghost_rows",
+    "tie_ghost_vectors",
+]
 
 
 def tie_ghost_rows(atlas, out: list, cells) -> list:
@@ -61,6 +73,23 @@ def tie_ghost_rows(atlas, out: list, cells) -> list:
             sel = np.asarray(cells[i], dtype=bool).reshape(-1)[idx]
             idx, vals = idx[sel], vals[sel]
         flat[idx] = vals
+    return out
+
+
+def tie_ghost_vectors(atlas, out: list, cells) -> list:
+    """Ghost cells of tangent vector fields ``(X^1, X^2)`` per chart from the complex vector
+    ties (cone charts: the components move by the chart change's ``dzeta/dw``,
+    :mod:`corticonf.grid.cone_charts`), in place in ``out``."""
+    g = atlas.gluing
+    full = np.concatenate([(a + 1j * b).ravel() for a, b in out])
+    for i, (a, b) in enumerate(out):
+        vals = g.vector_ties[i] @ full
+        idx = g.ghost[i]
+        if cells is not None:
+            sel = np.asarray(cells[i], dtype=bool).reshape(-1)[idx]
+            idx, vals = idx[sel], vals[sel]
+        a.reshape(-1)[idx] = vals.real
+        b.reshape(-1)[idx] = vals.imag
     return out
 
 
@@ -168,6 +197,8 @@ class CylindersTopology(Topology):
         return tie_ghost_rows(atlas, out, cells)
 
     def exchange_vectors(self, atlas, fields, out, order, ring, cells):
+        if getattr(atlas.gluing, "vector_ties", None) is not None:
+            return tie_ghost_vectors(atlas, out, cells)
         # the charts differ by translations z -> z + T: dw/dz = 1, components carry over
         first = tie_ghost_rows(atlas, [a for a, _ in out], cells)
         second = tie_ghost_rows(atlas, [b for _, b in out], cells)
@@ -204,11 +235,21 @@ class CylindersTopology(Topology):
             requested = int(np.ceil(request.resolution / request.cell_fraction - 1e-9))
         nres = max(8, min(requested if requested is not None else rule, cap))
         nres = _fit_rows(Fp, area, cut, nres, cap)
-        atlas = cylinder_charts(Fp, area, cut, nres)
+        base = cylinder_charts(Fp, area, cut, nres)
+        fit = cone_fit(V, Fp, base, Z)
+        atlas = add_cone_charts(base, V, Fp, area) if fit is not None else None
+        cone = fit
+        if atlas is None:
+            atlas = base
+        else:
+            cone = cone_reading(atlas, V, Fp, fit)
         g = atlas.gluing
         n = V.shape[0]
         rasters, restrictions = [], []
-        for c, fm, bc in zip(atlas.charts, g.cell_face, g.cell_bary, strict=True):
+        cones = g.cones or []
+        faces = list(g.cell_face) + [c.cell_face for c in cones]
+        barys = list(g.cell_bary) + [c.cell_bary for c in cones]
+        for c, fm, bc in zip(atlas.charts, faces, barys, strict=True):
             cells = np.arange(c.lam.size)
             verts = Fp[fm.ravel()]
             w = bc.reshape(-1, 3)
@@ -229,7 +270,7 @@ class CylindersTopology(Topology):
             gluing=g,
             restrictions=restrictions,
             transfer_mode="linear",
-            cone=cone_fit(V, Fp, atlas, Z),
+            cone=cone,
         )
 
     def chart_drawing(self, F, face_uv, face_chart, param) -> ChartDrawing:

@@ -1,0 +1,730 @@
+"""Cone charts at the zeros of the form: an overlapping chart per zero of a cylinder atlas.
+
+At a zero ``p0`` of order ``k`` of the holomorphic 1-form ``phi`` the flat metric ``|phi|^2``
+of the cylinder charts has a cone of angle ``2 pi (k + 1)`` and their conformal factor
+``lam = 1 / |phi|^2`` blows up (``~ |z - z0|^(-2k/(k+1))``): one flat cell spans the whole
+star of triangles next to the zero. In the coordinate ``w`` with
+
+(K1)  ``zeta = z - z0 = w^(k+1)``, i.e. ``phi = (k + 1) w^k dw``,
+
+the metric ``lam_w |dw|^2`` is smooth and ``lam_w = lam |dzeta/dw|^2`` finite and positive at the
+zero. Each zero gets a square grid in ``w`` (:class:`ConeChart`), overlapping the cylinders
+(a Chimera / overset chart):
+
+Development (:func:`develop_star`)
+    ``zeta`` is the integral of ``phi`` from the zero, single-valued on a disk around it (the
+    form is exact there): a walk over the faces, nearest first, adds each face's developed edge
+    vectors (frame-independent: the cylinders' frames differ by translations). The branch of
+    ``w = zeta^(1/(k+1))`` is continued over the walk, the argument ``theta`` of ``zeta``
+    accumulating the angles the faces subtend at the zero (``2 pi (k + 1)`` once round it), so
+    every vertex of the disk gets one ``w``; each face is checked to close up in ``w`` (else the
+    walk has come round onto itself, the disk's radius is too large: it is taken just inside
+    where that happened), its ``w`` triangle positively oriented.
+Grid
+    Square cells of size ``h_w`` (``CONE_CELL_FACTOR`` times the cylinders' median surface cell
+    size over the disk's median ``sqrt(lam_w)``: the cylinders' surface resolution), centred on
+    the zero; ``lam_w`` of a cell is linear on the ``w`` triangle holding its centre, between
+    its corners' area ratios (each vertex: the 3D area of its star over the star's ``w`` area;
+    the cylinders take each triangle's own ratio, which next to the zero jumps between
+    neighbouring ``w`` triangles by factors up to ``e^6``). ``owned``: ``|w| <= rho_own``;
+    ``inside``: ``|w| <= rho_own + 2.5 h_w`` (a ghost ring two cells wide). ``rho_in`` is the
+    developed disk's radius less one flat edge, so the developed faces cover ``inside``.
+Ties (the atlas layer's exchange, :attr:`CylinderGluing.ties`)
+    A point of the surface is the same mesh point in every chart: its face and barycentric
+    coordinates (affine on the face in ``z`` on a cylinder, in ``w`` on the cone chart). The
+    cone chart's ghost ring reads the cylinders: a ring cell is its ``w`` triangle's point in
+    that face's own cylinder frame, read by 4 x 4 cubic Lagrange of the cylinder's owned rows
+    (past an edge: carried across the cut, :func:`~corticonf.grid.cylinder_gluing.cross_cut`).
+    The cylinder cells within ``|zeta| < r_convert`` (``rho_convert = min(rho_own - 3 h_w, 0.7
+    rho_own)``), and the cylinders' ghost rows wherever the cone chart's stencil stays in its
+    owned cells, become ghosts read from the cone chart (4 x 4 cubic Lagrange at their ``w``),
+    so no owned cell sees the singular ``lam`` next to the zero and no tie there reads across
+    the cone's fan. A tie that reads a converted cylinder cell reads that cell's tie instead
+    (one substitution: the converted cells read owned cone cells only), so every tie reads owned
+    cells. Tangent vectors: the charts differ by ``zeta = w^(k+1)``, so components move by
+    ``dzeta/dw = (k + 1) w^k`` (complex multiplication) at the destination cell
+    (:attr:`CylinderGluing.vector_ties`).
+Quadrature
+    A smooth partition of unity: the cone chart weighs its owned cells by
+    ``s(|zeta|) = cos^2(pi t / 2)``, ``t = (|zeta| - r_convert) / (r_own - r_convert)``
+    clipped to [0, 1], the cylinders by ``1 - s`` (0 on converted cells).
+
+The radii are flat lengths fixed by the geometry (``CONE_RADIUS_FRACTION`` of the shortest
+circumference or height, or less where the walk stops being a disk; the smallest over the
+zeros), not by the grid: refining the grid refines the cone chart with it, at the same radius.
+The mesh -> grid -> mesh transfer reads the vertices next to the zeros from the cone charts
+(:class:`ConeChartReading`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from corticonf.grid.cylinder_gluing import cross_cut
+from corticonf.grid.cylinder_ties import lagrange_weights
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "CONE_CELL_FACTOR",
+    "CONE_RADIUS_FRACTION",
+    "ConeChart",
+    "ConeChartReading",
+    "add_cone_charts",
+    "cone_orders",
+    "cone_reading",
+    "develop_star",
+    "without_cone_charts",
+]
+
+#: the flat radius of a cone chart's developed disk, as a fraction of the shortest cylinder
+#: circumference or height (shrunk by 0.85 while the development is not a disk)
+CONE_RADIUS_FRACTION = 0.25
+#: a cone chart's cell size in surface length over the cylinders' median one
+CONE_CELL_FACTOR = 1.0
+_GHOST_WIDTH = 2.5  # the cone chart's ghost ring, in cells beyond rho_own
+_STENCIL = 3.0  # cells a converted cylinder cell's cubic stencil needs inside rho_own
+_CONVERT_FRACTION = 0.7  # rho_convert / rho_own at most: an overlap wide enough to couple
+
+
+@dataclass
+class ConeChart:
+    """One zero's chart in ``w`` (module docstring).
+
+    Attributes
+    ----------
+    vertex : int
+        The zero's mesh vertex.
+    order : int
+        ``k``: the cone angle is ``2 pi (k + 1)``.
+    chart : int
+        Its index in the atlas's charts.
+    verts : (s,) int ndarray
+        The developed vertices.
+    zeta, w : (s,) complex ndarray
+        Their ``zeta = z - z0`` and ``w`` (K1).
+    faces : (f,) int ndarray
+        The developed faces.
+    face_w : (f, 3) complex ndarray
+        Their corners in ``w``.
+    r_convert, r_own : float
+        Flat radii: cylinder cells within ``r_convert`` are read from this chart; it owns
+        ``|zeta| <= r_own``.
+    cell_face : (ny, nx) int ndarray
+        Mesh face whose ``w`` triangle holds each cell centre (nearest covered cell outside).
+    cell_bary : (ny, nx, 3) ndarray
+        The centre's barycentric coordinates in it.
+    """
+
+    vertex: int
+    order: int
+    chart: int
+    verts: np.ndarray
+    zeta: np.ndarray
+    w: np.ndarray
+    faces: np.ndarray
+    face_w: np.ndarray
+    r_convert: float
+    r_own: float
+    cell_face: np.ndarray
+    cell_bary: np.ndarray
+
+    def w_of(self, vertices: np.ndarray) -> np.ndarray:
+        """``w`` of developed vertices (NaN for the others)."""
+        v = np.asarray(vertices, dtype=np.int64).ravel()
+        pos = np.clip(np.searchsorted(self.verts, v), 0, self.verts.size - 1)
+        return np.where(self.verts[pos] == v, self.w[pos], np.nan + 0j)
+
+
+@dataclass
+class ConeChartReading:
+    """``to_mesh`` at the cone points: the vertices near each zero read from its cone chart.
+
+    The :class:`~corticonf.transfer.MeshGridTransfer` hook that
+    :class:`~corticonf.grid.kinds.cones.ConeFit` fills on the cylinders alone: ``vertices``
+    (the zeros and two vertex rings round them, as there), ``cones`` and :meth:`solve`, here
+    the same local least-squares fit (C1)-(C3) with the cone charts' owned cells as its data
+    (each cell's mesh point: its face and barycentric coordinates in the ``w`` triangle), so a
+    field linear on the mesh triangles comes back exactly at ``vertices``. ``base`` is the fit
+    of the cylinder charts alone, for the atlas without its cone charts
+    (:func:`without_cone_charts`)."""
+
+    fit: object
+    base: object
+
+    @property
+    def vertices(self) -> np.ndarray:
+        return self.fit.vertices
+
+    @property
+    def cones(self) -> np.ndarray:
+        return self.fit.cones
+
+    def solve(self, fields: list[np.ndarray], out: np.ndarray) -> np.ndarray:
+        """The treated vertices' values from the cone charts' fields (the other vertices of
+        ``out`` fixed, as :meth:`ConeFit.solve`)."""
+        return self.fit.solve(fields, out)
+
+
+def cone_reading(atlas, V: np.ndarray, F: np.ndarray, fit) -> ConeChartReading:
+    """The :class:`ConeChartReading` of an atlas with cone charts: the vertices ``fit`` treats
+    (:class:`~corticonf.grid.kinds.cones.ConeFit` of the cylinders alone, kept as ``base``),
+    fit to the owned cells of the cone charts whose ``w`` triangle touches them."""
+    from corticonf.grid.kinds.cones import assemble_fit, treated_vertices
+
+    g = atlas.gluing
+    F = np.asarray(F, dtype=np.int64)
+    n = np.asarray(V).shape[0]
+    S = np.zeros(n, dtype=bool)
+    S[fit.vertices] = True
+    star = treated_vertices(F, fit.vertices, n, 0)[1]
+    chart_cells = [np.zeros(0, dtype=np.int64) for _ in atlas.charts]
+    fsel, bsel, w = [], [], []
+    for cc in g.cones:
+        c = atlas.charts[cc.chart]
+        fm = cc.cell_face.ravel()
+        sel = np.flatnonzero(c.owned.ravel() & star[fm])
+        chart_cells[cc.chart] = sel
+        fsel.append(fm[sel])
+        bsel.append(cc.cell_bary.reshape(-1, 3)[sel])
+        w.append(c.lam.ravel()[sel] * c.hx * c.hy)
+    own = assemble_fit(
+        np.asarray(V, dtype=np.float64), F, S, star, fit.cones, chart_cells,
+        np.concatenate(fsel), np.concatenate(bsel), np.concatenate(w),
+    )  # fmt: skip
+    return ConeChartReading(own, fit)
+
+
+def cone_orders(F: np.ndarray, Z: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cone vertices of the developed triangles and their orders ``k`` (flat angle sum
+    ``2 pi (k + 1)``, ``k >= 1``)."""
+    from corticonf.grid.kinds.cones import flat_angle_sums
+
+    theta = flat_angle_sums(F, Z, n)
+    cones = np.flatnonzero(theta > 3.0 * np.pi)
+    return cones, np.rint(theta[cones] / (2 * np.pi)).astype(np.int64) - 1
+
+
+def _vertex_faces(F: np.ndarray, n: int) -> sp.csr_matrix:
+    m = len(F)
+    return sp.csr_matrix(
+        (np.ones(3 * m), (F.ravel(), np.repeat(np.arange(m), 3))), shape=(n, m)
+    ).tocsr()
+
+
+def develop_star(F, Z, vf, vertex: int, order: int, radius: float):
+    """``zeta`` and ``w`` (K1) over the faces within flat distance ``radius`` of a zero.
+
+    Parameters
+    ----------
+    F : (m, 3) int ndarray
+    Z : (m, 3) complex ndarray
+        Developed corners of every face in its own cylinder's frame.
+    vf : scipy.sparse.csr_matrix
+        (n, m) vertex-face incidence.
+    vertex, order : int
+        The zero and its order ``k``.
+    radius : float
+        Faces with a vertex closer than this (in ``|zeta|``) are developed.
+
+    Returns
+    -------
+    dict or None
+        ``verts``, ``zeta``, ``w``, ``faces``, ``face_w``; None when the development is not a
+        disk (a vertex reached with two ``zeta`` or two ``w``, or a ``w`` triangle flipped).
+    """
+    if int(order) < 1 or not radius > 0:
+        raise ValueError(f"a zero has order >= 1 and the radius is > 0; got {order}, {radius}")
+    return _walk(F, Z, vf, vertex, int(order) + 1, radius)[0]
+
+
+def _walk(F, Z, vf, vertex: int, k1: int, radius: float):
+    """:func:`develop_star`'s walk, nearest faces first: ``(star or None, r)`` with ``r``
+    the ``|zeta|`` at which the development stopped being a disk (``inf`` when it did not)."""
+    import cmath
+    import heapq
+
+    ptr, ind = vf.indptr, vf.indices
+    zeta = {int(vertex): 0j}
+    theta: dict[int, float] = {}
+    faces_done: set[int] = set()
+    order_faces = []
+    heap = [(0.0, int(f)) for f in ind[ptr[vertex] : ptr[vertex + 1]]]
+    scale = float(np.abs(Z[ind[ptr[vertex] : ptr[vertex + 1]]]).max())
+    tol = 1e-8 * max(scale, 1.0)
+    Fl = F.tolist()
+    Zl = Z.tolist()
+    while heap:
+        prio, f = heapq.heappop(heap)
+        if f in faces_done:
+            continue
+        tri = Fl[f]
+        known = [i for i in range(3) if tri[i] in zeta]
+        faces_done.add(f)
+        order_faces.append(f)
+        # a known vertex other than the zero carries the argument (the zero has none)
+        a = next((i for i in known if tri[i] in theta), known[0])
+        za = zeta[tri[a]]
+        zf = Zl[f]
+        for i in range(3):
+            v = tri[i]
+            zv = za + (zf[i] - zf[a])
+            if v in zeta:
+                if abs(zeta[v] - zv) > tol:
+                    return None, prio
+                continue
+            zeta[v] = zv
+        for i in range(3):
+            v = tri[i]
+            if v == vertex or v in theta:
+                continue
+            ref = next((u for u in tri if u in theta), None)
+            if ref is None:
+                theta[v] = cmath.phase(zeta[v])
+            else:
+                theta[v] = theta[ref] + cmath.phase(zeta[v] / zeta[ref])
+        # the face closes up in w: its corners' arguments differ as their zeta do (mod
+        # 2 pi (k + 1)); else the walk came round the zero onto itself (not a disk)
+        nz = [v for v in tri if v != vertex]
+        for a_, b_ in zip(nz, nz[1:], strict=False):
+            d = theta[b_] - theta[a_] - cmath.phase(zeta[b_] / zeta[a_])
+            if abs((d + np.pi * k1) % (2 * np.pi * k1) - np.pi * k1) > 1e-6:
+                return None, prio
+        near = min(abs(zeta[v]) for v in tri)
+        if near < radius:
+            for v in tri:
+                for g in ind[ptr[v] : ptr[v + 1]].tolist():
+                    if g not in faces_done:
+                        heapq.heappush(heap, (near, g))
+    verts = np.array(sorted(zeta), dtype=np.int64)
+    zv = np.array([zeta[int(v)] for v in verts])
+    th = np.array([theta.get(int(v), 0.0) for v in verts])
+    w = np.abs(zv) ** (1.0 / k1) * np.exp(1j * th / k1)
+    faces = np.array(order_faces, dtype=np.int64)
+    pos = np.searchsorted(verts, F[faces])
+    fw = w[pos]
+    # the walk closed up: each face's w corners agree with (K1) up to a branch (the angle
+    # differences at the zero are those of its zeta corners) and are positively oriented
+    thf = th[pos]
+    zf = zv[pos]
+    for i in range(3):
+        j = (i + 1) % 3
+        both = (np.abs(zf[:, i]) > 0) & (np.abs(zf[:, j]) > 0)
+        d = thf[both, j] - thf[both, i] - np.angle(zf[both, j] / zf[both, i])
+        d = (d + np.pi * k1) % (2 * np.pi * k1) - np.pi * k1  # theta lives mod 2 pi (k + 1)
+        if np.any(np.abs(d) > 1e-6):
+            return None, float("nan")
+    area = np.imag(np.conj(fw[:, 1] - fw[:, 0]) * (fw[:, 2] - fw[:, 0]))
+    if np.any(area <= 0):
+        return None, float("nan")
+    # once round the zero: the angles at it sum to 2 pi (k + 1)
+    at0 = np.any(F[faces] == vertex, axis=1)
+    zs = zf[at0]
+    corner = np.argmax(F[faces[at0]] == vertex, axis=1)
+    b, c = (
+        zs[np.arange(zs.shape[0]), (corner + 1) % 3],
+        zs[np.arange(zs.shape[0]), (corner + 2) % 3],
+    )
+    if abs(np.sum(np.angle(c / b)) - 2 * np.pi * k1) > 1e-6:
+        return None, float("nan")
+    return {"verts": verts, "zeta": zv, "w": w, "faces": faces, "face_w": fw}, np.inf
+
+
+def _raster_nowrap(Zw, u0, h, nx, ny):
+    """:func:`~corticonf.grid.cylinder_raster.rasterise` on a non-periodic square grid (hits
+    past the array dropped)."""
+    from corticonf.grid.cylinder_raster import rasterise
+
+    big = 1 << 40
+    k, iy, ix, bc = rasterise(Zw, u0, u0, h, h, big, ny)
+    keep = ix < nx
+    return k[keep], iy[keep], ix[keep], bc[keep]
+
+
+def _cylinder_stencils(charts, offsets, gluing, j, q):
+    """Columns (p, 16) and weights (p, 16) of 4 x 4 cubic Lagrange over the owned rows of
+    cylinder charts at points ``q`` of chart(s) ``j`` (carried across a cut while outside the
+    owned band)."""
+    j = np.asarray(j, dtype=np.int64).copy()
+    q = np.asarray(q, dtype=complex).copy()
+    for _ in range(8):
+        ny = np.array([charts[a].shape[0] for a in j])
+        fy = (q.imag - np.array([charts[a].v0 for a in j])) / np.array([charts[a].hy for a in j])
+        out = (fy < 0.5) | (fy > ny - 1.5)
+        if not out.any():
+            break
+        for a in np.unique(j[out]):
+            s = np.flatnonzero(out & (j == a))
+            jj, qq = cross_cut(gluing, int(a), q[s])
+            j[s], q[s] = jj, qq
+    else:
+        raise ValueError("a cone chart's ghost point lands in no cylinder's owned rows")
+    cols = np.zeros((q.size, 16), dtype=np.int64)
+    vals = np.zeros((q.size, 16))
+    for a in np.unique(j):
+        s = np.flatnonzero(j == a)
+        c = charts[a]
+        nyj, nxj = c.shape
+        fx = (q[s].real - c.u0) / c.hx
+        fy = (q[s].imag - c.v0) / c.hy
+        r0 = np.clip(np.rint(fy).astype(np.int64) - 1, 1, nyj - 5)
+        wy = lagrange_weights(fy - r0)
+        x0 = np.floor(fx).astype(np.int64) - 1
+        wx = lagrange_weights(fx - x0)
+        for p in range(4):
+            for b in range(4):
+                cols[s, 4 * p + b] = offsets[a] + (r0 + p) * nxj + np.mod(x0 + b, nxj)
+                vals[s, 4 * p + b] = wy[:, p] * wx[:, b]
+    return cols, vals
+
+
+def _cone_stencils(chart, offset, w):
+    """Columns and weights (p, 16) of 4 x 4 cubic Lagrange on a cone chart at points ``w``."""
+    fx = (w.real - chart.u0) / chart.hx
+    fy = (w.imag - chart.v0) / chart.hy
+    x0 = np.floor(fx).astype(np.int64) - 1
+    y0 = np.floor(fy).astype(np.int64) - 1
+    wx, wy = lagrange_weights(fx - x0), lagrange_weights(fy - y0)
+    ny, nx = chart.shape
+    cols = np.zeros((w.size, 16), dtype=np.int64)
+    vals = np.zeros((w.size, 16))
+    for p in range(4):
+        for b in range(4):
+            iy, ix = y0 + p, x0 + b
+            if np.any((iy < 0) | (iy >= ny) | (ix < 0) | (ix >= nx)):
+                raise ValueError("a cone chart stencil leaves its grid")  # pragma: no cover
+            cols[:, 4 * p + b] = offset + iy * nx + ix
+            vals[:, 4 * p + b] = wy[:, p] * wx[:, b]
+    return cols, vals
+
+
+def _smooth_weight(r, r0, r1):
+    t = np.clip((r - r0) / max(r1 - r0, 1e-300), 0.0, 1.0)
+    return np.cos(0.5 * np.pi * t) ** 2
+
+
+def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
+    """The cylinder atlas with one cone chart per zero of the form (module docstring).
+
+    Parameters
+    ----------
+    atlas : ChartAtlas
+        A ``"cylinders"`` atlas without cone charts (:func:`corticonf.grid.cylinders.
+        cylinder_charts`).
+    V : (n, 3) ndarray
+        Vertices (unused but for their count).
+    F : (m, 3) int ndarray
+        Faces.
+    face_area : (m,) ndarray
+        Surface area of every face (``lam_w`` = area / ``w`` area).
+
+    Returns
+    -------
+    ChartAtlas or None
+        The atlas with the cone charts appended (``gluing.cones`` the :class:`ConeChart`\\ s,
+        ``gluing.base`` the given atlas), or None when a zero's disk cannot be developed or is
+        too small for the grid (``r_convert`` under one cylinder cell): the
+        caller keeps the atlas as it is.
+    """
+    from corticonf.grid.charts import ChartAtlas, ChartGrid, nearest_inside_index
+
+    g = atlas.gluing
+    if not atlas.topology.glued or getattr(g, "face_z", None) is None:
+        raise ValueError(f"cone charts go on a genus >= 2 'cylinders' atlas, not {atlas.kind!r}")
+    if getattr(g, "cones", None):
+        raise ValueError("the atlas already has cone charts")
+    F = np.asarray(F, dtype=np.int64)
+    if np.shape(face_area) != (len(F),) or len(F) != len(g.face_z):
+        raise ValueError(
+            f"the atlas was cut from {len(g.face_z)} faces; got {len(F)} faces and "
+            f"{np.shape(face_area)} face areas"
+        )
+    n = int(np.asarray(V).shape[0])
+    Z = np.asarray(g.face_z, dtype=complex)
+    lab = np.asarray(g.face_chart, dtype=np.int64)
+    cones, orders = cone_orders(F, Z, n)
+    if cones.size == 0:
+        return None
+    ncyl = len(atlas.charts)
+    cyl = atlas.charts
+    h = max(max(c.hx, c.hy) for c in cyl)
+    # the cylinders' surface resolution: median surface cell size of the owned cells
+    s_cyl = float(np.median(np.concatenate([np.sqrt(c.lam[c.owned]) for c in cyl]))) * h
+    vf = _vertex_faces(F, n)
+    r_max = CONE_RADIUS_FRACTION * float(min(g.circumference.min(), g.height.min()))
+    area3 = np.asarray(face_area, dtype=np.float64)
+    stars = []
+    for v0, k in zip(cones.tolist(), orders.tolist(), strict=True):
+        radius, star = r_max, None
+        for _ in range(8):
+            star, stop = _walk(F, Z, vf, v0, k + 1, radius)
+            if star is not None:
+                break
+            # shrink inside where the walk stopped being a disk (nearest faces first)
+            radius = 0.95 * (stop if np.isfinite(stop) and stop < radius else radius)
+        if star is None:
+            log.warning("cone charts: the disk round zero %d does not develop; none built", v0)
+            return None
+        stars.append((v0, k, radius, star))
+    # one radius for all zeros (the smallest developed one): the same geometry everywhere
+    radius = min(s[2] for s in stars)
+    specs = []
+    for v0, k, _, star in stars:
+        k1 = k + 1
+        fw = star["face_w"]
+        wa = np.abs(np.imag(np.conj(fw[:, 1] - fw[:, 0]) * (fw[:, 2] - fw[:, 0]))) / 2
+        lam_f = area3[star["faces"]] / np.maximum(wa, 1e-300)
+        # the largest flat edge of the disk: the developed faces cover |zeta| < radius - edge
+        zf = Z[star["faces"]]
+        edge = float(np.abs(zf - np.roll(zf, 1, axis=1)).max())
+        r_in = radius - edge
+        hw = CONE_CELL_FACTOR * s_cyl / np.sqrt(float(np.median(lam_f)))
+        rho_in = max(r_in, 0.0) ** (1.0 / k1)
+        rho_own = rho_in - _GHOST_WIDTH * hw
+        rho_conv = min(rho_own - _STENCIL * hw, _CONVERT_FRACTION * rho_own)
+        if rho_conv <= 0 or rho_conv**k1 < h:
+            log.warning(
+                "cone charts: the disk round zero %d (flat radius %.3g) takes under one cell "
+                "of the grid (%.3g); none built",
+                v0, r_in, h,
+            )  # fmt: skip
+            return None
+        specs.append((v0, k, star, lam_f, hw, rho_in, rho_own, rho_conv))
+    # cone charts
+    cone_grids, cone_info = [], []
+    for ci, (v0, k, star, _, hw, rho_in, rho_own, rho_conv) in enumerate(specs):
+        half = int(np.ceil(rho_in / hw)) + 3
+        size = 2 * half
+        u0 = -(half - 0.5) * hw
+        kf, iy, ix, bc = _raster_nowrap(star["face_w"], u0, hw, size, size)
+        face_map = -np.ones((size, size), dtype=np.int64)
+        lam = np.zeros((size, size))
+        bary = np.zeros((size, size, 3))
+        face_map[iy, ix] = star["faces"][kf]
+        # lam_w per vertex, the 3D area of its star over the star's w area, linear on each w
+        # triangle: the area ratio of one w triangle jumps by up to e^6 between neighbours in
+        # the zero's first rings (the w-affine triangles are far from conformal there)
+        fw = star["face_w"]
+        wa = np.abs(np.imag(np.conj(fw[:, 1] - fw[:, 0]) * (fw[:, 2] - fw[:, 0]))) / 2
+        pos = np.searchsorted(star["verts"], F[star["faces"]])
+        a3 = np.bincount(pos.ravel(), np.repeat(area3[star["faces"]], 3), star["verts"].size)
+        aw = np.bincount(pos.ravel(), np.repeat(wa, 3), star["verts"].size)
+        lam_v = a3 / np.maximum(aw, 1e-300)
+        lam[iy, ix] = np.sum(bc * lam_v[pos[kf]], axis=1)
+        bary[iy, ix] = bc
+        U, W = np.meshgrid(u0 + hw * np.arange(size), u0 + hw * np.arange(size))
+        r = np.hypot(U, W)
+        inside = r <= rho_in
+        owned = r <= rho_own
+        covered = face_map >= 0
+        if not covered[inside].all():
+            log.warning("cone charts: the developed faces miss cells of zero %d; none built", v0)
+            return None
+        jy, jx = nearest_inside_index(covered)
+        lam, face_map, bary = lam[jy, jx], face_map[jy, jx], bary[jy, jx]
+        weight = np.where(owned, _smooth_weight(r ** (k + 1), rho_conv ** (k + 1),
+                                                rho_own ** (k + 1)), 0.0)  # fmt: skip
+        chart = ChartGrid(f"cone{ci}", lam, inside, owned, hw, hw, u0, u0, weight=weight)
+        cone_grids.append(chart)
+        cone_info.append(
+            ConeChart(
+                vertex=int(v0),
+                order=int(k),
+                chart=ncyl + ci,
+                verts=star["verts"],
+                zeta=star["zeta"],
+                w=star["w"],
+                faces=star["faces"],
+                face_w=star["face_w"],
+                r_convert=float(rho_conv ** (k + 1)),
+                r_own=float(rho_own ** (k + 1)),
+                cell_face=face_map,
+                cell_bary=bary,
+            )
+        )
+    # which cylinder cells each cone chart takes over, and their w
+    offsets = np.cumsum([0] + [c.lam.size for c in list(cyl) + cone_grids])
+    new_owned = [c.owned.copy() for c in cyl]
+    cyl_weight = [c.owned.astype(np.float64) for c in cyl]
+    converted = []  # (chart, flat cells, cone, w)
+    for cc in cone_info:
+        in_star = np.zeros(len(F), dtype=bool)
+        in_star[cc.faces] = True
+        for i, c in enumerate(cyl):
+            fm = g.cell_face[i].ravel()
+            bc = g.cell_bary[i].reshape(-1, 3)
+            cells = np.flatnonzero(in_star[fm])
+            if cells.size == 0:
+                continue
+            idx = np.searchsorted(cc.verts, F[fm[cells]])  # every corner is developed
+            zc = np.sum(bc[cells] * cc.zeta[idx], axis=1)
+            r = np.abs(zc)
+            near = r < cc.r_own
+            wgt = 1.0 - _smooth_weight(r[near], cc.r_convert, cc.r_own)
+            flat_w = cyl_weight[i].reshape(-1)
+            flat_w[cells[near]] = np.minimum(flat_w[cells[near]], wgt)
+            # the same mesh point (face and barycentric coordinates) in the w triangle of its
+            # face: what the cone chart's cells sample (its rasterised w triangles), so a
+            # field linear on the mesh triangles passes exactly, up to the interpolation
+            wc = np.sum(bc[cells] * cc.w[idx], axis=1)
+            # owned cells within r_convert, and the ghost rows (tied across the cut, where the
+            # tie next to a zero reads across the cone's fan) wherever the cone chart's
+            # stencil stays in its owned cells
+            hw = cone_grids[cc.chart - ncyl].hx
+            rho_lim = cc.r_own ** (1.0 / (cc.order + 1)) - _STENCIL * hw
+            conv = (r < cc.r_convert) | (~c.owned.ravel()[cells] & (np.abs(wc) < rho_lim))
+            if not conv.any():
+                continue
+            wc = wc[conv]
+            flat_o = new_owned[i].reshape(-1)
+            flat_o[cells[conv]] = False
+            flat_w[cells[conv]] = 0.0
+            converted.append((i, cells[conv], cc, wc))
+    # a cylinder cell two disks claim (two zeros closer than two disk radii) goes to the
+    # zero it is nearer to (in |w|: the disks are alike)
+    best: dict = {}
+    for a, (i, cells, _, wc) in enumerate(converted):
+        for cell, r in zip(cells.tolist(), np.abs(wc).tolist(), strict=True):
+            if (i, cell) not in best or r < best[(i, cell)][1]:
+                best[(i, cell)] = (a, r)
+    for a, (i, cells, cc, wc) in enumerate(converted):
+        keep = np.array([best[(i, cell)][0] == a for cell in cells.tolist()], dtype=bool)
+        converted[a] = (i, cells[keep], cc, wc[keep])
+    # cylinder charts with their converted cells no longer owned
+    charts = [
+        dataclasses.replace(c, owned=o, weight=wt)
+        for c, o, wt in zip(cyl, new_owned, cyl_weight, strict=True)
+    ]
+    charts += cone_grids
+    N = int(offsets[-1])
+    owned_all = np.concatenate([c.owned.ravel() for c in charts])
+    # rows of every ghost: (global row index) -> sparse row over N, scalar and vector
+    ghost_rows: dict[int, list] = {i: [] for i in range(len(charts))}
+
+    def add_rows(chart_i, cells, cols, vals, jac):
+        ghost_rows[chart_i].append((np.asarray(cells), cols, vals, np.asarray(jac, dtype=complex)))
+
+    # (1) the cylinders' own ghost rows (cut ties), but those converted
+    conv_set = [np.zeros(c.lam.size, dtype=bool) for c in cyl]
+    for i, cells, _, _ in converted:
+        conv_set[i][cells] = True
+    for i in range(ncyl):
+        T = g.ties[i].tocsr()
+        keep = ~conv_set[i][g.ghost[i]]
+        rows = np.flatnonzero(keep)
+        Tk = T[rows].tocoo()
+        cells = g.ghost[i][rows]
+        ghost_rows[i].append(("csr", cells, Tk))
+    # (2) converted cylinder cells from the cone charts
+    for i, cells, cc, wc in converted:
+        cols, vals = _cone_stencils(charts[cc.chart], offsets[cc.chart], wc)
+        k = cc.order
+        jac = (k + 1) * wc**k  # X_z = (dzeta/dw) X_w
+        add_rows(i, cells, cols, vals, jac)
+    # (3) the cone charts' ghost rings from the cylinders
+    for cc in cone_info:
+        c = charts[cc.chart]
+        ring = np.flatnonzero((c.inside & ~c.owned).ravel())
+        iy, ix = np.divmod(ring, c.shape[1])
+        wr = (c.u0 + ix * c.hx) + 1j * (c.v0 + iy * c.hy)
+        fr = cc.cell_face.ravel()[ring]
+        br = cc.cell_bary.reshape(-1, 3)[ring]
+        # the same mesh point in its face's own cylinder frame (face and barycentric
+        # coordinates, as the converted cells above)
+        q = np.sum(br * Z[fr], axis=1)
+        cols, vals = _cylinder_stencils(cyl, offsets, g, lab[fr], q)
+        jac = 1.0 / ((cc.order + 1) * wr**cc.order)  # X_w = (dw/dzeta) X_z
+        add_rows(cc.chart, ring, cols, vals, jac)
+    # assemble per chart: scalar ties S_i and vector ties J_i (rows = ghost cells, sorted)
+    ghosts, S, Vt = [], [], []
+    for i in range(len(charts)):
+        cells_l, r_l, c_l, v_l, j_l = [], [], [], [], []
+        base = 0
+        for item in ghost_rows[i]:
+            if isinstance(item[0], str):
+                _, cells, Tk = item
+                cells_l.append(cells)
+                r_l.append(base + Tk.row)
+                c_l.append(Tk.col)
+                v_l.append(Tk.data)
+                j_l.append(np.ones(Tk.data.size, dtype=complex))
+            else:
+                cells, cols, vals, jac = item
+                cells_l.append(cells)
+                r_l.append(base + np.repeat(np.arange(cells.size), cols.shape[1]))
+                c_l.append(cols.ravel())
+                v_l.append(vals.ravel())
+                j_l.append(np.repeat(jac, cols.shape[1]))
+            base += cells_l[-1].size
+        cells = np.concatenate(cells_l) if cells_l else np.zeros(0, dtype=np.int64)
+        rr = np.concatenate(r_l) if r_l else np.zeros(0, dtype=np.int64)
+        cc_ = np.concatenate(c_l) if c_l else np.zeros(0, dtype=np.int64)
+        vv = np.concatenate(v_l) if v_l else np.zeros(0)
+        jj = np.concatenate(j_l) if j_l else np.zeros(0, dtype=complex)
+        order = np.argsort(cells, kind="stable")
+        inv = np.empty_like(order)
+        inv[order] = np.arange(order.size)
+        if np.unique(cells).size != cells.size:
+            raise ValueError(f"chart {i}: a ghost cell is tied twice")  # pragma: no cover
+        ghosts.append(cells[order])
+        shape = (cells.size, N)
+        S.append(sp.csr_matrix((vv, (inv[rr], cc_)), shape=shape))
+        Vt.append(sp.csr_matrix((vv * jj, (inv[rr], cc_)), shape=shape))
+    # one substitution: a tie reading a converted cylinder cell reads that cell's tie
+    conv_global = np.zeros(N, dtype=bool)
+    for i, cells, _, _ in converted:
+        conv_global[offsets[i] + cells] = True
+    rows_s = sp.vstack([S[i] for i in range(len(charts))]).tocsr()
+    rows_v = sp.vstack([Vt[i] for i in range(len(charts))]).tocsr()
+    gidx = np.concatenate([offsets[i] + ghosts[i] for i in range(len(charts))])
+    # (N, N) maps: a converted cell -> its tie row (identity for every other column)
+    conv_rows = np.flatnonzero(conv_global[gidx])
+    Pm = sp.csr_matrix(
+        (np.ones(conv_rows.size), (gidx[conv_rows], np.arange(conv_rows.size))),
+        shape=(N, conv_rows.size),
+    )
+    keep_cols = sp.diags((~conv_global).astype(np.float64))
+    sub_s = keep_cols + Pm @ rows_s[conv_rows]  # (N, N)
+    sub_v = keep_cols.astype(complex) + Pm @ rows_v[conv_rows]
+    ties, vties = [], []
+    for i in range(len(charts)):
+        Si = (S[i] @ sub_s).tocsr()
+        Vi = (Vt[i] @ sub_v).tocsr()
+        Si.eliminate_zeros()
+        Vi.eliminate_zeros()
+        bad = ~owned_all[Si.indices]
+        if bad.any():
+            raise ValueError(
+                f"chart {i}: a tie reads a cell that is not owned after the substitution"
+            )  # pragma: no cover - a bug guard
+        ties.append(Si)
+        vties.append(Vi)
+    glue = dataclasses.replace(
+        g,
+        ties=ties,
+        ghost=ghosts,
+        offsets=offsets,
+        cones=cone_info,
+        base=atlas,
+        vector_ties=vties,
+    )
+    out = ChartAtlas(atlas.kind, charts, gluing=glue)
+    log.info(
+        "cone charts: %d zeros, %s cells each, %d cylinder cells read from them",
+        len(cone_info),
+        "/".join(f"{c.shape[0]}x{c.shape[1]}" for c in cone_grids),
+        int(conv_global.sum()),
+    )
+    return out
+
+
+def without_cone_charts(atlas):
+    """The cylinder charts alone (the atlas :func:`add_cone_charts` was given), or ``atlas``
+    itself when it has no cone charts."""
+    base = getattr(atlas.gluing, "base", None)
+    return atlas if base is None else base

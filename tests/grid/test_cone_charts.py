@@ -1,0 +1,216 @@
+"""Cone charts at the zeros of a genus-2 atlas (issue 22 point 3, ``corticonf.grid.cone_charts``):
+the chart in ``w = (z - z0)^(1/(k+1))`` round each zero, overlapping the cylinders and tied to
+them through the atlas's exchange. Checked against references nobody here wrote: the mesh's P1
+values at each cell's own triangle, the mesh area, P1 FEM eigenvalues on the same mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from corticonf.conformal import parametrize
+from corticonf.grid.cone_charts import add_cone_charts, develop_star, without_cone_charts
+from corticonf.grid.cylinders import sample_vertices
+from corticonf.operators import laplace_beltrami_eigenvalues
+from corticonf.testing.meshes import double_torus
+from corticonf.testing.references import fem_eigenvalues
+from corticonf.transfer import build_atlas
+
+
+@pytest.fixture(scope="module")
+def built():
+    V, F, _ = double_torus(24)
+    p = parametrize((V, F))
+    atlas, tr = build_atlas(V, F, p)
+    return V, F, p, atlas, tr
+
+
+def _p1(atlas, V, F, f):
+    """A per-vertex field at every cell centre of every chart through the cell's own triangle
+    (cylinders: ``cell_face`` / ``cell_bary``; cone charts: their ``w`` triangles)."""
+    g = atlas.gluing
+    out = sample_vertices(without_cone_charts(atlas), f, F)
+    for cc in g.cones:
+        out.append(np.einsum("yxk,yxk->yx", f[F[cc.cell_face]], cc.cell_bary))
+    return out
+
+
+def test_build_atlas_gives_each_zero_a_cone_chart(built):
+    V, F, p, atlas, tr = built
+    g = atlas.gluing
+    base = without_cone_charts(atlas)
+    assert atlas.kind == "cylinders" and len(g.cones) == 2
+    assert len(atlas.charts) == 4 and len(without_cone_charts(atlas).charts) == 2
+    for cc in g.cones:
+        c = atlas.charts[cc.chart]
+        assert cc.order == 1 and not c.periodic
+        # lam finite and positive in w, where the cylinders' lam blows up next to the zero
+        lam = c.lam[c.inside]
+        assert np.all(np.isfinite(lam)) and lam.min() > 0
+        # the cylinder cells the cone chart takes over: lam up to ~1000 there (~1/|z|), below
+        # 100 in w (measured 1,119 and 51)
+        near = np.concatenate(
+            [b.lam[b.owned & ~c2.owned] for b, c2 in zip(base.charts, atlas.charts, strict=False)]
+        )
+        assert near.max() > 10 * lam.max()
+        # the cone chart's owned disk holds the cells the cylinders gave up
+        assert 0 < cc.r_convert < cc.r_own
+    # the cylinder cells within r_convert are no longer owned: ghosts tied to the cone chart
+    for i in range(2):
+        b = without_cone_charts(atlas).charts[i]
+        conv = b.owned & ~atlas.charts[i].owned
+        assert conv.sum() > 0
+        assert np.isin(np.flatnonzero(conv), g.ghost[i]).all()
+
+
+def test_the_development_is_single_valued_round_the_zero(built):
+    """``zeta`` from the faces' developed edge vectors and ``w`` continued round the zero:
+    ``w^2 = zeta`` at every developed vertex, the angles at the zero sum to ``2 pi`` in ``w``
+    (``4 pi`` in ``zeta``), no ``w`` triangle flipped."""
+    from corticonf.grid.cone_charts import cone_orders
+
+    V, F, p, atlas, _ = built
+    Z = p.face_uv[..., 0] + 1j * p.face_uv[..., 1]
+    cones, orders = cone_orders(F, Z, len(V))
+    assert orders.tolist() == [1, 1]
+    import scipy.sparse as sp
+
+    vf = sp.csr_matrix(
+        (np.ones(F.size), (F.ravel(), np.repeat(np.arange(len(F)), 3))), shape=(len(V), len(F))
+    )
+    star = develop_star(F, Z, vf, int(cones[0]), 1, 0.05)
+    assert star is not None
+    np.testing.assert_allclose(star["w"] ** 2, star["zeta"], atol=1e-12)
+    fw = star["face_w"]
+    assert np.all(np.imag(np.conj(fw[:, 1] - fw[:, 0]) * (fw[:, 2] - fw[:, 0])) > 0)
+    at0 = np.any(F[star["faces"]] == cones[0], axis=1)
+    k = np.argmax(F[star["faces"][at0]] == cones[0], axis=1)
+    r = np.arange(k.size)
+    a, b, c = fw[at0][r, k], fw[at0][r, (k + 1) % 3], fw[at0][r, (k + 2) % 3]
+    assert abs(a).max() < 1e-12
+    assert abs(np.sum(np.angle(c / b)) - 2 * np.pi) < 1e-9
+    # a disk too large to be one (it would reach the zero again) is refused
+    assert develop_star(F, Z, vf, int(cones[0]), 1, 0.2) is None
+
+
+def test_ties_read_owned_cells_and_carry_the_mesh_field(built):
+    """The exchange fills every ghost (the cut rows, the converted cylinder cells, the cone
+    charts' rings) from owned cells; for a field linear on the mesh triangles its values are
+    the P1 values of each ghost's own triangle: measured (``y``, ``x + y + z``, 53 cells round)
+    median 3.0e-4 to 5.8e-4 / largest 0.012 on the converted cells, median 1.0e-3 to 2.3e-3 /
+    largest 0.033 on the rings (the cut rows left on the cylinders' ties: up to 0.21)."""
+    V, F, _, atlas, _ = built
+    g = atlas.gluing
+    owned = np.concatenate([c.owned.ravel() for c in atlas.charts])
+    for i in range(len(atlas.charts)):
+        assert owned[g.ties[i].indices].all()
+        assert not atlas.charts[i].owned.ravel()[g.ghost[i]].any()
+        # rows sum to one (a constant passes)
+        np.testing.assert_allclose(np.asarray(g.ties[i].sum(axis=1)).ravel(), 1.0, atol=1e-12)
+    base = without_cone_charts(atlas)
+    for f in (V[:, 1], V.sum(axis=1)):
+        exact = _p1(atlas, V, F, f)
+        ex = atlas.exchange(exact)
+        for i in range(len(atlas.charts)):
+            gh = g.ghost[i]
+            d = np.abs(ex[i].ravel()[gh] - exact[i].ravel()[gh])
+            if i < 2:
+                conv = base.charts[i].owned.ravel()[gh]
+                assert np.median(d[conv]) < 1e-3 and d[conv].max() < 0.02, d[conv].max()
+            else:
+                assert np.median(d) < 4e-3 and d.max() < 0.04, d.max()
+
+
+def test_vector_ties_use_the_chart_change(built):
+    """Tangent vectors move by ``dzeta/dw = 2 w`` (a simple zero). The holomorphic field
+    ``zeta d/dzeta`` next to a zero has components ``zeta`` in the cylinders' frames and
+    ``w / 2`` in the cone chart, both smooth: the converted cylinder cells get
+    ``2 w (w / 2) = w^2`` exactly (cubic Lagrange of a linear field), the cone chart's ring
+    ``zeta / (2 w)`` = ``w / 2`` up to the two charts' placing of a point inside a triangle
+    (affine in ``zeta`` or in ``w``; measured median 1.3 %)."""
+    V, F, _, atlas, _ = built
+    g = atlas.gluing
+    base = without_cone_charts(atlas)
+    fields = [[np.zeros(c.shape), np.zeros(c.shape)] for c in atlas.charts]
+    for i in range(2):
+        # each cell's zeta from the nearer zero (the two developed disks overlap)
+        fm, bc = g.cell_face[i].ravel(), g.cell_bary[i].reshape(-1, 3)
+        zs = [np.sum(bc * cc.w_of(F[fm].ravel()).reshape(-1, 3) ** 2, axis=1) for cc in g.cones]
+        zs = np.stack([np.where(np.isfinite(z), z, np.inf) for z in zs])
+        zc = zs[np.argmin(np.abs(zs), axis=0), np.arange(fm.size)]
+        ok = np.isfinite(zc)
+        fields[i][0].ravel()[ok] = zc[ok].real
+        fields[i][1].ravel()[ok] = zc[ok].imag
+    for cc in g.cones:
+        c = atlas.charts[cc.chart]
+        U, W = c.centres()
+        fields[cc.chart] = [U / 2, W / 2]
+    out = atlas.exchange_vectors([tuple(f) for f in fields])
+    for cc in g.cones:
+        c = atlas.charts[cc.chart]
+        ring = g.ghost[cc.chart]
+        iy, ix = np.divmod(ring, c.shape[1])
+        w = (c.u0 + ix * c.hx) + 1j * (c.v0 + iy * c.hy)
+        xi = out[cc.chart][0].ravel()[ring] + 1j * out[cc.chart][1].ravel()[ring]
+        err = np.abs(xi / (w / 2) - 1)
+        # (the ring cells on the side of the other zero read cells this field gives to that
+        # zero's zeta: the median only)
+        assert np.median(err) < 0.02, np.median(err)
+    for i in range(2):
+        conv = np.flatnonzero(base.charts[i].owned.ravel() & ~atlas.charts[i].owned.ravel())
+        xi = out[i][0].ravel()[conv] + 1j * out[i][1].ravel()[conv]
+        fm = g.cell_face[i].ravel()[conv]
+        bc = g.cell_bary[i].reshape(-1, 3)[conv]
+        # each converted cell's w: its mesh point (face, barycentric) in the w triangle
+        # (the nearer zero's: the cell belongs to that cone chart)
+        ws = [np.sum(bc * cc.w_of(F[fm].ravel()).reshape(-1, 3), axis=1) for cc in g.cones]
+        ws = np.stack([np.where(np.isfinite(x), x, np.inf) for x in ws])
+        w = ws[np.argmin(np.abs(ws), axis=0), np.arange(conv.size)]
+        np.testing.assert_allclose(xi, w**2, rtol=1e-9, atol=1e-12)
+
+
+def test_the_partition_of_unity_counts_the_surface_once(built):
+    """Cone charts weigh their owned cells by ``s(|zeta|)``, the cylinders by ``1 - s``: the
+    atlas's area is the mesh's to 0.3 % (measured 0.088 % under it; the cylinders alone
+    0.13 %), every weight in [0, 1] and none off the owned cells."""
+    V, F, _, atlas, _ = built
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    total = atlas.integrate([np.ones(c.shape) for c in atlas.charts])
+    assert abs(total / area.sum() - 1) < 0.003
+    for c in atlas.charts:
+        assert np.all((c.quad_weight >= 0) & (c.quad_weight <= 1))
+        assert not (c.quad_weight[~c.owned] > 0).any()
+
+
+def test_spectrum_with_cone_charts_is_closer_to_fem(built):
+    """The first 10 nonzero eigenvalues at the default resolution (53 cells round the
+    cylinders): within 1.05 % of P1 FEM on the same mesh with the cone charts (measured
+    0.985 %, the neck mode; the other nine within 0.75 %), 2.2 % on the cylinders alone."""
+    V, F, _, atlas, _ = built
+    fem = fem_eigenvalues(V, F, 11)[1:]
+    after = np.abs(laplace_beltrami_eigenvalues(atlas, 11)[1:] / fem - 1)
+    before = np.abs(laplace_beltrami_eigenvalues(without_cone_charts(atlas), 11)[1:] / fem - 1)
+    assert after.max() < 0.0105 and np.sort(after)[-2] < 0.009, after
+    assert before.max() > 2 * after.max()
+
+
+def test_add_cone_charts_on_a_cylinder_atlas_and_the_fluid_refuses_it():
+    from corticonf.conformal.genus import best_periodic_form, holomorphic_basis
+    from corticonf.fluid import SurfaceFluid
+    from corticonf.grid import atlas_sampler
+    from corticonf.grid.cylinders import cylinder_atlas
+
+    V, F, _ = double_torus(24)
+    b = holomorphic_basis(F, V=V)
+    base = cylinder_atlas(b, best_periodic_form(b)["x"], n=48)
+    at = add_cone_charts(base, V, F, b.area)
+    assert at is not None and without_cone_charts(at) is base
+    with pytest.raises(ValueError, match="already has cone charts"):
+        add_cone_charts(at, V, F, b.area)
+    with pytest.raises(ValueError, match="without_cone_charts"):
+        SurfaceFluid(at, nu=0.01, dt=0.01, basis=b)
+    with pytest.raises(ValueError, match="without_cone_charts"):
+        atlas_sampler(at)
+    # a grid too coarse for the disk: no cone charts, the caller keeps its atlas
+    coarse = cylinder_atlas(b, best_periodic_form(b)["x"], n=8)
+    assert add_cone_charts(coarse, V, F, b.area) is None
