@@ -11,15 +11,9 @@ the metric ``lam_w |dw|^2`` is smooth and ``lam_w = lam |dzeta/dw|^2`` finite an
 zero. Each zero gets a square grid in ``w`` (:class:`ConeChart`), overlapping the cylinders
 (a Chimera / overset chart):
 
-Development (:func:`develop_star`)
-    ``zeta`` is the integral of ``phi`` from the zero, single-valued on a disk around it (the
-    form is exact there): a walk over the faces, nearest first, adds each face's developed edge
-    vectors (frame-independent: the cylinders' frames differ by translations). The branch of
-    ``w = zeta^(1/(k+1))`` is continued over the walk, the argument ``theta`` of ``zeta``
-    accumulating the angles the faces subtend at the zero (``2 pi (k + 1)`` once round it), so
-    every vertex of the disk gets one ``w``; each face is checked to close up in ``w`` (else the
-    walk has come round onto itself, the disk's radius is too large: it is taken just inside
-    where that happened), its ``w`` triangle positively oriented.
+Development
+    ``zeta`` and the branch of ``w`` over a disk round the zero
+    (:mod:`corticonf.grid.cone_development`).
 Grid
     Square cells of size ``h_w`` (``CONE_CELL_FACTOR`` times the cylinders' median surface cell
     size over the disk's median ``sqrt(lam_w)``: the cylinders' surface resolution), centred on
@@ -65,8 +59,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from corticonf.grid.cylinder_gluing import cross_cut
-from corticonf.grid.cylinder_ties import lagrange_weights
+from corticonf.grid.cone_development import (
+    cone_orders,
+    develop_disk,
+    raster_nowrap,
+    vertex_faces,
+)
+from corticonf.grid.cone_stencils import cone_stencils, cylinder_stencils, smooth_weight
 
 log = logging.getLogger(__name__)
 
@@ -76,9 +75,7 @@ __all__ = [
     "ConeChart",
     "ConeChartReading",
     "add_cone_charts",
-    "cone_orders",
     "cone_reading",
-    "develop_star",
     "without_cone_charts",
 ]
 
@@ -200,214 +197,6 @@ def cone_reading(atlas, V: np.ndarray, F: np.ndarray, fit) -> ConeChartReading:
     return ConeChartReading(own, fit)
 
 
-def cone_orders(F: np.ndarray, Z: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The cone vertices of the developed triangles and their orders ``k`` (flat angle sum
-    ``2 pi (k + 1)``, ``k >= 1``)."""
-    from corticonf.grid.kinds.cones import flat_angle_sums
-
-    theta = flat_angle_sums(F, Z, n)
-    cones = np.flatnonzero(theta > 3.0 * np.pi)
-    return cones, np.rint(theta[cones] / (2 * np.pi)).astype(np.int64) - 1
-
-
-def _vertex_faces(F: np.ndarray, n: int) -> sp.csr_matrix:
-    m = len(F)
-    return sp.csr_matrix(
-        (np.ones(3 * m), (F.ravel(), np.repeat(np.arange(m), 3))), shape=(n, m)
-    ).tocsr()
-
-
-def develop_star(F, Z, vf, vertex: int, order: int, radius: float):
-    """``zeta`` and ``w`` (K1) over the faces within flat distance ``radius`` of a zero.
-
-    Parameters
-    ----------
-    F : (m, 3) int ndarray
-    Z : (m, 3) complex ndarray
-        Developed corners of every face in its own cylinder's frame.
-    vf : scipy.sparse.csr_matrix
-        (n, m) vertex-face incidence.
-    vertex, order : int
-        The zero and its order ``k``.
-    radius : float
-        Faces with a vertex closer than this (in ``|zeta|``) are developed.
-
-    Returns
-    -------
-    dict or None
-        ``verts``, ``zeta``, ``w``, ``faces``, ``face_w``; None when the development is not a
-        disk (a vertex reached with two ``zeta`` or two ``w``, or a ``w`` triangle flipped).
-    """
-    if int(order) < 1 or not radius > 0:
-        raise ValueError(f"a zero has order >= 1 and the radius is > 0; got {order}, {radius}")
-    return _walk(F, Z, vf, vertex, int(order) + 1, radius)[0]
-
-
-def _walk(F, Z, vf, vertex: int, k1: int, radius: float):
-    """:func:`develop_star`'s walk, nearest faces first: ``(star or None, r)`` with ``r``
-    the ``|zeta|`` at which the development stopped being a disk (``inf`` when it did not)."""
-    import cmath
-    import heapq
-
-    ptr, ind = vf.indptr, vf.indices
-    zeta = {int(vertex): 0j}
-    theta: dict[int, float] = {}
-    faces_done: set[int] = set()
-    order_faces = []
-    heap = [(0.0, int(f)) for f in ind[ptr[vertex] : ptr[vertex + 1]]]
-    scale = float(np.abs(Z[ind[ptr[vertex] : ptr[vertex + 1]]]).max())
-    tol = 1e-8 * max(scale, 1.0)
-    Fl = F.tolist()
-    Zl = Z.tolist()
-    while heap:
-        prio, f = heapq.heappop(heap)
-        if f in faces_done:
-            continue
-        tri = Fl[f]
-        known = [i for i in range(3) if tri[i] in zeta]
-        faces_done.add(f)
-        order_faces.append(f)
-        # a known vertex other than the zero carries the argument (the zero has none)
-        a = next((i for i in known if tri[i] in theta), known[0])
-        za = zeta[tri[a]]
-        zf = Zl[f]
-        for i in range(3):
-            v = tri[i]
-            zv = za + (zf[i] - zf[a])
-            if v in zeta:
-                if abs(zeta[v] - zv) > tol:
-                    return None, prio
-                continue
-            zeta[v] = zv
-        for i in range(3):
-            v = tri[i]
-            if v == vertex or v in theta:
-                continue
-            ref = next((u for u in tri if u in theta), None)
-            if ref is None:
-                theta[v] = cmath.phase(zeta[v])
-            else:
-                theta[v] = theta[ref] + cmath.phase(zeta[v] / zeta[ref])
-        # the face closes up in w: its corners' arguments differ as their zeta do (mod
-        # 2 pi (k + 1)); else the walk came round the zero onto itself (not a disk)
-        nz = [v for v in tri if v != vertex]
-        for a_, b_ in zip(nz, nz[1:], strict=False):
-            d = theta[b_] - theta[a_] - cmath.phase(zeta[b_] / zeta[a_])
-            if abs((d + np.pi * k1) % (2 * np.pi * k1) - np.pi * k1) > 1e-6:
-                return None, prio
-        near = min(abs(zeta[v]) for v in tri)
-        if near < radius:
-            for v in tri:
-                for g in ind[ptr[v] : ptr[v + 1]].tolist():
-                    if g not in faces_done:
-                        heapq.heappush(heap, (near, g))
-    verts = np.array(sorted(zeta), dtype=np.int64)
-    zv = np.array([zeta[int(v)] for v in verts])
-    th = np.array([theta.get(int(v), 0.0) for v in verts])
-    w = np.abs(zv) ** (1.0 / k1) * np.exp(1j * th / k1)
-    faces = np.array(order_faces, dtype=np.int64)
-    pos = np.searchsorted(verts, F[faces])
-    fw = w[pos]
-    # the walk closed up: each face's w corners agree with (K1) up to a branch (the angle
-    # differences at the zero are those of its zeta corners) and are positively oriented
-    thf = th[pos]
-    zf = zv[pos]
-    for i in range(3):
-        j = (i + 1) % 3
-        both = (np.abs(zf[:, i]) > 0) & (np.abs(zf[:, j]) > 0)
-        d = thf[both, j] - thf[both, i] - np.angle(zf[both, j] / zf[both, i])
-        d = (d + np.pi * k1) % (2 * np.pi * k1) - np.pi * k1  # theta lives mod 2 pi (k + 1)
-        if np.any(np.abs(d) > 1e-6):
-            return None, float("nan")
-    area = np.imag(np.conj(fw[:, 1] - fw[:, 0]) * (fw[:, 2] - fw[:, 0]))
-    if np.any(area <= 0):
-        return None, float("nan")
-    # once round the zero: the angles at it sum to 2 pi (k + 1)
-    at0 = np.any(F[faces] == vertex, axis=1)
-    zs = zf[at0]
-    corner = np.argmax(F[faces[at0]] == vertex, axis=1)
-    b, c = (
-        zs[np.arange(zs.shape[0]), (corner + 1) % 3],
-        zs[np.arange(zs.shape[0]), (corner + 2) % 3],
-    )
-    if abs(np.sum(np.angle(c / b)) - 2 * np.pi * k1) > 1e-6:
-        return None, float("nan")
-    return {"verts": verts, "zeta": zv, "w": w, "faces": faces, "face_w": fw}, np.inf
-
-
-def _raster_nowrap(Zw, u0, h, nx, ny):
-    """:func:`~corticonf.grid.cylinder_raster.rasterise` on a non-periodic square grid (hits
-    past the array dropped)."""
-    from corticonf.grid.cylinder_raster import rasterise
-
-    big = 1 << 40
-    k, iy, ix, bc = rasterise(Zw, u0, u0, h, h, big, ny)
-    keep = ix < nx
-    return k[keep], iy[keep], ix[keep], bc[keep]
-
-
-def _cylinder_stencils(charts, offsets, gluing, j, q):
-    """Columns (p, 16) and weights (p, 16) of 4 x 4 cubic Lagrange over the owned rows of
-    cylinder charts at points ``q`` of chart(s) ``j`` (carried across a cut while outside the
-    owned band)."""
-    j = np.asarray(j, dtype=np.int64).copy()
-    q = np.asarray(q, dtype=complex).copy()
-    for _ in range(8):
-        ny = np.array([charts[a].shape[0] for a in j])
-        fy = (q.imag - np.array([charts[a].v0 for a in j])) / np.array([charts[a].hy for a in j])
-        out = (fy < 0.5) | (fy > ny - 1.5)
-        if not out.any():
-            break
-        for a in np.unique(j[out]):
-            s = np.flatnonzero(out & (j == a))
-            jj, qq = cross_cut(gluing, int(a), q[s])
-            j[s], q[s] = jj, qq
-    else:
-        raise ValueError("a cone chart's ghost point lands in no cylinder's owned rows")
-    cols = np.zeros((q.size, 16), dtype=np.int64)
-    vals = np.zeros((q.size, 16))
-    for a in np.unique(j):
-        s = np.flatnonzero(j == a)
-        c = charts[a]
-        nyj, nxj = c.shape
-        fx = (q[s].real - c.u0) / c.hx
-        fy = (q[s].imag - c.v0) / c.hy
-        r0 = np.clip(np.rint(fy).astype(np.int64) - 1, 1, nyj - 5)
-        wy = lagrange_weights(fy - r0)
-        x0 = np.floor(fx).astype(np.int64) - 1
-        wx = lagrange_weights(fx - x0)
-        for p in range(4):
-            for b in range(4):
-                cols[s, 4 * p + b] = offsets[a] + (r0 + p) * nxj + np.mod(x0 + b, nxj)
-                vals[s, 4 * p + b] = wy[:, p] * wx[:, b]
-    return cols, vals
-
-
-def _cone_stencils(chart, offset, w):
-    """Columns and weights (p, 16) of 4 x 4 cubic Lagrange on a cone chart at points ``w``."""
-    fx = (w.real - chart.u0) / chart.hx
-    fy = (w.imag - chart.v0) / chart.hy
-    x0 = np.floor(fx).astype(np.int64) - 1
-    y0 = np.floor(fy).astype(np.int64) - 1
-    wx, wy = lagrange_weights(fx - x0), lagrange_weights(fy - y0)
-    ny, nx = chart.shape
-    cols = np.zeros((w.size, 16), dtype=np.int64)
-    vals = np.zeros((w.size, 16))
-    for p in range(4):
-        for b in range(4):
-            iy, ix = y0 + p, x0 + b
-            if np.any((iy < 0) | (iy >= ny) | (ix < 0) | (ix >= nx)):
-                raise ValueError("a cone chart stencil leaves its grid")  # pragma: no cover
-            cols[:, 4 * p + b] = offset + iy * nx + ix
-            vals[:, 4 * p + b] = wy[:, p] * wx[:, b]
-    return cols, vals
-
-
-def _smooth_weight(r, r0, r1):
-    t = np.clip((r - r0) / max(r1 - r0, 1e-300), 0.0, 1.0)
-    return np.cos(0.5 * np.pi * t) ** 2
-
-
 def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
     """The cylinder atlas with one cone chart per zero of the form (module docstring).
 
@@ -446,7 +235,6 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         )
     n = int(np.asarray(V).shape[0])
     Z = np.asarray(g.face_z, dtype=complex)
-    lab = np.asarray(g.face_chart, dtype=np.int64)
     cones, orders = cone_orders(F, Z, n)
     if cones.size == 0:
         return None
@@ -455,14 +243,14 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
     h = max(max(c.hx, c.hy) for c in cyl)
     # the cylinders' surface resolution: median surface cell size of the owned cells
     s_cyl = float(np.median(np.concatenate([np.sqrt(c.lam[c.owned]) for c in cyl]))) * h
-    vf = _vertex_faces(F, n)
+    vf = vertex_faces(F, n)
     r_max = CONE_RADIUS_FRACTION * float(min(g.circumference.min(), g.height.min()))
     area3 = np.asarray(face_area, dtype=np.float64)
     stars = []
     for v0, k in zip(cones.tolist(), orders.tolist(), strict=True):
         radius, star = r_max, None
         for _ in range(8):
-            star, stop = _walk(F, Z, vf, v0, k + 1, radius)
+            star, stop = develop_disk(F, Z, vf, v0, k + 1, radius)
             if star is not None:
                 break
             # shrink inside where the walk stopped being a disk (nearest faces first)
@@ -501,7 +289,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         half = int(np.ceil(rho_in / hw)) + 3
         size = 2 * half
         u0 = -(half - 0.5) * hw
-        kf, iy, ix, bc = _raster_nowrap(star["face_w"], u0, hw, size, size)
+        kf, iy, ix, bc = raster_nowrap(star["face_w"], u0, hw, size, size)
         face_map = -np.ones((size, size), dtype=np.int64)
         lam = np.zeros((size, size))
         bary = np.zeros((size, size, 3))
@@ -527,7 +315,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
             return None
         jy, jx = nearest_inside_index(covered)
         lam, face_map, bary = lam[jy, jx], face_map[jy, jx], bary[jy, jx]
-        weight = np.where(owned, _smooth_weight(r ** (k + 1), rho_conv ** (k + 1),
+        weight = np.where(owned, smooth_weight(r ** (k + 1), rho_conv ** (k + 1),
                                                 rho_own ** (k + 1)), 0.0)  # fmt: skip
         chart = ChartGrid(f"cone{ci}", lam, inside, owned, hw, hw, u0, u0, weight=weight)
         cone_grids.append(chart)
@@ -565,7 +353,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
             zc = np.sum(bc[cells] * cc.zeta[idx], axis=1)
             r = np.abs(zc)
             near = r < cc.r_own
-            wgt = 1.0 - _smooth_weight(r[near], cc.r_convert, cc.r_own)
+            wgt = 1.0 - smooth_weight(r[near], cc.r_convert, cc.r_own)
             flat_w = cyl_weight[i].reshape(-1)
             flat_w[cells[near]] = np.minimum(flat_w[cells[near]], wgt)
             # the same mesh point (face and barycentric coordinates) in the w triangle of its
@@ -601,6 +389,34 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         for c, o, wt in zip(cyl, new_owned, cyl_weight, strict=True)
     ]
     charts += cone_grids
+    ghosts, ties, vties, conv_global = _tie_matrices(g, cyl, charts, cone_info, converted, offsets)
+    glue = dataclasses.replace(
+        g,
+        ties=ties,
+        ghost=ghosts,
+        offsets=offsets,
+        cones=cone_info,
+        base=atlas,
+        vector_ties=vties,
+    )
+    out = ChartAtlas(atlas.kind, charts, gluing=glue)
+    log.info(
+        "cone charts: %d zeros, %s cells each, %d cylinder cells read from them",
+        len(cone_info),
+        "/".join(f"{c.shape[0]}x{c.shape[1]}" for c in cone_grids),
+        int(conv_global.sum()),
+    )
+    return out
+
+
+def _tie_matrices(g, cyl, charts, cone_info, converted, offsets):
+    """The ghost cells of every chart and their scalar and vector tie rows, every tie reading
+    owned cells: the cylinders' own cut ties but those converted (1), the converted cylinder
+    cells read from the cone charts (2), the cone charts' rings read from the cylinders (3),
+    then one substitution (a tie reading a converted cell reads that cell's tie)."""
+    ncyl = len(cyl)
+    Z = np.asarray(g.face_z, dtype=complex)
+    lab = np.asarray(g.face_chart, dtype=np.int64)
     N = int(offsets[-1])
     owned_all = np.concatenate([c.owned.ravel() for c in charts])
     # rows of every ghost: (global row index) -> sparse row over N, scalar and vector
@@ -622,7 +438,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         ghost_rows[i].append(("csr", cells, Tk))
     # (2) converted cylinder cells from the cone charts
     for i, cells, cc, wc in converted:
-        cols, vals = _cone_stencils(charts[cc.chart], offsets[cc.chart], wc)
+        cols, vals = cone_stencils(charts[cc.chart], offsets[cc.chart], wc)
         k = cc.order
         jac = (k + 1) * wc**k  # X_z = (dzeta/dw) X_w
         add_rows(i, cells, cols, vals, jac)
@@ -637,7 +453,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         # the same mesh point in its face's own cylinder frame (face and barycentric
         # coordinates, as the converted cells above)
         q = np.sum(br * Z[fr], axis=1)
-        cols, vals = _cylinder_stencils(cyl, offsets, g, lab[fr], q)
+        cols, vals = cylinder_stencils(cyl, offsets, g, lab[fr], q)
         jac = 1.0 / ((cc.order + 1) * wr**cc.order)  # X_w = (dw/dzeta) X_z
         add_rows(cc.chart, ring, cols, vals, jac)
     # assemble per chart: scalar ties S_i and vector ties J_i (rows = ghost cells, sorted)
@@ -704,23 +520,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
             )  # pragma: no cover - a bug guard
         ties.append(Si)
         vties.append(Vi)
-    glue = dataclasses.replace(
-        g,
-        ties=ties,
-        ghost=ghosts,
-        offsets=offsets,
-        cones=cone_info,
-        base=atlas,
-        vector_ties=vties,
-    )
-    out = ChartAtlas(atlas.kind, charts, gluing=glue)
-    log.info(
-        "cone charts: %d zeros, %s cells each, %d cylinder cells read from them",
-        len(cone_info),
-        "/".join(f"{c.shape[0]}x{c.shape[1]}" for c in cone_grids),
-        int(conv_global.sum()),
-    )
-    return out
+    return ghosts, ties, vties, conv_global
 
 
 def without_cone_charts(atlas):

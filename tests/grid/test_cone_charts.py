@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from corticonf.conformal import parametrize
-from corticonf.grid.cone_charts import add_cone_charts, develop_star, without_cone_charts
+from corticonf.grid.cone_charts import add_cone_charts, without_cone_charts
+from corticonf.grid.cone_development import develop_star
 from corticonf.grid.cylinders import sample_vertices
 from corticonf.operators import laplace_beltrami_eigenvalues
 from corticonf.testing.meshes import double_torus
@@ -67,7 +68,7 @@ def test_the_development_is_single_valued_round_the_zero(built):
     """``zeta`` from the faces' developed edge vectors and ``w`` continued round the zero:
     ``w^2 = zeta`` at every developed vertex, the angles at the zero sum to ``2 pi`` in ``w``
     (``4 pi`` in ``zeta``), no ``w`` triangle flipped."""
-    from corticonf.grid.cone_charts import cone_orders
+    from corticonf.grid.cone_development import cone_orders
 
     V, F, p, atlas, _ = built
     Z = p.face_uv[..., 0] + 1j * p.face_uv[..., 1]
