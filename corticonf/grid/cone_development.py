@@ -78,12 +78,21 @@ def develop_disk(F, Z, vf, vertex: int, k1: int, radius: float):
     tol = 1e-8 * max(scale, 1.0)
     Fl = F.tolist()
     Zl = Z.tolist()
+    star_size = ptr[vertex + 1] - ptr[vertex]
+    deferred: dict[int, int] = {}
     while heap:
         prio, f = heapq.heappop(heap)
         if f in faces_done:
             continue
         tri = Fl[f]
         known = [i for i in range(3) if tri[i] in zeta]
+        if theta and not any(tri[i] in theta for i in known) and deferred.get(f, 0) < star_size:
+            # a face of the zero's star that meets the faces done at the zero alone: its
+            # corners' arguments would start on the principal branch, not continue round the
+            # cone; take it after a neighbour (the star is a cycle round the zero)
+            deferred[f] = deferred.get(f, 0) + 1
+            heapq.heappush(heap, (prio + 1e-12 * max(scale, 1.0), f))
+            continue
         faces_done.add(f)
         order_faces.append(f)
         # a known vertex other than the zero carries the argument (the zero has none)

@@ -94,6 +94,30 @@ def test_the_development_is_single_valued_round_the_zero(built):
     assert develop_star(F, Z, vf, int(cones[0]), 1, 0.2) is None
 
 
+def test_the_development_does_not_depend_on_the_face_order(built):
+    """The walk takes the zero's star faces nearest first; whatever their order, the branch of
+    ``w`` is continued round the cone (a star face that meets the faces done at the zero alone
+    waits for a neighbour): the same ``|w|`` at every vertex, ``w`` turned by one constant.
+    (On the Loop subdivision x2 of this mesh the face order of one zero's star first gave a
+    branch off by ``2 pi`` and no cone chart.)"""
+    from corticonf.grid.cone_development import cone_orders, vertex_faces
+
+    V, F, p, _, _ = built
+    Z = p.face_uv[..., 0] + 1j * p.face_uv[..., 1]
+    cones, _ = cone_orders(F, Z, len(V))
+    ref = develop_star(F, Z, vertex_faces(F, len(V)), int(cones[0]), 1, 0.05)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        perm = rng.permutation(len(F))
+        Fp, Zp = F[perm], Z[perm]
+        star = develop_star(Fp, Zp, vertex_faces(Fp, len(V)), int(cones[0]), 1, 0.05)
+        assert star is not None
+        np.testing.assert_array_equal(star["verts"], ref["verts"])
+        np.testing.assert_allclose(np.abs(star["w"]), np.abs(ref["w"]), atol=1e-12)
+        turn = star["w"][np.abs(ref["w"]) > 0] / ref["w"][np.abs(ref["w"]) > 0]
+        np.testing.assert_allclose(turn, turn[0], atol=1e-9)
+
+
 def test_ties_read_owned_cells_and_carry_the_mesh_field(built):
     """The exchange fills every ghost (the cut rows, the converted cylinder cells, the cone
     charts' rings) from owned cells; for a field linear on the mesh triangles its values are
