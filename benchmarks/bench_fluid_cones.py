@@ -1,8 +1,11 @@
 """The genus-2 surface fluid next to a zero of the form (issue 22 point 3(c)): the error in the
-cells within a fixed surface distance of a zero, under refinement, on the cylinder atlas the
-fluid runs on (``cylinder_atlas``, no cone charts: ``SurfaceFluid`` refuses them). It prints
-the table of the section "The fluid next to a zero (issue 22 point 3c)" of
-``reports/fluid.md``.
+cells within a fixed surface distance of a zero, under refinement, on the cylinder charts alone
+(``cylinder_atlas``) and with the cone charts at the zeros (``add_cone_charts``;
+``SurfaceFluid(..., cone_charts=True)``). It prints the tables of the section "The fluid next
+to a zero (issue 22 point 3c)" of ``reports/fluid.md``: first the before / after table (the
+same runs on both atlases, to ``T_AFTER``; at n = 32 no cone chart is built on these meshes:
+a zero's disk is under one cell), then, unless ``--skip-diagnostics``, the cylinders' table
+with one ingredient swapped at a time.
 
 The flow has a known answer: an eigenmode ``x`` of the atlas's own tied Laplacian
 (``-L x = mu lam x``, :func:`corticonf.fluid.cone_diagnostics.steady_mode`) as vorticity, no
@@ -41,7 +44,8 @@ field at every ``n``, so it should converge), and where the largest near error s
 Meshes: ``double_torus(24)`` (the tests' mesh; nothing here was tuned on it either) and the
 held-out ``double_torus(32, jitter=0.25)``.
 
-Run: ``.venv/bin/python -m benchmarks.bench_fluid_cones [--sizes 32 64 128]``.
+Run: ``.venv/bin/python -m benchmarks.bench_fluid_cones [--sizes 32 64 128]
+[--after-sizes 64 128 256] [--skip-diagnostics]``.
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ import numpy as np
 from corticonf.conformal.genus import best_periodic_form, holomorphic_basis
 from corticonf.fluid import SurfaceFluid
 from corticonf.fluid.cone_diagnostics import steady_mode, zero_distance
+from corticonf.grid.cone_charts import add_cone_charts
 from corticonf.grid.cylinders import cylinder_atlas
 from corticonf.testing.meshes import double_torus
 
@@ -100,10 +105,18 @@ def run(
     freeze: str | None = None,
     j: int = 1,
     sign: float = 1.0,
+    t_end: float = T_END,
 ):
     """One run (module docstring): errors near / far, speeds, where the largest near error is."""
+    cones = bool(getattr(atlas.gluing, "cones", None))
     fl = SurfaceFluid(
-        atlas, nu=nu, dt=0.01 * 32 / n, basis=basis, limiter=limiters, energy_limiter=limiters
+        atlas,
+        nu=nu,
+        dt=0.01 * 32 / n,
+        basis=basis,
+        limiter=limiters,
+        energy_limiter=limiters,
+        cone_charts=cones,
     )
     if bilinear:
         # one ingredient swapped: the advected reads by the bilinear sampler
@@ -136,7 +149,7 @@ def run(
     near = [c.owned & (d < R_NEAR) for c, d in zip(charts, dist, strict=True)]
     far = [c.owned & (d > 2 * R_NEAR) for c, d in zip(charts, dist, strict=True)]
     speed = [np.hypot(a, b) * np.sqrt(c.lam) for (a, b), c in zip(fl.velocity, charts, strict=True)]
-    steps = int(round(T_END / fl.dt))
+    steps = int(round(t_end / fl.dt))
     for _ in range(steps):
         fl.step()
     r = (1 - 0.5 * fl.dt * nu * mu) / (1 + 0.5 * fl.dt * nu * mu)
@@ -146,22 +159,28 @@ def run(
         e = np.concatenate([a[m] for a, m in zip(err, mask, strict=True)])
         if e.size == 0:
             return float("nan"), float("nan"), 0
-        w = np.concatenate([(c.lam * c.hx * c.hy)[m] for c, m in zip(charts, mask, strict=True)])
+        cw = atlas.cell_weights()  # the partition of unity with cone charts
+        w = np.concatenate([wk[m] for wk, m in zip(cw, mask, strict=True)])
         return float(e.max()), float(np.sqrt((e**2 * w).sum() / w.sum())), int(e.size)
 
-    k = int(np.argmax([a[m].max() for a, m in zip(err, near, strict=True)]))
+    k = int(np.argmax([a[m].max(initial=-1.0) for a, m in zip(err, near, strict=True)]))
     iy, ix = np.unravel_index(np.argmax(np.where(near[k], err[k], -1)), err[k].shape)
     ny = charts[k].shape[0]
+    ncyl = len(charts) - len(getattr(atlas.gluing, "cones", None) or [])
+    rows_from_cut = int(min(iy - 1, ny - 2 - iy)) if k < ncyl else -1
+    cone_err = [float(err[i][charts[i].owned].max()) for i in range(ncyl, len(charts))]
     return {
+        "cone chart": max(cone_err) if cone_err else float("nan"),
         "psi": psi_err,
         "near": norms(near),
         "annulus": norms(annulus),
         "cone cells": int(sum(int(m.sum()) for m in cone)),
         "far": norms(far),
         "speed": tuple(
-            max(float(s[m].max()) for s, m in zip(speed, mask, strict=True)) for mask in (near, far)
+            max(float(s[m].max(initial=0.0)) for s, m in zip(speed, mask, strict=True))
+            for mask in (near, far)
         ),
-        "where": (float(dist[k][iy, ix]), int(min(iy - 1, ny - 2 - iy))),
+        "where": (float(dist[k][iy, ix]), rows_from_cut),
         "steps": steps,
         "limited": fl.energy_limited_steps,
         "infeasible": fl.energy_infeasible_steps,
@@ -172,9 +191,87 @@ def order(a: float, b: float) -> str:
     return f"{np.log2(a / b):.2f}" if a > 0 and b > 0 else "-"
 
 
+#: the runs of the before / after table
+AFTER_VARIANTS = {
+    "mode 1, steady": dict(nu=0.0, limiters=False),
+    "mode 1 reversed (-x), steady": dict(nu=0.0, limiters=False, sign=-1.0),
+    "mode 2, steady": dict(nu=0.0, limiters=False, j=2),
+}
+#: the before / after table's runs end here (a quarter of T_END: its n = 256 rows are the cost)
+T_AFTER = 0.05
+
+
+def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """3D area of every face."""
+    e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+
+
+def after_table(sizes) -> list[str]:
+    """Before (the cylinder charts alone) and after (with the cone charts of
+    :func:`corticonf.grid.cone_charts.add_cone_charts`, the fluid's reads next to a zero on
+    them: :class:`corticonf.grid.cone_sampling.ConeAtlasSampler`), the same runs."""
+    lines = [
+        "| mesh | run | n | before: near max (order) | after: near max (order) "
+        "| after: near RMS (order) | after: far max (order) | after: max on the cone charts' "
+        "owned cells (order) | after: largest near error: 3D dist, rows from cut (-1: cone "
+        "chart) | after: mu psi + x |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, make in MESHES.items():
+        V, F, _ = make()
+        basis = holomorphic_basis(F, V=V)
+        form = best_periodic_form(basis)
+        area = face_areas(V, F)
+        pairs = {}
+        for n in sizes:
+            base = cylinder_atlas(basis, form["x"], n=n)
+            cone = add_cone_charts(base, V, F, area)
+            pairs[n] = [
+                (a, zero_distance(a, V, F)) if a is not None else None for a in (base, cone)
+            ]
+        for label, kw in AFTER_VARIANTS.items():
+            prev = None
+            for n in sizes:
+                before = run(pairs[n][0][0], basis, pairs[n][0][1], n, t_end=T_AFTER, **kw)
+                if pairs[n][1] is None:
+                    lines.append(
+                        f"| {name} | {label} | {n} | {before['near'][0]:.2e} | no cone chart "
+                        "built (a zero's disk under one cell) | | | | | |"
+                    )
+                    print(lines[-1], flush=True)
+                    continue
+                after = run(pairs[n][1][0], basis, pairs[n][1][1], n, t_end=T_AFTER, **kw)
+                now = (before["near"][0], after["near"][0], after["near"][1], after["far"][0],
+                       after["cone chart"])  # fmt: skip
+                o = [""] * 5
+                if prev is not None:
+                    o = [f" ({order(p, q)})" for p, q in zip(prev, now, strict=True)]
+                prev = now
+                lines.append(
+                    f"| {name} | {label} | {n} | {now[0]:.2e}{o[0]} | {now[1]:.2e}{o[1]} | "
+                    f"{now[2]:.2e}{o[2]} | {now[3]:.2e}{o[3]} | {now[4]:.2e}{o[4]} | "
+                    f"{after['where'][0]:.3f}, {after['where'][1]} | {after['psi']:.0e} |"
+                )
+                print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[32, 64, 128])
+    ap.add_argument(
+        "--after-sizes",
+        type=int,
+        nargs="+",
+        default=[64, 128, 256],
+        help="grid sizes of the before / after table (cone charts need n >= 64 here)",
+    )
+    ap.add_argument(
+        "--skip-diagnostics",
+        action="store_true",
+        help="only the before / after table (not the table of swapped ingredients)",
+    )
     args = ap.parse_args()
     t0 = time.perf_counter()
     lines = [
@@ -200,7 +297,10 @@ def main() -> None:
         "mode 2, steady": dict(nu=0.0, limiters=False, j=2),
         "mode 2, default (nu=0.01, limiters on)": dict(nu=0.01, limiters=True, j=2),
     }
+    after_lines = after_table(args.after_sizes)
     for name, make in MESHES.items():
+        if args.skip_diagnostics:
+            break
         V, F, _ = make()
         basis = holomorphic_basis(F, V=V)
         form = best_periodic_form(basis)
@@ -227,6 +327,9 @@ def main() -> None:
                     f"{res['where'][0]:.3f}, {res['where'][1]} | {res['psi']:.0e} |"
                 )
                 print(lines[-1], flush=True)
+    if args.skip_diagnostics:
+        lines = lines[:1]
+    lines += ["", *after_lines]
     lines.append(f"\nload at end {os.getloadavg()[0]:.2f}; total {time.perf_counter() - t0:.0f} s")
     print("\n".join(lines))
 

@@ -32,8 +32,10 @@ def zero_distance(atlas, V: np.ndarray, F: np.ndarray) -> list[np.ndarray]:
     Parameters
     ----------
     atlas : ChartAtlas
-        A ``"cylinders"`` atlas without cone charts (its ``gluing`` has ``cell_face``,
-        ``cell_bary`` and ``face_z``; :func:`corticonf.grid.cylinders.cylinder_atlas`).
+        A ``"cylinders"`` atlas (its ``gluing`` has ``cell_face``, ``cell_bary`` and
+        ``face_z``; :func:`corticonf.grid.cylinders.cylinder_atlas`), with or without cone
+        charts (:func:`corticonf.grid.cone_charts.add_cone_charts`; their cells through their
+        ``cell_face`` and ``cell_bary``).
     V : (n, 3) ndarray
         The mesh's vertices.
     F : (m, 3) int ndarray
@@ -51,10 +53,8 @@ def zero_distance(atlas, V: np.ndarray, F: np.ndarray) -> list[np.ndarray]:
         zero (genus 1).
     """
     g = atlas.gluing
-    if g is None or not hasattr(g, "cell_face") or getattr(g, "cones", None):
-        raise ValueError(
-            "zero_distance needs a 'cylinders' atlas without cone charts (cylinder_atlas)"
-        )
+    if g is None or not hasattr(g, "cell_face"):
+        raise ValueError("zero_distance needs a 'cylinders' atlas (cylinder_atlas)")
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
@@ -65,7 +65,10 @@ def zero_distance(atlas, V: np.ndarray, F: np.ndarray) -> list[np.ndarray]:
     if cones.size == 0:
         raise ValueError("the form has no zero on this mesh")
     out = []
-    for fm, bc in zip(g.cell_face, g.cell_bary, strict=True):
+    # the cylinders' cells, then the cone charts' (their w triangles' mesh points)
+    cells = list(zip(g.cell_face, g.cell_bary, strict=True))
+    cells += [(cc.cell_face, cc.cell_bary) for cc in (getattr(g, "cones", None) or [])]
+    for fm, bc in cells:
         p = np.einsum("yxk,yxkd->yxd", bc, V[F[fm]])
         out.append(np.linalg.norm(p[:, :, None, :] - V[cones][None, None], axis=-1).min(-1))
     return out

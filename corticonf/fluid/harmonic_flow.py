@@ -58,6 +58,21 @@ class HarmonicFlow:
         self.fields = harmonic_fields(atlas, basis)
         self.gram = harmonic_gram(atlas, self.fields)
 
+    @classmethod
+    def with_cone_charts(cls, atlas, basis) -> HarmonicFlow:
+        """The harmonic flow of a ``"cylinders"`` atlas with cone charts: the fields of
+        :func:`corticonf.fluid.cone_fields.cone_harmonic_fields`, their Gram matrix in the
+        atlas's partition of unity."""
+        from corticonf.fluid.cone_fields import cone_harmonic_fields
+
+        if basis is None:
+            raise ValueError("a genus >= 2 atlas needs basis= (the mesh's holomorphic_basis)")
+        flow = cls.__new__(cls)
+        flow.atlas = atlas
+        flow.fields = cone_harmonic_fields(atlas, basis)
+        flow.gram = harmonic_gram(atlas, flow.fields)
+        return flow
+
     def rates(self, omega, psi) -> tuple[np.ndarray, np.ndarray]:
         """``(R, s)`` of ``G dc/dt = R c + s`` for a state (per-chart lists;
         :func:`corticonf.fluid.harmonic.harmonic_rates`)."""

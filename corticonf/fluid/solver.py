@@ -37,6 +37,13 @@ forms, evolved by the same projected Lamb form with their Gram matrix
 zeros of the form, on the cuts): ``lam`` is the mesh triangle's area ratio, finite in every
 cell; the few cells next to a zero see an ``O(1)`` local error of the ghost rows (the tie reads
 the neighbour at the vertical crossing), bounded by the energy limiter like any other.
+With ``cone_charts=True`` the atlas may carry a chart in ``w``, ``z - z0 = w^(k+1)``, at each
+zero (:mod:`corticonf.grid.cone_charts`): the unknowns are then the owned cells of every chart,
+the reads and backtraces next to a zero are taken on its chart
+(:class:`corticonf.grid.cone_sampling.ConeAtlasSampler`), and the harmonic fields are carried
+there as 1-forms (:mod:`corticonf.fluid.cone_fields`). It is off by default and not used by
+``corticonf fluid``: next to a zero its error does not converge yet, and forces and
+``set_velocity`` there are not validated (reports/fluid.md, "With the cone charts").
 """
 
 from __future__ import annotations
@@ -54,6 +61,7 @@ from corticonf.fluid.paper import PaperScheme
 from corticonf.fluid.transport import Transport
 from corticonf.fluid.vorticity import VorticityScheme
 from corticonf.grid import ChartAtlas, atlas_sampler
+from corticonf.grid.cone_sampling import ConeAtlasSampler
 
 __all__ = ["SCHEMES", "SurfaceFluid", "energy_blend"]
 
@@ -74,6 +82,26 @@ def _positive(name: str, value: float, allow_zero: bool = False) -> float:
         kind = "non-negative" if allow_zero else "positive"
         raise ValueError(f"{name} must be a {kind} finite number, got {value}")
     return value
+
+
+def _cone_tied_cells(atlas) -> list[np.ndarray]:
+    """Per chart, the cells of a cone chart and the ghost cells whose tie reads one (bool)."""
+    g = atlas.gluing
+    ncyl = len(atlas.charts) - len(g.cones)
+    first_cone = int(g.offsets[ncyl])
+    out = []
+    for i, c in enumerate(atlas.charts):
+        m = np.zeros(c.lam.size, dtype=bool)
+        if i >= ncyl:
+            m[:] = True
+        else:
+            T = g.ties[i].tocsr()
+            reads = np.zeros(T.shape[0], dtype=bool)
+            rows = np.repeat(np.arange(T.shape[0]), np.diff(T.indptr))
+            reads[rows[T.indices >= first_cone]] = True
+            m[np.asarray(g.ghost[i])[reads]] = True
+        out.append(m.reshape(c.shape))
+    return out
 
 
 class SurfaceFluid:
@@ -114,6 +142,16 @@ class SurfaceFluid:
         Genus >= 2 only (required there): the mesh's harmonic forms
         (:func:`~corticonf.conformal.genus.holomorphic_basis` of the mesh the
         ``"cylinders"`` atlas was cut from), for the ``2g`` harmonic velocity fields.
+    cone_charts : bool, optional
+        Genus >= 2 with cone charts at the zeros (:func:`corticonf.grid.cone_charts.
+        add_cone_charts`; default False: such an atlas is refused, pass its
+        ``without_cone_charts``): run on them. The linear systems tie the cone charts
+        (:attr:`CylinderGluing.ties`), backtraces and reads next to a zero are taken on its
+        chart in ``w`` (:class:`corticonf.grid.cone_sampling.ConeAtlasSampler`), velocities
+        and curls cross through ``gluing.vector_ties``, the harmonic fields are carried to
+        the cone charts as 1-forms (:mod:`corticonf.fluid.cone_fields`), energies and
+        integrals use the partition of unity. What it does and does not converge to next to
+        a zero: reports/fluid.md "The fluid next to a zero".
 
     Notes
     -----
@@ -132,6 +170,7 @@ class SurfaceFluid:
         limiter: bool = True,
         energy_limiter: bool = True,
         basis=None,
+        cone_charts: bool = False,
     ) -> None:
         if not isinstance(atlas, ChartAtlas):
             raise ValueError(
@@ -144,11 +183,6 @@ class SurfaceFluid:
                 "the paper's scheme (covariant components, one coupled vector system) runs on "
                 "sphere, torus and single-chart atlases; on a genus >= 2 'cylinders' atlas use "
                 "scheme='vorticity'"
-            )
-        if atlas.topology.glued and getattr(atlas.gluing, "cones", None):
-            raise ValueError(
-                "the fluid runs on the cylinder charts alone, not on an atlas with cone charts "
-                "at the zeros: pass corticonf.grid.cone_charts.without_cone_charts(atlas)"
             )
         if atlas.topology.glued and basis is None:
             raise ValueError(
@@ -168,9 +202,26 @@ class SurfaceFluid:
             raise ValueError(f"energy_limiter must be True or False, got {energy_limiter!r}")
         self.energy_limiter = bool(energy_limiter) and scheme == "vorticity"
         # the samplers first: they refuse the atlases whose seams the fluid cannot cross
-        self.sampler = atlas_sampler(atlas, order=3)
-        self.linear_sampler = atlas_sampler(atlas, order=1)
+        #: whether the atlas has cone charts at the zeros (corticonf.grid.cone_charts)
+        self.has_cone_charts = bool(atlas.topology.glued and getattr(atlas.gluing, "cones", None))
+        if self.has_cone_charts and not cone_charts:
+            raise ValueError(
+                "this atlas has cone charts at the zeros: the fluid runs on it with "
+                "cone_charts=True (reads next to a zero on them; reports/fluid.md 'With the "
+                "cone charts'), or on the cylinder charts alone: pass "
+                "corticonf.grid.cone_charts.without_cone_charts(atlas)"
+            )
+        if self.has_cone_charts:
+            # cone charts: reads next to a zero on its chart in w (corticonf.grid.cone_sampling)
+            self.sampler = ConeAtlasSampler(atlas, order=3)
+            self.linear_sampler = ConeAtlasSampler(atlas, order=1)
+        else:
+            self.sampler = atlas_sampler(atlas, order=3)
+            self.linear_sampler = atlas_sampler(atlas, order=1)
         self.system = AtlasLinearSystem(atlas)
+        #: per chart, the cells whose values come from a cone chart's tie or lie on one
+        #: (:meth:`curls`); None without cone charts
+        self._cone_tied = _cone_tied_cells(atlas) if self.has_cone_charts else None
         #: the weights of the energy form (diagnostics.energy_weights), kept
         self.energy_weights = energy_weights(atlas)
         #: whether the velocity has a harmonic part (torus, periodic square, genus >= 2)
@@ -178,7 +229,11 @@ class SurfaceFluid:
             len(atlas.charts) == 1 and atlas.charts[0].periodic
         ) or atlas.topology.glued
         #: the harmonic part's fields and steps (None without one)
-        self.harmonic_flow = HarmonicFlow(atlas, basis) if self.has_harmonic_part else None
+        self.harmonic_flow = None
+        if self.has_cone_charts:
+            self.harmonic_flow = HarmonicFlow.with_cone_charts(atlas, basis)
+        elif self.has_harmonic_part:
+            self.harmonic_flow = HarmonicFlow(atlas, basis)
         #: the harmonic 1-forms (corticonf.fluid.harmonic.harmonic_fields; torus: du, dv),
         #: their Gram matrix; the state's harmonic part is sum_k harmonic[k] h_k
         flow = self.harmonic_flow
@@ -356,6 +411,15 @@ class SurfaceFluid:
         cov = self.atlas.exchange_vectors(
             [(c.lam * a, c.lam * b) for (a, b), c in zip(fields, charts, strict=True)]
         )
+        if self.has_cone_charts:
+            # a tie from a cone chart carries contravariant components (dzeta/dw), so there
+            # the components are exchanged first and lowered by the ghost cell's own lam (a
+            # cone chart's ring and the cylinder cells it converts have the surface's lam)
+            con = self.atlas.exchange_vectors(fields)
+            cov = [
+                (np.where(m, c.lam * x1, y1), np.where(m, c.lam * x2, y2))
+                for (x1, x2), (y1, y2), c, m in zip(con, cov, charts, self._cone_tied, strict=True)
+            ]
         out = []
         for (w1, w2), c in zip(cov, charts, strict=True):
             d2u, _ = central_derivatives(w2, c)

@@ -208,8 +208,8 @@ class CylinderSampler:
         if getattr(g, "cones", None):
             raise ValueError(
                 "CylinderSampler crosses the cuts of the cylinder charts; this atlas also has "
-                "cone charts at the zeros: sample corticonf.grid.cone_charts."
-                "without_cone_charts(atlas)"
+                "cone charts at the zeros: sample it with corticonf.grid.cone_sampling."
+                "ConeAtlasSampler, or corticonf.grid.cone_charts.without_cone_charts(atlas)"
             )
         self.atlas = atlas
         self.order = order

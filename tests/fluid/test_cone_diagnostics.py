@@ -12,6 +12,7 @@ from corticonf.conformal.genus import best_periodic_form, holomorphic_basis
 from corticonf.fluid import SurfaceFluid
 from corticonf.fluid.cone_diagnostics import steady_mode, zero_distance
 from corticonf.grid import flat_torus_atlas
+from corticonf.grid.cone_charts import add_cone_charts
 from corticonf.grid.cylinders import cylinder_atlas
 from corticonf.testing.meshes import double_torus
 
@@ -19,20 +20,40 @@ R_NEAR = 0.8  # 3D distance of "next to a zero" (the mesh is 7.4 x 3.4 x 1)
 T_END = 0.05
 
 
+def _face_areas(V, F):
+    e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+
+
 @pytest.fixture(scope="module")
-def ladder():
+def ladders():
     """The first non-constant mode at nu = 0, limiters off, run to T_END at n = 64, 128 with
     dt = 0.01 * 32 / n: the largest error within / beyond R_NEAR of a zero (over max |omega|),
-    and how well the Poisson solve reproduces the mode's stream function."""
+    and how well the Poisson solve reproduces the mode's stream function; on the cylinder
+    charts alone and with the cone charts at the zeros (``add_cone_charts``)."""
     V, F, _ = double_torus(24)
     basis = holomorphic_basis(F, V=V)
     form = best_periodic_form(basis)
-    out = {}
-    for n in (64, 128):
+    out = {"cylinders": {}, "cone charts": {}}
+    for n, kind in (
+        (64, "cylinders"),
+        (128, "cylinders"),
+        (64, "cone charts"),
+        (128, "cone charts"),
+    ):
         atlas = cylinder_atlas(basis, form["x"], n=n)
+        if kind == "cone charts":
+            atlas = add_cone_charts(atlas, V, F, _face_areas(V, F))
+            assert atlas is not None
         dist = zero_distance(atlas, V, F)
         fl = SurfaceFluid(
-            atlas, nu=0.0, dt=0.01 * 32 / n, basis=basis, limiter=False, energy_limiter=False
+            atlas,
+            nu=0.0,
+            dt=0.01 * 32 / n,
+            basis=basis,
+            limiter=False,
+            energy_limiter=False,
+            cone_charts=kind == "cone charts",
         )
         mu, x = steady_mode(fl.system, 1)
         fl.set_vorticity(fl.system.scatter(x))
@@ -42,23 +63,26 @@ def ladder():
             fl.step()
         err = [np.abs(w - w0) for w, w0 in zip(fl.omega, om0, strict=True)]
         near = max(
-            float(e[c.owned & (d < R_NEAR)].max())
+            float(e[c.owned & (d < R_NEAR)].max(initial=0.0))
             for e, d, c in zip(err, dist, atlas.charts, strict=True)
         )
         far = max(
-            float(e[c.owned & (d > 2 * R_NEAR)].max())
+            float(e[c.owned & (d > 2 * R_NEAR)].max(initial=0.0))
             for e, d, c in zip(err, dist, atlas.charts, strict=True)
         )
-        out[n] = {"near": near, "far": far, "psi": float(res.max() - res.min())}
+        out[kind][n] = {"near": near, "far": far, "psi": float(res.max() - res.min())}
     return out
 
 
+@pytest.mark.parametrize("kind", ["cylinders", "cone charts"])
 def test_the_steady_mode_is_exact_for_the_poisson_solve_and_second_order_far_from_the_zeros(
-    ladder,
+    ladders, kind
 ):
     """What moves the mode is the transport alone (the Poisson solve gives its stream function
     to round-off), and away from the zeros it converges at the scheme's order (2: cubic reads,
-    midpoint backtrace; measured 2.1 from n = 64 to 128)."""
+    midpoint backtrace; measured 2.1 from n = 64 to 128 on the cylinders, 1.8 with the cone
+    charts)."""
+    ladder = ladders[kind]
     for r in ladder.values():
         assert r["psi"] < 1e-9
     order = np.log2(ladder[64]["far"] / ladder[128]["far"])
@@ -68,14 +92,24 @@ def test_the_steady_mode_is_exact_for_the_poisson_solve_and_second_order_far_fro
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 22 point 3(c), not done: the fluid runs on the cylinder charts alone "
-    "(SurfaceFluid refuses cone charts); next to a zero of order k a field smooth on the "
-    "surface is Hoelder-1/(k+1) in z, so its error there stalls (order 0.2 from n = 64 to 128 "
-    "here, reports/fluid.md 'The fluid next to a zero')",
+    reason="issue 22 point 3(c), not done: next to a zero of order k a field smooth on the "
+    "surface is Hoelder-1/(k+1) in z, so on the cylinders alone its error there stalls (order "
+    "0.2 from n = 64 to 128 here); with the cone charts (this run) it is lower but stalls "
+    "too (order -0.1: at the cylinder rows along the cut just outside the cone charts and at "
+    "the cone charts' edge; reports/fluid.md 'With the cone charts')",
 )
-def test_the_error_next_to_a_zero_converges_at_first_order(ladder):
+def test_the_error_next_to_a_zero_converges_at_first_order(ladders):
+    ladder = ladders["cone charts"]
     order = np.log2(ladder[64]["near"] / ladder[128]["near"])
     assert order > 0.8, ladder
+
+
+def test_the_cone_charts_lower_the_error_next_to_a_zero(ladders):
+    """With the cone charts (reads next to a zero in ``w``, ``ConeAtlasSampler``) the steady
+    mode's error within R_NEAR of a zero is below the cylinders' alone at both resolutions
+    (measured 7.6e-3 / 8.1e-3 against 1.24e-2 / 1.08e-2)."""
+    for n in (64, 128):
+        assert ladders["cone charts"][n]["near"] < 0.85 * ladders["cylinders"][n]["near"], ladders
 
 
 def test_zero_distance_and_steady_mode_validate_their_inputs():
