@@ -36,22 +36,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from corticonf.grid.charts import ChartAtlas
-from corticonf.grid.cylinder_sampling import CylinderSampler
+from corticonf.grid.cylinder_sampling import (
+    CylinderSamplePoints,
+    CylinderSampler,
+    LocatedReads,
+    cubic_weights,
+)
 
 __all__ = ["ConeAtlasSampler", "ConeSamplePoints"]
-
-
-def _cubic_weights(t: np.ndarray) -> np.ndarray:
-    """Cubic Lagrange weights (k, 4) at nodes ``-1, 0, 1, 2`` for positions ``t`` (k,)."""
-    return np.stack(
-        [
-            -t * (t - 1.0) * (t - 2.0) / 6.0,
-            (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0,
-            -(t + 1.0) * t * (t - 2.0) / 2.0,
-            (t + 1.0) * t * (t - 1.0) / 6.0,
-        ],
-        axis=1,
-    )
 
 
 def _bary(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -66,7 +58,7 @@ def _bary(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - l1 - l2, l1, l2], axis=-1)
 
 
-class ConeSamplePoints:
+class ConeSamplePoints(CylinderSamplePoints):
     """Surface points located once by a :class:`ConeAtlasSampler`, to read several fields.
 
     Attributes: :attr:`k` (the given chart of every point), :attr:`kk` (the chart that reads
@@ -105,7 +97,7 @@ class ConeSamplePoints:
                 wx = np.stack([1.0 - tx, tx], axis=1)
                 d = np.arange(2)
             else:
-                wy, wx = _cubic_weights(ty), _cubic_weights(tx)
+                wy, wx = cubic_weights(ty), cubic_weights(tx)
                 d = np.arange(-1, 3)
                 # next to the ring's outer edge, where the cubic stencil leaves ``inside``:
                 # bilinear (nodes 0 and 1 of the stencil)
@@ -135,24 +127,6 @@ class ConeSamplePoints:
         jac[same] = 1.0
         self.jac = jac
 
-    def scalar(self, coeffs, bounds=None) -> np.ndarray:
-        """A prepared scalar field at the points (``bounds``: the limited read of
-        :meth:`corticonf.grid.cylinder_sampling.CylinderSamplePoints.scalar`).
-
-        Returns
-        -------
-        (n,) ndarray
-        """
-        s = self.sampler
-        if bounds is not None and s.order != 3:
-            raise ValueError("bounds (a limited read) need a cubic sampler (order=3)")
-        flat = s._flat(coeffs, "coeffs")
-        out = np.einsum("ij,ij->i", flat[self.idx], self.w)
-        if bounds is not None:
-            vals = s._flat(bounds, "bounds")[self._cell]
-            out = np.clip(out, vals.min(axis=1), vals.max(axis=1))
-        return out
-
     def vector(self, coeffs1, coeffs2, covariant: bool = False):
         """A prepared tangent field (contravariant components) at the points, in the
         coordinate basis of each point's given chart (module docstring).
@@ -167,7 +141,7 @@ class ConeSamplePoints:
         return x.real.copy(), x.imag.copy()
 
 
-class ConeAtlasSampler:
+class ConeAtlasSampler(LocatedReads):
     """Interpolation of fields of a ``"cylinders"`` atlas with cone charts at surface points
     ``(chart, u, v)`` (module docstring).
 
@@ -389,30 +363,3 @@ class ConeAtlasSampler:
     def at(self, k, u, v) -> ConeSamplePoints:
         """Points ``(k, u, v)`` located once, to read several fields."""
         return ConeSamplePoints(self, k, u, v)
-
-    def backtrace(self, k, u, v, g1, g2, coeffs1, coeffs2, dt: float):
-        """Midpoint (RK2) departure points, as :meth:`CylinderSampler.backtrace`: the
-        velocity read at the midpoints in the basis of each point's own chart ``k``.
-
-        Returns
-        -------
-        du, dv : (n,) ndarray
-            Departure coordinates in chart ``k``.
-        """
-        dt = float(dt)
-        u = np.asarray(u, dtype=np.float64).ravel()
-        v = np.asarray(v, dtype=np.float64).ravel()
-        g1 = np.asarray(g1, dtype=np.float64).ravel()
-        g2 = np.asarray(g2, dtype=np.float64).ravel()
-        if not (g1.size == g2.size == u.size):
-            raise ValueError("g1, g2 and u, v must have one length")
-        a, b = self.at(k, u - 0.5 * dt * g1, v - 0.5 * dt * g2).vector(coeffs1, coeffs2)
-        return u - dt * a, v - dt * b
-
-    def sample(self, coeffs, k, u, v) -> np.ndarray:
-        """Scalar field (prepared by :meth:`prepare`) at points ``(k, u, v)``."""
-        return self.at(k, u, v).scalar(coeffs)
-
-    def sample_vector(self, coeffs1, coeffs2, k, u, v, covariant: bool = False):
-        """Tangent field at points ``(k, u, v)``, in chart ``k``'s coordinate basis."""
-        return self.at(k, u, v).vector(coeffs1, coeffs2, covariant=covariant)

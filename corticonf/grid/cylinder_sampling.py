@@ -63,13 +63,13 @@ from corticonf.grid.charts import ChartAtlas
 from corticonf.grid.cylinder_gluing import cross_cut
 from corticonf.grid.cylinder_ties import ghost_ties
 
-__all__ = ["CylinderSamplePoints", "CylinderSampler"]
+__all__ = ["CylinderSamplePoints", "CylinderSampler", "LocatedReads", "cubic_weights"]
 
 #: rows added beyond each edge of a chart's owned band (a cubic stencil of a band point)
 GHOST_DEPTH = 2
 
 
-def _cubic_weights(t: np.ndarray) -> np.ndarray:
+def cubic_weights(t: np.ndarray) -> np.ndarray:
     """Cubic Lagrange weights (k, 4) at nodes ``-1, 0, 1, 2`` for positions ``t`` (k,)."""
     return np.stack(
         [
@@ -113,7 +113,7 @@ class CylinderSamplePoints:
             wx = np.stack([1.0 - tx, tx], axis=1)
             dy = dx = np.arange(2)
         else:
-            wy, wx = _cubic_weights(ty), _cubic_weights(tx)
+            wy, wx = cubic_weights(ty), cubic_weights(tx)
             dy = dx = np.arange(-1, 3)
         rows = (s._base[kk][:, None] + (y0[:, None] + dy[None, :]) * nx[:, None])[:, :, None]
         cols = np.mod(x0[:, None] + dx[None, :], nx[:, None])[:, None, :]
@@ -165,7 +165,46 @@ class CylinderSamplePoints:
         return self.scalar(coeffs1), self.scalar(coeffs2)
 
 
-class CylinderSampler:
+class LocatedReads:
+    """The reads every cut-crossing sampler builds on its :meth:`at` (points located once):
+    midpoint departure points, a scalar and a tangent field at points ``(k, u, v)``. Shared by
+    :class:`CylinderSampler` and :class:`corticonf.grid.cone_sampling.ConeAtlasSampler`."""
+
+    def backtrace(self, k, u, v, g1, g2, coeffs1, coeffs2, dt: float):
+        """Midpoint (RK2) departure points of points ``(k, u, v)`` moving with a velocity
+        field: ``x_m = x - (dt/2) g``, ``x_dep = x - dt X(x_m)`` in chart ``k``.
+
+        ``(g1, g2)`` is the velocity at the points themselves (contravariant, chart ``k``);
+        ``X`` is the field prepared per chart (``coeffs1``, ``coeffs2``) read at the midpoints
+        across the cuts, in chart ``k``'s basis (the sampler's points' ``vector``).
+
+        Returns
+        -------
+        du, dv : (n,) ndarray
+            Departure coordinates in chart ``k``, possibly outside it (locate them with
+            :meth:`at`).
+        """
+        dt = float(dt)
+        u = np.asarray(u, dtype=np.float64).ravel()
+        v = np.asarray(v, dtype=np.float64).ravel()
+        g1 = np.asarray(g1, dtype=np.float64).ravel()
+        g2 = np.asarray(g2, dtype=np.float64).ravel()
+        if not (g1.size == g2.size == u.size):
+            raise ValueError("g1, g2 and u, v must have one length")
+        a, b = self.at(k, u - 0.5 * dt * g1, v - 0.5 * dt * g2).vector(coeffs1, coeffs2)
+        return u - dt * a, v - dt * b
+
+    def sample(self, coeffs, k, u, v) -> np.ndarray:
+        """Scalar field (prepared by :meth:`prepare`) at points ``(k, u, v)``."""
+        return self.at(k, u, v).scalar(coeffs)
+
+    def sample_vector(self, coeffs1, coeffs2, k, u, v, covariant: bool = False):
+        """Tangent field (components prepared per chart) at points ``(k, u, v)``, in chart
+        ``k``'s coordinate basis (the sampler's points' ``vector``)."""
+        return self.at(k, u, v).vector(coeffs1, coeffs2, covariant=covariant)
+
+
+class CylinderSampler(LocatedReads):
     """Interpolation of ``"cylinders"`` atlas fields at surface points ``(chart, u, v)``,
     across the cuts (module docstring).
 
@@ -365,36 +404,3 @@ class CylinderSampler:
     def at(self, k, u, v) -> CylinderSamplePoints:
         """Points ``(k, u, v)`` (any chart coordinates) located once, to read several fields."""
         return CylinderSamplePoints(self, k, u, v)
-
-    def backtrace(self, k, u, v, g1, g2, coeffs1, coeffs2, dt: float):
-        """Midpoint (RK2) departure points of points ``(k, u, v)`` moving with a velocity
-        field: ``x_m = x - (dt/2) g``, ``x_dep = x - dt X(x_m)`` in chart ``k``.
-
-        ``(g1, g2)`` is the velocity at the points themselves (contravariant, chart ``k``);
-        ``X`` is the field prepared per chart (``coeffs1``, ``coeffs2``) read at the midpoints
-        across the cuts (its components carry over unchanged, module docstring).
-
-        Returns
-        -------
-        du, dv : (n,) ndarray
-            Departure coordinates in chart ``k``, possibly outside it (locate them with
-            :meth:`at`).
-        """
-        dt = float(dt)
-        u = np.asarray(u, dtype=np.float64).ravel()
-        v = np.asarray(v, dtype=np.float64).ravel()
-        g1 = np.asarray(g1, dtype=np.float64).ravel()
-        g2 = np.asarray(g2, dtype=np.float64).ravel()
-        if not (g1.size == g2.size == u.size):
-            raise ValueError("g1, g2 and u, v must have one length")
-        a, b = self.at(k, u - 0.5 * dt * g1, v - 0.5 * dt * g2).vector(coeffs1, coeffs2)
-        return u - dt * a, v - dt * b
-
-    def sample(self, coeffs, k, u, v) -> np.ndarray:
-        """Scalar field (prepared by :meth:`prepare`) at points ``(k, u, v)``."""
-        return self.at(k, u, v).scalar(coeffs)
-
-    def sample_vector(self, coeffs1, coeffs2, k, u, v, covariant: bool = False):
-        """Tangent field (components prepared per chart) at points ``(k, u, v)``, in chart
-        ``k``'s coordinate basis (unchanged across the cuts, contravariant or covariant)."""
-        return self.at(k, u, v).vector(coeffs1, coeffs2, covariant=covariant)
