@@ -6,6 +6,8 @@ appended). Run from the repository root::
     .venv/bin/python -m benchmarks.bench_conformal_native_repair [--reps 3] [--before 7cf02f6]
         [--out reports/conformal_native.md] [--quick]
 
+(``--before none`` leaves the former commit's repair out: it needs ``git show``.)
+
 A *0.1 mm tangent jitter* moves every vertex by 0.1 mm in a uniformly random direction of its
 tangent plane (area-weighted vertex normal), the remeshing perturbation of issue 22 point 6.
 On ``tvb_cortex()`` (edges down to 0.02 mm) it folds 724 of 262,680 faces over.
@@ -13,7 +15,9 @@ On ``tvb_cortex()`` (edges down to 0.02 mm) it folds 724 of 262,680 faces over.
 1. *Before / after* (median of ``--reps`` runs, interleaved): the linear map
    (``sphere_map(V, F, repair=False)``), then the repair of the commit ``--before``
    (``git show <commit>:corticonf/conformal/sphere_repair.py``, loaded as a module: mean
-   value weights, the patch doubled without bound) and today's
+   value weights, the patch doubled without bound), the unfolding solve alone
+   (``repair_flips(..., refine_steps=0)``: the repair of session 2), patches re-solved with the
+   intrinsic Delaunay weights (:func:`idt_patches`, a check of that alternative) and today's
    :func:`corticonf.conformal.sphere_repair.repair_flips` on the same linear map. Seconds are
    those of the whole ``sphere_map`` (linear map + repair).
 2. *Calibration* of the QC limit :data:`corticonf.pipeline.qc.verdict.MAX_SPHERE_REPAIR_PERCENT`:
@@ -73,6 +77,57 @@ def old_repair(commit: str):
     return mod.repair_flips
 
 
+def idt_patches(V: np.ndarray, F: np.ndarray, S: np.ndarray, rings: int) -> np.ndarray:
+    """The ``rings``-ring patches around the flipped chord triangles of ``S`` re-solved as
+    discrete harmonic maps with the cotangent weights of each patch's intrinsic Delaunay
+    triangulation (non-negative, the same metric: conformal in the intrinsic sense), the
+    vertices just outside fixed, in the stereographic chart centred on the patch."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    from scipy.sparse.linalg import splu
+
+    from corticonf.conformal.sphere_projection import inverse_stereographic, stereographic
+    from corticonf.mesh.ops import intrinsic_delaunay_laplacian, vertex_adjacency
+
+    n = len(V)
+    A = vertex_adjacency(F, n)
+    T = S[F]
+    flipped = np.einsum("ij,ij->i", np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), T.sum(1)) <= 0
+    patch = np.zeros(n, dtype=bool)
+    patch[np.unique(F[flipped])] = True
+    for _ in range(rings):
+        patch |= (A @ patch.astype(np.float64)) > 0
+    idx = np.flatnonzero(patch)
+    ncomp, lab = connected_components(A[idx][:, idx], directed=False)
+    out = S.copy()
+    for c in range(ncomp):
+        free = idx[lab == c]
+        inside = np.zeros(n, dtype=bool)
+        inside[free] = True
+        faces = F[inside[F].any(axis=1)]
+        sub = np.unique(faces)
+        sub = np.concatenate([free, sub[~inside[sub]]])  # free first, then the fixed rim
+        loc = np.full(n, -1, dtype=np.int64)
+        loc[sub] = np.arange(len(sub))
+        W = -intrinsic_delaunay_laplacian(V[sub], loc[faces]).tocsr()
+        W.setdiag(0.0)
+        m = S[free].mean(axis=0)
+        m /= np.linalg.norm(m)
+        # the rotation taking the patch's mean direction to the north pole (Rodrigues)
+        ax = np.cross(m, [0.0, 0.0, 1.0])
+        sa, ca = np.linalg.norm(ax), m[2]
+        K = np.cross(np.eye(3), ax / max(sa, 1e-300))
+        R = np.eye(3) + sa * K + (1.0 - ca) * (K @ K) if sa > 1e-12 else np.eye(3)
+        Z = stereographic(S[sub] @ R.T, 0)
+        nf = len(free)
+        Wf = W[:nf]
+        M = (sp.diags(np.asarray(Wf.sum(axis=1)).ravel()) - Wf[:, :nf]).tocsc()
+        rhs = Wf[:, nf:] @ Z[nf:]
+        z = splu(M).solve(np.column_stack([rhs.real, rhs.imag]))
+        out[free] = inverse_stereographic(z[:, 0] + 1j * z[:, 1]) @ R
+    return out
+
+
 def meshes(quick: bool) -> dict:
     """name -> (loader, role); role 'tune' or 'held out'."""
     from corticonf.io.sample import fsaverage5
@@ -113,6 +168,9 @@ def meshes(quick: bool) -> dict:
     return out
 
 
+#: rings of the intrinsic Delaunay patches (the repair's largest patch)
+IDT_RINGS = 16
+
 #: the before/after table's meshes (the rest are calibration only)
 TIMED = (
     "tvb_cortex(), jitter seed 0",
@@ -128,10 +186,18 @@ def _load() -> str:
 
 def _summary(V, F, S, S0, seconds, rep=None) -> dict:
     from corticonf.conformal.metrics import distortion
+    from corticonf.mesh.ops import corner_angles
 
     m = distortion(V, F, S)
-    moved = int(np.any(S != S0, axis=1).sum())
+    moved_mask = np.any(S != S0, axis=1)
+    moved = int(moved_mask.sum())
+    at = F[moved_mask[F].any(axis=1)]
+    target = corner_angles(V, at)
     return {
+        "patch": tuple(
+            float(np.degrees(np.abs(corner_angles(X, at) - target)).mean()) if len(at) else 0.0
+            for X in (S0, S)
+        ),
         "angle": m["angle_distortion_deg_mean"],
         "flipped": m["n_flipped_faces"],
         "moved": moved,
@@ -149,7 +215,7 @@ def before_after(name, load, reps, old) -> dict:
 
     V, F = load()
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
-    t_lin, t_old, t_new = [], [], []
+    t_lin, t_old, t_unf, t_idt, t_new = [], [], [], [], []
     load_avg = _load()
     for _ in range(reps):
         t = time.perf_counter()
@@ -160,17 +226,30 @@ def before_after(name, load, reps, old) -> dict:
             S_old = old(V, F, S0)
             t_old.append(time.perf_counter() - t)
         t = time.perf_counter()
+        S_unf, rep_unf = repair_flips(V, F, S0, refine_steps=0)
+        t_unf.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        S_idt = idt_patches(V, F, S0, IDT_RINGS)
+        t_idt.append(time.perf_counter() - t)
+        t = time.perf_counter()
         S_new, rep = repair_flips(V, F, S0)
         t_new.append(time.perf_counter() - t)
     lin = float(np.median(t_lin))
+
+    def total(ts):
+        return float(np.median(np.add(t_lin, ts)))
+
     out = {
         "name": name,
         "n": len(V),
         "load": load_avg,
         "linear": _summary(V, F, S0, S0, lin),
-        "after": _summary(V, F, S_new, S0, float(np.median(np.add(t_lin, t_new))), rep),
-        "raw": {"linear": t_lin, "before": t_old, "after": t_new},
+        "unfold": _summary(V, F, S_unf, S0, total(t_unf), rep_unf),
+        "idt": _summary(V, F, S_idt, S0, total(t_idt)),
+        "after": _summary(V, F, S_new, S0, total(t_new), rep),
+        "raw": {"linear": t_lin, "before": t_old, "unfold": t_unf, "idt": t_idt, "after": t_new},
     }
+    out["idt"]["mv"] = 0
     if old is not None:
         out["before"] = _summary(V, F, S_old, S0, float(np.median(np.add(t_lin, t_old))))
         out["before"]["rings"] = None
@@ -180,9 +259,10 @@ def before_after(name, load, reps, old) -> dict:
 def _row(r, tag, s) -> str:
     rings = "" if s["rings"] is None else str(s["rings"])
     left = "" if s["left"] is None else str(s["left"])
+    patch = f"{s['patch'][0]:.3f} -> {s['patch'][1]:.3f}" if s["moved"] else ""
     return (
         f"| {r['name']} ({r['n']:,} v) | {tag} | {s['angle']:.3f} | {s['flipped']:,} | "
-        f"{left} | {s['moved']:,} ({s['pct']:.3g} %) | {s['mv']:,} | {rings} | "
+        f"{left} | {s['moved']:,} ({s['pct']:.3g} %) | {s['mv']:,} | {patch} | {rings} | "
         f"{s['seconds']:.2f} | {r['load']} |"
     )
 
@@ -204,6 +284,7 @@ def calibration(all_meshes) -> list[dict]:
                 "moved": rep.n_vertices_moved,
                 "mv": rep.n_vertices_mean_value,
                 "left": rep.n_bad_after,
+                "patch": (rep.patch_angle_deg_given, rep.patch_angle_deg_after),
                 "flipped_before": rep.n_flipped_before,
                 "bad_before": rep.n_bad_before,
             }
@@ -215,38 +296,62 @@ def calibration(all_meshes) -> list[dict]:
 def section(results, calib, cmd, reps, commit, load0, load1) -> list[str]:
     from corticonf.pipeline.qc.verdict import MAX_SPHERE_REPAIR_PERCENT
 
+    before = (
+        f"before: the repair of commit {commit} (mean value weights on every re-solved "
+        "vertex, the patch doubled while a bad face remains: up to 2 x 2^11 rings), run on the "
+        "same linear map; "
+        if any("before" in r for r in results)
+        else ""
+    )
     lines = [
         HEADING,
         "",
         f"- command: `{cmd}`",
         f"- load average (1/5/15 min) at start: {load0}, at the end: {load1}; per mesh below; "
         f"{os.cpu_count()} cores shared with other jobs",
-        f"- before: the repair of commit {commit} (mean value weights on every re-solved "
-        "vertex, the patch doubled while a bad face remains: up to 2 x 2^11 rings), run on the "
-        "same linear map; after: `repair_flips` today (cotangent weights on every patch vertex "
-        "whose cotangent weights are all positive, mean value weights on the others; patches "
-        "of 2 rings grown to at most 16 and 25 % of the vertices; the round with the fewest "
-        "flipped, then bad faces is kept; what is left is reported)",
+        f"- {before}unfolding solve only: `repair_flips(V, F, S, refine_steps=0)`, the repair "
+        "of session 2 (cotangent weights on every patch vertex whose cotangent weights are all "
+        "positive, mean value weights on the others; patches of 2 rings grown to at most 16 "
+        "and 25 % of the vertices; the round with the fewest flipped, then bad faces is kept; "
+        f"what is left is reported); intrinsic Delaunay patches: the {IDT_RINGS}-ring patches "
+        "around the flipped faces re-solved once with the cotangent weights of their "
+        "intrinsic Delaunay triangulation (`idt_patches` in the benchmark); after: "
+        f"`repair_flips` today (the unfolding solve, then up to {_refine_default()} Gauss-Newton "
+        "steps on the "
+        "corner-angle error of the faces at the moved vertices, only those vertices free, no "
+        "face allowed to flip or collapse)",
+        "- angle of the touched faces: mean corner-angle distortion of the faces at the moved "
+        "vertices, in the linear map -> in the row's map",
         f"- seconds: the whole `sphere_map` (linear map + repair), median of {reps} runs",
         "- a 0.1 mm tangent jitter: every vertex moved 0.1 mm in a random tangent direction "
         "(`tangent_jitter` in the benchmark)",
         "",
         "| mesh | map | mean angle distortion (deg) | flipped faces | bad faces left "
-        "| vertices moved | of them mean value | max rings | seconds | load |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| vertices moved | of them mean value | angle of the touched faces (deg) | max rings "
+        "| seconds | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(_row(r, "linear map, no repair", r["linear"]))
         if "before" in r:
             lines.append(_row(r, f"before ({commit})", r["before"]))
+        lines.append(_row(r, "unfolding solve only (session 2)", r["unfold"]))
+        lines.append(_row(r, "intrinsic Delaunay patches", r["idt"]))
         lines.append(_row(r, "after", r["after"]))
-    lines += ["", "Raw seconds, in run order (linear map; before repair; after repair):", ""]
+    lines += [
+        "",
+        "Raw seconds, in run order (linear map; before repair; unfolding solve only; intrinsic "
+        "Delaunay patches; after repair):",
+        "",
+    ]
     for r in results:
         raw = r["raw"]
         lines.append(
-            f"- {r['name']}: {', '.join(f'{x:.2f}' for x in raw['linear'])}; "
-            f"{', '.join(f'{x:.2f}' for x in raw['before'])}; "
-            f"{', '.join(f'{x:.2f}' for x in raw['after'])}"
+            f"- {r['name']}: "
+            + "; ".join(
+                ", ".join(f"{x:.2f}" for x in raw[k])
+                for k in ("linear", "before", "unfold", "idt", "after")
+            )
         )
     clean = [c for c in calib if "jitter" not in c["name"]]
     jit = [c for c in calib if "jitter" in c["name"]]
@@ -258,14 +363,15 @@ def section(results, calib, cmd, reps, commit, load0, load1) -> list[str]:
         "on these rows; HELD OUT: not looked at when placing it.",
         "",
         "| mesh | set | vertices | bad faces before (flipped) | moved | of them mean value "
-        "| bad faces left | moved (% of vertices) | QC |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| bad faces left | angle of the touched faces (deg) | moved (% of vertices) | QC |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in clean + jit:
         qc = "review" if c["pct"] > MAX_SPHERE_REPAIR_PERCENT or c["left"] else "pass"
+        patch = f"{c['patch'][0]:.3f} -> {c['patch'][1]:.3f}" if c["moved"] else ""
         lines.append(
             f"| {c['name']} | {c['role']} | {c['n']:,} | {c['bad_before']} "
-            f"({c['flipped_before']}) | {c['moved']:,} | {c['mv']:,} | {c['left']} | "
+            f"({c['flipped_before']}) | {c['moved']:,} | {c['mv']:,} | {c['left']} | {patch} | "
             f"{c['pct']:.3g} | {qc} |"
         )
     tune_clean = max(c["pct"] for c in clean if c["role"] == "tune")
@@ -312,9 +418,10 @@ NOTES = """
   the map *is* conformal. No local conformal re-solve can remove it, so the repair stops at
   16 rings, keeps its best round (fewest flipped, then bad faces) and says what is left;
   QC reviews such a map.
-- **Weights.** Every re-solved row is a convex combination of the mesh neighbours (cotangent
-  weights where all of a vertex's are positive, mean value weights otherwise), so Floater's
-  (2003) embedding theorem applies to a convex rim. On a Delaunay mesh (an icosphere with a
+- **Weights of the unfolding solve.** Every re-solved row is a convex combination of the mesh
+  neighbours (cotangent weights where all of a vertex's are positive, mean value weights
+  otherwise), so Floater's (2003) embedding theorem applies to a convex rim; since session 3
+  the angle steps then move the patch on (see below). On a Delaunay mesh (an icosphere with a
   vertex pushed across its ring, `tests/conformal/test_sphere_native.py`) the cotangent
   re-solve puts the patch back on the exact map to 0.0017 deg, where mean value weights leave
   0.025 deg. On native meshes most patch vertices have a non-Delaunay edge (a third of the
@@ -337,6 +444,85 @@ NOTES = """
   and 0.9970 on `loop_fsaverage5('lh')` (0.432 / 0.440 deg, 0 / 27 moved). With the former
   repair the jittered tvb map had 243,531 flipped faces.
 """
+
+
+def _refine_default() -> int:
+    """The angle steps ``repair_flips`` takes by default (declared there, once)."""
+    import inspect
+
+    from corticonf.conformal.sphere_repair import repair_flips
+
+    return inspect.signature(repair_flips).parameters["refine_steps"].default
+
+
+def session3(results: list[dict], calib: list[dict]) -> list[str]:
+    """The dated note on the session-3 change, its figures from this run."""
+    r = next((x for x in results if x["name"] == "tvb_cortex(), jitter seed 0"), None)
+    lines = [
+        "",
+        "### Session 3 (2026-12-25): the repair brought back towards conformal",
+        "",
+        "Issue 22 point 6(b): a repair stays local and conformal or the stage says it failed.",
+        "",
+    ]
+    if r is None:
+        return lines + ["(The figures need the full run: tvb_cortex() is not in --quick.)"]
+    lin, unf, idt, new = r["linear"], r["unfold"], r["idt"], r["after"]
+    return lines + [
+        "- **Intrinsic Delaunay weights cannot repair these flips.** Re-solving the "
+        f"{IDT_RINGS}-ring patches round the flipped faces of the jittered `tvb_cortex()` "
+        "with the cotangent weights of their intrinsic Delaunay triangulation (non-negative, "
+        "the same metric) leaves "
+        f"{idt['flipped']} of its {lin['flipped']} flipped faces (row 'intrinsic Delaunay "
+        "patches'). The linear map is already harmonic for the intrinsic Delaunay weights of "
+        "the whole mesh (step 1 of `sphere_map`): it is an embedding of the intrinsic "
+        "triangulation, and the flipped faces are the mesh's own triangles, which that "
+        "embedding need not keep unfolded; a patch re-solved with the same weights lands back "
+        "where it was. (Hand-run once, not in this benchmark: the same weights inside the "
+        "repair's own loop, 2 to 16 rings: no round helped, all 120 bad faces (88 flipped) "
+        "left; cotangent weights where positive and intrinsic Delaunay rows elsewhere: 74 bad "
+        "faces (55 flipped) left, 33,759 vertices moved.)",
+        "- **What the repair does now.** The unfolding solve stays (positive weights are what "
+        f"unfolds a patch), then up to {_refine_default()} Gauss-Newton steps on the "
+        "corner-angle error of the "
+        "faces at the moved vertices (the objective of `refine_angles`, the quantity the mean "
+        "angle distortion measures) move only those vertices, and a step that would flip or "
+        "collapse a face is solved again with that face's vertices held. On the jittered "
+        f"`tvb_cortex()` the touched faces go {unf['patch'][0]:.3f} deg (linear map, with its "
+        f"flips) -> {unf['patch'][1]:.3f} (unfolding solve) -> {new['patch'][1]:.3f} deg "
+        f"(after); the whole map {lin['angle']:.3f} / {unf['angle']:.3f} / "
+        f"{new['angle']:.3f} deg, {new['flipped']} flipped faces, {new['left']} collapsed "
+        f"left (the unfolding solve: {unf['left']}), {new['moved']:,} vertices moved "
+        f"({unf['moved']:,} before), {new['seconds']:.2f} s for the whole `sphere_map` "
+        f"({unf['seconds']:.2f} s). `n_vertices_mean_value` keeps its meaning (the rows of "
+        "the unfolding solve); the angle steps then move those vertices on.",
+        "- **Tuned and held out.** The steps' constants (their number, the freezes per step, "
+        "the smoothing of `refine_angles`) were set on jitter seed 0 and the clean "
+        "`tvb_cortex()`; seed 1 was looked at once while choosing (whether the held vertices "
+        "are freed again at each step), so only seed 2 is held out for the angle steps (both "
+        "are held out for the QC limit). On the other seeds the touched faces go "
+        + "; ".join(
+            f"{c['name'].split(', ')[-1]}: {c['patch'][0]:.3f} -> {c['patch'][1]:.3f} deg, "
+            f"{c['left']} collapsed left"
+            for c in calib
+            if c["role"] == "held out" and c["moved"]
+        )
+        + " (calibration table, given -> returned).",
+        "- **Sulci unchanged.** Hand-run once as in the note above (not by this benchmark; "
+        "load 3.8-4.8 on 2 cores; surfaces written as FreeSurfer geometry, so float32): Dice "
+        "of the sulci masks, jittered `tvb_cortex()` (seed 0) against the original, 0.9951 "
+        "(0.9953 with the unfolding solve only); the parametrize sidecars of both runs carry "
+        "the new fields (`angle_not_raised` true on both).",
+        "- **What the sidecar says.** `metrics.sphere_repair` now also records "
+        "`patch_angle_deg_given` / `_unfolded` / `_after` (the mean corner-angle distortion of "
+        "the faces at moved vertices), `angle_not_raised` (after <= given), `refine_steps` and "
+        "`n_vertices_refined`; the repair logs a warning when it raised the angle distortion "
+        "of the faces it touched, as it does when it leaves bad faces.",
+        "- **Not done.** QC (`corticonf.pipeline.qc.verdict`) does not read `angle_not_raised` "
+        "yet: it reviews a repair by its size (moved share) and by the faces it left. The "
+        "faces left collapsed sit at the sharp cones the jitter made (a conformal map must "
+        "collapse them); the angle steps mend some and never make one worse.",
+    ]
 
 
 def write_section(path: Path, lines: list[str]) -> None:
@@ -368,7 +554,7 @@ def main() -> None:
         + (" --quick" if args.quick else "")
     )
     load0 = _load()
-    old = old_repair(args.before)
+    old = None if args.before.lower() == "none" else old_repair(args.before)
     all_meshes = meshes(args.quick)
     results = []
     for name in TIMED:
@@ -380,6 +566,7 @@ def main() -> None:
     calib = calibration(all_meshes)
     lines = section(results, calib, cmd, args.reps, args.before, load0, _load())
     lines += NOTES.strip("\n").splitlines()
+    lines += session3(results, calib)
     write_section(Path(args.out), lines)
     print(f"wrote {HEADING!r} into {args.out}")
 

@@ -40,6 +40,16 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 COMMAND = ".venv/bin/python -m benchmarks.bench_topology_repair"
 STAGES = ["clean", "curvature", "parametrize", "untrusted", "inpaint", "denoise", "sulci"]
+#: FreeSurfer file prefix of each BIDS hemisphere
+FS_PREFIX = {"L": "lh", "R": "rh"}
+
+
+def hemi_of(source: str) -> str:
+    """The hemisphere a cortex made from ``source`` is filed as: an rh surface ``hemi-R``
+    (written as ``rh.white``), an lh one ``hemi-L``; tvb-data's cortex names no side and is
+    filed as ``hemi-L``."""
+    return "R" if source == "rh" else "L"
+
 
 NOTES = """
 ## Notes
@@ -117,27 +127,34 @@ def originals(names: set[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def run_workflow(workdir: Path, subjects: list[str]) -> float:
-    """One ``snakemake --cores 1`` run to every subject's sulci mask and QC page."""
-    targets = []
-    for s in subjects:
-        targets.append(f"out/sub-{s}/anat/sub-{s}_hemi-L_desc-sulci_mask.json")
-        targets.append(f"out/reports/sub-{s}.html")
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
-    cmd += ["--directory", str(workdir), "--cores", "1", "--config", "freesurfer_dir=subjects"]
-    cmd += ["output_dir=out", "hemispheres=[L]", "--", *targets]
+def run_workflow(workdir: Path, hemis: dict[str, str]) -> float:
+    """``snakemake --cores 1`` to every subject's sulci mask and QC page: one run per hemisphere,
+    each on a SUBJECTS_DIR of its subjects only (``hemis``: subject -> ``"L"`` or ``"R"``), so
+    every file is named after the hemisphere its surface is."""
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
     start = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
-    if proc.returncode != 0:
-        sys.exit(proc.stderr[-6000:])
+    for hemi in sorted(set(hemis.values())):
+        subjects = [s for s, h in hemis.items() if h == hemi]
+        fs_dir = workdir / f"subjects_{hemi}"
+        fs_dir.mkdir()
+        targets = []
+        for s in subjects:
+            os.symlink((workdir / "subjects" / f"sub-{s}").resolve(), fs_dir / f"sub-{s}")
+            targets.append(f"out/sub-{s}/anat/sub-{s}_hemi-{hemi}_desc-sulci_mask.json")
+            targets.append(f"out/reports/sub-{s}.html")
+        cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
+        cmd += ["--directory", str(workdir), "--cores", "1", "--config"]
+        cmd += [f"freesurfer_dir={fs_dir.name}", "output_dir=out", f"hemispheres=[{hemi}]"]
+        proc = subprocess.run([*cmd, "--", *targets], capture_output=True, text=True, env=env)
+        if proc.returncode != 0:
+            sys.exit(proc.stderr[-6000:])
     return time.perf_counter() - start
 
 
-def stage_seconds(out: Path, subject: str) -> dict[str, float]:
+def stage_seconds(out: Path, subject: str, hemi: str) -> dict[str, float]:
     res = {}
     for stage in STAGES + ["qc"]:
-        name = f"sub-{subject}_hemi-L.tsv" if stage != "qc" else f"sub-{subject}.tsv"
+        name = f"sub-{subject}_hemi-{hemi}.tsv" if stage != "qc" else f"sub-{subject}.tsv"
         p = out / "benchmarks" / stage / f"sub-{subject}" / name
         if not p.exists():
             hits = list((out / "benchmarks" / stage).rglob(f"sub-{subject}*.tsv"))
@@ -147,7 +164,9 @@ def stage_seconds(out: Path, subject: str) -> dict[str, float]:
     return res
 
 
-def measure(workdir: Path, subject: str, source_xyz: np.ndarray | None, ref_mask) -> dict:
+def measure(
+    workdir: Path, subject: str, hemi: str, source_xyz: np.ndarray | None, ref_mask
+) -> dict:
     import nibabel as nib
     from scipy.spatial import cKDTree
 
@@ -155,7 +174,7 @@ def measure(workdir: Path, subject: str, source_xyz: np.ndarray | None, ref_mask
     from corticonf.mesh.stats import dice
 
     anat = workdir / "out" / f"sub-{subject}" / "anat"
-    stem = anat / f"sub-{subject}_hemi-L"
+    stem = anat / f"sub-{subject}_hemi-{hemi}"
     clean = json.loads(Path(f"{stem}_desc-clean_white.json").read_text())
     param = json.loads(Path(f"{stem}_desc-conformal_param.json").read_text())
     mask = np.asarray(nib.load(f"{stem}_desc-sulci_mask.label.gii").darrays[0].data) == 1
@@ -170,7 +189,8 @@ def measure(workdir: Path, subject: str, source_xyz: np.ndarray | None, ref_mask
         "mask": mask,
     }
     if source_xyz is not None and ref_mask is not None:
-        V_in = load_surface(workdir / "subjects" / f"sub-{subject}" / "surf" / "lh.white").vertices
+        white = workdir / "subjects" / f"sub-{subject}" / "surf" / f"{FS_PREFIX[hemi]}.white"
+        V_in = load_surface(white).vertices
         _, nn = cKDTree(V_in).query(source_xyz)
         row["dice"] = float(dice(mask[nn], ref_mask))
     return row
@@ -192,10 +212,12 @@ def main(argv: list[str] | None = None) -> None:
     root = Path(tempfile.mkdtemp(prefix="bench_topology_repair_"))
     subjects = root / "subjects"
     made = {}
+    hemis = {}  # subject -> its hemisphere
     for name, (V, F) in srcs.items():
         d = subjects / f"sub-orig{name}" / "surf"
         d.mkdir(parents=True)
-        freesurfer.write_geometry(d / "lh.white", V, F)
+        hemis[f"orig{name}"] = hemi_of(name)
+        freesurfer.write_geometry(d / f"{FS_PREFIX[hemi_of(name)]}.white", V, F)
     for c in cases:
         t = time.perf_counter()
         V, F = segmented(*srcs[c["source"]], *c["args"])
@@ -203,7 +225,8 @@ def main(argv: list[str] | None = None) -> None:
         c["subject"] = label
         d = subjects / f"sub-{label}" / "surf"
         d.mkdir(parents=True)
-        freesurfer.write_geometry(d / "lh.white", V, F)
+        hemis[label] = hemi_of(c["source"])
+        freesurfer.write_geometry(d / f"{FS_PREFIX[hemis[label]]}.white", V, F)
         made[label] = topology(V, F)["genus"]
         seconds = time.perf_counter() - t
         print(f"{c['name']}: {len(V)} vertices, genus {made[label]}, {seconds:.1f} s", flush=True)
@@ -216,20 +239,21 @@ def main(argv: list[str] | None = None) -> None:
         work = root / f"run{rep}"
         work.mkdir()
         os.symlink(subjects, work / "subjects")
-        walls.append(run_workflow(work, labels))
+        walls.append(run_workflow(work, {s: hemis[s] for s in labels}))
         for s in labels:
-            times[s].append(stage_seconds(work / "out", s))
+            times[s].append(stage_seconds(work / "out", s, hemis[s]))
         if rep == 0:
             refs = {}
             for n in srcs:
-                r = measure(work, f"orig{n}", None, None)
+                r = measure(work, f"orig{n}", hemis[f"orig{n}"], None, None)
                 refs[n] = r["mask"]
                 rows[f"orig{n}"] = r
             for c in cases:
-                rows[c["subject"]] = measure(work, c["subject"], srcs[c["source"]][0],
-                                             refs[c["source"]])  # fmt: skip
+                rows[c["subject"]] = measure(work, c["subject"], hemis[c["subject"]],
+                                             srcs[c["source"]][0], refs[c["source"]])  # fmt: skip
             most = max(made, key=made.get)  # the cortex with the most handles
             qc_png = next((work / "out" / "reports").rglob(f"sub-{most}_*topology.png"), None)
+            shown = next(c["name"] for c in cases if c["subject"] == most)
             if qc_png is not None:
                 target = Path(args.out).with_name("topology_repair_qc.png")
                 target.write_bytes(qc_png.read_bytes())
@@ -286,7 +310,8 @@ def main(argv: list[str] | None = None) -> None:
         f"Snakemake wall time of each whole run (all {len(labels)} subjects, one job at a "
         f"time): " + ", ".join(f"{w:.0f} s" for w in walls) + ".",
         "",
-        "The QC page's topology figure of one corrected cortex: `reports/topology_repair_qc.png`"
+        "The QC page's topology figure of the corrected cortex with the most handles "
+        f"({shown}, hemi-{hemis[most]}): `reports/topology_repair_qc.png`"
         " (orange: the vertices the correction changed, drawn 3 mm wide).",
         "",
         NOTES.strip(),

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from corticonf.conformal.sphere import SphereMap
+
 
 def _complex_corner_angles(Z: np.ndarray) -> np.ndarray:
     """Unsigned interior angles (m, 3) of plane triangles with complex corners ``Z`` (m, 3)."""
@@ -176,7 +178,8 @@ def distortion(
         ``n_flipped_faces``, ``lambda_min`` / ``_p01`` / ``_p99`` / ``_max``; for a
         :class:`~corticonf.conformal.sphere.SphereMap` with a repair record also
         ``sphere_repair`` (:meth:`~corticonf.conformal.sphere_repair.FlipRepair.to_dict`:
-        vertices the flip repair moved, how many with mean value weights, what it left).
+        vertices the flip repair moved, how conformal it left the faces it touched, what it
+        left); any other array, even one with a ``repair`` attribute, gives no record.
 
     Raises
     ------
@@ -216,9 +219,8 @@ def distortion(
         vl = vl[np.isfinite(vl)]
         out["vertex_lambda_min"] = float(vl.min())
         out["vertex_lambda_max"] = float(vl.max())
-    repair = getattr(mapped, "repair", None)  # a SphereMap's record (duck-typed: no import)
-    if repair is not None:
-        out["sphere_repair"] = repair.to_dict()
+    if isinstance(mapped, SphereMap) and mapped.repair is not None:
+        out["sphere_repair"] = mapped.repair.to_dict()
     return out
 
 

@@ -30,10 +30,13 @@ south stereographic disks of a conformal map onto the unit sphere. The default m
 5. *Local flip repair* (:func:`~corticonf.conformal.sphere_repair.repair_flips`). The
    non-negative weights make the map an embedding of the intrinsic triangulation, not of the
    mesh's own triangles; any chord triangle still flipped or collapsed is re-solved in a small
-   patch (2 rings, grown to at most 16) with positive weights: the mesh's cotangent weights
+   patch (2 rings, grown to at most 16) with positive weights (the mesh's cotangent weights
    where they are all positive, Floater's mean value weights on the vertices with a
-   non-Delaunay edge. Untouched faces keep their conformal positions; what the repair did (and
-   what it could not) is the result's :attr:`SphereMap.repair`.
+   non-Delaunay edge), which unfolds it, then Gauss-Newton steps on the corner-angle error of
+   the patch's faces, moving only the patch and never flipping or collapsing a face, bring it
+   back towards conformal. Untouched faces keep their conformal positions; what the repair did
+   (and what it could not, and how conformal it left the faces it touched) is the result's
+   :attr:`SphereMap.repair`.
 6. *Optional angle refinement* (``refine_steps``): iteratively reweighted Gauss-Newton on a
    smoothed L1 norm of the chord-triangle corner-angle error itself
    (:func:`~corticonf.conformal.sphere_repair.refine_angles`; each step one (2n, 2n) sparse
@@ -374,8 +377,9 @@ def sphere_map(
     -------
     S : (n, 3) SphereMap
         Points on the unit sphere; the map keeps orientation (outward normals map outward).
-        ``S.repair``: what the flip repair did (vertices moved, with which weights, faces it
-        could not repair), ``None`` with ``repair=False``.
+        ``S.repair``: what the flip repair did (vertices moved, with which weights, the angle
+        distortion of the faces it touched, faces it could not repair), ``None`` with
+        ``repair=False``.
 
     Raises
     ------

@@ -1,10 +1,11 @@
 """Repairs of a sphere map (flips, corner angles): one concern, long as both share patch solves.
 
 :func:`repair_flips` re-solves small, bounded patches around flipped or collapsed chord
-triangles with positive weights (cotangent where they are, mean value elsewhere) and records
-what it did (:class:`FlipRepair`); :func:`refine_angles` lowers the corner-angle distortion
-itself by iteratively reweighted Gauss-Newton steps (:func:`angle_jacobian`) that never flip a
-triangle (:func:`n_flipped`).
+triangles with positive weights (cotangent where they are, mean value elsewhere), which unfolds
+them, then lowers the corner-angle distortion of the patch's faces by Gauss-Newton steps that
+move only the re-solved vertices and never flip or collapse a face; it records what it did
+(:class:`FlipRepair`). :func:`refine_angles` runs the same kind of steps (:func:`angle_jacobian`)
+on the whole map without flipping a triangle (:func:`n_flipped`).
 Both are steps 5 and 6 of :func:`corticonf.conformal.sphere.sphere_map`.
 """
 
@@ -82,10 +83,12 @@ def _bad_faces(
     return bad, flipped
 
 
-#: what :attr:`FlipRepair.weights` says about the rows of a re-solved patch
+#: what :attr:`FlipRepair.weights` says about how a re-solved patch got its positions
 REPAIR_WEIGHTS = (
-    "mesh cotangent weights (conformal) on every patch vertex whose cotangent weights are all "
-    "positive, Floater's mean value weights (positive, not conformal) on the others"
+    "unfolded by a positive solve (mesh cotangent weights on every patch vertex whose cotangent "
+    "weights are all positive, Floater's mean value weights, positive but not conformal, on the "
+    "others), then Gauss-Newton steps on the corner-angle error of the patch's faces that move "
+    "only the re-solved vertices and never flip or collapse a face"
 )
 
 
@@ -101,8 +104,16 @@ class FlipRepair:
     n_vertices, n_vertices_moved : int
         Vertices of the map; those whose position changed.
     n_vertices_mean_value : int
-        Of the moved, those solved with mean value (non-conformal) weights; the others with
-        the mesh's cotangent weights.
+        Of the moved, those whose unfolding solve used mean value (non-conformal) weights; the
+        others used the mesh's cotangent weights. The angle steps then move them on.
+    n_vertices_refined : int
+        Of the moved, those the angle steps moved.
+    refine_steps : int
+        Angle steps taken (each lowers the smoothed corner-angle error of the patch's faces).
+    patch_angle_deg_given, patch_angle_deg_unfolded, patch_angle_deg_after : float
+        Mean corner-angle distortion (degrees, as in
+        :func:`corticonf.conformal.metrics.distortion`) over the faces at moved vertices: in
+        the map given, after the unfolding solve, and returned (0 when nothing moved).
     max_rings : int
         Largest patch radius tried, in rings of vertices around a bad face.
     rounds : list of dict
@@ -112,9 +123,9 @@ class FlipRepair:
         The round whose result is returned (the fewest flipped, then bad faces; 0: none
         helped, the map is returned unchanged).
     stopped : str
-        Why it stopped: ``"nothing to repair"``, ``"repaired"``, ``"patch limit"`` (a bad face
-        remains at ``max_rings`` or the patch would exceed ``max_patch_fraction``) or
-        ``"round limit"``.
+        Why it stopped: ``"nothing to repair"``, ``"repaired"`` (by the re-solves or by the
+        angle steps after them), ``"patch limit"`` (a bad face remains at ``max_rings`` or the
+        patch would exceed ``max_patch_fraction``) or ``"round limit"``.
     seconds : float
         Wall time of the repair.
     """
@@ -126,6 +137,11 @@ class FlipRepair:
     n_vertices: int = 0
     n_vertices_moved: int = 0
     n_vertices_mean_value: int = 0
+    n_vertices_refined: int = 0
+    refine_steps: int = 0
+    patch_angle_deg_given: float = 0.0
+    patch_angle_deg_unfolded: float = 0.0
+    patch_angle_deg_after: float = 0.0
     max_rings: int = 0
     rounds: list[dict] = field(default_factory=list)
     kept_round: int = 0
@@ -138,6 +154,12 @@ class FlipRepair:
         return self.n_bad_after == 0
 
     @property
+    def angle_not_raised(self) -> bool:
+        """The repair left the faces it touched no further from conformal than it found them
+        (mean corner-angle distortion over the faces at moved vertices)."""
+        return self.patch_angle_deg_after <= self.patch_angle_deg_given
+
+    @property
     def fraction_moved(self) -> float:
         """Fraction of the mesh's vertices that the repair moved."""
         return self.n_vertices_moved / self.n_vertices if self.n_vertices else 0.0
@@ -147,6 +169,7 @@ class FlipRepair:
         out = asdict(self)
         out.update(
             repaired=self.repaired,
+            angle_not_raised=self.angle_not_raised,
             fraction_moved=self.fraction_moved,
             weights=REPAIR_WEIGHTS if self.n_vertices_moved else "",
         )
@@ -206,6 +229,91 @@ def _patch_solve(V, F, S, vf, A, free, inside):
     return inverse_stereographic(zf[:, 0] + 1j * zf[:, 1]) @ Rm, neg
 
 
+def _patch_angle_deg(V: np.ndarray, F: np.ndarray, S: np.ndarray) -> float:
+    """Mean ``|chord corner angle - mesh corner angle|`` (degrees) over the faces ``F``."""
+    return float(np.degrees(np.abs(corner_angles(S, F) - corner_angles(V, F))).mean())
+
+
+def _refine_patch(
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    free: np.ndarray,
+    steps: int,
+    min_shape_ratio: float,
+    *,
+    eps_deg: float = 0.5,
+    eps_decay: float = 0.8,
+    eps_min_deg: float = 0.003,
+    damping: float = 1e-4,
+    max_freezes: int = 6,
+) -> tuple[np.ndarray, int, int]:
+    """Gauss-Newton steps on the corner-angle error of the faces at the vertices ``free``.
+
+    The objective and its smoothing are those of :func:`refine_angles` (a smoothed L1 norm of
+    ``theta_c(S) - theta_c(V)`` over the corners of the faces at ``free``), but only the
+    vertices ``free`` move, so the repair stays inside its patch. A step may not flip a face
+    or make one bad (:func:`_bad_faces`) that was not: the vertices of the faces it would spoil
+    are held where they are and the step is solved again (an active set, at most
+    ``max_freezes`` times a step; then the steps stop). Near a sharp cone of the mesh metric
+    the conformal optimum itself collapses faces, so these constraints are active there and
+    the steps stop short of it. Returns the map with the best state (fewest bad faces, then
+    lowest mean angle error), the steps taken and the vertices that moved."""
+    n = V.shape[0]
+    isfree = np.zeros(n, dtype=bool)
+    isfree[free] = True
+    fl = np.flatnonzero(isfree[F].any(axis=1))
+    used = np.unique(F[fl])
+    loc = np.full(n, -1, dtype=np.int64)
+    loc[used] = np.arange(len(used))
+    Fl, Vl, Sl = loc[F[fl]], V[used], S[used].copy()
+    target = corner_angles(Vl, Fl)
+    movable = isfree[used]
+    bad0, flip0 = _bad_faces(Vl, Fl, Sl, min_shape_ratio)
+    best = (int(bad0.sum()), _patch_angle_deg(Vl, Fl, Sl), Sl.copy(), 0)
+    taken = 0
+    for it in range(steps):
+        eps = np.radians(max(eps_min_deg, eps_deg * eps_decay**it))
+        r, J, t1, t2 = angle_jacobian(Sl, Fl, target)
+        w = 1.0 / np.sqrt(r**2 + eps**2)
+        act = movable.copy()
+        for _try in range(max_freezes):
+            cols = np.flatnonzero(np.repeat(act, 2))
+            if len(cols) == 0:
+                break
+            Jc = J[:, cols]
+            A = (Jc.T @ sp.diags(w) @ Jc).tocsr()
+            A = A + (damping * A.diagonal().mean() + 1e-300) * sp.identity(len(cols), format="csr")
+            d = np.zeros(2 * len(used))
+            d[cols] = SPDSolver(A).solve(-(Jc.T @ (w * r)))
+            # only the movable rows change (a renormalised fixed point would differ in bits)
+            Sn = Sl.copy()
+            mv = np.flatnonzero(act)
+            P = Sl[mv] + d[2 * mv, None] * t1[mv] + d[2 * mv + 1, None] * t2[mv]
+            Sn[mv] = P / np.linalg.norm(P, axis=1, keepdims=True)
+            bad, flip = _bad_faces(Vl, Fl, Sn, min_shape_ratio)
+            worse = (bad & ~bad0) | (flip & ~flip0)
+            if not worse.any():
+                break
+            act[Fl[worse].ravel()] = False
+        else:
+            break
+        if len(cols) == 0:
+            break
+        Sl, bad0, flip0 = Sn, bad, flip
+        taken = it + 1
+        state = (int(bad0.sum()), _patch_angle_deg(Vl, Fl, Sl))
+        logger.debug(
+            "flip repair angle step %d: %.4f deg over %d faces, %d held of %d, %d bad faces",
+            taken, state[1], len(Fl), int((movable & ~act).sum()), int(movable.sum()), state[0],
+        )  # fmt: skip
+        if state < best[:2]:
+            best = (*state, Sl.copy(), taken)
+    out = S.copy()
+    out[used] = best[2]
+    return out, best[3], int(np.any(best[2] != S[used], axis=1).sum())
+
+
 def repair_flips(
     V: np.ndarray,
     F: np.ndarray,
@@ -216,6 +324,7 @@ def repair_flips(
     max_rings: int = 16,
     max_rounds: int = 8,
     max_patch_fraction: float = 0.25,
+    refine_steps: int = 10,
 ) -> tuple[np.ndarray, FlipRepair]:
     """Remove flipped (and nearly degenerate) chord triangles of a sphere map by local re-solves.
 
@@ -230,6 +339,15 @@ def repair_flips(
     vertices: the repair stays local. What it could not repair within these bounds it leaves
     as it is and says so (``FlipRepair.stopped``, ``n_bad_after``); faces far from the bad
     ones keep their (conformal) positions.
+
+    Positive weights unfold a patch (Floater 2003) but mean value weights are not conformal.
+    So ``refine_steps`` Gauss-Newton steps then lower the corner-angle distortion of the
+    patch's faces, the measure of conformality of :func:`corticonf.conformal.metrics.distortion`
+    (:func:`refine_angles`' objective, with only the re-solved vertices free and no face
+    allowed to flip or collapse). The intrinsic Delaunay weights of the map itself cannot do
+    this: the linear map is already harmonic for them, and a patch re-solved with them lands
+    back on the folded faces. ``FlipRepair.patch_angle_deg_*`` say how conformal the patch
+    was, is after the unfolding solve and is returned.
 
     Parameters
     ----------
@@ -249,6 +367,8 @@ def repair_flips(
         Limit on the number of re-solve rounds.
     max_patch_fraction : float
         Largest patch, as a fraction of the vertices: a bigger one is not solved.
+    refine_steps : int
+        Angle steps after the unfolding solve (0: the positive solve's positions are kept).
 
     Returns
     -------
@@ -273,6 +393,8 @@ def repair_flips(
         )
     if not 0.0 < max_patch_fraction <= 1.0:
         raise ValueError(f"max_patch_fraction must be in (0, 1], got {max_patch_fraction}")
+    if refine_steps < 0:
+        raise ValueError(f"refine_steps must be >= 0, got {refine_steps}")
     t0 = time.perf_counter()
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
@@ -349,9 +471,30 @@ def repair_flips(
     report.n_flipped_after, report.n_bad_after, S, mean_value, report.kept_round = best
     # everything the repair touched, against what it was given
     moved = np.any(S != S0, axis=1)
+    report.max_rings = int(k.max())
+    if moved.any():
+        at_moved = F[moved[F].any(axis=1)]
+        report.patch_angle_deg_given = _patch_angle_deg(V, at_moved, S0)
+        report.patch_angle_deg_unfolded = _patch_angle_deg(V, at_moved, S)
+        if refine_steps:
+            S, report.refine_steps, report.n_vertices_refined = _refine_patch(
+                V, F, S, np.flatnonzero(moved), refine_steps, min_shape_ratio
+            )
+            # the steps never spoil a face, so only faces they mended change the counts
+            bad, flipped = _bad_faces(V, F, S, min_shape_ratio)
+            report.n_bad_after, report.n_flipped_after = int(bad.sum()), int(flipped.sum())
+            if not report.n_bad_after:
+                report.stopped = "repaired"
+        report.patch_angle_deg_after = _patch_angle_deg(V, at_moved, S)
+        logger.info(
+            "flip repair: angle distortion of the %d faces it touched %.3f deg (given) -> "
+            "%.3f (unfolded) -> %.3f deg after %d angle steps",
+            len(at_moved), report.patch_angle_deg_given, report.patch_angle_deg_unfolded,
+            report.patch_angle_deg_after, report.refine_steps,
+        )  # fmt: skip
+    moved = np.any(S != S0, axis=1)
     report.n_vertices_moved = int(moved.sum())
     report.n_vertices_mean_value = int((moved & mean_value).sum())
-    report.max_rings = int(k.max())
     report.seconds = time.perf_counter() - t0
     if report.n_bad_after:
         logger.warning(
@@ -359,6 +502,12 @@ def repair_flips(
             "vertices (%d with mean value weights)",
             report.stopped, report.n_bad_after, report.n_flipped_after, report.n_bad_before,
             report.n_vertices_moved, report.n_vertices_mean_value,
+        )  # fmt: skip
+    if not report.angle_not_raised:
+        logger.warning(
+            "flip repair raised the angle distortion of the faces it touched: %.3f -> %.3f deg "
+            "(%d vertices moved)",
+            report.patch_angle_deg_given, report.patch_angle_deg_after, report.n_vertices_moved,
         )  # fmt: skip
     return S, report
 

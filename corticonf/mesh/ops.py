@@ -219,7 +219,7 @@ def intrinsic_delaunay(
     F : (m, 3) ndarray of int
         Faces.
     max_rounds : int
-        Safety limit on the number of parallel flip rounds.
+        Safety limit on the number of parallel flip rounds (>= 1).
 
     Returns
     -------
@@ -228,8 +228,22 @@ def intrinsic_delaunay(
     ell : (m, 3) ndarray
         Intrinsic side lengths, ``ell[f, k]`` opposite corner ``Fi[f, k]``.
     info : dict
-        ``n_flips`` and ``n_rounds``.
+        ``n_flips``, ``n_rounds`` and ``delaunay`` (True when a round found no non-Delaunay
+        edge left; False when ``max_rounds`` stopped the flips first).
+
+    Raises
+    ------
+    ValueError
+        On bad shapes, face indices out of range or ``max_rounds < 1``.
     """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F)
+    if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"V must be (n, 3) and F (m, 3); got {V.shape} and {F.shape}")
+    if F.size and (F.min() < 0 or F.max() >= len(V)):
+        raise ValueError(f"face indices must lie in [0, {len(V)}), got [{F.min()}, {F.max()}]")
+    if max_rounds < 1:
+        raise ValueError(f"max_rounds must be >= 1, got {max_rounds}")
     Fi = np.array(F, dtype=np.int64, copy=True)
     m = len(Fi)
     ell, cot = _lengths_and_cot(V, Fi)
@@ -238,6 +252,7 @@ def intrinsic_delaunay(
     sides = np.arange(3 * m)
     n_flips = 0
     rounds = 0
+    delaunay = False
     # only sides whose twin has a larger id are tested, so every edge appears once
     for rounds in range(1, max_rounds + 1):  # noqa: B007 - reported below
         s = sides[twin[sides] > sides]
@@ -247,6 +262,7 @@ def intrinsic_delaunay(
         s, t, w = s[bad], t[bad], w[bad]
         if len(s) == 0:
             rounds -= 1
+            delaunay = True
             break
         # independent set: an edge is flipped when it is the worst at both of its faces
         fs, ft = s // 3, t // 3
@@ -309,7 +325,7 @@ def intrinsic_delaunay(
         mark[sides] = True
         mark[twin[sides][twin[sides] >= 0]] = True
         sides = np.flatnonzero(mark)
-    return Fi, ell, {"n_flips": int(n_flips), "n_rounds": int(rounds)}
+    return Fi, ell, {"n_flips": int(n_flips), "n_rounds": int(rounds), "delaunay": delaunay}
 
 
 def intrinsic_delaunay_laplacian(
@@ -319,8 +335,10 @@ def intrinsic_delaunay_laplacian(
 
     Same conventions as :func:`cotangent_laplacian` (symmetric, positive semi-definite, rows
     sum to zero, ``L @ f`` the integrated negative Laplacian) but with every off-diagonal entry
-    ``<= 0`` (non-negative edge weights), so discrete harmonic functions obey the maximum
-    principle on any mesh (Bobenko & Springborn 2007; Sharp & Crane 2020). On a mesh that is
+    of an interior edge ``<= 0`` (non-negative edge weights), so discrete harmonic functions
+    obey the maximum principle on any closed mesh (Bobenko & Springborn 2007; Sharp & Crane
+    2020). A boundary edge is never flipped and keeps its one cotangent weight, negative when
+    its opposite angle is obtuse. On a mesh that is
     already Delaunay it equals :func:`cotangent_laplacian`. It is the Laplacian of the same
     piecewise-flat surface, so it converges where the plain one does, and it is unique even
     when the Delaunay triangulation is not (co-circular edges get weight 0).

@@ -264,10 +264,21 @@ n_flipped_after        int          faces     flipped chord triangles it left
 n_vertices_moved       int          vertices  vertices whose position the repair changed
 fraction_moved         float        1         n_vertices_moved / n_vertices (QC reviews a large
     one: corticonf.pipeline.qc.verdict)
-n_vertices_mean_value  int          vertices  of the moved vertices, those solved with mean
-    value (non-conformal) weights; the others with the mesh's cotangent weights
-weights                str          -         the weights of the re-solved patches, in words
-    ('' when nothing moved)
+n_vertices_mean_value  int          vertices  of the moved vertices, those whose unfolding
+    solve used mean value (non-conformal) weights; the others used the mesh's cotangent
+    weights; the angle steps then move them on
+n_vertices_refined     int?         vertices  of the moved vertices, those the angle steps
+    moved (absent: files written before the angle steps)
+refine_steps           int?         -         angle (Gauss-Newton) steps taken after the
+    unfolding solve
+patch_angle_deg_given  float?       deg       mean corner-angle distortion of the faces at
+    moved vertices in the map given to the repair (0 when nothing moved)
+patch_angle_deg_unfolded  float?     deg       the same after the unfolding solve
+patch_angle_deg_after  float?       deg       the same in the returned map
+angle_not_raised       bool?        -         patch_angle_deg_after <= patch_angle_deg_given:
+    the repair left the faces it touched no further from conformal than it found them
+weights                str          -         how the re-solved patches got their positions,
+    in words ('' when nothing moved)
 max_rings              int          rings     largest patch radius tried around a bad face
 rounds                 list[record]  -        one per re-solve round
 kept_round             int          -         the round whose result was kept (0: none helped)
