@@ -2,12 +2,16 @@
 
 Every surface of :func:`corticonf.testing.tori.battery` (2-4 tori, symmetric and not, equal and
 unequal tubes) and a chain of 9 tori goes through ``parametrize`` (method ``auto`` ->
-``cylinders``: basis, form choice, cut), then the chart atlas is built at 64 cells round the
-longest cylinder. Per surface: vertices, genus, parametrize seconds (median of ``--repeats``;
-genus 9 once), flipped faces, the chosen form's balance, its rank among the candidates, the
-cylinders, whether the atlas builds; for genus <= 4 also whether the exhaustive search over
-``[-1, 1]^(2g)`` finds the same ``y`` (its balance when not). Writes
-``reports/topology_battery.md``.
+``cylinders``: basis, form choice, cut) and ``build_atlas`` at its default resolution (what
+``corticonf parametrize`` runs), then the chart atlas is built at 64 cells round the longest
+cylinder. Per surface: vertices, genus, parametrize and build_atlas seconds (median of
+``--repeats``, genus 9 too), flipped faces, the default resolution and its owned cells no
+triangle holds (with the walk of :mod:`corticonf.grid.cylinder_walk`, and rasterised alone),
+vertically adjacent owned cells far apart on the surface, the chosen form's balance, its rank
+among the candidates, the cylinders, whether the 64-cell atlas builds; for genus <= 4 also
+whether the exhaustive search over ``[-1, 1]^(2g)`` finds the same ``y`` (its balance when
+not). Writes its table as the section ``--section`` of ``reports/topology_battery.md``
+(replacing a section of that name, else appended; the rest of the report is kept).
 
 Run from the repository root: ``.venv/bin/python -m benchmarks.bench_topology_battery``.
 """
@@ -15,9 +19,11 @@ Run from the repository root: ``.venv/bin/python -m benchmarks.bench_topology_ba
 from __future__ import annotations
 
 import argparse
+import datetime
 import logging
 import os
 import platform
+import re
 import statistics
 import time
 from pathlib import Path
@@ -31,49 +37,26 @@ from corticonf.conformal.genus import (
     search_periodic_form,
 )
 from corticonf.conformal.param import parametrize
-from corticonf.grid.cylinders import cylinder_charts
+from corticonf.grid.cone_charts import without_cone_charts
+from corticonf.grid.cylinders import cylinder_charts, sample_vertices
 from corticonf.io.atomic import atomic_path
 from corticonf.testing.tori import battery, mesh_genus, torus_chain, torus_union
+from corticonf.transfer import build_atlas
 
 COMMAND = ".venv/bin/python -m benchmarks.bench_topology_battery"
 
 
-NOTES = [
-    "What changed (issue 22 item 2):",
-    "",
-    "- The form: `best_periodic_form` no longer tries the (3^(2g) - 1) / 2 classes of "
-    "[-1, 1]^(2g) (1.9e8 at genus 9). `corticonf.conformal.genus.choose.periodic_candidates` "
-    "maximises the same balance over all real forms (BFGS, exact gradient, a face sample), "
-    "takes integer vectors near the plane of imaginary periods of that optimum (rounding along "
-    "the plane and LLL of Z^(2g) under a form that penalises the distance to the plane), refines "
-    "by moving one or two entries, and scores O(g^2) candidates. On all 13 genus-2 meshes of the "
-    "tests and the genus-3 unions it returns the exhaustive search's y; where the search column "
-    "says otherwise, the cut used a lower-ranked form (rank > 0) or, at genus 4, the search's "
-    "best is a few thousandths more balanced.",
-    "- The cut: `cylinder_cut` without a form tries the candidates, most balanced first, then "
-    "those whose narrowest band between critical levels is at least 4 face heights "
-    "(`levels.level_gap`), at most 8, and raises `InputError` (exit 2) naming what the surface "
-    "lacks when none cuts it into annuli. A cylinder whose walk through the critical strip "
-    "closes a loop round one lobe of a leaf (the symmetric unions: a zero whose upper sector "
-    "holds no face centroid) is developed as its annulus plus the strip faces grown onto it as "
-    "a tree (`develop.develop_seeded`); sides that then disagree are sides of the cut "
-    "(`cut.frame_cut_sides`, also used by the chart atlas).",
-    "- Every loop is bounded (BFGS 100 iterations per start, LLL swaps, refinement rounds, "
-    "tries, growth by the face count); basis, form choice, each cut try and the atlas log "
-    "their progress (`logging`, INFO).",
-    "- The atlas (issue 22, after the table above first showed 3 'no' rows): where two "
-    "critical levels lie closer than the faces are tall, the band between them holds no "
-    "cylinder (its faces were merged into the cylinders on either side), and those two "
-    "cylinders meet across it; their bands left a gap there, and a ghost row read across the "
-    "cut landed in it, outside the neighbour's owned rows (the bug guard of "
-    "`cylinder_ties.tie_matrix`: square4, chain4_unequal, chain9). "
-    "`cylinder_gluing.cut_bands` now moves the chart edges that meet along the mesh's cut "
-    "onto one critical level (union-find over the edges' classes; an edge whose level does "
-    "not change keeps its value bit for bit: the double-torus atlases of the tests are "
-    "unchanged). Separately, `build_atlas` raises the resolution until every cylinder holds "
-    "the 1.5 rows of its neighbours that the ties and the cubic sampler read across the cut "
-    "(`cylinders.atlas_resolution`), within the memory cap, and raises `InputError` (exit 2) "
-    "naming the thin cylinder and `grid.max_cells` where the cap does not allow it.",
+SECTION_NOTES = [
+    "Columns: parametrize s and build_atlas s = median of the runs in brackets, min-max "
+    "after it (`corticonf parametrize` runs both: stage s is their sum of medians); n = "
+    "`build_atlas`'s own resolution (cells round the longest cylinder: the edge-length rule, "
+    "raised where a thin cylinder needs it); uncovered = owned cells at that n that no "
+    "triangle holds, with the walk and (in brackets) rasterised alone (the chart's faces and "
+    "the ring across its cut sides, as before this session); far = pairs of vertically "
+    "adjacent owned cells of the cylinder charts whose surface points lie more than 3 "
+    "hy sqrt(lam) apart (0 on a chart that embeds; min = the smallest such step over "
+    "hy sqrt(lam), 0 where a cell copies its neighbour); B, rank, cylinders, atlas at 64, "
+    "search: as in the first table.",
     "",
 ]
 
@@ -86,33 +69,60 @@ def _surfaces(chain_h: float) -> dict:
     return out
 
 
-def _row(name: str, spec: dict, repeats: int) -> tuple[str, dict]:
-    V, F = torus_union(spec["tori"], spec["h"])
-    g = int(mesh_genus(V, F))
-    secs, p = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        p = parametrize((V, F))
-        secs.append(time.perf_counter() - t0)
-    m = p.metrics
+def _cut_of(p) -> dict:
     Z = p.face_uv[..., 0] + 1j * p.face_uv[..., 1]
     per = np.asarray(p.periods)
-    cut = {
+    return {
         "face_chart": p.face_chart,
         "face_z": Z,
         "circumference": per[:, 0],
         "v_lo": per[:, 1],
         "height": per[:, 2],
-        "critical_values": np.asarray(m["critical_values"]),
+        "critical_values": np.asarray(p.metrics["critical_values"]),
     }
+
+
+def _steps(atlas, V, F) -> np.ndarray:
+    """3D distance between vertically adjacent owned cells over ``hy sqrt(lam)``."""
+    X = [sample_vertices(atlas, V[:, k], F) for k in range(3)]
+    out = []
+    for i, c in enumerate(atlas.charts):
+        P = np.stack([x[i] for x in X], axis=-1)[1:-1]
+        d = np.linalg.norm(P[1:] - P[:-1], axis=-1)
+        lam = np.sqrt(c.lam[1:-2] * c.lam[2:-1])
+        out.append((d / (c.hy * np.sqrt(lam))).ravel())
+    return np.concatenate(out)
+
+
+def _secs(xs: list[float]) -> str:
+    return f"{statistics.median(xs):.1f} ({len(xs)}, {min(xs):.1f}-{max(xs):.1f})"
+
+
+def _row(name: str, spec: dict, repeats: int) -> tuple[str, dict]:
+    V, F = torus_union(spec["tori"], spec["h"])
+    g = int(mesh_genus(V, F))
+    secs, build, p, atlas, transfer = [], [], None, None, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        p = parametrize((V, F))
+        secs.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        atlas, transfer = build_atlas(V, F, p)
+        build.append(time.perf_counter() - t0)
+    m = p.metrics
+    cut = _cut_of(p)
     area = 0.5 * np.linalg.norm(
         np.cross(V[p.F[:, 1]] - V[p.F[:, 0]], V[p.F[:, 2]] - V[p.F[:, 0]]), axis=1
     )
+    n_def = int(transfer.spec["resolution"])
+    raster_only = cylinder_charts(p.F, area, cut, n_def, walk=False).gluing.uncovered
+    steps = _steps(without_cone_charts(atlas), V, p.F)
+    far = int(np.sum(steps > 3.0))
     try:
         at = cylinder_charts(p.F, area, cut, 64)
-        atlas = f"yes ({at.gluing.uncovered} uncovered)"
+        atlas64 = f"yes ({at.gluing.uncovered} uncovered)"
     except ValueError as err:
-        atlas = f"no: {err}"
+        atlas64 = f"no: {err}"
     # the chosen form's integer periods y = P K x, its balance and rank among the candidates
     basis = holomorphic_basis(p.F, V=V)
     x = np.asarray(m["form"])
@@ -128,61 +138,71 @@ def _row(name: str, spec: dict, repeats: int) -> tuple[str, dict]:
         ref = search_periodic_form(basis)
         same = ref["y"].tolist() == y.tolist()
         search = "same y" if same else f"other y, B = {ref['balance']:.4f}"
-    med = statistics.median(secs)
+    stage = statistics.median(secs) + statistics.median(build)
     line = (
-        f"| {name} | {spec['note']} | {len(V):,} | {g} | {med:.1f} ({len(secs)}) | "
-        f"{m['n_flipped_faces']} | {bal:.4f} | {rank} | "
-        f"{m['n_cylinders']} | {atlas} | {search} |"
+        f"| {name} | {len(V):,} | {g} | {_secs(secs)} | {_secs(build)} | {stage:.1f} | "
+        f"{m['n_flipped_faces']} | {n_def} | {transfer.spec['uncovered_cells']} "
+        f"({raster_only}) | {far} (min {steps.min():.2f}) | {bal:.4f} | {rank} | "
+        f"{m['n_cylinders']} | {atlas64} | {search} |"
     )
-    return line, {"seconds": med, "flipped": m["n_flipped_faces"]}
+    return line, {"seconds": stage, "flipped": m["n_flipped_faces"]}
+
+
+def _write_section(path: Path, title: str, body: list[str]) -> None:
+    """Replace the section ``## title`` of the report (up to the next ``## ``), or append it."""
+    text = path.read_text(encoding="utf-8") if path.exists() else ""
+    section = "\n".join([f"## {title}", "", *body]).rstrip() + "\n"
+    pat = re.compile(rf"^## {re.escape(title)}\n.*?(?=^## |\Z)", re.S | re.M)
+    if pat.search(text):
+        text = pat.sub(lambda _: section + "\n", text, count=1).rstrip() + "\n"
+    else:
+        text = text.rstrip() + "\n\n" + section
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=3, help="runs per surface (the median)")
     ap.add_argument("--chain-h", type=float, default=0.06, help="voxel size of the genus-9 chain")
     ap.add_argument("--only", nargs="*", help="surface names (default: all)")
     ap.add_argument("--out", default="reports/topology_battery.md")
+    ap.add_argument("--section", default="Session 3", help="the report section to write")
     args = ap.parse_args()
+    if args.repeats < 1:
+        ap.error(f"--repeats must be >= 1, got {args.repeats}")
     logging.basicConfig(level=logging.WARNING)
     surfaces = _surfaces(args.chain_h)
     names = args.only or list(surfaces)
+    unknown = sorted(set(names) - set(surfaces))
+    if unknown:
+        ap.error(f"unknown surfaces {unknown}; choose from {sorted(surfaces)}")
     load0 = os.getloadavg()
+    start = datetime.datetime.now(datetime.UTC)
     rows = []
     for name in names:
-        reps = 1 if surfaces[name]["genus"] >= 9 else args.repeats
-        line, _ = _row(name, surfaces[name], reps)
+        line, _ = _row(name, surfaces[name], args.repeats)
         print(line, flush=True)
         rows.append(line)
     load1 = os.getloadavg()
-    text = [
-        "# Genus >= 2 in bounded time: torus unions by marching cubes (issue 22 item 2)",
+    only = f" --only {' '.join(names)}" if args.only else ""
+    loaded = max(load0[0], load1[0]) >= 1.5
+    shared = ": other jobs shared the machine, so the seconds are upper bounds" if loaded else ""
+    body = [
+        f"{start:%Y-%m-%d %H:%M} UTC. Command: `{COMMAND} --repeats {args.repeats}{only}` "
+        f"({platform.machine()}, {os.cpu_count()} cores; load average {load0[0]:.2f} at the "
+        f"start, {load1[0]:.2f} at the end{shared}).",
         "",
-        f"Command: `{COMMAND}` ({platform.machine()}, {os.cpu_count()} cores; load average "
-        f"{load0[0]:.2f} at the start, {load1[0]:.2f} at the end: other jobs shared the "
-        "machine, so the seconds are upper bounds). Surfaces: `corticonf.testing.tori.battery()` "
-        "and `torus_chain(9)`; none of them was used to tune anything (the form chooser's "
-        "constants were set on the genus-2 test meshes, where it must reproduce the exhaustive "
-        "search).",
-        "",
-        "Columns: parametrize seconds = median of the runs in brackets (genus 9: one run); "
-        "B = the chosen form's balance (0 for a constant density); rank = its place among the "
-        "candidates by balance (0 = the most balanced; a higher rank means the better ones cut "
-        "into bands the mesh does not resolve and were passed over); atlas = "
-        "`cylinder_charts` at 64 cells round the longest cylinder; search = the exhaustive "
-        "search over [-1, 1]^(2g) (genus <= 4 only; 3,280 forms at genus 4).",
-        "",
-        "| surface | what | vertices | genus | parametrize s (runs) | flipped faces | B | rank | "
-        "cylinders | atlas | search |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        *SECTION_NOTES,
+        "| surface | vertices | genus | parametrize s (runs, min-max) | build_atlas s | "
+        "stage s | flipped faces | n | uncovered (rasterised alone) | far (min step) | B | "
+        "rank | cylinders | atlas at 64 | search |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
-        "",
-        *NOTES,
     ]
     path = Path(args.out)
-    with atomic_path(path) as tmp:
-        Path(tmp).write_text("\n".join(text), encoding="utf-8")
-    print(f"wrote {path}")
+    _write_section(path, args.section, body)
+    print(f"wrote {path} (section {args.section!r})")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,11 @@ Charts (:func:`cylinder_atlas`)
     (``inside`` but not ``owned``). The metric is ``lam (du^2 + dv^2)`` with
     ``lam = 1 / |phi|^2`` (surface area per flat area): on the mesh ``z`` is affine on every
     triangle, so ``lam`` of a cell is the area ratio (3D area / flat area) of the triangle
-    containing its centre.
+    containing its centre: one of the cylinder's own faces or of the ring across its cut
+    sides (rasterised), or, for an owned cell next to an edge that neither holds, the face a
+    vertical walk from the column's nearest covered cell reaches
+    (:mod:`corticonf.grid.cylinder_walk`; the mesh cut zig-zags about the critical level by
+    more than one face, and a band that spans a thin band holds faces of other cylinders).
 Faces to cylinders
     Every face goes to the band between critical levels that holds its centroid's ``v``; the
     connected face sets of one band are the cylinders (tiny sets left by the ragged edge are
@@ -80,6 +84,7 @@ from corticonf.grid.cylinder_ties import (
     tie_fields,
     tie_matrix,
 )
+from corticonf.grid.cylinder_walk import FaceSteps, face_steps, walk_to
 
 if TYPE_CHECKING:
     from corticonf.grid.charts import ChartAtlas
@@ -290,7 +295,61 @@ def atlas_resolution(
     return bound if n_max is None or bound <= int(n_max) else None
 
 
-def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64) -> ChartAtlas:
+def _locate_owned(
+    steps: FaceSteps,
+    face_z: np.ndarray,
+    spacing: tuple[float, float],
+    face_map: np.ndarray,
+    shift_map: np.ndarray,
+    bary_map: np.ndarray,
+) -> int:
+    """Owned cells no rasterised triangle holds, located by a vertical walk (in place).
+
+    Each such cell (owned rows ``1 .. ny - 2``) is reached from the nearest covered owned
+    cell of its column by the straight vertical segment between the two centres
+    (:func:`~corticonf.grid.cylinder_walk.walk_to`): across a critical leaf that is the
+    vertical crossing of :func:`~corticonf.grid.cylinder_gluing.cross_cut`. A column with no
+    covered owned cell starts from the nearest covered cell of the chart. Returns the number
+    of cells located; cells a walk does not reach stay uncovered (``face_map`` -1).
+    """
+    ny, nx = face_map.shape
+    hx, hy = spacing
+    covered = face_map >= 0
+    miss = ~covered
+    miss[0] = miss[-1] = False
+    if not miss.any():
+        return 0
+    own_cov = covered.copy()
+    own_cov[0] = own_cov[-1] = False
+    if not own_cov.any():
+        return 0
+    # nearest covered owned row in each cell's column, above and below
+    r = np.arange(ny)[:, None]
+    up = np.maximum.accumulate(np.where(own_cov, r, -1), axis=0)
+    down = np.flip(np.minimum.accumulate(np.flip(np.where(own_cov, r, ny), 0), axis=0), 0)
+    my, mx = np.nonzero(miss)
+    a, b = up[my, mx], down[my, mx]
+    sy = np.where((a >= 0) & ((b >= ny) | (my - a <= b - my)), a, b)
+    sx = mx.copy()
+    empty = (sy < 0) | (sy >= ny)
+    if empty.any():
+        from corticonf.grid.masks import nearest_inside_index
+
+        jy, jx = nearest_inside_index(own_cov)
+        sy[empty], sx[empty] = jy[my[empty], mx[empty]], jx[my[empty], mx[empty]]
+    f0, s0 = face_map[sy, sx], shift_map[sy, sx]
+    p0 = np.sum((face_z[f0] + s0[:, None]) * bary_map[sy, sx], axis=1)
+    du = ((mx - sx + nx // 2) % nx - nx // 2) * hx
+    f1, s1, b1, ok = walk_to(steps, face_z, f0, s0, p0, p0 + du + 1j * (my - sy) * hy)
+    face_map[my[ok], mx[ok]] = f1[ok]
+    shift_map[my[ok], mx[ok]] = s1[ok]
+    bary_map[my[ok], mx[ok]] = b1[ok]
+    return int(ok.sum())
+
+
+def cylinder_charts(
+    F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64, walk: bool = True
+) -> ChartAtlas:
     """The chart atlas of a cut (:func:`cylinder_cut`): chart grids, ``lam`` and the ties.
 
     Parameters
@@ -303,6 +362,10 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         :func:`cylinder_cut`'s result (or the same arrays read back from a parametrization).
     n : int
         Cells around the longest circumference; the other charts use the same spacing.
+    walk : bool
+        Locate the owned cells that no rasterised triangle holds by a vertical walk on the
+        developed mesh (:mod:`corticonf.grid.cylinder_walk`); False leaves them copying the
+        nearest covered cell (counted in ``gluing.uncovered``), the rasterised atlas alone.
 
     Returns
     -------
@@ -344,7 +407,8 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
             f"{rows[i][3]:.4g}) reaches past cylinder {j}, only {height[j]:.4g} tall; use "
             f"n >= {need} (atlas_resolution)"
         )
-    charts, cell_face, cell_bary, uncovered, flipped = [], [], [], 0, 0
+    charts, cell_face, cell_bary, uncovered, flipped, walked = [], [], [], 0, 0, 0
+    steps = face_steps(F, hom, Zall) if walk else None
     ghost_seen = []
     geo = []
     area3 = np.asarray(face_area, dtype=np.float64)
@@ -356,7 +420,9 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         Z = Zall[fs]
         fa = np.imag(np.conj(Z[:, 1] - Z[:, 0]) * (Z[:, 2] - Z[:, 0])) / 2
         flipped += int(np.sum(fa <= 0))
-        # one ring of neighbouring faces, translated into this frame, covers the ragged edge
+        # the ring of faces across the cut sides, translated into this frame, covers most of
+        # the ragged edge; the owned cells it leaves (the cut zig-zags deeper than one face,
+        # or the band spans a thin band merged into other cylinders) are found by a walk;
         # half-sides of the cut with this cylinder's face first (both ways where it meets itself)
         e1 = np.flatnonzero(cut_side & (lab[ef[:, 0]] == i))
         e2 = np.flatnonzero(cut_side & (lab[ef[:, 1]] == i))
@@ -365,20 +431,24 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         eid = np.r_[e1, e2]
         vtx = hom.edges[eid, 0]
         T = Zall[fi, corner_of(F, fi, vtx)] - Zall[fo, corner_of(F, fo, vtx)]
-        ring_Z = Zall[fo] + T[:, None]
         face_map = -np.ones((ny, nx), dtype=np.int64)
-        lam = np.zeros((ny, nx))
+        shift_map = np.zeros((ny, nx), dtype=complex)
         bary_map = np.zeros((ny, nx, 3))
-        for src_faces, src_Z in ((fo, ring_Z), (fs, Z)):
-            a = np.abs(np.imag(np.conj(src_Z[:, 1] - src_Z[:, 0]) * (src_Z[:, 2] - src_Z[:, 0])))
-            ratio = area3[src_faces] / np.maximum(a / 2, 1e-300)
+        for src_faces, src_T in ((fo, T), (fs, np.zeros(fs.size, dtype=complex))):
             # columns wrap mod nx inside rasterise: faces anywhere along u land once
-            k, iy, ix, bc = rasterise(src_Z, u0, v0, hx, hy, nx, ny)
+            k, iy, ix, bc = rasterise(Zall[src_faces] + src_T[:, None], u0, v0, hx, hy, nx, ny)
             face_map[iy, ix] = src_faces[k]
-            lam[iy, ix] = ratio[k]
+            shift_map[iy, ix] = src_T[k]
             bary_map[iy, ix] = bc
         owned = np.zeros((ny, nx), dtype=bool)
         owned[1:-1] = True
+        if walk:
+            walked += _locate_owned(steps, Zall, (hx, hy), face_map, shift_map, bary_map)
+        lam = np.zeros((ny, nx))
+        hit = face_map >= 0
+        hit_z = Zall[face_map[hit]]
+        a = np.abs(np.imag(np.conj(hit_z[:, 1] - hit_z[:, 0]) * (hit_z[:, 2] - hit_z[:, 0])))
+        lam[hit] = area3[face_map[hit]] / np.maximum(a / 2, 1e-300)
         miss = owned & (face_map < 0)
         uncovered += int(miss.sum())
         covered = face_map >= 0
@@ -440,8 +510,9 @@ def cylinder_charts(F: np.ndarray, face_area: np.ndarray, cut: dict, n: int = 64
         sides=sides,
     )
     log.info(
-        "cylinder atlas: %d charts, %d cells (%.1f s)",
-        ncyl, int(offsets[-1]), time.perf_counter() - t0,
+        "cylinder atlas: %d charts, %d cells, %d owned cells located by a walk past the "
+        "rasterised triangles, %d uncovered (%.1f s)",
+        ncyl, int(offsets[-1]), walked, uncovered, time.perf_counter() - t0,
     )  # fmt: skip
     return ChartAtlas("cylinders", charts, gluing=gluing)
 

@@ -638,3 +638,71 @@ def test_build_atlas_on_a_genus_4_union_builds_or_says_what_is_missing(chain4):
             assert sum(int(c.owned.sum()) for c in atlas.charts) <= 1.25 * kw["max_cells"]
         # ghost_ties(depth=2), on the cylinder charts (the sampler's; cone charts aside)
         atlas_sampler(without_cone_charts(atlas), order=3)
+
+
+def _vertical_steps(atlas, V, F) -> np.ndarray:
+    """Per pair of vertically adjacent owned cells of every chart, the 3D distance between
+    the surface points they sample over ``hy sqrt(lam)`` (about 1 on a conformal chart; 0
+    where a cell copies its neighbour's triangle)."""
+    X = [sample_vertices(atlas, V[:, k], F) for k in range(3)]
+    out = []
+    for i, c in enumerate(atlas.charts):
+        P = np.stack([x[i] for x in X], axis=-1)[1:-1]
+        d = np.linalg.norm(P[1:] - P[:-1], axis=-1)
+        lam = np.sqrt(c.lam[1:-2] * c.lam[2:-1])
+        out.append((d / (c.hy * np.sqrt(lam))).ravel())
+    return np.concatenate(out)
+
+
+def _cut_of(V, F, p):
+    Z = p.face_uv[..., 0] + 1j * p.face_uv[..., 1]
+    per = np.asarray(p.periods)
+    cut = dict(
+        face_chart=p.face_chart, face_z=Z, circumference=per[:, 0], v_lo=per[:, 1],
+        height=per[:, 2], critical_values=np.asarray(p.metrics["critical_values"]),
+    )  # fmt: skip
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    return cut, area
+
+
+def test_owned_cells_past_the_ragged_cut_sample_their_own_surface_point():
+    """Two equal tori (marching cubes, 4k vertices) at 128 cells round: the mesh cut zig-zags
+    about the critical level by more than one face, so some owned cells next to an edge lie
+    in no triangle of the chart or of the ring across its cut sides (the rasterised atlas,
+    ``walk=False``, copies the nearest covered cell there). Each is located by a vertical
+    walk on the developed mesh: none is left uncovered, and no two vertically adjacent owned
+    cells sample one point (the step between them is ``hy sqrt(lam)`` to the mesh's PL
+    distortion; reports/topology_battery.md)."""
+    from corticonf.conformal import parametrize
+    from corticonf.grid.cylinders import cylinder_charts
+    from corticonf.testing.tori import battery, torus_union
+
+    V, F = torus_union(battery()["pair_equal"]["tori"], 0.1)
+    p = parametrize((V, F))
+    cut, area = _cut_of(V, F, p)
+    assert cylinder_charts(F, area, cut, 128, walk=False).gluing.uncovered > 0
+    at = cylinder_charts(F, area, cut, 128)
+    assert at.gluing.uncovered == 0
+    steps = _vertical_steps(at, V, F)
+    assert steps.min() > 0.5 and np.median(steps) == pytest.approx(1.0, abs=0.05)
+    owned = sum(c.lam[c.owned].sum() * c.hx * c.hy for c in at.charts)
+    assert owned == pytest.approx(area.sum(), rel=0.01)
+
+
+def test_build_atlas_covers_every_owned_cell_of_a_thin_band_union(chain4):
+    """At ``build_atlas``'s own resolution (raised for the thin cylinders) the four-tori union
+    has owned cells in no rasterised triangle: next to the ragged cut, and across the thin
+    bands whose faces went to the cylinders beyond (``cut_bands``). All are located, and the
+    spec says so (reports/topology_battery.md)."""
+    from corticonf.grid.cone_charts import without_cone_charts
+    from corticonf.transfer import build_atlas
+
+    V, F, p = chain4
+    atlas, transfer = build_atlas(V, F, p)
+    assert transfer.spec["uncovered_cells"] == 0
+    base = without_cone_charts(atlas)
+    assert base.gluing.uncovered == 0
+    steps = _vertical_steps(base, V, F)
+    # copies (step 0) are gone; next to the zeros inside a merged thin band the chart holds
+    # faces of both sheets round the zero (a few pairs of cells far apart: reports/)
+    assert steps.min() > 0.5

@@ -66,14 +66,17 @@ def run(args) -> None:
     import time
 
     t0 = time.perf_counter()
-    atlas, transfer = build_atlas(
-        surface.vertices,
-        surface.faces,
-        param,
-        args.resolution,
-        transfer_mode=getattr(args, "transfer", "average"),
-        max_cells=args.max_cells,
-    )
+    try:
+        atlas, transfer = build_atlas(
+            surface.vertices,
+            surface.faces,
+            param,
+            args.resolution,
+            transfer_mode=getattr(args, "transfer", "average"),
+            max_cells=args.max_cells,
+        )
+    except InputError as exc:  # e.g. a thin cylinder the memory budget cannot resolve
+        raise exc.about(args.surface) from None
     build_seconds = time.perf_counter() - t0
     param.metrics["grid"] = {
         "kind": atlas.kind,
