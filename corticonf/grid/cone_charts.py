@@ -62,10 +62,14 @@ import scipy.sparse as sp
 from corticonf.grid.cone_development import (
     cone_orders,
     develop_disk,
+    face_neighbourhoods,
+    nearest_root,
     raster_nowrap,
+    sheet_locate,
     vertex_faces,
 )
 from corticonf.grid.cone_stencils import cone_stencils, cylinder_stencils, smooth_weight
+from corticonf.grid.cylinder_raster import vertex_lam
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +91,10 @@ CONE_CELL_FACTOR = 1.0
 _GHOST_WIDTH = 2.5  # the cone chart's ghost ring, in cells beyond rho_own
 _STENCIL = 3.0  # cells a converted cylinder cell's cubic stencil needs inside rho_own
 _CONVERT_FRACTION = 0.7  # rho_convert / rho_own at most: an overlap wide enough to couple
+# |w| / rho_in where lam_w goes from the smooth per-vertex one (inside) to the cylinders'
+# pulled back (outside); the outer one stays under rho_convert
+_LAM_BLEND = (0.3, 0.55)
+_COPY_REACH = 6.0  # cells: how far an uncovered cell's copied point lies at most
 
 
 @dataclass
@@ -130,6 +138,14 @@ class ConeChart:
     r_own: float
     cell_face: np.ndarray
     cell_bary: np.ndarray
+    face_nbrs: np.ndarray | None = None
+
+    def locate(self, w: np.ndarray, hint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mesh faces (global) and barycentric coordinates (in ``zeta``) of points ``w`` of
+        this chart through (K1) (:func:`~corticonf.grid.cone_development.sheet_locate`;
+        ``hint``: the local index of the developed face whose ``w`` triangle is nearest)."""
+        local, bary = sheet_locate(self.face_w, self.order + 1, w, hint, self.face_nbrs)
+        return self.faces[local], bary
 
     def w_of(self, vertices: np.ndarray) -> np.ndarray:
         """``w`` of developed vertices (NaN for the others)."""
@@ -283,6 +299,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
             )  # fmt: skip
             return None
         specs.append((v0, k, star, lam_f, hw, rho_in, rho_own, rho_conv))
+    lam_zv = vertex_lam(F, Z, area3, n)
     # cone charts
     cone_grids, cone_info = [], []
     for ci, (v0, k, star, _, hw, rho_in, rho_own, rho_conv) in enumerate(specs):
@@ -293,7 +310,6 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         face_map = -np.ones((size, size), dtype=np.int64)
         lam = np.zeros((size, size))
         bary = np.zeros((size, size, 3))
-        face_map[iy, ix] = star["faces"][kf]
         # lam_w per vertex, the 3D area of its star over the star's w area, linear on each w
         # triangle: the area ratio of one w triangle jumps by up to e^6 between neighbours in
         # the zero's first rings (the w-affine triangles are far from conformal there)
@@ -303,8 +319,26 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         a3 = np.bincount(pos.ravel(), np.repeat(area3[star["faces"]], 3), star["verts"].size)
         aw = np.bincount(pos.ravel(), np.repeat(wa, 3), star["verts"].size)
         lam_v = a3 / np.maximum(aw, 1e-300)
-        lam[iy, ix] = np.sum(bc * lam_v[pos[kf]], axis=1)
-        bary[iy, ix] = bc
+        lam_smooth = np.sum(bc * lam_v[pos[kf]], axis=1)
+        # the cells' mesh points through (K1) itself, not the faces' affine maps in w: then
+        # the cylinders' metric lam |dzeta|^2 pulls back exactly and both charts discretise
+        # one metric where both own cells (the affine maps differ by each face's
+        # non-conformal part, a fixed mesh-scale mismatch the grid cannot refine away)
+        k1 = k + 1
+        nbrs = face_neighbourhoods(pos)
+        wc = (u0 + hw * ix) + 1j * (u0 + hw * iy)
+        fl, bz = sheet_locate(fw, k1, wc, kf, nbrs)
+        # the cylinders' own lam at the point, pulled back by |dzeta/dw|^2
+        lam_z = np.sum(bz * lam_zv[F[star["faces"][fl]]], axis=1)
+        lam_pull = lam_z * np.abs(k1 * wc ** (k1 - 1)) ** 2
+        # inside r_convert the cone chart alone owns: the smooth per-vertex lam_w at the zero
+        # (the faces' own ratios jump there), blended into the pulled-back one between radii
+        # fixed by the disk, not the grid, so refining the grid refines one metric
+        rho_b = min(_LAM_BLEND[1] * rho_in, rho_conv)
+        t = smooth_weight(np.abs(wc), _LAM_BLEND[0] / _LAM_BLEND[1] * rho_b, rho_b)
+        lam[iy, ix] = t * lam_smooth + (1.0 - t) * lam_pull
+        face_map[iy, ix] = star["faces"][fl]
+        bary[iy, ix] = bz
         U, W = np.meshgrid(u0 + hw * np.arange(size), u0 + hw * np.arange(size))
         r = np.hypot(U, W)
         inside = r <= rho_in
@@ -333,6 +367,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
                 r_own=float(rho_own ** (k + 1)),
                 cell_face=face_map,
                 cell_bary=bary,
+                face_nbrs=nbrs,
             )
         )
     # which cylinder cells each cone chart takes over, and their w
@@ -351,6 +386,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
                 continue
             idx = np.searchsorted(cc.verts, F[fm[cells]])  # every corner is developed
             zc = np.sum(bc[cells] * cc.zeta[idx], axis=1)
+            zc = zc + _copied_offset(c, g, i, cells, Z[fm[cells]], bc[cells])
             r = np.abs(zc)
             near = r < cc.r_own
             wgt = 1.0 - smooth_weight(r[near], cc.r_convert, cc.r_own)
@@ -359,7 +395,7 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
             # the same mesh point (face and barycentric coordinates) in the w triangle of its
             # face: what the cone chart's cells sample (its rasterised w triangles), so a
             # field linear on the mesh triangles passes exactly, up to the interpolation
-            wc = np.sum(bc[cells] * cc.w[idx], axis=1)
+            wc = nearest_root(zc, cc.order + 1, np.sum(bc[cells] * cc.w[idx], axis=1))
             # owned cells within r_convert, and the ghost rows (tied across the cut, where the
             # tie next to a zero reads across the cone's fan) wherever the cone chart's
             # stencil stays in its owned cells
@@ -407,6 +443,29 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         int(conv_global.sum()),
     )
     return out
+
+
+def _copied_offset(chart, g, i: int, cells: np.ndarray, face_z: np.ndarray, bary: np.ndarray):
+    """How far each cell's centre lies from the mesh point its face and barycentric
+    coordinates name (0 where a triangle holds the centre).
+
+    A cell that no rasterised triangle holds, in a ghost row next to a zero above all,
+    copies the face and barycentric coordinates of the nearest covered cell
+    (:func:`~corticonf.grid.cylinders.cylinder_charts`), so it names that cell's point; its
+    own ``zeta`` is that point's plus this offset (a translation in the flat structure).
+    The point is in its face's frame, which differs from the chart's by a cut translation
+    (the ring's ``ring_shift``) or by none."""
+    U, V = chart.centres()
+    p = U.ravel()[cells] + 1j * V.ravel()[cells]
+    d = p - np.sum(bary * face_z, axis=1)
+    shifts = np.unique(np.r_[0.0 + 0j, np.asarray(g.sides[i].ring_shift, dtype=complex)])
+    wrap = float(g.circumference[i])
+    r = d[:, None] - shifts[None, :]
+    r = r - wrap * np.round(r.real / wrap)
+    r = r[np.arange(d.size), np.argmin(np.abs(r), axis=1)]
+    # a copy lies a few cells from its source; a larger remainder is a frame this list does
+    # not hold (a cell a walk reached across several cuts): its own point, no offset
+    return np.where(np.abs(r) < _COPY_REACH * max(chart.hx, chart.hy), r, 0.0)
 
 
 def _tie_matrices(g, cyl, charts, cone_info, converted, offsets):

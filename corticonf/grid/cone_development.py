@@ -15,7 +15,16 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["cone_orders", "develop_disk", "develop_star", "raster_nowrap", "vertex_faces"]
+__all__ = [
+    "cone_orders",
+    "develop_disk",
+    "develop_star",
+    "face_neighbourhoods",
+    "nearest_root",
+    "raster_nowrap",
+    "sheet_locate",
+    "vertex_faces",
+]
 
 
 def cone_orders(F: np.ndarray, Z: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -172,3 +181,100 @@ def raster_nowrap(Zw, u0, h, nx, ny):
     k, iy, ix, bc = rasterise(Zw, u0, u0, h, h, big, ny)
     keep = ix < nx
     return k[keep], iy[keep], ix[keep], bc[keep]
+
+
+def nearest_root(zeta: np.ndarray, k1: int, near: np.ndarray) -> np.ndarray:
+    """The ``k1``-th root ``w`` of ``zeta`` (``w^k1 = zeta``, eq. K1) on the branch nearest
+    ``near`` (an estimate of ``w``, e.g. affine on a face in ``w``)."""
+    zeta = np.asarray(zeta, dtype=complex)
+    near = np.asarray(near, dtype=complex)
+    base = np.abs(zeta) ** (1.0 / k1) * np.exp(1j * np.angle(zeta) / k1)
+    turns = np.exp(2j * np.pi * np.arange(k1) / k1)
+    cand = base[..., None] * turns
+    j = np.argmin(np.abs(cand - near[..., None]), axis=-1)
+    return np.take_along_axis(cand, j[..., None], axis=-1)[..., 0]
+
+
+def face_neighbourhoods(local_faces: np.ndarray) -> np.ndarray:
+    """For each face of a developed disk (its corners as local vertex indices, (f, 3)), the
+    faces sharing a vertex with it, itself included, padded with -1: (f, m)."""
+    local_faces = np.asarray(local_faces, dtype=np.int64)
+    f = local_faces.shape[0]
+    nv = int(local_faces.max()) + 1 if f else 0
+    vf = sp.csr_matrix(
+        (np.ones(3 * f), (local_faces.ravel(), np.repeat(np.arange(f), 3))), shape=(nv, f)
+    )
+    adj = (vf.T @ vf).tocsr()
+    width = int(np.diff(adj.indptr).max()) if f else 0
+    out = -np.ones((f, width), dtype=np.int64)
+    for i in range(f):
+        row = adj.indices[adj.indptr[i] : adj.indptr[i + 1]]
+        out[i, : row.size] = row
+    return out
+
+
+def _bary(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (..., 3) of complex points ``p`` (...) in triangles ``tri``
+    (..., 3) complex (same leading shape)."""
+    a, b, c = tri[..., 0], tri[..., 1], tri[..., 2]
+    den = np.imag(np.conj(b - a) * (c - a))
+    den = np.where(den == 0, np.finfo(float).tiny, den)
+    d = p - a
+    l1 = np.imag(np.conj(d) * (c - a)) / den
+    l2 = np.imag(np.conj(b - a) * d) / den
+    return np.stack([1.0 - l1 - l2, l1, l2], axis=-1)
+
+
+def sheet_locate(
+    face_w: np.ndarray, k1: int, w: np.ndarray, hint: np.ndarray, nbrs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The developed face holding the point ``zeta = w^k1`` (eq. K1) on the sheet of ``w``, and
+    its barycentric coordinates in that face's ``zeta`` triangle.
+
+    The cone chart and the cylinders are tied by the holomorphic map (K1) itself, not by each
+    face's affine maps in ``z`` and in ``w`` (which differ by the face's non-conformal part):
+    then the metric ``lam |dzeta|^2`` of the cylinders pulls back to exactly ``lam |(k + 1)
+    w^k|^2 |dw|^2`` and a field has one value at a point of both charts. ``zeta`` lies in
+    ``k + 1`` faces' ``zeta`` triangles, one per sheet; the candidates are the faces sharing a
+    vertex with ``hint`` (the face whose ``w`` triangle holds ``w``), and of those holding
+    ``zeta`` the one whose ``w`` triangle is nearest ``w`` wins (none holding it, next to the
+    disk's rim: the nearest).
+
+    Parameters
+    ----------
+    face_w : (f, 3) complex ndarray
+        The disk's faces' corners in ``w``.
+    k1 : int
+        ``k + 1``.
+    w : (p,) complex ndarray
+        Points.
+    hint : (p,) int ndarray
+        Local face index whose ``w`` triangle holds (or is nearest) each point.
+    nbrs : (f, m) int ndarray
+        :func:`face_neighbourhoods` of the disk.
+
+    Returns
+    -------
+    face : (p,) int ndarray
+        Local face index.
+    bary : (p, 3) ndarray
+        Barycentric coordinates of ``w^k1`` in that face's ``zeta`` triangle.
+    """
+    w = np.asarray(w, dtype=complex).ravel()
+    hint = np.asarray(hint, dtype=np.int64).ravel()
+    if w.size != hint.size:
+        raise ValueError(f"one hint per point: {w.size} points, {hint.size} hints")
+    cand = nbrs[hint]  # (p, m)
+    valid = cand >= 0
+    cz = np.where(valid, cand, 0)
+    tri_w = face_w[cz]  # (p, m, 3)
+    bz = _bary((w**k1)[:, None], tri_w**k1)
+    bw = _bary(w[:, None], tri_w)
+    inz = bz.min(axis=-1)
+    holds = valid & (inz >= -1e-9)
+    score = np.where(holds, bw.min(axis=-1), -np.inf)
+    none = ~holds.any(axis=1)
+    score[none] = np.where(valid[none], inz[none], -np.inf)
+    j = np.argmax(score, axis=1)
+    p = np.arange(w.size)
+    return cand[p, j], bz[p, j]

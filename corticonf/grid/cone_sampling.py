@@ -36,6 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from corticonf.grid.charts import ChartAtlas
+from corticonf.grid.cone_development import nearest_root
 from corticonf.grid.cylinder_sampling import (
     CylinderSamplePoints,
     CylinderSampler,
@@ -227,9 +228,7 @@ class ConeAtlasSampler(LocatedReads):
         """Mesh points ``w`` of cone chart ``ci`` in their face's cylinder frame."""
         cc = self.cones[ci]
         b = _bary(w, cc.face_w)
-        best = np.argmax(b.min(axis=-1), axis=1)
-        bb = b[np.arange(w.size), best]
-        f = cc.faces[best]
+        f, bb = cc.locate(w, np.argmax(b.min(axis=-1), axis=1))
         z = np.sum(bb * self._face_z[f], axis=1)
         return self._face_chart[f], z
 
@@ -260,10 +259,10 @@ class ConeAtlasSampler(LocatedReads):
             ok = mins[np.arange(sel.size), best] > -1e-9
             bb = b[np.arange(sel.size), best]
             fw = cc.face_w[faces[best]]
-            w = np.sum(bb * fw, axis=1)
             # the atlas's own rule for the cells it converts: |zeta| affine on the face (the
             # corners' zeta = w^(k+1)) under r_convert, so an owned cell reads its own chart
             zc = np.sum(bb * fw ** self._k1[ci], axis=1)
+            w = nearest_root(zc, self._k1[ci], np.sum(bb * fw, axis=1))
             keep = ok & (np.abs(zc) < self._r_switch[ci])
             out[sel[keep]] = w[keep]
         return out

@@ -1,15 +1,16 @@
 """Rasterising developed triangles onto the periodic grids of a cylinder atlas.
 
-A cell of a chart takes the mesh triangle that holds its centre (its conformal factor is that
-triangle's area ratio, a per-vertex field is read there by barycentric weights); the ghost rows
-take the triangles of the ring across the cut translated into the chart's frame.
+A cell of a chart takes the mesh triangle that holds its centre (its conformal factor and a
+per-vertex field are read there by barycentric weights, the factor from its value at the
+vertices, :func:`vertex_lam`); the ghost rows take the triangles of the ring across the cut
+translated into the chart's frame.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rasterise", "row_triangles"]
+__all__ = ["rasterise", "row_triangles", "vertex_lam"]
 
 
 def rasterise(
@@ -111,3 +112,18 @@ def row_triangles(atlas, i: int, row: int) -> tuple[np.ndarray, np.ndarray, np.n
         bary[ix] = bc
     covered = face >= 0
     return np.maximum(face, 0), bary, covered
+
+
+def vertex_lam(F: np.ndarray, Z: np.ndarray, face_area: np.ndarray, n: int) -> np.ndarray:
+    """The conformal factor of the flat metric at every vertex: the 3D area of its star over
+    the star's flat area (``Z``: each face's corners in its own frame; the frames differ by
+    translations). Linear on every face, it is the continuous ``lam`` both the cylinders and
+    the cone charts sample: each face's own ratio jumps between neighbours, and sampling a
+    jump at cell centres gives an error of the cell size whose sign depends on where the
+    centres fall."""
+    F = np.asarray(F, dtype=np.int64)
+    Z = np.asarray(Z, dtype=complex)
+    az = np.abs(np.imag(np.conj(Z[:, 1] - Z[:, 0]) * (Z[:, 2] - Z[:, 0]))) / 2
+    a3 = np.bincount(F.ravel(), np.repeat(np.asarray(face_area, dtype=np.float64), 3), n)
+    aw = np.bincount(F.ravel(), np.repeat(az, 3), n)
+    return a3 / np.maximum(aw, 1e-300)

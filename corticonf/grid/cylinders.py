@@ -15,9 +15,13 @@ Charts (:func:`cylinder_atlas`)
     levels (the cut lies exactly on cell faces), plus one *ghost row* below and one above
     (``inside`` but not ``owned``). The metric is ``lam (du^2 + dv^2)`` with
     ``lam = 1 / |phi|^2`` (surface area per flat area): on the mesh ``z`` is affine on every
-    triangle, so ``lam`` of a cell is the area ratio (3D area / flat area) of the triangle
-    containing its centre: one of the cylinder's own faces or of the ring across its cut
-    sides (rasterised), or, for an owned cell next to an edge that neither holds, the face a
+    triangle, and ``lam`` at a vertex is its star's area ratio (3D area / flat area,
+    :func:`~corticonf.grid.cylinder_raster.vertex_lam`), read at a cell centre by the
+    barycentric weights of the triangle containing it (each triangle's own ratio jumps
+    between neighbours, and a jump sampled at cell centres gives an error of one cell whose
+    sign depends on where the centres fall): one of the cylinder's own faces or of the ring
+    across its cut sides (rasterised), or, for an owned cell next to an edge that neither
+    holds, the face a
     vertical walk from the column's nearest covered cell reaches
     (:mod:`corticonf.grid.cylinder_walk`; the mesh cut zig-zags about the critical level by
     more than one face, and a band that spans a thin band holds faces of other cylinders).
@@ -45,7 +49,7 @@ Cone points (zeros of ``phi``)
     A simple zero is a cone point of angle ``4 pi`` of the flat metric ``|phi|^2`` and lies on
     the cut; there ``lam = 1 / |phi|^2`` blows up like ``|z|^-1`` (order ``k``:
     ``|z|^(-2k/(k+1))``), integrably. On the cylinder charts alone (this module): (1) ``lam``
-    on a cell is the mesh triangle's area ratio, finite at every cell; (2) the ghost cells on
+    on a cell is read from the vertices' area ratios, finite at every cell; (2) the ghost cells on
     either side of the zero's ``u`` take their translation from the side of the leaf they lie
     above (vertical crossing), so the ``4 pi`` of angle is distributed over the charts exactly
     as on the surface, and the few cells next to the zero see a local ``O(1)`` stencil error.
@@ -75,7 +79,7 @@ from corticonf.grid.cylinder_gluing import (
     cut_bands,
     cut_sides,
 )
-from corticonf.grid.cylinder_raster import rasterise
+from corticonf.grid.cylinder_raster import rasterise, vertex_lam
 from corticonf.grid.cylinder_ties import (
     GhostPoints,
     TieFrame,
@@ -412,6 +416,8 @@ def cylinder_charts(
     ghost_seen = []
     geo = []
     area3 = np.asarray(face_area, dtype=np.float64)
+    # lam at the vertices, read at each cell centre by its triangle's barycentric weights
+    lam_v = vertex_lam(F, Zall, area3, int(F.max()) + 1)
     for i in range(ncyl):
         nx, mrows, hx, hy = rows[i]
         ny = mrows + 2
@@ -446,9 +452,7 @@ def cylinder_charts(
             walked += _locate_owned(steps, Zall, (hx, hy), face_map, shift_map, bary_map)
         lam = np.zeros((ny, nx))
         hit = face_map >= 0
-        hit_z = Zall[face_map[hit]]
-        a = np.abs(np.imag(np.conj(hit_z[:, 1] - hit_z[:, 0]) * (hit_z[:, 2] - hit_z[:, 0])))
-        lam[hit] = area3[face_map[hit]] / np.maximum(a / 2, 1e-300)
+        lam[hit] = np.sum(bary_map[hit] * lam_v[F[face_map[hit]]], axis=1)
         miss = owned & (face_map < 0)
         uncovered += int(miss.sum())
         covered = face_map >= 0

@@ -80,7 +80,7 @@ def test_the_steady_mode_is_exact_for_the_poisson_solve_and_second_order_far_fro
 ):
     """What moves the mode is the transport alone (the Poisson solve gives its stream function
     to round-off), and away from the zeros it converges at the scheme's order (2: cubic reads,
-    midpoint backtrace; measured 2.1 from n = 64 to 128 on the cylinders, 1.8 with the cone
+    midpoint backtrace; measured 2.0 from n = 64 to 128 on the cylinders, 2.0 with the cone
     charts)."""
     ladder = ladders[kind]
     for r in ladder.values():
@@ -90,26 +90,27 @@ def test_the_steady_mode_is_exact_for_the_poisson_solve_and_second_order_far_fro
     assert ladder[128]["far"] < 2e-5
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 22 point 3(c), not done: next to a zero of order k a field smooth on the "
-    "surface is Hoelder-1/(k+1) in z, so on the cylinders alone its error there stalls (order "
-    "0.2 from n = 64 to 128 here); with the cone charts (this run) it is lower but stalls "
-    "too (order -0.1: at the cylinder rows along the cut just outside the cone charts and at "
-    "the cone charts' edge; reports/fluid.md 'With the cone charts')",
-)
 def test_the_error_next_to_a_zero_converges_at_first_order(ladders):
+    """With the cone charts the steady mode's largest error within R_NEAR of a zero falls at
+    least at first order from n = 64 to 128 (measured 5.6e-3 -> 6.9e-4, order 3.0; 1.7e-4 at
+    n = 256 in ``benchmarks/bench_fluid_cones.py``). It stalled (order -0.1) while an
+    uncovered ghost cell next to a zero, which copies its neighbour's face and barycentric
+    coordinates, was converted to the cone chart at that neighbour's ``w``; on the cylinders
+    alone it still stalls (order 0.26 here: a field smooth on the surface is Hoelder-1/(k+1)
+    in ``z`` next to a zero of order k)."""
     ladder = ladders["cone charts"]
     order = np.log2(ladder[64]["near"] / ladder[128]["near"])
-    assert order > 0.8, ladder
+    assert order > 1.0, ladder
+    cyl = ladders["cylinders"]
+    assert np.log2(cyl[64]["near"] / cyl[128]["near"]) < 0.8, cyl
 
 
 def test_the_cone_charts_lower_the_error_next_to_a_zero(ladders):
     """With the cone charts (reads next to a zero in ``w``, ``ConeAtlasSampler``) the steady
     mode's error within R_NEAR of a zero is below the cylinders' alone at both resolutions
-    (measured 7.6e-3 / 8.1e-3 against 1.24e-2 / 1.08e-2)."""
+    (measured 5.6e-3 / 6.9e-4 against 1.07e-2 / 8.9e-3)."""
     for n in (64, 128):
-        assert ladders["cone charts"][n]["near"] < 0.85 * ladders["cylinders"][n]["near"], ladders
+        assert ladders["cone charts"][n]["near"] < 0.6 * ladders["cylinders"][n]["near"], ladders
 
 
 def test_zero_distance_and_steady_mode_validate_their_inputs():

@@ -118,12 +118,46 @@ def test_the_development_does_not_depend_on_the_face_order(built):
         np.testing.assert_allclose(turn, turn[0], atol=1e-9)
 
 
+def _zeta_fields(atlas, F, cone):
+    """``zeta`` round one zero at every owned cylinder cell its disk develops (their mesh
+    point: face and barycentric coordinates, affine in ``zeta``; 0 elsewhere) and ``w^(k+1)``
+    at every cell of its cone chart (0 on the other's): the same surface function in both
+    charts when they are tied through (K1) itself."""
+    g = atlas.gluing
+    cc = g.cones[cone]
+    out = []
+    for i, c in enumerate(without_cone_charts(atlas).charts):
+        fm, bc = g.cell_face[i].ravel(), g.cell_bary[i].reshape(-1, 3)
+        z = np.sum(bc * cc.w_of(F[fm].ravel()).reshape(-1, 3) ** (cc.order + 1), axis=1)
+        out.append(np.where(np.isfinite(z) & c.owned.ravel(), z, 0.0).reshape(c.shape))
+    for other in g.cones:
+        c = atlas.charts[other.chart]
+        U, W = c.centres()
+        out.append((U + 1j * W) ** (cc.order + 1) if other is cc else np.zeros(c.shape, complex))
+    return out
+
+
+def _read_from(atlas, chart: int, cells: np.ndarray, cone_chart: int) -> np.ndarray:
+    """Which of ``cells`` (ghosts of ``chart``) the ties read from ``cone_chart`` alone."""
+    g = atlas.gluing
+    lo, hi = g.offsets[cone_chart], g.offsets[cone_chart + 1]
+    pos = np.searchsorted(g.ghost[chart], cells)
+    T = g.ties[chart].tocsr()[pos]
+    return np.array(
+        [np.all((T.indices[a:b] >= lo) & (T.indices[a:b] < hi)) for a, b in
+         zip(T.indptr[:-1], T.indptr[1:], strict=True)], dtype=bool,
+    )  # fmt: skip
+
+
 def test_ties_read_owned_cells_and_carry_the_mesh_field(built):
     """The exchange fills every ghost (the cut rows, the converted cylinder cells, the cone
-    charts' rings) from owned cells; for a field linear on the mesh triangles its values are
-    the P1 values of each ghost's own triangle: measured (``y``, ``x + y + z``, 53 cells round)
-    median 3.0e-4 to 5.8e-4 / largest 0.012 on the converted cells, median 1.0e-3 to 2.3e-3 /
-    largest 0.033 on the rings (the cut rows left on the cylinders' ties: up to 0.21)."""
+    charts' rings) from owned cells. The charts are tied through (K1) itself: ``zeta`` round a
+    zero (linear in ``z``, ``w^2`` in ``w``: both inside what 4 x 4 cubic Lagrange reproduces)
+    comes back to round-off at the converted cells and on the rings; tied through each face's
+    affine maps instead it came back within 2e-3 of the cells' size. A field linear on the
+    mesh triangles comes back as P1 at each ghost's own triangle up to the kinks along the
+    triangle edges (measured median 1.4e-3 / largest 4.2e-3 on the converted cells, median
+    1e-3 to 2.3e-3 on the rings)."""
     V, F, _, atlas, _ = built
     g = atlas.gluing
     owned = np.concatenate([c.owned.ravel() for c in atlas.charts])
@@ -133,6 +167,19 @@ def test_ties_read_owned_cells_and_carry_the_mesh_field(built):
         # rows sum to one (a constant passes)
         np.testing.assert_allclose(np.asarray(g.ties[i].sum(axis=1)).ravel(), 1.0, atol=1e-12)
     base = without_cone_charts(atlas)
+    for a, cc in enumerate(g.cones):
+        exact = _zeta_fields(atlas, F, a)
+        for part in (np.real, np.imag):
+            ex = atlas.exchange([part(e) for e in exact])
+            ring = g.ghost[cc.chart]
+            ref = part(exact[cc.chart]).ravel()[ring]
+            assert np.abs(ex[cc.chart].ravel()[ring] - ref).max() < 1e-9 * cc.r_own
+            for i in range(2):
+                conv = np.flatnonzero(base.charts[i].owned.ravel() & ~atlas.charts[i].owned.ravel())
+                conv = conv[_read_from(atlas, i, conv, cc.chart)]
+                assert conv.size > 0
+                ref = part(exact[i]).ravel()[conv]
+                assert np.abs(ex[i].ravel()[conv] - ref).max() < 1e-9 * cc.r_own
     for f in (V[:, 1], V.sum(axis=1)):
         exact = _p1(atlas, V, F, f)
         ex = atlas.exchange(exact)
@@ -141,7 +188,7 @@ def test_ties_read_owned_cells_and_carry_the_mesh_field(built):
             d = np.abs(ex[i].ravel()[gh] - exact[i].ravel()[gh])
             if i < 2:
                 conv = base.charts[i].owned.ravel()[gh]
-                assert np.median(d[conv]) < 1e-3 and d[conv].max() < 0.02, d[conv].max()
+                assert np.median(d[conv]) < 3e-3 and d[conv].max() < 0.02, d[conv].max()
             else:
                 assert np.median(d) < 4e-3 and d.max() < 0.04, d.max()
 
@@ -150,48 +197,30 @@ def test_vector_ties_use_the_chart_change(built):
     """Tangent vectors move by ``dzeta/dw = 2 w`` (a simple zero). The holomorphic field
     ``zeta d/dzeta`` next to a zero has components ``zeta`` in the cylinders' frames and
     ``w / 2`` in the cone chart, both smooth: the converted cylinder cells get
-    ``2 w (w / 2) = w^2`` exactly (cubic Lagrange of a linear field), the cone chart's ring
-    ``zeta / (2 w)`` = ``w / 2`` up to the two charts' placing of a point inside a triangle
-    (affine in ``zeta`` or in ``w``; measured median 1.3 %)."""
+    ``2 w (w / 2) = w^2`` and the cone chart's ring ``zeta / (2 w) = w / 2``, both exactly
+    (cubic Lagrange of fields of degree 2 and 1, read through (K1))."""
     V, F, _, atlas, _ = built
     g = atlas.gluing
     base = without_cone_charts(atlas)
-    fields = [[np.zeros(c.shape), np.zeros(c.shape)] for c in atlas.charts]
-    for i in range(2):
-        # each cell's zeta from the nearer zero (the two developed disks overlap)
-        fm, bc = g.cell_face[i].ravel(), g.cell_bary[i].reshape(-1, 3)
-        zs = [np.sum(bc * cc.w_of(F[fm].ravel()).reshape(-1, 3) ** 2, axis=1) for cc in g.cones]
-        zs = np.stack([np.where(np.isfinite(z), z, np.inf) for z in zs])
-        zc = zs[np.argmin(np.abs(zs), axis=0), np.arange(fm.size)]
-        ok = np.isfinite(zc)
-        fields[i][0].ravel()[ok] = zc[ok].real
-        fields[i][1].ravel()[ok] = zc[ok].imag
-    for cc in g.cones:
-        c = atlas.charts[cc.chart]
-        U, W = c.centres()
-        fields[cc.chart] = [U / 2, W / 2]
-    out = atlas.exchange_vectors([tuple(f) for f in fields])
-    for cc in g.cones:
+    for a, cc in enumerate(g.cones):
+        zeta = _zeta_fields(atlas, F, a)
+        fields = [[z.real.copy(), z.imag.copy()] for z in zeta[:2]]
+        for other in g.cones:
+            c = atlas.charts[other.chart]
+            U, W = c.centres()
+            fields.append([U / 2, W / 2] if other is cc else [0 * U, 0 * W])
+        out = atlas.exchange_vectors([tuple(f) for f in fields])
         c = atlas.charts[cc.chart]
         ring = g.ghost[cc.chart]
         iy, ix = np.divmod(ring, c.shape[1])
         w = (c.u0 + ix * c.hx) + 1j * (c.v0 + iy * c.hy)
         xi = out[cc.chart][0].ravel()[ring] + 1j * out[cc.chart][1].ravel()[ring]
-        err = np.abs(xi / (w / 2) - 1)
-        # (the ring cells on the side of the other zero read cells this field gives to that
-        # zero's zeta: the median only)
-        assert np.median(err) < 0.02, np.median(err)
-    for i in range(2):
-        conv = np.flatnonzero(base.charts[i].owned.ravel() & ~atlas.charts[i].owned.ravel())
-        xi = out[i][0].ravel()[conv] + 1j * out[i][1].ravel()[conv]
-        fm = g.cell_face[i].ravel()[conv]
-        bc = g.cell_bary[i].reshape(-1, 3)[conv]
-        # each converted cell's w: its mesh point (face, barycentric) in the w triangle
-        # (the nearer zero's: the cell belongs to that cone chart)
-        ws = [np.sum(bc * cc.w_of(F[fm].ravel()).reshape(-1, 3), axis=1) for cc in g.cones]
-        ws = np.stack([np.where(np.isfinite(x), x, np.inf) for x in ws])
-        w = ws[np.argmin(np.abs(ws), axis=0), np.arange(conv.size)]
-        np.testing.assert_allclose(xi, w**2, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(xi, w / 2, rtol=0, atol=1e-9 * cc.r_own)
+        for i in range(2):
+            conv = np.flatnonzero(base.charts[i].owned.ravel() & ~atlas.charts[i].owned.ravel())
+            conv = conv[_read_from(atlas, i, conv, cc.chart)]
+            xi = out[i][0].ravel()[conv] + 1j * out[i][1].ravel()[conv]
+            np.testing.assert_allclose(xi, zeta[i].ravel()[conv], rtol=0, atol=1e-9 * cc.r_own)
 
 
 def test_the_partition_of_unity_counts_the_surface_once(built):
@@ -209,14 +238,18 @@ def test_the_partition_of_unity_counts_the_surface_once(built):
 
 def test_spectrum_with_cone_charts_is_closer_to_fem(built):
     """The first 10 nonzero eigenvalues at the default resolution (53 cells round the
-    cylinders): within 1.05 % of P1 FEM on the same mesh with the cone charts (measured
-    0.985 %, the neck mode; the other nine within 0.75 %), 2.2 % on the cylinders alone."""
+    cylinders) against P1 FEM on the same (coarse, 3,982-vertex) mesh: with the cone charts
+    the largest difference falls (measured 1.96 % -> 1.46 %, the 11th eigenvalue) and the
+    eigenvalues the zeros carry come close (the neck mode 1.07 % -> 0.40 %, the 8th 1.96 % ->
+    0.12 %); the other nine within 0.45 %. Their convergence under refinement (order 2 against
+    FEM's limit) is measured in ``benchmarks/bench_topology_cones_loop.py``."""
     V, F, _, atlas, _ = built
     fem = fem_eigenvalues(V, F, 11)[1:]
     after = np.abs(laplace_beltrami_eigenvalues(atlas, 11)[1:] / fem - 1)
     before = np.abs(laplace_beltrami_eigenvalues(without_cone_charts(atlas), 11)[1:] / fem - 1)
-    assert after.max() < 0.0105 and np.sort(after)[-2] < 0.009, after
-    assert before.max() > 2 * after.max()
+    assert after.max() < 0.016 and np.sort(after)[-2] < 0.0045, after
+    assert before.max() > 1.2 * after.max(), (before, after)
+    assert before[0] > 2 * after[0], (before, after)
 
 
 def test_add_cone_charts_on_a_cylinder_atlas_and_the_fluid_refuses_it():
