@@ -113,15 +113,23 @@ def collect_rows(derivatives: str | os.PathLike) -> list[dict]:
 
 def _sphere_repair(data) -> dict:
     """The row's flip-repair keys from the parametrize sidecar's ``metrics.sphere_repair``
-    (a sphere map): the share of the vertices it moved (%) and the bad faces it left."""
+    (a sphere map): the share of the vertices it moved (%), the bad faces it left and the
+    corner-angle distortion of the faces it touched before and after it (deg)."""
     sc = data.sidecars.get("param_json")
     rep = sc.metrics.sphere_repair if sc is not None else None
     if rep is None:
         return {}
-    return {
+    row = {
         "sphere_repair_moved_percent": 100.0 * float(rep.fraction_moved),
         "sphere_repair_unrepaired": int(rep.n_bad_after),
     }
+    given = getattr(rep, "patch_angle_deg_given", None)
+    after = getattr(rep, "patch_angle_deg_after", None)
+    if given is not None and after is not None and rep.n_vertices_moved:
+        # the faces the repair touched, before and after it (older sidecars: not recorded)
+        row["sphere_repair_angle_given_deg"] = float(given)
+        row["sphere_repair_angle_after_deg"] = float(after)
+    return row
 
 
 def _session(label: str) -> str:

@@ -18,8 +18,9 @@ Study-calibrated flags
 Hard limits (any batch size)
     A failed stage (a failure record for the hemisphere) and more than ``max_flipped_faces``
     flipped faces in the conformal map: fail. A flip repair of the sphere map that moved more
-    than ``max_sphere_repair_percent`` of the vertices, or left flipped or collapsed faces it
-    could not repair (parametrize ``metrics.sphere_repair``): review (the map is then not
+    than ``max_sphere_repair_percent`` of the vertices, left flipped or collapsed faces it
+    could not repair, or left the faces it touched further from conformal than it found them
+    (parametrize ``metrics.sphere_repair``): review (the map is then not
     conformal there; calibrated in ``reports/conformal_native.md`` "Flip repair").
 Not flags
     Run time is shown on the summary but measures the machine (load, cores, other jobs), not
@@ -226,6 +227,15 @@ def compute_verdicts(
             out[k].raise_to(
                 "review", f"the flip repair of the sphere map left {int(left)} bad faces"
             )
+        given = _value(r, "sphere_repair_angle_given_deg")
+        after = _value(r, "sphere_repair_angle_after_deg")
+        if np.isfinite(given) and np.isfinite(after) and after > given:
+            out[k].flags.add("sphere_repair_angle_after_deg")
+            out[k].raise_to(
+                "review",
+                f"the flip repair of the sphere map raised the angle distortion of the faces "
+                f"it touched ({given:.3g} -> {after:.3g} deg): not conformal there",
+            )
     by_unit: dict[tuple[str, str], list[dict]] = {}
     for f in failures:
         if f.get("subject"):
@@ -258,7 +268,8 @@ def explain(study: StudyVerdicts) -> str:
     hard = (
         f"hard limits (any batch): a failed stage, more than {c.max_flipped_faces} flipped "
         "faces: fail; a sphere flip repair that moved more than "
-        f"{c.max_sphere_repair_percent:g} % of the vertices or left bad faces: review."
+        f"{c.max_sphere_repair_percent:g} % of the vertices, left bad faces or raised the "
+        "angle distortion of the faces it touched: review."
     )
     if not study.calibrated:
         return (

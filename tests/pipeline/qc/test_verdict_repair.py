@@ -31,6 +31,22 @@ def _rows():
             "sphere_repair_unrepaired": 5,
         },
         {"subject": "old", "hemi": "L", **base},  # a sidecar from before: no record
+        {
+            "subject": "raised",
+            "hemi": "L",
+            **base,
+            "sphere_repair_moved_percent": 0.01,
+            "sphere_repair_angle_given_deg": 1.758,
+            "sphere_repair_angle_after_deg": 2.506,
+        },
+        {
+            "subject": "lowered",
+            "hemi": "L",
+            **base,
+            "sphere_repair_moved_percent": 0.01,
+            "sphere_repair_angle_given_deg": 1.758,
+            "sphere_repair_angle_after_deg": 1.649,
+        },
     ]
 
 
@@ -44,6 +60,11 @@ def test_a_large_or_unfinished_repair_is_reviewed():
     left = v.rows[("unfinished", "L")]
     assert left.level == "review" and "left 5 bad faces" in left.text()
     assert v.subjects["jittered"].level == "review"
+    # the session-2 repair of the jittered tvb cortex raised the touched faces' distortion
+    # (1.758 -> 2.506 deg; reports/conformal_native.md): review; the present one lowers it
+    raised = v.rows[("raised", "L")]
+    assert raised.level == "review" and "1.76 -> 2.51 deg" in raised.text()
+    assert v.rows[("lowered", "L")].level == "pass"
     assert f"{MAX_SPHERE_REPAIR_PERCENT:g} %" in explain(v)
     # the limit is a setting: raised above the repair, the row passes
     v = compute_verdicts(_rows(), config=VerdictConfig(max_sphere_repair_percent=5.0))
