@@ -92,8 +92,10 @@ _GHOST_WIDTH = 2.5  # the cone chart's ghost ring, in cells beyond rho_own
 _STENCIL = 3.0  # cells a converted cylinder cell's cubic stencil needs inside rho_own
 _CONVERT_FRACTION = 0.7  # rho_convert / rho_own at most: an overlap wide enough to couple
 # |w| / rho_in where lam_w goes from the smooth per-vertex one (inside) to the cylinders'
-# pulled back (outside); the outer one stays under rho_convert
-_LAM_BLEND = (0.3, 0.55)
+# pulled back (outside); the outer one stays under rho_convert. The pulled-back lam_w
+# vanishes at the zero (the vertex ratio there is finite, |dzeta/dw|^2 is 0), so the centre
+# keeps the smooth one; chosen on CDD next to the zeros (reports/topology.md, session 3)
+_LAM_BLEND = (0.1, 0.2)
 _COPY_REACH = 6.0  # cells: how far an uncovered cell's copied point lies at most
 
 

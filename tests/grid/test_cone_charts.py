@@ -239,15 +239,15 @@ def test_the_partition_of_unity_counts_the_surface_once(built):
 def test_spectrum_with_cone_charts_is_closer_to_fem(built):
     """The first 10 nonzero eigenvalues at the default resolution (53 cells round the
     cylinders) against P1 FEM on the same (coarse, 3,982-vertex) mesh: with the cone charts
-    the largest difference falls (measured 1.96 % -> 1.46 %, the 11th eigenvalue) and the
+    the largest difference falls (measured 1.96 % -> 1.17 %, the 11th eigenvalue) and the
     eigenvalues the zeros carry come close (the neck mode 1.07 % -> 0.40 %, the 8th 1.96 % ->
-    0.12 %); the other nine within 0.45 %. Their convergence under refinement (order 2 against
+    0.11 %); the other nine within 0.45 %. Their convergence under refinement (order 2 against
     FEM's limit) is measured in ``benchmarks/bench_topology_cones_loop.py``."""
     V, F, _, atlas, _ = built
     fem = fem_eigenvalues(V, F, 11)[1:]
     after = np.abs(laplace_beltrami_eigenvalues(atlas, 11)[1:] / fem - 1)
     before = np.abs(laplace_beltrami_eigenvalues(without_cone_charts(atlas), 11)[1:] / fem - 1)
-    assert after.max() < 0.016 and np.sort(after)[-2] < 0.0045, after
+    assert after.max() < 0.013 and np.sort(after)[-2] < 0.0045, after
     assert before.max() > 1.2 * after.max(), (before, after)
     assert before[0] > 2 * after[0], (before, after)
 
