@@ -1,6 +1,6 @@
 """Cone charts at the zeros of a genus >= 2 atlas (issue 22 point 3): before / after.
 
-Usage: .venv/bin/python -m benchmarks.bench_topology_cones [--spectra] [--cdd] [--speed]
+Usage: .venv/bin/python -m benchmarks.bench_topology_cones [--spectra] [--cdd [--held-out]] [--speed]
 Prints the tables of the "## Cone charts at the zeros (issue 22)" section of
 reports/topology.md (markdown) to stdout; no option: all three parts.
 
@@ -149,11 +149,20 @@ def _self_refinement(nm: int, grids) -> list[str]:
     return rows + ["", "Observed orders: " + "; ".join(text) + ".", ""]
 
 
-def cdd_rows() -> list[str]:
+#: the CDD part's meshes: the tests' (tuned: the cone charts' lam blend was chosen on it) and
+#: two held out
+CDD_MESHES = {
+    "double_torus(24)": lambda: double_torus(24),
+    "double_torus(24, jitter=0.3, seed=1) (held out)": lambda: double_torus(24, jitter=0.3, seed=1),
+    "double_torus(32, jitter=0.25) (held out)": lambda: double_torus(32, jitter=0.25),
+}
+
+
+def cdd_rows(mesh: str = "double_torus(24)") -> list[str]:
     from corticonf.conformal.genus import holomorphic_basis
     from corticonf.testing.cdd_cases import cdd_patch, genus2_inpaint_setup
 
-    V, F, _ = double_torus(24)
+    V, F, _ = CDD_MESHES[mesh]()
     b = holomorphic_basis(F, V=V)
     at, tr, cut_vertices, zeros = genus2_inpaint_setup(V, F, b)
     base = at.gluing.base
@@ -163,7 +172,7 @@ def cdd_rows() -> list[str]:
     f = V[:, 1]
     shapes = ", ".join(f"{c.shape[0]}x{c.shape[1]}" for c in at.charts)
     rows = [
-        f"Atlas (the `inpaint` stage's): {shapes}"
+        f"Mesh `{mesh}`; atlas (the `inpaint` stage's): {shapes}"
         " cells (cylinders, then the cone charts); `f = y`, patches of radius 0.3.",
         "",
         "| patch | vertices | range | rms harmonic / range | before: rms CDD / range | "
@@ -244,6 +253,9 @@ def main() -> None:
     ap.add_argument("--spectra", action="store_true")
     ap.add_argument("--cdd", action="store_true")
     ap.add_argument("--speed", action="store_true")
+    ap.add_argument(
+        "--held-out", action="store_true", help="the CDD part also on the two held-out meshes"
+    )
     args = ap.parse_args()
     every = not (args.spectra or args.cdd or args.speed)
     lines = [
@@ -255,7 +267,8 @@ def main() -> None:
     if every or args.spectra:
         lines += spectra_rows()
     if every or args.cdd:
-        lines += cdd_rows()
+        for mesh in list(CDD_MESHES)[: 3 if args.held_out else 1]:
+            lines += cdd_rows(mesh)
     if every or args.speed:
         lines += speed_rows()
     lines.append(f"Load at end {os.getloadavg()[0]:.2f}.")
