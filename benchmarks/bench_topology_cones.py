@@ -1,6 +1,7 @@
 """Cone charts at the zeros of a genus >= 2 atlas (issue 22 point 3): before / after.
 
-Usage: .venv/bin/python -m benchmarks.bench_topology_cones [--spectra] [--cdd [--held-out]] [--speed]
+Usage: .venv/bin/python -m benchmarks.bench_topology_cones [--spectra] [--cdd [--held-out]]
+[--speed]
 Prints the tables of the "## Cone charts at the zeros (issue 22)" section of
 reports/topology.md (markdown) to stdout; no option: all three parts.
 
