@@ -41,8 +41,8 @@ centre (on the mesh, through its face and barycentric coordinates) is within 3D 
 ``n``. Also the largest surface speed ``sqrt(lam) |u|`` near and far (the state is the same
 field at every ``n``, so it should converge), and where the largest near error sits.
 
-Meshes: ``double_torus(24)`` (the tests' mesh; nothing here was tuned on it either) and the
-held-out ``double_torus(32, jitter=0.25)``.
+Meshes: ``double_torus(24)`` (the tests' mesh: the cone charts' reads and ties were chosen
+on it, so its rows are tuned) and the held-out ``double_torus(32, jitter=0.25)``.
 
 Run: ``.venv/bin/python -m benchmarks.bench_fluid_cones [--sizes 32 64 128]
 [--after-sizes 64 128 256] [--skip-diagnostics]``.

@@ -17,27 +17,37 @@ Development
 Grid
     Square cells of size ``h_w`` (``CONE_CELL_FACTOR`` times the cylinders' median surface cell
     size over the disk's median ``sqrt(lam_w)``: the cylinders' surface resolution), centred on
-    the zero; ``lam_w`` of a cell is linear on the ``w`` triangle holding its centre, between
-    its corners' area ratios (each vertex: the 3D area of its star over the star's ``w`` area;
-    the cylinders take each triangle's own ratio, which next to the zero jumps between
-    neighbouring ``w`` triangles by factors up to ``e^6``). ``owned``: ``|w| <= rho_own``;
-    ``inside``: ``|w| <= rho_own + 2.5 h_w`` (a ghost ring two cells wide). ``rho_in`` is the
-    developed disk's radius less one flat edge, so the developed faces cover ``inside``.
+    the zero. A cell's mesh point is the face holding ``zeta = w^(k+1)`` on the cell's sheet
+    and its barycentric coordinates in ``zeta``
+    (:func:`~corticonf.grid.cone_development.sheet_locate`): the charts are tied through (K1)
+    itself, not through each face's affine maps in ``z`` and in ``w``, which differ by the
+    face's non-conformal part (a fixed mismatch at the mesh scale that refining the grid does
+    not remove). ``lam_w`` is the cylinders' ``lam`` (the vertices' area ratios read at the
+    point, :func:`~corticonf.grid.cylinder_raster.vertex_lam`) pulled back by
+    ``|dzeta/dw|^2`` where the cylinders own cells too (``|zeta| > r_convert``), so both charts
+    discretise one metric there; inside, where the cone chart alone owns cells, it blends into
+    its own smooth ``lam_w`` (each developed vertex: the 3D area of its star over the star's
+    ``w`` area, linear on the ``w`` triangles), finite and positive at the zero, where the
+    pulled-back one vanishes. ``owned``: ``|w| <= rho_own``; ``inside``: ``|w| <= rho_own +
+    2.5 h_w`` (a ghost ring two cells wide). ``rho_in`` is the developed disk's radius less one
+    flat edge, so the developed faces cover ``inside``.
 Ties (the atlas layer's exchange, :attr:`CylinderGluing.ties`)
-    A point of the surface is the same mesh point in every chart: its face and barycentric
-    coordinates (affine on the face in ``z`` on a cylinder, in ``w`` on the cone chart). The
-    cone chart's ghost ring reads the cylinders: a ring cell is its ``w`` triangle's point in
-    that face's own cylinder frame, read by 4 x 4 cubic Lagrange of the cylinder's owned rows
-    (past an edge: carried across the cut, :func:`~corticonf.grid.cylinder_gluing.cross_cut`).
-    The cylinder cells within ``|zeta| < r_convert`` (``rho_convert = min(rho_own - 3 h_w, 0.7
-    rho_own)``), and the cylinders' ghost rows wherever the cone chart's stencil stays in its
-    owned cells, become ghosts read from the cone chart (4 x 4 cubic Lagrange at their ``w``),
-    so no owned cell sees the singular ``lam`` next to the zero and no tie there reads across
-    the cone's fan. A tie that reads a converted cylinder cell reads that cell's tie instead
-    (one substitution: the converted cells read owned cone cells only), so every tie reads owned
-    cells. Tangent vectors: the charts differ by ``zeta = w^(k+1)``, so components move by
-    ``dzeta/dw = (k + 1) w^k`` (complex multiplication) at the destination cell
-    (:attr:`CylinderGluing.vector_ties`).
+    A point of the surface is one point ``zeta`` of the zero's developed disk in every chart
+    (on a cylinder: affine on its face in ``z``; on the cone chart: ``w^(k+1)``). The cone
+    chart's ghost ring reads the cylinders: a ring cell is its mesh point in that face's own
+    cylinder frame, read by 4 x 4 cubic Lagrange of the cylinder's owned rows (past an edge:
+    carried across the cut, :func:`~corticonf.grid.cylinder_gluing.cross_cut`). The cylinder
+    cells within ``|zeta| < r_convert`` (``rho_convert = min(rho_own - 3 h_w, 0.7 rho_own)``),
+    and the cylinders' ghost rows wherever the cone chart's stencil stays in its owned cells,
+    become ghosts read from the cone chart (4 x 4 cubic Lagrange at the root ``w`` of their
+    ``zeta`` on their sheet; a ghost cell no ring triangle covers, which copies its nearest
+    covered neighbour's face, is read at its own ``zeta``: the neighbour's plus the offset of
+    the centres), so no owned cell sees the singular ``lam`` next to the zero and no tie there
+    reads across the cone's fan. A tie that reads a converted cylinder cell reads that cell's
+    tie instead (one substitution: the converted cells read owned cone cells only), so every
+    tie reads owned cells. Tangent vectors: the charts differ by ``zeta = w^(k+1)``, so
+    components move by ``dzeta/dw = (k + 1) w^k`` (complex multiplication) at the destination
+    cell (:attr:`CylinderGluing.vector_ties`).
 Quadrature
     A smooth partition of unity: the cone chart weighs its owned cells by
     ``s(|zeta|) = cos^2(pi t / 2)``, ``t = (|zeta| - r_convert) / (r_own - r_convert)``
@@ -91,12 +101,11 @@ CONE_CELL_FACTOR = 1.0
 _GHOST_WIDTH = 2.5  # the cone chart's ghost ring, in cells beyond rho_own
 _STENCIL = 3.0  # cells a converted cylinder cell's cubic stencil needs inside rho_own
 _CONVERT_FRACTION = 0.7  # rho_convert / rho_own at most: an overlap wide enough to couple
-# |w| / rho_in where lam_w goes from the smooth per-vertex one (inside) to the cylinders'
-# pulled back (outside); the outer one stays under rho_convert. The pulled-back lam_w
-# vanishes at the zero (the vertex ratio there is finite, |dzeta/dw|^2 is 0), so the centre
-# keeps the smooth one; chosen on CDD next to the zeros (reports/topology.md, session 3)
-_LAM_BLEND = (0.1, 0.2)
-_COPY_REACH = 6.0  # cells: how far an uncovered cell's copied point lies at most
+# |w| / rho_convert where lam_w starts to go from the smooth per-vertex one to the cylinders'
+# pulled back (all pulled back at rho_convert, where the cylinders own cells again): the
+# pulled-back lam_w vanishes at the zero (the vertex ratio there is finite, |dzeta/dw|^2 is
+# 0), so the cone chart keeps its own where it alone owns cells (reports/topology.md, session 3)
+_LAM_BLEND_START = 0.9
 
 
 @dataclass
@@ -333,11 +342,9 @@ def add_cone_charts(atlas, V: np.ndarray, F: np.ndarray, face_area: np.ndarray):
         # the cylinders' own lam at the point, pulled back by |dzeta/dw|^2
         lam_z = np.sum(bz * lam_zv[F[star["faces"][fl]]], axis=1)
         lam_pull = lam_z * np.abs(k1 * wc ** (k1 - 1)) ** 2
-        # inside r_convert the cone chart alone owns: the smooth per-vertex lam_w at the zero
-        # (the faces' own ratios jump there), blended into the pulled-back one between radii
-        # fixed by the disk, not the grid, so refining the grid refines one metric
-        rho_b = min(_LAM_BLEND[1] * rho_in, rho_conv)
-        t = smooth_weight(np.abs(wc), _LAM_BLEND[0] / _LAM_BLEND[1] * rho_b, rho_b)
+        # inside r_convert the cone chart alone owns: the smooth per-vertex lam_w there (the
+        # faces' own ratios jump next to the zero), the pulled-back one where both own
+        t = smooth_weight(np.abs(wc), _LAM_BLEND_START * rho_conv, rho_conv)
         lam[iy, ix] = t * lam_smooth + (1.0 - t) * lam_pull
         face_map[iy, ix] = star["faces"][fl]
         bary[iy, ix] = bz
@@ -452,22 +459,16 @@ def _copied_offset(chart, g, i: int, cells: np.ndarray, face_z: np.ndarray, bary
     coordinates name (0 where a triangle holds the centre).
 
     A cell that no rasterised triangle holds, in a ghost row next to a zero above all,
-    copies the face and barycentric coordinates of the nearest covered cell
+    copies the face, barycentric coordinates and frame shift of the nearest covered cell
     (:func:`~corticonf.grid.cylinders.cylinder_charts`), so it names that cell's point; its
-    own ``zeta`` is that point's plus this offset (a translation in the flat structure).
-    The point is in its face's frame, which differs from the chart's by a cut translation
-    (the ring's ``ring_shift``) or by none."""
+    own ``zeta`` is that point's plus this offset (a translation in the flat structure):
+    ``centre - (face point + shift)``, the shift from the face's frame into the chart's
+    (:attr:`~corticonf.grid.cylinder_gluing.CylinderGluing.cell_shift`)."""
     U, V = chart.centres()
     p = U.ravel()[cells] + 1j * V.ravel()[cells]
-    d = p - np.sum(bary * face_z, axis=1)
-    shifts = np.unique(np.r_[0.0 + 0j, np.asarray(g.sides[i].ring_shift, dtype=complex)])
+    d = p - np.sum(bary * face_z, axis=1) - np.asarray(g.cell_shift[i]).ravel()[cells]
     wrap = float(g.circumference[i])
-    r = d[:, None] - shifts[None, :]
-    r = r - wrap * np.round(r.real / wrap)
-    r = r[np.arange(d.size), np.argmin(np.abs(r), axis=1)]
-    # a copy lies a few cells from its source; a larger remainder is a frame this list does
-    # not hold (a cell a walk reached across several cuts): its own point, no offset
-    return np.where(np.abs(r) < _COPY_REACH * max(chart.hx, chart.hy), r, 0.0)
+    return d - wrap * np.round(d.real / wrap)
 
 
 def _tie_matrices(g, cyl, charts, cone_info, converted, offsets):

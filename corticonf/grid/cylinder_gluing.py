@@ -84,6 +84,11 @@ class CylinderGluing:
         With cone charts: ``ties`` for tangent vectors ``X^1 + i X^2`` (complex weights: the
         Jacobian of the chart change at each ghost cell); None: the charts differ by
         translations and ``ties`` serve vectors too.
+    cell_shift : list of ndarray, optional
+        Per chart, (ny, nx) complex: the translation of each cell's face (``cell_face``) from
+        its own cylinder's frame into this chart's (0 on the chart's own faces, a cut's
+        translation on the ring across it); a copied cell's is its source's, so
+        ``centre - (face point + shift)`` is how far a copy lies from the point it names.
     """
 
     ties: list
@@ -103,6 +108,7 @@ class CylinderGluing:
     cones: list | None = None
     base: object = None
     vector_ties: list | None = None
+    cell_shift: list | None = None
 
 
 @dataclass

@@ -413,7 +413,7 @@ def cylinder_charts(
         )
     charts, cell_face, cell_bary, uncovered, flipped, walked = [], [], [], 0, 0, 0
     steps = face_steps(F, hom, Zall) if walk else None
-    ghost_seen = []
+    ghost_seen, cell_shift = [], []
     geo = []
     area3 = np.asarray(face_area, dtype=np.float64)
     # lam at the vertices, read at each cell centre by its triangle's barycentric weights
@@ -459,8 +459,10 @@ def cylinder_charts(
         if not covered.all():
             jy, jx = nearest_inside_index(covered)
             lam, face_map, bary_map = lam[jy, jx], face_map[jy, jx], bary_map[jy, jx]
+            shift_map = shift_map[jy, jx]
         lam[0], lam[-1] = lam[1], lam[-2]
         cell_face.append(face_map)
+        cell_shift.append(shift_map)
         ghost_seen.append(covered.ravel().copy())
         cell_bary.append(bary_map)
         charts.append(
@@ -508,6 +510,7 @@ def cylinder_charts(
         height=height,
         cell_face=cell_face,
         cell_bary=cell_bary,
+        cell_shift=cell_shift,
         uncovered=uncovered,
         flipped=flipped,
         v_lo=lows.copy(),

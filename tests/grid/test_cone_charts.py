@@ -239,15 +239,15 @@ def test_the_partition_of_unity_counts_the_surface_once(built):
 def test_spectrum_with_cone_charts_is_closer_to_fem(built):
     """The first 10 nonzero eigenvalues at the default resolution (53 cells round the
     cylinders) against P1 FEM on the same (coarse, 3,982-vertex) mesh: with the cone charts
-    the largest difference falls (measured 1.96 % -> 1.17 %, the 11th eigenvalue) and the
+    the largest difference falls (measured 1.96 % -> 1.47 %, the 11th eigenvalue) and the
     eigenvalues the zeros carry come close (the neck mode 1.07 % -> 0.40 %, the 8th 1.96 % ->
-    0.11 %); the other nine within 0.45 %. Their convergence under refinement (order 2 against
+    0.13 %); the other nine within 0.45 %. Their convergence under refinement (order 2 against
     FEM's limit) is measured in ``benchmarks/bench_topology_cones_loop.py``."""
     V, F, _, atlas, _ = built
     fem = fem_eigenvalues(V, F, 11)[1:]
     after = np.abs(laplace_beltrami_eigenvalues(atlas, 11)[1:] / fem - 1)
     before = np.abs(laplace_beltrami_eigenvalues(without_cone_charts(atlas), 11)[1:] / fem - 1)
-    assert after.max() < 0.013 and np.sort(after)[-2] < 0.0045, after
+    assert after.max() < 0.016 and np.sort(after)[-2] < 0.0045, after
     assert before.max() > 1.2 * after.max(), (before, after)
     assert before[0] > 2 * after[0], (before, after)
 
@@ -272,3 +272,41 @@ def test_add_cone_charts_on_a_cylinder_atlas_and_the_fluid_refuses_it():
     # a grid too coarse for the disk: no cone charts, the caller keeps its atlas
     coarse = cylinder_atlas(b, best_periodic_form(b)["x"], n=8)
     assert add_cone_charts(coarse, V, F, b.area) is None
+
+
+def test_converted_ghost_cells_are_read_at_their_own_point():
+    """A ghost cell of a cut row that no ring triangle covers copies its nearest covered
+    neighbour's face, barycentric coordinates and frame shift; converted to a cone chart it
+    is read at its own ``zeta`` (the copied point's plus the centres' offset), so ``zeta``
+    exchanged into the converted ghost cells of a row steps by exactly ``hx`` between
+    neighbours on one side of the zero. On this jittered mesh the cut's translations differ
+    from edge to edge by up to 0.2 cells, so the offset must be the copy's own shift, not
+    the nearest of the cut's translations: that read three cells of a row 0.21 cells off
+    (the fluid's error next to a zero then stalled on this mesh, reports/fluid.md)."""
+    from corticonf.conformal.genus import best_periodic_form, holomorphic_basis
+    from corticonf.grid.cylinders import cylinder_atlas
+
+    V, F, _ = double_torus(32, jitter=0.25)
+    b = holomorphic_basis(F, V=V)
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    atlas = add_cone_charts(cylinder_atlas(b, best_periodic_form(b)["x"], n=128), V, F, area)
+    g = atlas.gluing
+    pairs = 0
+    for a, cc in enumerate(g.cones):
+        ex = atlas.exchange([e.real for e in _zeta_fields(atlas, F, a)])
+        for i in range(2):
+            c = atlas.charts[i]
+            ny, nx = c.shape
+            gh = g.ghost[i]
+            edge = gh[(gh < nx) | (gh >= (ny - 1) * nx)]
+            conv = set(edge[_read_from(atlas, i, edge, cc.chart)].tolist())
+            for cell in sorted(conv):
+                nxt = (cell // nx) * nx + (cell % nx + 1) % nx
+                if nxt not in conv:
+                    continue
+                x0, x1 = ex[i].ravel()[cell], ex[i].ravel()[nxt]
+                if np.sign(x0) != np.sign(x1):
+                    continue  # the zero lies between them: another sheet
+                pairs += 1
+                assert abs(x1 - x0 - c.hx) < 1e-9, (i, divmod(cell, nx), x1 - x0, c.hx)
+    assert pairs > 10
