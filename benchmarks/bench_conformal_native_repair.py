@@ -39,24 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
+from corticonf.testing.meshes import tangent_jitter
+
 ROOT = Path(__file__).resolve().parents[1]
 REPORT = ROOT / "reports" / "conformal_native.md"
 HEADING = "## Flip repair"
 #: the last commit with the unbounded mean-value repair
 BEFORE = "7cf02f6"
-
-
-def tangent_jitter(V: np.ndarray, F: np.ndarray, mm: float = 0.1, seed: int = 0) -> np.ndarray:
-    """Every vertex moved by ``mm`` in a uniformly random direction of its tangent plane."""
-    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], n)
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
-    d = np.random.default_rng(seed).normal(size=V.shape)
-    d -= np.einsum("ij,ij->i", d, N)[:, None] * N
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return V + mm * d
 
 
 def old_repair(commit: str):

@@ -38,7 +38,7 @@ from corticonf.conformal.genus import (
 )
 from corticonf.conformal.param import parametrize
 from corticonf.grid.cone_charts import without_cone_charts
-from corticonf.grid.cylinders import cylinder_charts, sample_vertices
+from corticonf.grid.cylinders import cylinder_charts, vertical_steps
 from corticonf.io.atomic import atomic_path
 from corticonf.testing.tori import battery, mesh_genus, torus_chain, torus_union
 from corticonf.transfer import build_atlas
@@ -82,18 +82,6 @@ def _cut_of(p) -> dict:
     }
 
 
-def _steps(atlas, V, F) -> np.ndarray:
-    """3D distance between vertically adjacent owned cells over ``hy sqrt(lam)``."""
-    X = [sample_vertices(atlas, V[:, k], F) for k in range(3)]
-    out = []
-    for i, c in enumerate(atlas.charts):
-        P = np.stack([x[i] for x in X], axis=-1)[1:-1]
-        d = np.linalg.norm(P[1:] - P[:-1], axis=-1)
-        lam = np.sqrt(c.lam[1:-2] * c.lam[2:-1])
-        out.append((d / (c.hy * np.sqrt(lam))).ravel())
-    return np.concatenate(out)
-
-
 def _secs(xs: list[float]) -> str:
     return f"{statistics.median(xs):.1f} ({len(xs)}, {min(xs):.1f}-{max(xs):.1f})"
 
@@ -116,7 +104,7 @@ def _row(name: str, spec: dict, repeats: int) -> tuple[str, dict]:
     )
     n_def = int(transfer.spec["resolution"])
     raster_only = cylinder_charts(p.F, area, cut, n_def, walk=False).gluing.uncovered
-    steps = _steps(without_cone_charts(atlas), V, p.F)
+    steps = vertical_steps(without_cone_charts(atlas), V, p.F)
     far = int(np.sum(steps > 3.0))
     try:
         at = cylinder_charts(p.F, area, cut, 64)

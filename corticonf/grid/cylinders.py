@@ -111,6 +111,7 @@ __all__ = [
     "sample_vertices",
     "short_rows",
     "tie_fields",
+    "vertical_steps",
 ]
 
 #: grid rows past each edge of a chart that are read across the cuts: the ghost rows (1) and
@@ -542,3 +543,18 @@ def sample_vertices(atlas, values: np.ndarray, F: np.ndarray) -> list[np.ndarray
         np.einsum("yxk,yxk->yx", values[F[fm]], bc)
         for fm, bc in zip(g.cell_face, g.cell_bary, strict=True)
     ]
+
+
+def vertical_steps(atlas, V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Per pair of vertically adjacent owned cells of every chart, the 3D distance between
+    the surface points they sample (:func:`sample_vertices`) over ``hy sqrt(lam)``: about 1
+    on a conformal chart, 0 where a cell copies its neighbour's triangle, far above 1 where
+    a chart does not map one to one onto the surface there."""
+    X = [sample_vertices(atlas, np.asarray(V)[:, k], F) for k in range(3)]
+    out = []
+    for i, c in enumerate(atlas.charts):
+        P = np.stack([x[i] for x in X], axis=-1)[1:-1]
+        d = np.linalg.norm(P[1:] - P[:-1], axis=-1)
+        lam = np.sqrt(c.lam[1:-2] * c.lam[2:-1])
+        out.append((d / (c.hy * np.sqrt(lam))).ravel())
+    return np.concatenate(out)

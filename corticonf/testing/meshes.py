@@ -29,7 +29,10 @@ __all__ = [
     "jittered_icosphere",
     "loop_fsaverage5",
     "marching_cubes_sphere",
+    "median_edge",
+    "pushed_vertex_icosphere",
     "ring_torus_test_field",
+    "tangent_jitter",
     "tvb_cortex",
     "uv_sphere",
     "voxelised_cortex",
@@ -508,3 +511,42 @@ def hopf_torus(
         "periods": np.array([omega1, omega2]),
         "tau": reduce_modulus(omega2 / omega1),
     }
+
+
+def tangent_jitter(V: np.ndarray, F: np.ndarray, distance: float, seed: int = 0) -> np.ndarray:
+    """Every vertex moved by ``distance`` (mesh units) in a uniformly random direction of its
+    tangent plane (the area-weighted vertex normal's orthogonal complement): a remeshing-free
+    perturbation of a mesh's triangles that keeps its shape."""
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    N = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(N, F[:, k], n)
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    d = np.random.default_rng(seed).normal(size=V.shape)
+    d -= np.einsum("ij,ij->i", d, N)[:, None] * N
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return V + float(distance) * d
+
+
+def median_edge(V: np.ndarray, F: np.ndarray) -> float:
+    """The median length of the faces' first edges."""
+    V = np.asarray(V, dtype=np.float64)
+    return float(np.median(np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1)))
+
+
+def pushed_vertex_icosphere(subdivisions: int = 3, vertex: int = 7):
+    """An icosphere on the unit sphere ``(V, F)`` and a sphere map ``S`` of it that is the
+    identity (the exact conformal map: every chord triangle is its own mesh triangle) but
+    for one vertex pushed across its ring, which folds its fan of faces over."""
+    import trimesh
+
+    s = trimesh.creation.icosphere(subdivisions)
+    V, F = np.asarray(s.vertices, dtype=np.float64), np.asarray(s.faces, dtype=np.int64)
+    S = V.copy()
+    nb = np.unique(F[np.any(F == vertex, axis=1)])
+    j = nb[nb != vertex][0]
+    S[vertex] = 2.5 * S[j] - 1.5 * S[vertex]
+    S[vertex] /= np.linalg.norm(S[vertex])
+    return V, F, S

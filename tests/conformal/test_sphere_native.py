@@ -162,15 +162,7 @@ def test_repair_removes_the_remaining_flips_locally():
 
 
 def test_repair_unfolds_a_pushed_vertex():
-    s = trimesh.creation.icosphere(3)
-    V, F = np.asarray(s.vertices), np.asarray(s.faces)
-    S = V.copy()
-    # push one vertex across its ring: its fan of faces folds over
-    i = 7
-    nb = np.unique(F[np.any(F == i, axis=1)])
-    j = nb[nb != i][0]
-    S[i] = 2.5 * S[j] - 1.5 * S[i]
-    S[i] /= np.linalg.norm(S[i])
+    V, F, S = meshgen.pushed_vertex_icosphere()
     assert distortion(V, F, S)["n_flipped_faces"] > 0
     S2, rep = repair_flips(V, F, S)
     assert distortion(V, F, S2)["n_flipped_faces"] == 0
@@ -184,15 +176,7 @@ def test_repair_unfolds_a_pushed_vertex():
 
 def tangent_jitter(V, F, amount, seed):
     """Every vertex moved by ``amount`` median edges in a random tangent direction."""
-    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], n)
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
-    d = np.random.default_rng(seed).normal(size=V.shape)
-    d -= np.einsum("ij,ij->i", d, N)[:, None] * N
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return V + amount * np.median(np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1)) * d
+    return meshgen.tangent_jitter(V, F, amount * meshgen.median_edge(V, F), seed)
 
 
 def test_a_clean_map_is_untouched_and_says_so():

@@ -16,15 +16,7 @@ from corticonf.testing import meshes as meshgen
 
 def _tangent_jitter(V, F, amount, seed):
     """Every vertex moved by ``amount`` median edges in a random tangent direction."""
-    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], n)
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
-    d = np.random.default_rng(seed).normal(size=V.shape)
-    d -= np.einsum("ij,ij->i", d, N)[:, None] * N
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return V + amount * np.median(np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1)) * d
+    return meshgen.tangent_jitter(V, F, amount * meshgen.median_edge(V, F), seed)
 
 
 def _patch_angle(V, F, S, moved):
@@ -72,14 +64,7 @@ def test_angle_steps_bring_the_patch_back_towards_conformal(jittered):
 def test_angle_steps_find_the_exact_map_of_a_pushed_vertex():
     # an icosphere on the unit sphere: the exact conformal map is the identity (every chord
     # triangle is its own mesh triangle); one vertex pushed across its ring folds its fan
-    s = trimesh.creation.icosphere(3)
-    V, F = np.asarray(s.vertices), np.asarray(s.faces)
-    S = V.copy()
-    i = 7
-    nb = np.unique(F[np.any(F == i, axis=1)])
-    j = nb[nb != i][0]
-    S[i] = 2.5 * S[j] - 1.5 * S[i]
-    S[i] /= np.linalg.norm(S[i])
+    V, F, S = meshgen.pushed_vertex_icosphere()
     errs = []
     for steps in (0, 10):
         S2, rep = repair_flips(V, F, S, refine_steps=steps)

@@ -14,7 +14,7 @@ import pytest
 
 from corticonf.conformal.genus import best_periodic_form, holomorphic_basis
 from corticonf.grid import ChartAtlas
-from corticonf.grid.cylinders import cylinder_atlas, sample_vertices
+from corticonf.grid.cylinders import cylinder_atlas, sample_vertices, vertical_steps
 from corticonf.operators import laplace_beltrami_eigenvalues
 from corticonf.testing.cdd_cases import cdd_patch, genus2_inpaint_setup
 from corticonf.testing.meshes import double_torus
@@ -640,20 +640,6 @@ def test_build_atlas_on_a_genus_4_union_builds_or_says_what_is_missing(chain4):
         atlas_sampler(without_cone_charts(atlas), order=3)
 
 
-def _vertical_steps(atlas, V, F) -> np.ndarray:
-    """Per pair of vertically adjacent owned cells of every chart, the 3D distance between
-    the surface points they sample over ``hy sqrt(lam)`` (about 1 on a conformal chart; 0
-    where a cell copies its neighbour's triangle)."""
-    X = [sample_vertices(atlas, V[:, k], F) for k in range(3)]
-    out = []
-    for i, c in enumerate(atlas.charts):
-        P = np.stack([x[i] for x in X], axis=-1)[1:-1]
-        d = np.linalg.norm(P[1:] - P[:-1], axis=-1)
-        lam = np.sqrt(c.lam[1:-2] * c.lam[2:-1])
-        out.append((d / (c.hy * np.sqrt(lam))).ravel())
-    return np.concatenate(out)
-
-
 def _cut_of(V, F, p):
     Z = p.face_uv[..., 0] + 1j * p.face_uv[..., 1]
     per = np.asarray(p.periods)
@@ -683,7 +669,7 @@ def test_owned_cells_past_the_ragged_cut_sample_their_own_surface_point():
     assert cylinder_charts(F, area, cut, 128, walk=False).gluing.uncovered > 0
     at = cylinder_charts(F, area, cut, 128)
     assert at.gluing.uncovered == 0
-    steps = _vertical_steps(at, V, F)
+    steps = vertical_steps(at, V, F)
     assert steps.min() > 0.5 and np.median(steps) == pytest.approx(1.0, abs=0.05)
     owned = sum(c.lam[c.owned].sum() * c.hx * c.hy for c in at.charts)
     assert owned == pytest.approx(area.sum(), rel=0.01)
@@ -702,7 +688,7 @@ def test_build_atlas_covers_every_owned_cell_of_a_thin_band_union(chain4):
     assert transfer.spec["uncovered_cells"] == 0
     base = without_cone_charts(atlas)
     assert base.gluing.uncovered == 0
-    steps = _vertical_steps(base, V, F)
+    steps = vertical_steps(base, V, F)
     # copies (step 0) are gone; next to the zeros inside a merged thin band the chart holds
     # faces of both sheets round the zero (a few pairs of cells far apart: reports/)
     assert steps.min() > 0.5
