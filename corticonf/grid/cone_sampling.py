@@ -41,6 +41,7 @@ from corticonf.grid.cylinder_sampling import (
     CylinderSamplePoints,
     CylinderSampler,
     LocatedReads,
+    check_fields,
     cubic_weights,
 )
 
@@ -342,14 +343,7 @@ class ConeAtlasSampler(LocatedReads):
         list of ndarray
             The cylinders' ``(ny + 2, nx)`` arrays, then the cone charts' ``(ny, nx)`` ones.
         """
-        charts = self.atlas.charts
-        if len(fields) != len(charts):
-            raise ValueError(f"need one field per chart ({len(charts)}), got {len(fields)}")
-        for f, c in zip(fields, charts, strict=True):
-            if np.shape(f) != c.shape:
-                raise ValueError(
-                    f"field for chart {c.name!r} has shape {np.shape(f)}, not {c.shape}"
-                )
+        check_fields(self.atlas.charts, fields)
         tied = [np.asarray(f, dtype=np.float64) for f in fields]
         ext = self.cyl.prepare(tied[: self.ncyl])
         for e, t in zip(ext, tied[: self.ncyl], strict=True):

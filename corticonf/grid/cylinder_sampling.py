@@ -63,10 +63,25 @@ from corticonf.grid.charts import ChartAtlas
 from corticonf.grid.cylinder_gluing import cross_cut
 from corticonf.grid.cylinder_ties import ghost_ties
 
-__all__ = ["CylinderSamplePoints", "CylinderSampler", "LocatedReads", "cubic_weights"]
+__all__ = [
+    "CylinderSamplePoints",
+    "CylinderSampler",
+    "LocatedReads",
+    "check_fields",
+    "cubic_weights",
+]
 
 #: rows added beyond each edge of a chart's owned band (a cubic stencil of a band point)
 GHOST_DEPTH = 2
+
+
+def check_fields(charts, fields) -> None:
+    """One ``(ny, nx)`` field per chart, or a ``ValueError`` naming the chart that differs."""
+    if len(fields) != len(charts):
+        raise ValueError(f"need one field per chart ({len(charts)}), got {len(fields)}")
+    for f, c in zip(fields, charts, strict=True):
+        if np.shape(f) != c.shape:
+            raise ValueError(f"field for chart {c.name!r} has shape {np.shape(f)}, not {c.shape}")
 
 
 def cubic_weights(t: np.ndarray) -> np.ndarray:
@@ -386,14 +401,7 @@ class CylinderSampler(LocatedReads):
         list of (ny + 2, nx) ndarray
             Row ``r`` holds the chart's grid row ``r - 1`` (rows ``-1 .. ny``).
         """
-        charts = self.atlas.charts
-        if len(fields) != len(charts):
-            raise ValueError(f"need one field per chart ({len(charts)}), got {len(fields)}")
-        for f, c in zip(fields, charts, strict=True):
-            if np.shape(f) != c.shape:
-                raise ValueError(
-                    f"field for chart {c.name!r} has shape {np.shape(f)}, not {c.shape}"
-                )
+        check_fields(self.atlas.charts, fields)
         full = np.concatenate([np.asarray(f, dtype=np.float64).ravel() for f in fields])
         ext = self._extend @ full
         return [
