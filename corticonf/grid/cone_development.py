@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = [
+    "barycentric",
     "cone_orders",
     "develop_disk",
     "develop_star",
@@ -213,9 +214,9 @@ def face_neighbourhoods(local_faces: np.ndarray) -> np.ndarray:
     return out
 
 
-def _bary(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+def barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """Barycentric coordinates (..., 3) of complex points ``p`` (...) in triangles ``tri``
-    (..., 3) complex (same leading shape)."""
+    (..., 3) complex (leading shapes broadcast)."""
     a, b, c = tri[..., 0], tri[..., 1], tri[..., 2]
     den = np.imag(np.conj(b - a) * (c - a))
     den = np.where(den == 0, np.finfo(float).tiny, den)
@@ -268,8 +269,8 @@ def sheet_locate(
     valid = cand >= 0
     cz = np.where(valid, cand, 0)
     tri_w = face_w[cz]  # (p, m, 3)
-    bz = _bary((w**k1)[:, None], tri_w**k1)
-    bw = _bary(w[:, None], tri_w)
+    bz = barycentric((w**k1)[:, None], tri_w**k1)
+    bw = barycentric(w[:, None], tri_w)
     inz = bz.min(axis=-1)
     holds = valid & (inz >= -1e-9)
     score = np.where(holds, bw.min(axis=-1), -np.inf)

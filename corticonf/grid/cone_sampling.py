@@ -36,7 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from corticonf.grid.charts import ChartAtlas
-from corticonf.grid.cone_development import nearest_root
+from corticonf.grid.cone_development import barycentric, nearest_root
 from corticonf.grid.cylinder_sampling import (
     CylinderSamplePoints,
     CylinderSampler,
@@ -46,18 +46,6 @@ from corticonf.grid.cylinder_sampling import (
 )
 
 __all__ = ["ConeAtlasSampler", "ConeSamplePoints"]
-
-
-def _bary(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates (n, f, 3) of complex points ``p`` (n,) in triangles ``tri``
-    (f, 3) complex."""
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    den = np.imag(np.conj(b - a) * (c - a))
-    d = p[:, None] - a[None, :]
-    # solve d = l1 (b - a) + l2 (c - a) for real l1, l2
-    l1 = np.imag(np.conj(d) * (c - a)[None, :]) / den[None, :]
-    l2 = np.imag(np.conj(b - a)[None, :] * d) / den[None, :]
-    return np.stack([1.0 - l1 - l2, l1, l2], axis=-1)
 
 
 class ConeSamplePoints(CylinderSamplePoints):
@@ -228,7 +216,7 @@ class ConeAtlasSampler(LocatedReads):
     def _cone_to_cylinder(self, ci: int, w: np.ndarray):
         """Mesh points ``w`` of cone chart ``ci`` in their face's cylinder frame."""
         cc = self.cones[ci]
-        b = _bary(w, cc.face_w)
+        b = barycentric(w[:, None], cc.face_w[None])
         f, bb = cc.locate(w, np.argmax(b.min(axis=-1), axis=1))
         z = np.sum(bb * self._face_z[f], axis=1)
         return self._face_chart[f], z
@@ -254,7 +242,7 @@ class ConeAtlasSampler(LocatedReads):
             tri = self._face_z[cc.faces[faces]]
             # the point in the frame of the faces next to this place of the zero
             q = z0 + d[near]
-            b = _bary(q, tri)
+            b = barycentric(q[:, None], tri[None])
             mins = b.min(axis=-1)
             best = np.argmax(mins, axis=1)
             ok = mins[np.arange(sel.size), best] > -1e-9
